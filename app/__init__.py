@@ -1,0 +1,1 @@
+"""The command line, scenarios, the loop, recording, evaluation."""

@@ -1,0 +1,172 @@
+"""All Rerun logging lives here: the frame tree, the cameras, the signals and the blueprint.
+
+Entity paths mirror the frame tree (world/arm/link3, world/gripper/finger0/joint1,
+world/object), signals have their own roots (force/, pressure/, arm/joints/, state),
+and every value is stamped on the `sim_time` and `tick` timelines.
+"""
+
+from __future__ import annotations
+
+import json
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from controllers.grasp import GraspState, Transition
+from perception.force.sources import ForceEstimate
+from sim_cell.interface import Command, Observation, Pose, VisualShape
+
+RERUN_VERSION = "0.41"
+STATES = [s.value for s in GraspState]
+
+
+def blueprint() -> rrb.Blueprint:
+    """Cameras left, the cell in 3D in the middle, force, pressure and state on the right."""
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial2DView(name="wrist camera", origin="cameras/wrist"),
+                rrb.Spatial2DView(name="overhead camera", origin="cameras/overhead"),
+            ),
+            rrb.Spatial3DView(name="cell", origin="world"),
+            rrb.Vertical(
+                rrb.TimeSeriesView(name="grip force (N)", origin="force"),
+                rrb.TimeSeriesView(name="pressure (kPa)", origin="pressure"),
+                rrb.TextLogView(name="state", origin="state"),
+            ),
+            column_shares=[1, 2, 1.4],
+        ),
+        collapse_panels=True,
+    )
+
+
+class Recorder:
+    """Writes one run to an .rrd file as it happens."""
+
+    def __init__(self, path: Path, scenario_name: str, scenario_text: str) -> None:
+        self.path = path
+        self.rec = rr.RecordingStream("gripcell", recording_id=str(uuid.uuid4()))
+        self.rec.save(str(path), default_blueprint=blueprint())
+        self.rec.log("run/scenario", rr.TextDocument(scenario_text, media_type="text/plain"), static=True)
+        self.rec.log("run/name", rr.TextDocument(scenario_name), static=True)
+        self._signals = _SignalBuffer(self.rec)
+
+    def log_setup(self, shapes: list[VisualShape], force_limit_n: float, target_n: float) -> None:
+        """Static scene: world axes, the geometry of every frame, series names."""
+        log = self.rec.log
+        log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        for i, s in enumerate(shapes):
+            path = f"world/{s.frame}/visual{i}"
+            log(path, rr.Transform3D(translation=s.local.position, quaternion=rr.Quaternion(xyzw=s.local.orientation)), static=True)
+            log(path, _geometry(s), static=True)
+        log("force/true", rr.SeriesLines(names="true (load cell)", colors=[40, 40, 40], widths=2), static=True)
+        log("force/estimate", rr.SeriesLines(names="estimate", colors=[30, 120, 230]), static=True)
+        log("force/limit", rr.SeriesLines(names="limit", colors=[220, 30, 30], widths=2), static=True)
+        log("force/target", rr.SeriesLines(names="target", colors=[30, 170, 60]), static=True)
+        log("force/estimate_band", rr.SeriesLines(names=["estimate -2 sigma", "estimate +2 sigma"],
+                                                  colors=[[150, 190, 240]] * 2), static=True)
+        log("force/contact", rr.SeriesLines(names="contact (0/1)", colors=[250, 160, 0]), static=True)
+        log("pressure/command", rr.SeriesLines(names="command", colors=[120, 60, 200]), static=True)
+        log("pressure/measured", rr.SeriesLines(names="measured", colors=[230, 120, 30]), static=True)
+        self._limit, self._target = force_limit_n, target_n
+
+    def log_tick(self, tick: int, obs: Observation, est: ForceEstimate, cmd: Command, state: GraspState) -> None:
+        """One control tick: signals every tick (batched), frames and images when the observation has them."""
+        estimate = est.value_n if np.isfinite(est.value_n) else np.nan
+        band = 2.0 * est.sigma_n if np.isfinite(est.variance_n2) else np.nan
+        self._signals.add(tick, obs.stamp_s, {
+            "force/true": obs.load_cell_force_n,
+            "force/estimate": estimate,
+            "force/estimate_band": [estimate - band, estimate + band],
+            "force/limit": self._limit,
+            "force/target": self._target,
+            "force/contact": 1.0 if est.contact else 0.0,
+            "pressure/command": cmd.pressure_pa / 1000.0,
+            "pressure/measured": obs.pressure_measured_pa / 1000.0,
+            "state/index": float(STATES.index(state.value)),
+            "arm/joints/measured": obs.arm_q,
+            "arm/joints/setpoint": cmd.arm.q if cmd.arm is not None else np.full(len(obs.arm_q), np.nan),
+            "gripper/joints/measured": obs.finger_q.ravel(),
+        })
+        if obs.frames is None and obs.wrist is None and obs.overhead is None:
+            return
+        rec = self.rec
+        rec.set_time("tick", sequence=tick)
+        rec.set_time("sim_time", duration=obs.stamp_s)
+        if obs.frames is not None:
+            for name, pose in obs.frames.items():
+                rec.log(f"world/{name}", _transform(pose))
+        if obs.wrist is not None:
+            rec.log("cameras/wrist/rgb", rr.Image(obs.wrist.rgb).compress(jpeg_quality=90))
+        if obs.overhead is not None:
+            rec.log("cameras/overhead/rgb", rr.Image(obs.overhead.rgb).compress(jpeg_quality=90))
+            if obs.overhead.depth is not None:
+                rec.log("cameras/overhead/depth", rr.DepthImage(obs.overhead.depth, meter=1.0))
+
+    def log_transition(self, t: Transition) -> None:
+        level = rr.TextLogLevel.ERROR if t.target is GraspState.FAILED else rr.TextLogLevel.INFO
+        text = f"{t.source.value} -> {t.target.value}: {t.reason}"
+        self.rec.log("state", rr.TextLog(text, level=level))
+
+    def log_summary(self, summary: dict[str, Any]) -> None:
+        """The run's result, readable by `gripcell inspect`."""
+        self.rec.log("run/summary", rr.TextDocument(json.dumps(summary, indent=2), media_type="text/plain"), static=True)
+
+    def close(self) -> None:
+        self._signals.flush()
+        self.rec.flush()
+        self.rec.disconnect()
+
+
+class _SignalBuffer:
+    """Per-tick scalars gathered and sent as columns every `every` ticks: far cheaper than a log per value."""
+
+    def __init__(self, rec: rr.RecordingStream, every: int = 30) -> None:
+        self._rec, self._every = rec, every
+        self._ticks: list[int] = []
+        self._times: list[float] = []
+        self._values: dict[str, list] = {}
+
+    def add(self, tick: int, stamp_s: float, values: dict[str, Any]) -> None:
+        self._ticks.append(tick)
+        self._times.append(stamp_s)
+        for name, v in values.items():
+            self._values.setdefault(name, []).append(np.atleast_1d(np.asarray(v, dtype=float)))
+        if len(self._ticks) >= self._every:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._ticks:
+            return
+        indexes = [
+            rr.TimeColumn("tick", sequence=np.array(self._ticks)),
+            rr.TimeColumn("sim_time", duration=np.array(self._times)),
+        ]
+        for name, rows in self._values.items():
+            data = np.stack(rows)
+            columns = rr.Scalars.columns(scalars=data)
+            if data.shape[1] > 1:
+                columns = rr.Scalars.columns(scalars=data.ravel()).partition([data.shape[1]] * len(rows))
+            self._rec.send_columns(name, indexes=indexes, columns=columns)
+        self._ticks, self._times, self._values = [], [], {}
+
+
+def _transform(pose: Pose) -> rr.Transform3D:
+    return rr.Transform3D(translation=pose.position, quaternion=rr.Quaternion(xyzw=pose.orientation))
+
+
+def _geometry(s: VisualShape) -> Any:
+    colour = [int(255 * c) for c in s.rgba]
+    if s.kind == "mesh" and s.mesh_path and Path(s.mesh_path).suffix.lower() in (".obj", ".stl", ".glb", ".gltf"):
+        return rr.Asset3D(path=s.mesh_path, albedo_factor=colour)
+    if s.kind == "box":
+        return rr.Boxes3D(half_sizes=[np.array(s.size) / 2], colors=[colour], fill_mode="solid")
+    if s.kind == "sphere":
+        return rr.Ellipsoids3D(half_sizes=[[s.size[0]] * 3], colors=[colour], fill_mode="solid")
+    if s.kind == "cylinder":
+        return rr.Cylinders3D(lengths=[s.size[0]], radii=[s.size[1]], colors=[colour], fill_mode="solid")
+    return rr.Points3D([[0, 0, 0]], colors=[colour], radii=0.01)

@@ -1,0 +1,92 @@
+"""Scenario files (YAML or TOML) loaded into the components' config dataclasses."""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from controllers.grasp import GraspConfig
+from sim_cell.world import CellConfig
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+DEFAULT_SCENARIO = SCENARIO_DIR / "pick_and_place.yaml"
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used; the message names the file and the field."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One run: the cell, the grasp task, the force source and the run's limits."""
+
+    name: str = "pick-and-place"  # used in recording names
+    force_source: str = "oracle"  # registry name of the force source
+    max_sim_time_s: float = 40.0  # the run stops here whatever the state (s)
+    place_tolerance_m: float = 0.03  # object centre within this of the goal counts as placed (m)
+    settle_after_s: float = 0.5  # physics keeps running this long after the end, to record it (s)
+    cell: CellConfig = field(default_factory=CellConfig)
+    grasp: GraspConfig = field(default_factory=GraspConfig)
+
+
+def load_scenario(path: Path) -> Scenario:
+    """Read a YAML or TOML scenario; ScenarioError names the file and the bad field."""
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise ScenarioError(f"{path}: cannot read scenario ({err.strerror})") from None
+    try:
+        data = tomllib.loads(text) if path.suffix == ".toml" else yaml.safe_load(text)
+    except (yaml.YAMLError, tomllib.TOMLDecodeError) as err:
+        first = str(err).splitlines()[0]
+        raise ScenarioError(f"{path}: not valid {'TOML' if path.suffix == '.toml' else 'YAML'}: {first}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{path}: expected a mapping of fields at the top level")
+    return from_mapping(Scenario, data, f"{path}")
+
+
+def from_mapping(cls: type, data: dict[str, Any], where: str, prefix: str = "") -> Any:
+    """Build dataclass `cls` from a mapping, checking every field's name and type."""
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        dotted = f"{prefix}{key}"
+        if key not in names:
+            raise ScenarioError(f"{where}: unknown field '{dotted}' (expected one of: {', '.join(sorted(names))})")
+        kwargs[key] = _convert(hints[key], value, where, dotted)
+    return cls(**kwargs)
+
+
+def _convert(hint: Any, value: Any, where: str, dotted: str) -> Any:
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if dataclasses.is_dataclass(hint):
+        if not isinstance(value, dict):
+            raise ScenarioError(f"{where}: field '{dotted}': expected a mapping, got {value!r}")
+        return from_mapping(hint, value, where, dotted + ".")
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        inner = [a for a in args if a is not type(None)]
+        return _convert(inner[0], value, where, dotted)
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise ScenarioError(f"{where}: field '{dotted}': expected a list, got {value!r}")
+        items = args if args[-1] is not Ellipsis else (args[0],) * len(value)
+        if len(items) != len(value):
+            raise ScenarioError(f"{where}: field '{dotted}': expected {len(items)} values, got {len(value)}")
+        return tuple(_convert(a, v, where, f"{dotted}[{i}]") for i, (a, v) in enumerate(zip(items, value)))
+    if hint is float and isinstance(value, int | float) and not isinstance(value, bool):
+        return float(value)
+    if hint in (int, str, bool) and type(value) is hint:
+        return value
+    raise ScenarioError(f"{where}: field '{dotted}': expected {getattr(hint, '__name__', hint)}, got {value!r}")

@@ -1,0 +1,1 @@
+"""Decisions: the grasp state machine, Ruckig motion, the pressure controller."""

@@ -1,0 +1,260 @@
+"""The grasp state machine: what to do next, from observation and force estimate.
+
+The loop decides *when* (it calls `tick` once per control period); this decides *what*.
+Every state has a guard that leads on and a timeout that fails with a reason.
+"""
+
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from controllers.motion import JointMove, MotionError, MotionLimits, Setpoint
+from controllers.pressure import PressureConfig, PressureController
+from perception.force.sources import ForceEstimate
+from sim_cell.interface import ArmSetpoint, Cell, Command, Observation, Pose
+
+
+class GraspState(enum.Enum):
+    APPROACH = "approach"
+    DESCEND = "descend"
+    GRIP = "grip"
+    HOLD = "hold"
+    LIFT = "lift"
+    TRANSPORT = "transport"
+    PLACE = "place"
+    RELEASE = "release"
+    RETREAT = "retreat"
+    DONE = "done"
+    FAILED = "failed"
+
+
+TERMINAL = (GraspState.DONE, GraspState.FAILED)
+
+
+@dataclass(frozen=True)
+class StateTimeouts:
+    """Longest time (s) the machine may stay in each state before it fails."""
+
+    approach: float = 6.0
+    descend: float = 4.0
+    grip: float = 6.0
+    hold: float = 4.0
+    lift: float = 4.0
+    transport: float = 6.0
+    place: float = 4.0
+    release: float = 3.0
+    retreat: float = 4.0
+
+    def of(self, state: GraspState) -> float:
+        return float(getattr(self, state.value))
+
+
+@dataclass(frozen=True)
+class GraspConfig:
+    """A pick-and-place task and how to grip."""
+
+    place_xy_m: tuple[float, float] = (0.55, 0.22)  # where the object goes (m, world)
+    approach_height_m: float = 0.12  # TCP above the grasp point before descending (m)
+    lift_height_m: float = 0.15  # how far the object is lifted (m)
+    min_tcp_height_m: float = 0.02  # the TCP never goes lower: fingertips clear the table (m)
+    target_force_n: float = 1.5  # grip force to hold (N)
+    force_limit_n: float = 4.0  # grip force never to exceed (N); the object's own may be lower
+    force_tolerance: float = 0.15  # a grip is settled within this fraction of the target
+    settle_s: float = 0.4  # ... for this long (s)
+    contact_lost_s: float = 0.2  # no contact for this long while carrying is a drop (s)
+    release_force_n: float = 0.05  # released below this force (N)
+    touchdown_factor: float = 1.4  # while placing, grip force above this times the target means touchdown
+    timeouts: StateTimeouts = field(default_factory=StateTimeouts)
+    motion: MotionLimits = field(default_factory=MotionLimits)
+    pressure: PressureConfig = field(default_factory=PressureConfig)
+
+
+@dataclass(frozen=True)
+class Transition:
+    """One state change: when, from, to and why."""
+
+    stamp_s: float
+    source: GraspState
+    target: GraspState
+    reason: str
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array([
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ])
+
+
+def _yaw_of(q: tuple[float, float, float, float]) -> float:
+    x, y, z, w = q
+    return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
+
+
+def top_down(position: np.ndarray, yaw: float) -> Pose:
+    """TCP pose pointing straight down, squeeze axis at `yaw` (rad) about world z."""
+    yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2  # the gripper is symmetric: keep the wrist near zero
+    q_yaw = np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
+    q_down = np.array([1.0, 0.0, 0.0, 0.0])
+    return Pose(tuple(float(v) for v in position), tuple(float(v) for v in _quat_mul(q_yaw, q_down)))
+
+
+class GraspStateMachine:
+    """Pick the cell's object, carry it to the place pose, release and retreat."""
+
+    def __init__(self, cell: Cell, config: GraspConfig, start: Observation) -> None:
+        self.cell = cell
+        self.config = config
+        obj = cell.object
+        self.force_limit_n = min(config.force_limit_n, obj.force_limit_n)
+        self.pressure = PressureController(config.pressure, cell.gripper.pressure_max_pa, self.force_limit_n)
+        self.state = GraspState.APPROACH
+        self.transitions: list[Transition] = []
+        self.failure_reason = ""
+        self.moves: list[JointMove] = []
+        self._entered_s = start.stamp_s
+        self._setpoint = Setpoint(start.arm_q.copy(), np.zeros(cell.arm_dof), np.zeros(cell.arm_dof))
+        self._move: JointMove | None = None
+        self._settled_since: float | None = None
+        self._no_contact_since: float | None = None
+        self._grasp_pose, self._place_pose = self._plan_poses()
+        self._enter(GraspState.APPROACH, start.stamp_s, "start")
+
+    # ----- geometry ------------------------------------------------------------------------
+    def _plan_poses(self) -> tuple[Pose, Pose]:
+        obj, c = self.cell.object, self.config
+        yaw = obj.grip_yaw_rad
+        hx, hy, _ = obj.half_extents_m
+        along_x = abs(np.cos(yaw - _yaw_of(obj.start_pose.orientation))) > 0.5
+        self.grip_width_m = 2 * (hx if along_x else hy)
+        centre = np.array(obj.start_pose.position)
+        z = max(centre[2], c.min_tcp_height_m)
+        grasp = top_down(np.array([centre[0], centre[1], z]), yaw)
+        place = top_down(np.array([c.place_xy_m[0], c.place_xy_m[1], z + 0.004]), yaw)
+        return grasp, place
+
+    def _above(self, pose: Pose, dz: float) -> Pose:
+        p = np.array(pose.position) + np.array([0.0, 0.0, dz])
+        return Pose(tuple(float(v) for v in p), pose.orientation)
+
+    # ----- transitions ---------------------------------------------------------------------
+    def _enter(self, state: GraspState, now: float, reason: str) -> None:
+        self.transitions.append(Transition(now, self.state, state, reason))
+        self.state = state
+        self._entered_s = now
+        self._settled_since = None
+        self._no_contact_since = None
+        targets = {
+            GraspState.APPROACH: self._above(self._grasp_pose, self.config.approach_height_m),
+            GraspState.DESCEND: self._grasp_pose,
+            GraspState.LIFT: self._above(self._grasp_pose, self.config.lift_height_m),
+            GraspState.TRANSPORT: self._above(self._place_pose, self.config.lift_height_m),
+            GraspState.PLACE: self._place_pose,
+            GraspState.RETREAT: self._above(self._place_pose, self.config.approach_height_m),
+        }
+        self._move = None
+        if state in targets:
+            self._start_move(targets[state], now)
+        if state is GraspState.GRIP:
+            self.pressure.ramp(self.config.target_force_n)
+        elif state in (GraspState.RELEASE, GraspState.FAILED):
+            self.pressure.vent()
+
+    def _start_move(self, target: Pose, now: float) -> None:
+        try:
+            q = self.cell.inverse_kinematics(target, self._setpoint.q)
+        except ValueError as err:
+            self._fail(now, f"no path in {self.state.value}: {err}")
+            return
+        self._move = JointMove(self._setpoint, q, self.config.motion, self.cell.control_dt_s)
+        self.moves.append(self._move)
+
+    def _fail(self, now: float, reason: str) -> None:
+        self.failure_reason = reason
+        self._enter(GraspState.FAILED, now, reason)
+
+    # ----- the tick ------------------------------------------------------------------------
+    def tick(self, obs: Observation, estimate: ForceEstimate) -> Command:
+        """Decide this tick's command from the observation and the force estimate."""
+        now = obs.stamp_s
+        arm = self._advance_motion(now)
+        if self.state not in TERMINAL:
+            self._guard(obs, estimate, now)
+            if self.state not in TERMINAL and now - self._entered_s > self.config.timeouts.of(self.state):
+                self._fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s")
+        pressure = self.pressure.update(estimate, self.cell.control_dt_s)
+        return Command(arm=arm, pressure_pa=pressure)
+
+    def _advance_motion(self, now: float) -> ArmSetpoint | None:
+        if self._move is None:
+            return ArmSetpoint(self._setpoint.q.copy(), np.zeros_like(self._setpoint.q))
+        try:
+            self._setpoint = self._move.update()
+        except MotionError as err:
+            self._fail(now, f"motion failed in {self.state.value}: {err}")
+            return ArmSetpoint(self._setpoint.q.copy(), np.zeros_like(self._setpoint.q))
+        return ArmSetpoint(self._setpoint.q.copy(), self._setpoint.qd.copy())
+
+    def _move_done(self) -> bool:
+        return self._move is not None and self._move.finished
+
+    def _guard(self, obs: Observation, est: ForceEstimate, now: float) -> None:
+        s, c = self.state, self.config
+        if s is GraspState.APPROACH:
+            if self.grip_width_m > self.cell.gripper.opening_m:
+                self._fail(now, f"object {self.grip_width_m * 100:.1f} cm wide does not fit the "
+                           f"{self.cell.gripper.opening_m * 100:.1f} cm opening")
+            elif self._move_done():
+                self._enter(GraspState.DESCEND, now, "above the object")
+        elif s is GraspState.DESCEND and self._move_done():
+            self._enter(GraspState.GRIP, now, "at grasp height")
+        elif s is GraspState.GRIP:
+            if est.contact:
+                self._enter(GraspState.HOLD, now, f"contact at {est.value_n:.2f} N")
+            elif self.pressure.command_pa >= self.cell.gripper.pressure_max_pa:
+                self._fail(now, "no contact at full pressure")
+        elif s is GraspState.HOLD:
+            self._guard_hold(est, now)
+        elif s in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE):
+            self._guard_carry(est, now)
+        elif s is GraspState.RELEASE:
+            vented = obs.pressure_measured_pa < 0.05 * self.cell.gripper.pressure_max_pa
+            if est.value_n < c.release_force_n and not est.contact and vented and now - self._entered_s > 0.3:
+                self._enter(GraspState.RETREAT, now, "released")
+        elif s is GraspState.RETREAT and self._move_done():
+            self._enter(GraspState.DONE, now, "retreated")
+
+    def _guard_hold(self, est: ForceEstimate, now: float) -> None:
+        c = self.config
+        target = self.pressure.target_n
+        if abs(est.value_n - target) <= c.force_tolerance * target:
+            self._settled_since = self._settled_since if self._settled_since is not None else now
+            if now - self._settled_since >= c.settle_s:
+                self.pressure.hold()
+                self._enter(GraspState.LIFT, now, f"grip settled at {est.value_n:.2f} N")
+        else:
+            self._settled_since = None
+
+    def _guard_carry(self, est: ForceEstimate, now: float) -> None:
+        if not est.contact:
+            self._no_contact_since = self._no_contact_since if self._no_contact_since is not None else now
+            if now - self._no_contact_since >= self.config.contact_lost_s:
+                self._fail(now, f"object lost during {self.state.value}: no contact for "
+                           f"{self.config.contact_lost_s:.2f} s")
+            return
+        self._no_contact_since = None
+        if self.state is GraspState.PLACE and est.value_n > self.config.touchdown_factor * self.pressure.target_n:
+            # The object met the table before the move ended (it slipped in the fingers): let go now.
+            self._enter(GraspState.RELEASE, now, f"touchdown: grip force rose to {est.value_n:.2f} N")
+            return
+        if self._move_done():
+            nxt = {GraspState.LIFT: GraspState.TRANSPORT, GraspState.TRANSPORT: GraspState.PLACE,
+                   GraspState.PLACE: GraspState.RELEASE}[self.state]
+            self._enter(nxt, now, f"{self.state.value} done")

@@ -1,0 +1,69 @@
+"""Jerk-limited arm motion with Ruckig: one Ruckig/InputParameter/OutputParameter set per move."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from ruckig import InputParameter, OutputParameter, Result, Ruckig
+
+
+@dataclass(frozen=True)
+class MotionLimits:
+    """Joint-space limits for every arm move."""
+
+    velocity_rad_s: float = 1.2  # per joint (rad/s)
+    acceleration_rad_s2: float = 3.0  # per joint (rad/s^2)
+    jerk_rad_s3: float = 15.0  # per joint (rad/s^3)
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """One tick of a move: position, velocity, acceleration (rad, rad/s, rad/s^2)."""
+
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+
+class MotionError(RuntimeError):
+    """Ruckig refused or failed a move."""
+
+
+class JointMove:
+    """A single online jerk-limited move to a joint target, updated once per control tick."""
+
+    def __init__(self, start: Setpoint, target_q: np.ndarray, limits: MotionLimits, dt_s: float) -> None:
+        dof = len(target_q)
+        self._otg = Ruckig(dof, dt_s)
+        self._inp = InputParameter(dof)
+        self._out = OutputParameter(dof)
+        self._inp.current_position = list(start.q)
+        self._inp.current_velocity = list(start.qd)
+        self._inp.current_acceleration = list(start.qdd)
+        self._inp.target_position = list(target_q)
+        self._inp.target_velocity = [0.0] * dof
+        self._inp.target_acceleration = [0.0] * dof
+        self._inp.max_velocity = [limits.velocity_rad_s] * dof
+        self._inp.max_acceleration = [limits.acceleration_rad_s2] * dof
+        self._inp.max_jerk = [limits.jerk_rad_s3] * dof
+        self.target_q = np.array(target_q, dtype=float)
+        self.finished = False
+        self.duration_s: float | None = None
+
+    def update(self) -> Setpoint:
+        """The next setpoint; raises MotionError if Ruckig reports anything but Working/Finished."""
+        if self.finished:
+            zero = np.zeros_like(self.target_q)
+            return Setpoint(self.target_q.copy(), zero, zero.copy())
+        result = self._otg.update(self._inp, self._out)
+        if result not in (Result.Working, Result.Finished):
+            raise MotionError(f"Ruckig failed: {result}")
+        if self.duration_s is None:
+            self.duration_s = float(self._out.trajectory.duration)
+        setpoint = Setpoint(
+            np.array(self._out.new_position), np.array(self._out.new_velocity), np.array(self._out.new_acceleration)
+        )
+        self._out.pass_to_input(self._inp)
+        self.finished = result == Result.Finished
+        return setpoint

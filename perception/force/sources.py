@@ -1,0 +1,65 @@
+"""Force sources: anything that turns observations into a grip-force estimate.
+
+Every source gives a `ForceEstimate` each control tick: a value, a variance, a contact
+flag and the time of the measurement it rests on, so a consumer can tell a fresh
+camera-rate estimate from a held one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from sim_cell.interface import Observation
+
+
+@dataclass(frozen=True)
+class ForceEstimate:
+    """A grip-force estimate (N) with its variance (N^2)."""
+
+    value_n: float
+    variance_n2: float
+    contact: bool
+    stamp_s: float  # sim time of the measurement behind it (s)
+
+    @property
+    def sigma_n(self) -> float:
+        return float(np.sqrt(self.variance_n2))
+
+
+class ForceSource(Protocol):
+    """Gives a force estimate for each observation."""
+
+    name: str
+
+    def update(self, obs: Observation) -> ForceEstimate: ...
+
+
+@dataclass(frozen=True)
+class ContactHysteresis:
+    """Contact is declared above `on_n` and cleared below `off_n`."""
+
+    on_n: float = 0.10  # (N)
+    off_n: float = 0.04  # (N)
+
+    def next(self, previous: bool, force_n: float) -> bool:
+        return force_n > (self.off_n if previous else self.on_n)
+
+
+class OracleForceSource:
+    """The object's load cell: the true grip force plus the load cell's own noise."""
+
+    name = "oracle"
+
+    def __init__(self, noise_n: float = 0.01, seed: int = 0, contact: ContactHysteresis | None = None) -> None:
+        self.noise_n = noise_n  # load-cell noise standard deviation (N)
+        self._rng = np.random.default_rng(seed + 7919)
+        self._contact_rule = contact or ContactHysteresis()
+        self._contact = False
+
+    def update(self, obs: Observation) -> ForceEstimate:
+        value = obs.load_cell_force_n + float(self._rng.normal(0.0, self.noise_n))
+        self._contact = self._contact_rule.next(self._contact, value)
+        return ForceEstimate(value, self.noise_n**2, self._contact, obs.stamp_s)

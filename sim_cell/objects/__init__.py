@@ -1,0 +1,27 @@
+"""The object registry and the lookup of a name or a URDF path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pybullet_data
+
+from sim_cell.objects.catalog import OBJECTS, TEST_ENDS, TEST_LENGTHS_MM, ObjectDef, urdf_builder
+
+__all__ = ["OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "resolve_object"]
+
+
+def resolve_object(name_or_path: str) -> ObjectDef:
+    """A registered object by name, or any URDF by path (absolute, relative, or in pybullet_data).
+
+    Raises KeyError with a one-line message for anything else.
+    """
+    if name_or_path in OBJECTS:
+        return OBJECTS[name_or_path]
+    if name_or_path.endswith(".urdf"):
+        for candidate in (Path(name_or_path), Path(pybullet_data.getDataPath()) / name_or_path):
+            if candidate.is_file():
+                return ObjectDef(name_or_path, "urdf", urdf_builder(candidate.resolve()), friction=None)
+        raise KeyError(f"object URDF not found: {name_or_path} (looked here and in pybullet_data)")
+    known = ", ".join(sorted(OBJECTS))
+    raise KeyError(f"unknown object {name_or_path!r}: give a URDF path or one of {known}")

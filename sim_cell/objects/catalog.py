@@ -1,0 +1,131 @@
+"""Object definitions: the seed's reconfigurable test object, its unseen objects, any URDF.
+
+Each object is built by a function that takes the PyBullet client and returns a body id.
+The test object follows seed 000, Fig. 2B: a load-cell core with Flat or Round end
+modules and a length module of 1, 10, 15, 20, 30 or 40 mm along the squeeze axis.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+TEST_LENGTHS_MM = (1, 10, 15, 20, 30, 40)
+TEST_ENDS = ("flat", "round")
+_CORE_WIDTH_M = 0.03  # load-cell core along the squeeze axis (m)
+_DEPTH_M = 0.03  # across the squeeze axis (m)
+_HEIGHT_M = 0.04  # (m)
+
+Builder = Callable[[Any], int]
+
+
+@dataclass(frozen=True)
+class ObjectDef:
+    """A placeable object: how to build it and what the fixture knows of it."""
+
+    name: str
+    category: str  # "test", "unseen" or "urdf"
+    build: Builder  # pybullet client -> body id, at the origin, resting frame
+    force_limit_n: float = 5.0  # grip force it tolerates (N)
+    break_force_n: float | None = None  # None: never breaks
+    friction: float | None = 1.0  # lateral friction to set; None keeps the file's own
+    squeeze_along_x: bool = False  # grip along the body's x axis (the test object's load-cell axis);
+    # otherwise along the narrower horizontal side of its bounding box
+
+
+@dataclass(frozen=True)
+class Shape:
+    """One primitive of a compound body, in the body frame."""
+
+    geom: str  # "box", "cylinder" (axis z) or "sphere"
+    size: tuple[float, ...]  # box: half extents; cylinder: (radius, length); sphere: (radius,)
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw: float = 0.0  # rotation about z (rad)
+
+
+def _compound(pb: Any, shapes: list[Shape], mass: float, rgba: list[float]) -> int:
+    """One rigid body made of primitive shapes."""
+    kinds = {"box": pb.GEOM_BOX, "cylinder": pb.GEOM_CYLINDER, "sphere": pb.GEOM_SPHERE}
+    types = [kinds[s.geom] for s in shapes]
+    radii = [s.size[0] if s.geom != "box" else 0.0 for s in shapes]
+    halves = [s.size if s.geom == "box" else (0.0, 0.0, 0.0) for s in shapes]
+    lengths = [s.size[1] if s.geom == "cylinder" else 0.0 for s in shapes]
+    poses = [s.pos for s in shapes]
+    orns = [pb.getQuaternionFromEuler((0, 0, s.yaw)) for s in shapes]
+    col = pb.createCollisionShapeArray(
+        shapeTypes=types, radii=radii, halfExtents=halves, lengths=lengths,
+        collisionFramePositions=poses, collisionFrameOrientations=orns,
+    )
+    vis = pb.createVisualShapeArray(
+        shapeTypes=types, radii=radii, halfExtents=halves, lengths=lengths,
+        rgbaColors=[rgba] * len(shapes), visualFramePositions=poses, visualFrameOrientations=orns,
+    )
+    return pb.createMultiBody(baseMass=mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis)
+
+
+def _test_object(end: str, length_mm: int) -> Builder:
+    width = _CORE_WIDTH_M + length_mm / 1000.0
+
+    def build(pb: Any) -> int:
+        h = _HEIGHT_M / 2
+        if end == "flat":
+            shapes = [Shape("box", (width / 2, _DEPTH_M / 2, h))]
+        else:
+            r = _DEPTH_M / 2
+            off = max(width / 2 - r, 0.0)
+            shapes = [
+                Shape("box", (max(off, 0.001), r, h)),
+                Shape("cylinder", (r, _HEIGHT_M), (off, 0.0, 0.0)),
+                Shape("cylinder", (r, _HEIGHT_M), (-off, 0.0, 0.0)),
+            ]
+        return _compound(pb, shapes, 0.06, [0.95, 0.55, 0.15, 1])
+
+    return build
+
+
+def _cylinder(pb: Any) -> int:
+    return _compound(pb, [Shape("cylinder", (0.025, 0.07))], 0.07, [0.2, 0.7, 0.9, 1])
+
+
+def _sphere(pb: Any) -> int:
+    return _compound(pb, [Shape("sphere", (0.028,))], 0.06, [0.9, 0.3, 0.6, 1])
+
+
+def _cup(pb: Any) -> int:
+    """A thin-walled cup: 16 wall staves on a ring and a base disc."""
+    radius, height, wall, staves = 0.03, 0.07, 0.004, 16
+    half_w = radius * np.tan(np.pi / staves) + 0.0005
+    shapes = [Shape("cylinder", (radius, 0.006), (0.0, 0.0, -height / 2 + 0.003))]
+    for i in range(staves):
+        a = 2 * np.pi * i / staves
+        pos = ((radius - wall / 2) * np.cos(a), (radius - wall / 2) * np.sin(a), 0.0)
+        shapes.append(Shape("box", (wall / 2, half_w, height / 2), pos, a))
+    return _compound(pb, shapes, 0.05, [0.95, 0.95, 0.8, 1])
+
+
+def urdf_builder(path: Path, scale: float = 1.0) -> Builder:
+    """A builder that loads any URDF (pybullet_data's mug, random_urdfs/NNN, ...)."""
+
+    def build(pb: Any) -> int:
+        return pb.loadURDF(str(path), globalScaling=scale)
+
+    return build
+
+
+def _catalog() -> dict[str, ObjectDef]:
+    objects = {}
+    for end in TEST_ENDS:
+        for length in TEST_LENGTHS_MM:
+            name = f"test-{end}-{length}"
+            objects[name] = ObjectDef(name, "test", _test_object(end, length), squeeze_along_x=True)
+    objects["cylinder"] = ObjectDef("cylinder", "unseen", _cylinder)
+    objects["sphere"] = ObjectDef("sphere", "unseen", _sphere)
+    objects["cup"] = ObjectDef("cup", "unseen", _cup)
+    return objects
+
+
+OBJECTS: dict[str, ObjectDef] = _catalog()

@@ -1,0 +1,363 @@
+"""The simulated cell: PyBullet world, arm, gripper, cameras, load cell and one object."""
+
+from __future__ import annotations
+
+import shutil
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet as pb
+
+from sim_cell import cameras
+from sim_cell.arm import ARM_DOF, ArmKinematics, joint_indices, link_indices, temp_dir, write_robot_urdf
+from sim_cell.cameras import CameraConfig
+from sim_cell.grippers import make_gripper
+from sim_cell.interface import CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, VisualShape
+from sim_cell.load_cell import squeeze_force
+from sim_cell.objects import resolve_object
+from sim_cell.regulator import PressureRegulator, RegulatorConfig
+
+BACKGROUNDS = {"white": (0.93, 0.93, 0.93, 1.0), "green": (0.15, 0.6, 0.25, 1.0), "black": (0.04, 0.04, 0.04, 1.0)}
+HOME_TCP = Pose((0.45, 0.0, 0.35), (1.0, 0.0, 0.0, 0.0))  # gripper pointing down
+WRIST_EYE_PALM = np.array([0.0, -0.12, -0.05])  # wrist camera in the palm frame (m)
+WRIST_TARGET_PALM = np.array([0.0, 0.0, 0.075])  # what it looks at: the fingers' middle (m)
+
+
+@dataclass(frozen=True)
+class CellConfig:
+    """Everything that defines one simulated cell."""
+
+    gripper: str = "origami3"  # registry name of the gripper
+    object: str = "test-flat-20"  # registry name or URDF path
+    object_xy_m: tuple[float, float] = (0.55, 0.0)  # where the fixture places the object (m)
+    object_yaw_rad: float = 0.0  # its yaw about world z (rad)
+    object_jitter_m: float = 0.005  # seeded random offset of the placement (m)
+    object_scale: float = 1.0  # global scale for URDF objects
+    background: str = "white"  # table colour seen behind the fingers: white, green, black
+    seed: int = 0  # seeds placement and sensor noise
+    physics_hz: float = 240.0  # physics steps per second of sim time
+    control_hz: float = 60.0  # control ticks per second of sim time
+    wrist: CameraConfig = field(default_factory=CameraConfig)
+    overhead: CameraConfig = field(default_factory=lambda: CameraConfig(rate_hz=5.0, fov_deg=45.0, depth=True))
+    regulator: RegulatorConfig = field(default_factory=RegulatorConfig)
+    gui: bool = False  # open PyBullet's GUI instead of DIRECT
+
+
+class SimCell:
+    """A PyBullet cell behind the `Cell` protocol. Use as a context manager."""
+
+    def __init__(self, config: CellConfig) -> None:
+        if config.background not in BACKGROUNDS:
+            raise KeyError(f"unknown background {config.background!r} (known: {', '.join(BACKGROUNDS)})")
+        self.config = config
+        self._gripper = make_gripper(config.gripper)
+        self._object_def = resolve_object(config.object)
+        self.substeps = max(1, round(config.physics_hz / config.control_hz))
+        self.control_dt_s = self.substeps / config.physics_hz
+        self.arm_dof = ARM_DOF
+        self._tmp = temp_dir()
+        self._client = pb.connect(pb.GUI if config.gui else pb.DIRECT)
+        self._urdf = write_robot_urdf(self._gripper, self._tmp)
+        flags = pb.URDF_USE_INERTIA_FROM_FILE
+        self.kinematics = ArmKinematics(pb, self._urdf, self._gripper.tcp_link, flags)
+        self._build(flags)
+
+    # ----- construction -------------------------------------------------------------------
+    def _build(self, flags: int) -> None:
+        c = self._client
+        pb.resetSimulation(physicsClientId=c)
+        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        pb.setTimeStep(1.0 / self.config.physics_hz, physicsClientId=c)
+        pb.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=c)
+        self._rng = np.random.default_rng(self.config.seed)
+        self._table = self._make_table()
+        self._robot = pb.loadURDF(str(self._urdf), useFixedBase=True, flags=flags, physicsClientId=c)
+        self._links = link_indices(pb, self._robot, c)
+        joints = joint_indices(pb, self._robot, c)
+        self._arm_joints = list(range(ARM_DOF))
+        self._finger_joints = [[joints[n] for n in finger] for finger in self._gripper.finger_joint_names()]
+        self._finger_flat = [j for finger in self._finger_joints for j in finger]
+        self._finger_links = [set(finger) for finger in self._finger_joints]
+        self._tcp = self._links[self._gripper.tcp_link]
+        self._palm = self._links[self._gripper.palm_link]
+        self._arm_rgba = {v[1]: v[7] for v in pb.getVisualShapeData(self._robot, physicsClientId=c) if v[1] < ARM_DOF}
+        self._setup_fingers()
+        self.regulator = PressureRegulator(self.config.regulator, self._gripper.spec.pressure_max_pa, self._rng)
+        self._object, self.object = self._place_object()
+        self._reset_state()
+
+    def _make_table(self) -> int:
+        c = self._client
+        half = (0.8, 0.7, 0.02)
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = pb.createVisualShape(
+            pb.GEOM_BOX, halfExtents=half, rgbaColor=BACKGROUNDS[self.config.background], physicsClientId=c
+        )
+        body = pb.createMultiBody(0, col, vis, basePosition=(0.45, 0.0, -half[2]), physicsClientId=c)
+        pb.changeDynamics(body, -1, lateralFriction=0.6, physicsClientId=c)
+        return body
+
+    def _setup_fingers(self) -> None:
+        c, g = self._client, self._gripper
+        # Free the finger joints from PyBullet's default velocity motors: they are torque driven.
+        pb.setJointMotorControlArray(
+            self._robot, self._finger_flat, pb.VELOCITY_CONTROL, forces=[0.0] * len(self._finger_flat),
+            physicsClientId=c,
+        )
+        for j in self._finger_flat:
+            pb.changeDynamics(self._robot, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
+        for j in self._finger_flat:
+            pb.changeDynamics(self._robot, j, lateralFriction=g.pad_friction, frictionAnchor=True, physicsClientId=c)
+            if g.pad_stiffness_n_per_m > 0:
+                pb.changeDynamics(
+                    self._robot, j, contactStiffness=g.pad_stiffness_n_per_m, contactDamping=g.pad_damping,
+                    physicsClientId=c,
+                )
+
+    def _place_object(self) -> tuple[int, ObjectSpec]:
+        c, cfg, odef = self._client, self.config, self._object_def
+        body = odef.build(_Client(c))
+        pb.resetBasePositionAndOrientation(body, (0, 0, 1.0), (0, 0, 0, 1), physicsClientId=c)
+        lo, hi = (np.array(v) for v in pb.getAABB(body, -1, physicsClientId=c))
+        for j in range(pb.getNumJoints(body, physicsClientId=c)):
+            a, b = (np.array(v) for v in pb.getAABB(body, j, physicsClientId=c))
+            lo, hi = np.minimum(lo, a), np.maximum(hi, b)
+        centre_offset = (lo + hi) / 2 - np.array([0, 0, 1.0])
+        half = (hi - lo) / 2
+        xy = np.array(cfg.object_xy_m) + self._rng.uniform(-1, 1, 2) * cfg.object_jitter_m
+        yaw = cfg.object_yaw_rad
+        rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+        base_xy = xy - rot @ centre_offset[:2]
+        base_z = half[2] - centre_offset[2] + 0.001
+        orn = pb.getQuaternionFromEuler((0, 0, yaw))
+        pb.resetBasePositionAndOrientation(body, (*base_xy, base_z), orn, physicsClientId=c)
+        if odef.friction is not None:
+            for link in range(-1, pb.getNumJoints(body, physicsClientId=c)):
+                pb.changeDynamics(body, link, lateralFriction=odef.friction, frictionAnchor=True, physicsClientId=c)
+        spec = ObjectSpec(
+            name=odef.name,
+            half_extents_m=tuple(float(v) for v in half),
+            start_pose=Pose((float(xy[0]), float(xy[1]), float(half[2] + 0.001)), tuple(orn)),
+            grip_yaw_rad=float(yaw if odef.squeeze_along_x or half[0] <= half[1] else yaw + np.pi / 2),
+            force_limit_n=odef.force_limit_n,
+            break_force_n=odef.break_force_n,
+        )
+        return body, spec
+
+    def _reset_state(self) -> None:
+        q, err = self.kinematics.solve(HOME_TCP, np.array([0.0, 0.5, 0.0, -1.4, 0.0, 1.2, 0.0]))
+        for j, v in zip(self._arm_joints, q):
+            pb.resetJointState(self._robot, j, v, physicsClientId=self._client)
+        rest = self._gripper.rest_angles(0.0)
+        for finger, angles in zip(self._finger_joints, rest):
+            for j, v in zip(finger, angles):
+                pb.resetJointState(self._robot, j, v, physicsClientId=self._client)
+        self._arm_target = (q.copy(), np.zeros(ARM_DOF))
+        self._sim_time = 0.0
+        self._force_n = 0.0
+        self.broken = False
+        self.peak_finger_speed = 0.0
+        self._apply_arm()
+        for _ in range(int(0.25 * self.config.physics_hz)):  # let the object settle
+            self._physics_step()
+        self._sim_time = 0.0
+
+    # ----- the Cell protocol ---------------------------------------------------------------
+    @property
+    def gripper(self) -> GripperSpec:
+        return self._gripper.spec
+
+    @property
+    def gripper_model(self):  # noqa: ANN201 - the simulated gripper, for sim-side tests only
+        return self._gripper
+
+    def reset(self) -> Observation:
+        """Rebuild the world from the config (same seed: same world) and observe it."""
+        self._build(pb.URDF_USE_INERTIA_FROM_FILE)
+        return self.observe(wrist=True, overhead=True, frames=True)
+
+    def act(self, command: Command) -> None:
+        """Apply a command: the arm setpoint (if any) and the pressure setpoint."""
+        if command.arm is not None:
+            self._arm_target = (np.asarray(command.arm.q, float), np.asarray(command.arm.qd, float))
+            self._apply_arm()
+        self.regulator.command(command.pressure_pa)
+
+    def step(self) -> None:
+        """Advance physics by one control period."""
+        force = 0.0
+        for _ in range(self.substeps):
+            force += self._physics_step()
+        self._force_n = force / self.substeps
+
+    def observe(self, wrist: bool, overhead: bool, frames: bool = False) -> Observation:
+        """The cell's state now, with camera frames where asked for."""
+        c = self._client
+        arm = pb.getJointStates(self._robot, self._arm_joints, physicsClientId=c)
+        fq, fqd = self._finger_state()
+        tcp = pb.getLinkState(self._robot, self._tcp, computeForwardKinematics=True, physicsClientId=c)
+        obj_pos, obj_orn = pb.getBasePositionAndOrientation(self._object, physicsClientId=c)
+        return Observation(
+            stamp_s=self._sim_time,
+            arm_q=np.array([s[0] for s in arm]),
+            arm_qd=np.array([s[1] for s in arm]),
+            tcp_pose=Pose(tuple(tcp[4]), tuple(tcp[5])),
+            finger_q=fq,
+            finger_qd=fqd,
+            pressure_measured_pa=self.regulator.measure(),
+            wrist=self._render_wrist() if wrist else None,
+            overhead=self._render_overhead() if overhead else None,
+            frames=self._frames() if frames else None,
+            load_cell_force_n=self._force_n,
+            object_pose=Pose(tuple(obj_pos), tuple(obj_orn)),
+        )
+
+    def inverse_kinematics(self, tcp_pose: Pose, seed_q: np.ndarray) -> np.ndarray:
+        """Arm joint angles (rad) that reach tcp_pose; ValueError if out of reach (> 5 mm)."""
+        q, err = self.kinematics.solve(tcp_pose, seed_q)
+        if err > 0.005:
+            raise ValueError(f"pose {tcp_pose.position} out of reach (IK error {err * 1000:.1f} mm)")
+        return q
+
+    def arm_limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Arm joint lower and upper positions (rad) and velocity limits (rad/s)."""
+        info = [pb.getJointInfo(self._robot, j, physicsClientId=self._client) for j in self._arm_joints]
+        return np.array([i[8] for i in info]), np.array([i[9] for i in info]), np.array([min(i[11], 1.7) for i in info])
+
+    def close(self) -> None:
+        if self._client is not None:
+            self.kinematics.close()
+            pb.disconnect(physicsClientId=self._client)
+            self._client = None
+            shutil.rmtree(self._tmp, ignore_errors=True)
+
+    def __enter__(self) -> SimCell:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def visual_shapes(self) -> list[VisualShape]:
+        """Every visual of the robot, the object and the table, hung on its named frame."""
+        c = self._client
+        kinds = {pb.GEOM_MESH: "mesh", pb.GEOM_BOX: "box", pb.GEOM_SPHERE: "sphere", pb.GEOM_CYLINDER: "cylinder"}
+        shapes = []
+        for body, names in ((self._robot, self._frame_names), (self._object, {-1: "object"}), (self._table, {-1: "table"})):
+            for v in pb.getVisualShapeData(body, physicsClientId=c):
+                link, geom, dims, mesh = v[1], v[2], v[3], v[4]
+                if geom not in kinds or link not in names:
+                    continue
+                rgba = tuple(self._arm_rgba.get(link, v[7])) if body == self._robot else tuple(v[7])
+                mesh_path = mesh.decode() if geom == pb.GEOM_MESH else None
+                shapes.append(VisualShape(names[link], kinds[geom], tuple(dims), mesh_path, rgba, Pose(tuple(v[5]), tuple(v[6]))))
+        return shapes
+
+    @property
+    def _frame_names(self) -> dict[int, str]:
+        names = {-1: "arm/link0"}
+        names.update({j: f"arm/link{j + 1}" for j in self._arm_joints})
+        names[self._palm] = "gripper/palm"
+        for f, finger in enumerate(self._finger_joints):
+            names.update({j: f"gripper/finger{f}/joint{n}" for n, j in enumerate(finger)})
+        return names
+
+    def _frames(self) -> dict[str, Pose]:
+        c = self._client
+        frames = {}
+        for link, name in self._frame_names.items():
+            if link == -1:
+                pos, orn = pb.getBasePositionAndOrientation(self._robot, physicsClientId=c)
+            else:
+                pos, orn = pb.getLinkState(self._robot, link, computeForwardKinematics=True, physicsClientId=c)[4:6]
+            frames[name] = Pose(tuple(pos), tuple(orn))
+        pos, orn = pb.getBasePositionAndOrientation(self._object, physicsClientId=c)
+        frames["object"] = Pose(tuple(pos), tuple(orn))
+        pos, orn = pb.getBasePositionAndOrientation(self._table, physicsClientId=c)
+        frames["table"] = Pose(tuple(pos), tuple(orn))
+        return frames
+
+    # ----- physics -------------------------------------------------------------------------
+    @property
+    def sim_time_s(self) -> float:
+        return self._sim_time
+
+    @property
+    def pressure_pa(self) -> float:
+        """Delivered (true) pressure (Pa): ground truth for tests and labels."""
+        return self.regulator.pressure_pa
+
+    def _apply_arm(self) -> None:
+        q, qd = self._arm_target
+        pb.setJointMotorControlArray(
+            self._robot, self._arm_joints, pb.POSITION_CONTROL, targetPositions=q.tolist(),
+            targetVelocities=qd.tolist(), forces=[320.0] * ARM_DOF, positionGains=[0.4] * ARM_DOF,
+            velocityGains=[1.0] * ARM_DOF, physicsClientId=self._client,
+        )
+
+    def _finger_state(self) -> tuple[np.ndarray, np.ndarray]:
+        states = pb.getJointStates(self._robot, self._finger_flat, physicsClientId=self._client)
+        shape = (len(self._finger_joints), len(self._finger_joints[0]))
+        return np.array([s[0] for s in states]).reshape(shape), np.array([s[1] for s in states]).reshape(shape)
+
+    def _physics_step(self) -> float:
+        """One physics step with the PRBM finger torques; returns the load-cell force (N)."""
+        c, h = self._client, 1.0 / self.config.physics_hz
+        pressure = self.regulator.step(h)
+        q, qd = self._finger_state()
+        self.peak_finger_speed = max(self.peak_finger_speed, float(np.abs(qd).max()))
+        tau = self._gripper.joint_torques(pressure, q, qd).ravel()
+        pb.setJointMotorControlArray(
+            self._robot, self._finger_flat, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
+        )
+        pb.stepSimulation(physicsClientId=c)
+        self._sim_time += h
+        force = self._load_cell()
+        if self.object.break_force_n is not None and force > self.object.break_force_n and not self.broken:
+            self.broken = True
+            pb.changeVisualShape(self._object, -1, rgbaColor=(0.35, 0.05, 0.05, 1), physicsClientId=c)
+        return force
+
+    def _load_cell(self) -> float:
+        c = self._client
+        contacts = pb.getContactPoints(bodyA=self._object, bodyB=self._robot, physicsClientId=c)
+        if not contacts:
+            return 0.0
+        palm_orn = pb.getLinkState(self._robot, self._palm, physicsClientId=c)[5]
+        axis = np.array(pb.getMatrixFromQuaternion(palm_orn, physicsClientId=c)).reshape(3, 3)[:, 0]
+        return squeeze_force(contacts, self._finger_links, axis)
+
+    # ----- cameras -------------------------------------------------------------------------
+    def _render_wrist(self) -> CameraFrame:
+        c = self._client
+        pos, orn = pb.getLinkState(self._robot, self._palm, computeForwardKinematics=True, physicsClientId=c)[4:6]
+        rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
+        eye = np.array(pos) + rot @ WRIST_EYE_PALM
+        target = np.array(pos) + rot @ WRIST_TARGET_PALM
+        self._show_arm(False)
+        frame = cameras.render(pb, c, self.config.wrist, eye, target, -rot[:, 2], self._sim_time)
+        self._show_arm(True)
+        return frame
+
+    def _render_overhead(self) -> CameraFrame:
+        eye = np.array([0.55, 0.0, 0.9])
+        target = np.array([0.55, 0.0, 0.0])
+        return cameras.render(pb, self._client, self.config.overhead, eye, target, np.array([-1.0, 0, 0]), self._sim_time)
+
+    def _show_arm(self, visible: bool) -> None:
+        """TinyRenderer draws every triangle; the arm's meshes are hidden (alpha 0) from the wrist camera."""
+        for link, rgba in self._arm_rgba.items():
+            colour = rgba if visible else (*rgba[:3], 0.0)
+            pb.changeVisualShape(self._robot, link, rgbaColor=colour, physicsClientId=self._client)
+
+
+class _Client:
+    """pybullet's module functions bound to one physics client, for object builders."""
+
+    def __init__(self, client: int) -> None:
+        self._client = client
+
+    def __getattr__(self, name: str):  # noqa: ANN204
+        attr = getattr(pb, name)
+        if callable(attr):
+            return lambda *a, **k: attr(*a, physicsClientId=self._client, **k)
+        return attr
