@@ -6,7 +6,7 @@ import shutil
 from dataclasses import dataclass, field
 
 import numpy as np
-import pybullet as pb
+from sim_cell._pybullet import pb
 
 from sim_cell import cameras
 from sim_cell.arm import ARM_DOF, ArmKinematics, joint_indices, link_indices, temp_dir, write_robot_urdf

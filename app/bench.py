@@ -1,0 +1,31 @@
+"""Benchmarks that print the figures the README quotes."""
+
+from __future__ import annotations
+
+import os
+import platform
+from pathlib import Path
+
+from app.loop import run_scenario
+from app.scenario import Scenario
+
+
+def machine() -> str:
+    """A short description of the machine a figure came from."""
+    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def bench_loop(scenario: Scenario, text: str, record_path: Path) -> dict:
+    """Run the scenario with both cameras and recording on; real-time factor and section shares."""
+    result = run_scenario(scenario, text, record_path)
+    loop_wall = sum(result.sections.values())
+    return {
+        "real_time_factor": result.real_time_factor,
+        "sim_time_s": result.sim_time_s,
+        "loop_wall_s": loop_wall,
+        "wall_time_s": result.wall_time_s,
+        "sections": {k: v / loop_wall for k, v in result.sections.items()},
+        "section_seconds": result.sections,
+        "outcome": result.outcome,
+        "machine": machine(),
+    }

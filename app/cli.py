@@ -1,0 +1,170 @@
+"""The `gripcell` command line."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("RERUN_ANALYTICS", "false")
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class BadInput(Exception):
+    """Input the command cannot use: printed as one line, exit 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        print(f"gripcell: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_BAD_INPUT)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="gripcell", description="Closed-loop grasping in a PyBullet cell, recorded to Rerun.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    run = sub.add_parser("run", help="run a scenario")
+    run.add_argument("scenario", nargs="?", help="YAML or TOML scenario file (default: pick-and-place)")
+    run.add_argument("--gripper", help="origami3 or origami2")
+    run.add_argument("--object", help="object name or URDF path")
+    run.add_argument("--background", help="white, green or black")
+    run.add_argument("--force-source", help="force source (oracle)")
+    run.add_argument("--seed", type=int)
+    run.add_argument("--gui", action="store_true", help="open PyBullet's GUI")
+    run.add_argument("--record", type=Path, help="recording path (default recordings/<scenario>-<timestamp>.rrd)")
+    run.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    ins = sub.add_parser("inspect", help="summarise a recording")
+    ins.add_argument("file", type=Path)
+    ins.add_argument("--json", action="store_true")
+    view = sub.add_parser("view", help="open a recording in the Rerun viewer")
+    view.add_argument("file", type=Path)
+    view.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
+    view.add_argument("--port", type=int, default=9090, help="web viewer port")
+    bench = sub.add_parser("bench", help="benchmarks")
+    bench.add_argument("what", choices=["loop"])
+    bench.add_argument("--json", action="store_true")
+    bench.add_argument("--force-source", default=None)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        handler = {"run": _run, "inspect": _inspect, "view": _view, "bench": _bench}[args.command]
+        return handler(args)
+    except BadInput as err:
+        print(f"gripcell: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+def _scenario(args: argparse.Namespace):  # noqa: ANN202
+    from app.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario
+
+    path = Path(args.scenario) if getattr(args, "scenario", None) else DEFAULT_SCENARIO
+    try:
+        scenario = load_scenario(path)
+    except ScenarioError as err:
+        raise BadInput(str(err)) from None
+    overrides = {k: getattr(args, k, None) for k in ("gripper", "object", "background", "seed", "gui")}
+    cell = dataclasses.replace(scenario.cell, **{k: v for k, v in overrides.items() if v not in (None, False)})
+    scenario = dataclasses.replace(scenario, cell=cell)
+    if getattr(args, "force_source", None):
+        scenario = dataclasses.replace(scenario, force_source=args.force_source)
+    _check_names(scenario)
+    return scenario, path.read_text()
+
+
+def _check_names(scenario) -> None:  # noqa: ANN001
+    """Registry names are checked before anything is built, for a one-line error."""
+    from perception.force import FORCE_SOURCES
+    from sim_cell.grippers import GRIPPERS
+    from sim_cell.objects import resolve_object
+    from sim_cell.world import BACKGROUNDS
+
+    c = scenario.cell
+    if c.gripper not in GRIPPERS:
+        raise BadInput(f"unknown gripper {c.gripper!r} (known: {', '.join(sorted(GRIPPERS))})")
+    if c.background not in BACKGROUNDS:
+        raise BadInput(f"unknown background {c.background!r} (known: {', '.join(BACKGROUNDS)})")
+    if scenario.force_source not in FORCE_SOURCES:
+        raise BadInput(f"unknown force source {scenario.force_source!r} (known: {', '.join(sorted(FORCE_SOURCES))})")
+    try:
+        resolve_object(c.object)
+    except KeyError as err:
+        raise BadInput(err.args[0]) from None
+
+
+def _record_path(args: argparse.Namespace, name: str) -> Path:
+    path = args.record or Path("recordings") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}.rrd"
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with open(path, "wb"):
+            pass
+    except OSError as err:
+        raise BadInput(f"cannot write recording {path}: {err.strerror}") from None
+    return path
+
+
+def _run(args: argparse.Namespace) -> int:
+    from app.loop import run_scenario
+
+    scenario, text = _scenario(args)
+    path = _record_path(args, scenario.name)
+    result = run_scenario(scenario, text, path)
+    if args.json:
+        print(json.dumps(result.to_json()))
+    else:
+        print(f"{result.outcome}: {result.reason}")
+        print(f"peak grip force {result.peak_force_true_n:.2f} N (limit {result.force_limit_n:.2f} N), "
+              f"sim {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall "
+              f"(real-time factor {result.real_time_factor:.2f})")
+        print(f"recording: {result.recording}")
+    return EXIT_OK if result.outcome == "success" else EXIT_FAILED
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    from app.inspect_rrd import RecordingError, summarise
+
+    try:
+        summary = summarise(args.file)
+    except RecordingError as err:
+        raise BadInput(str(err)) from None
+    print(json.dumps(dataclasses.asdict(summary)) if args.json else summary.text())
+    return EXIT_OK
+
+
+def _view(args: argparse.Namespace) -> int:
+    from app.inspect_rrd import RecordingError, read_recording
+    from app.viewer import view
+
+    try:
+        read_recording(args.file)
+    except RecordingError as err:
+        raise BadInput(str(err)) from None
+    return view(args.file, args.web, web_port=args.port)
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from app.bench import bench_loop
+
+    scenario, text = _scenario(args)
+    with tempfile.TemporaryDirectory() as tmp:
+        report = bench_loop(scenario, text, Path(tmp) / "bench.rrd")
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(f"real-time factor {report['real_time_factor']:.2f} (sim {report['sim_time_s']:.1f} s, "
+              f"loop wall {report['loop_wall_s']:.2f} s, outcome {report['outcome']}) on {report['machine']}")
+        for name, share in report["sections"].items():
+            print(f"  {name:<11}{share * 100:5.1f} %  {report['section_seconds'][name]:.3f} s")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,122 @@
+"""Read a GripCell recording back with rerun's own reader and summarise it."""
+
+from __future__ import annotations
+
+import json
+import re
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rerun.chunk import RrdReader
+
+
+class RecordingError(ValueError):
+    """A recording that is missing, corrupt, or not a GripCell run."""
+
+
+@dataclass
+class RecordingSummary:
+    """What `gripcell inspect` prints."""
+
+    scenario: str
+    outcome: str
+    reason: str
+    states: dict[str, float]  # sim seconds in each state
+    peak_force_true_n: float
+    force_limit_n: float
+    pressure_range_kpa: tuple[float, float]
+    sim_time_s: float
+    entities: list[str] = field(default_factory=list)
+
+    def text(self) -> str:
+        lines = [
+            f"scenario   {self.scenario}",
+            f"outcome    {self.outcome}: {self.reason}",
+            f"sim time   {self.sim_time_s:.2f} s",
+            f"peak force {self.peak_force_true_n:.2f} N (limit {self.force_limit_n:.2f} N, "
+            f"{'within' if self.peak_force_true_n <= self.force_limit_n else 'ABOVE'} the limit)",
+            f"pressure   {self.pressure_range_kpa[0]:.1f} to {self.pressure_range_kpa[1]:.1f} kPa",
+            "states     " + ", ".join(f"{k} {v:.2f} s" for k, v in self.states.items()),
+        ]
+        return "\n".join(lines)
+
+
+_TRANSITION = re.compile(r"^(\w+) -> (\w+): (.*)$")
+
+
+def read_recording(path: Path) -> dict[str, list[tuple[float | None, Any]]]:
+    """Every logged value: entity path -> [(sim_time s or None for static, value)]."""
+    if not path.is_file():
+        raise RecordingError(f"{path}: no such recording")
+    try:
+        reader = RrdReader(path)
+        chunks = list(reader.stream())
+    except Exception as err:  # rerun raises a variety of errors on bad files
+        raise RecordingError(f"{path}: not a readable Rerun recording ({str(err).splitlines()[0][:120]})") from None
+    data: dict[str, list[tuple[float | None, Any]]] = defaultdict(list)
+    for chunk in chunks:
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        value_cols = [n for n in names if n.endswith((":scalars", ":text"))]
+        if not value_cols:
+            if chunk.entity_path.startswith("/"):
+                data.setdefault(chunk.entity_path.lstrip("/"), [])
+            continue
+        times = None
+        if "sim_time" in names:
+            times = batch.column("sim_time").cast("int64").to_numpy(zero_copy_only=False) / 1e9
+        values = batch.column(value_cols[0]).to_pylist()
+        entity = chunk.entity_path.lstrip("/")
+        for i, v in enumerate(values):
+            data[entity].append((None if times is None else float(times[i]), v))
+    return data
+
+
+def summarise(path: Path) -> RecordingSummary:
+    """Summarise a GripCell recording; RecordingError for anything that is not one."""
+    data = read_recording(path)
+    if "run/name" not in data:
+        raise RecordingError(f"{path}: not a GripCell recording (no run/name entity)")
+    summary = _static_text(data, "run/summary")
+    result = json.loads(summary) if summary else {}
+    force = _series(data, "force/true")
+    limit = _series(data, "force/limit")
+    pressure = np.concatenate([_series(data, "pressure/measured"), _series(data, "pressure/command")])
+    end = max((t for rows in data.values() for t, _ in rows if t is not None), default=0.0)
+    return RecordingSummary(
+        scenario=_static_text(data, "run/name") or "?",
+        outcome=result.get("outcome", "unfinished"),
+        reason=result.get("reason", "the run did not write its summary (interrupted?)"),
+        states=_state_times(data.get("state", []), end),
+        peak_force_true_n=float(force.max()) if force.size else 0.0,
+        force_limit_n=float(limit.max()) if limit.size else float("nan"),
+        pressure_range_kpa=(float(pressure.min()), float(pressure.max())) if pressure.size else (0.0, 0.0),
+        sim_time_s=end,
+        entities=sorted(data),
+    )
+
+
+def _static_text(data: dict, entity: str) -> str | None:
+    rows = data.get(entity, [])
+    return rows[-1][1][0] if rows and rows[-1][1] else None
+
+
+def _series(data: dict, entity: str) -> np.ndarray:
+    rows = [v for _, v in data.get(entity, []) if v]
+    return np.array([x for v in rows for x in v], dtype=float) if rows else np.zeros(0)
+
+
+def _state_times(rows: list[tuple[float | None, Any]], end: float) -> dict[str, float]:
+    """Seconds in each state from the logged transitions 'a -> b: reason'."""
+    entries = []
+    for t, v in sorted(rows, key=lambda r: r[0] or 0.0):
+        m = _TRANSITION.match(v[0]) if v else None
+        if m and t is not None:
+            entries.append((t, m.group(2)))
+    states: dict[str, float] = defaultdict(float)
+    for (t, state), nxt in zip(entries, entries[1:] + [(end, None)]):
+        states[state] += max(nxt[0] - t, 0.0)
+    return dict(states)
