@@ -66,9 +66,12 @@ class GraspConfig:
     settle_s: float = 0.4  # ... for this long (s)
     contact_lost_s: float = 0.2  # no contact for this long while carrying is a drop (s)
     release_force_n: float = 0.05  # released below this force (N)
-    touchdown_factor: float = 1.4  # while placing, grip force above this times the target means touchdown
+    touchdown_rise_n: float = 0.4  # while placing, grip force this far above the carried force is touchdown (N)
     timeouts: StateTimeouts = field(default_factory=StateTimeouts)
-    motion: MotionLimits = field(default_factory=MotionLimits)
+    motion: MotionLimits = field(default_factory=MotionLimits)  # moves without the object
+    carry_motion: MotionLimits = field(  # gentler moves with the object in the fingers
+        default_factory=lambda: MotionLimits(velocity_rad_s=0.8, acceleration_rad_s2=1.5, jerk_rad_s3=8.0)
+    )
     pressure: PressureConfig = field(default_factory=PressureConfig)
 
 
@@ -124,6 +127,7 @@ class GraspStateMachine:
         self._move: JointMove | None = None
         self._settled_since: float | None = None
         self._no_contact_since: float | None = None
+        self._carried_n = 0.0
         self._grasp_pose, self._place_pose = self._plan_poses()
         self._enter(GraspState.APPROACH, start.stamp_s, "start")
 
@@ -173,7 +177,9 @@ class GraspStateMachine:
         except ValueError as err:
             self._fail(now, f"no path in {self.state.value}: {err}")
             return
-        self._move = JointMove(self._setpoint, q, self.config.motion, self.cell.control_dt_s)
+        carrying = self.state in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE)
+        limits = self.config.carry_motion if carrying else self.config.motion
+        self._move = JointMove(self._setpoint, q, limits, self.cell.control_dt_s)
         self.moves.append(self._move)
 
     def _fail(self, now: float, reason: str) -> None:
@@ -250,8 +256,11 @@ class GraspStateMachine:
                            f"{self.config.contact_lost_s:.2f} s")
             return
         self._no_contact_since = None
-        if self.state is GraspState.PLACE and est.value_n > self.config.touchdown_factor * self.pressure.target_n:
-            # The object met the table before the move ended (it slipped in the fingers): let go now.
+        if self.state is GraspState.LIFT:
+            self._carried_n = est.value_n
+        if self.state is GraspState.PLACE and est.value_n > self._carried_n + self.config.touchdown_rise_n:
+            # The object met the table before the move ended (it slipped in the fingers): stop and let go.
+            self._setpoint = Setpoint(self._setpoint.q.copy(), np.zeros(self.cell.arm_dof), np.zeros(self.cell.arm_dof))
             self._enter(GraspState.RELEASE, now, f"touchdown: grip force rose to {est.value_n:.2f} N")
             return
         if self._move_done():

@@ -96,8 +96,8 @@ def _sphere(pb: Any) -> int:
 
 
 def _cup(pb: Any) -> int:
-    """A thin-walled cup: 16 wall staves on a ring and a base disc."""
-    radius, height, wall, staves = 0.03, 0.07, 0.004, 16
+    """A thin-walled cup: 10 wall staves on a ring and a base disc (createVisualShapeArray crashes past about 16 shapes)."""
+    radius, height, wall, staves = 0.03, 0.07, 0.005, 10
     half_w = radius * np.tan(np.pi / staves) + 0.0005
     shapes = [Shape("cylinder", (radius, 0.006), (0.0, 0.0, -height / 2 + 0.003))]
     for i in range(staves):
