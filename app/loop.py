@@ -55,6 +55,7 @@ class RunResult:
     wall_time_s: float
     recording: str | None
     ticks: int
+    peak_finger_speed_rad_s: float  # fastest finger joint speed seen in any physics step (rad/s)
     sections: dict[str, float] = field(default_factory=dict)  # wall seconds per loop section
     real_time_factor: float = 0.0
 
@@ -178,4 +179,5 @@ def _result(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker: 
         wall_time_s=0.0,
         recording=str(recorder.path) if recorder else None,
         ticks=ticks,
+        peak_finger_speed_rad_s=cell.peak_finger_speed,
     )

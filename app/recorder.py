@@ -29,8 +29,10 @@ def blueprint() -> rrb.Blueprint:
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
-                rrb.Spatial2DView(name="wrist camera", origin="cameras/wrist"),
-                rrb.Spatial2DView(name="overhead camera", origin="cameras/overhead"),
+                rrb.Spatial2DView(name="wrist camera", origin="cameras/wrist/rgb"),
+                rrb.Spatial2DView(name="overhead camera", origin="cameras/overhead/rgb"),
+                rrb.Spatial2DView(name="overhead depth", origin="cameras/overhead/depth"),
+                row_shares=[2, 1, 1],
             ),
             rrb.Spatial3DView(name="cell", origin="world"),
             rrb.Vertical(
@@ -101,9 +103,9 @@ class Recorder:
             for name, pose in obs.frames.items():
                 rec.log(f"world/{name}", _transform(pose))
         if obs.wrist is not None:
-            rec.log("cameras/wrist/rgb", rr.Image(obs.wrist.rgb).compress(jpeg_quality=90))
+            rec.log("cameras/wrist/rgb", rr.Image(obs.wrist.rgb))  # raw: exact pixels for later training
         if obs.overhead is not None:
-            rec.log("cameras/overhead/rgb", rr.Image(obs.overhead.rgb).compress(jpeg_quality=90))
+            rec.log("cameras/overhead/rgb", rr.Image(obs.overhead.rgb))  # raw: the web viewer decodes JPEG lazily
             if obs.overhead.depth is not None:
                 rec.log("cameras/overhead/depth", rr.DepthImage(obs.overhead.depth, meter=1.0))
 

@@ -48,8 +48,11 @@ class JointMove:
         self._inp.max_acceleration = [limits.acceleration_rad_s2] * dof
         self._inp.max_jerk = [limits.jerk_rad_s3] * dof
         self.target_q = np.array(target_q, dtype=float)
+        self.limits = limits
+        self.dt_s = dt_s
         self.finished = False
         self.duration_s: float | None = None
+        self.history: list[Setpoint] = [start]  # every setpoint sent, for checks and plots
 
     def update(self) -> Setpoint:
         """The next setpoint; raises MotionError if Ruckig reports anything but Working/Finished."""
@@ -65,5 +68,6 @@ class JointMove:
             np.array(self._out.new_position), np.array(self._out.new_velocity), np.array(self._out.new_acceleration)
         )
         self._out.pass_to_input(self._inp)
+        self.history.append(setpoint)
         self.finished = result == Result.Finished
         return setpoint

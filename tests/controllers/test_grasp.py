@@ -1,0 +1,35 @@
+"""The grasp state machine: guarded transitions, timeouts with reasons."""
+
+from __future__ import annotations
+
+import dataclasses
+
+from app.loop import RunResult, run_scenario
+from app.scenario import DEFAULT_SCENARIO, load_scenario
+from controllers.grasp import StateTimeouts
+
+
+def test_default_run_walks_every_state_in_order(default_run: tuple[RunResult, object]) -> None:
+    result, _ = default_run
+    assert list(result.states) == [
+        "approach", "descend", "grip", "hold", "lift", "transport", "place", "release", "retreat", "done"
+    ]
+    assert result.outcome == "success", result.reason
+
+
+def test_a_state_timeout_fails_with_its_reason() -> None:
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    grasp = dataclasses.replace(scenario.grasp, timeouts=StateTimeouts(grip=0.2))
+    result = run_scenario(dataclasses.replace(scenario, grasp=grasp), "", None)
+    assert result.outcome == "failure"
+    assert "timeout in grip after 0.2 s" in result.reason
+    assert "failed" in result.states and "lift" not in result.states
+
+
+def test_an_object_too_wide_fails_before_moving_down() -> None:
+    scenario = load_scenario(DEFAULT_SCENARIO)
+    cell = dataclasses.replace(scenario.cell, object="random_urdfs/000/000.urdf")
+    result = run_scenario(dataclasses.replace(scenario, cell=cell), "", None)
+    assert result.outcome == "failure"
+    assert "does not fit" in result.reason
+    assert "descend" not in result.states

@@ -1,0 +1,55 @@
+"""The default scenario end to end through the command line, and its recording."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from app.inspect_rrd import summarise
+from app.viewer import rerun_cli
+
+STREAMS = [
+    "cameras/wrist/rgb", "cameras/overhead/rgb", "cameras/overhead/depth",
+    "world/arm/link3", "world/gripper/palm", "world/gripper/finger0/joint1", "world/object",
+    "arm/joints/setpoint", "arm/joints/measured",
+    "pressure/command", "pressure/measured",
+    "force/true", "force/limit", "force/contact", "state",
+]
+
+
+def test_cli_run_succeeds_and_recording_verifies(tmp_path: Path) -> None:
+    rec = tmp_path / "run.rrd"
+    proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "--json", "--record", str(rec)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    result = json.loads(proc.stdout)
+    for key in ("outcome", "reason", "states", "peak_force_true_n", "force_limit_n", "broken", "dropped",
+                "sim_time_s", "wall_time_s", "recording"):
+        assert key in result
+    assert result["outcome"] == "success"
+    verify = subprocess.run([rerun_cli(), "rrd", "verify", str(rec)], capture_output=True, text=True, timeout=120)
+    assert verify.returncode == 0 and "1 file verified without error" in verify.stdout + verify.stderr
+    summary = summarise(rec)
+    assert summary.outcome == "success"
+    assert abs(summary.peak_force_true_n - result["peak_force_true_n"]) < 1e-6
+    assert summary.force_limit_n == result["force_limit_n"]
+    assert set(summary.states) == set(result["states"])
+
+
+def test_recording_holds_every_stream(default_run) -> None:  # noqa: ANN001
+    _, rec = default_run
+    summary = summarise(rec)
+    missing = [s for s in STREAMS if s not in summary.entities]
+    assert not missing, missing
+    assert summary.pressure_range_kpa[1] > 20.0  # the pressure really rose
+
+
+def test_an_unnamed_pybullet_object_reports_an_honest_outcome(tmp_path: Path) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "app.cli", "run", "--object", "random_urdfs/512/512.urdf", "--json",
+         "--record", str(tmp_path / "r.rrd")], capture_output=True, text=True, timeout=300)
+    result = json.loads(proc.stdout)
+    assert proc.returncode == (0 if result["outcome"] == "success" else 1)
+    assert result["reason"]
