@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -27,14 +29,19 @@ def web_url(web_port: int, grpc_port: int) -> str:
     return f"http://127.0.0.1:{web_port}/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A{grpc_port}%2Fproxy&renderer=webgl"
 
 
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
 def view(path: Path, web: bool, web_port: int = 9090, grpc_port: int = 9876) -> int:
     """Open the recording; with web, serve it until interrupted and print the address."""
     if not web:
         return subprocess.call([rerun_cli(), str(path)])
-    proc = subprocess.Popen(web_command(path, web_port, grpc_port), stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(web_command(path, web_port, grpc_port), stderr=subprocess.DEVNULL, start_new_session=True)
+    signal.signal(signal.SIGTERM, _interrupt)  # a terminated `gripcell view` takes its server with it
     print(f"serving {path} at {web_url(web_port, grpc_port)} (Ctrl-C stops)", flush=True)
     try:
         return proc.wait()
     except KeyboardInterrupt:
-        proc.terminate()
+        os.killpg(proc.pid, signal.SIGTERM)  # the launcher and the viewer binary it started
         return 0

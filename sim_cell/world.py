@@ -6,9 +6,9 @@ import shutil
 from dataclasses import dataclass, field
 
 import numpy as np
-from sim_cell._pybullet import pb
 
 from sim_cell import cameras
+from sim_cell._pybullet import pb
 from sim_cell.arm import ARM_DOF, ArmKinematics, joint_indices, link_indices, temp_dir, write_robot_urdf
 from sim_cell.cameras import CameraConfig
 from sim_cell.grippers import make_gripper

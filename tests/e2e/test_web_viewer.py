@@ -6,6 +6,8 @@ driving it; never a downloaded browser. The screenshot is kept in test-artifacts
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
 import subprocess
 import time
@@ -43,8 +45,9 @@ def test_default_recording_renders_in_web_viewer(default_run, artifacts: Path) -
     _, rec = default_run
     assert Path(CHROMIUM).exists(), "Debian chromium is missing: apt-get install chromium"
     web_port, grpc_port = _free_port(), _free_port()
+    # Its own session: the `rerun` launcher starts the real binary as a child, and both must go.
     server = subprocess.Popen(web_command(rec, web_port, grpc_port), stdout=subprocess.DEVNULL,
-                              stderr=subprocess.DEVNULL)
+                              stderr=subprocess.DEVNULL, start_new_session=True)
     shot = artifacts / "web_viewer_default.png"
     try:
         time.sleep(3)
@@ -62,7 +65,7 @@ def test_default_recording_renders_in_web_viewer(default_run, artifacts: Path) -
                     break
             browser.close()
     finally:
-        server.terminate()
+        os.killpg(server.pid, signal.SIGTERM)
         server.wait(timeout=10)
     assert shot.exists()
     assert min(spreads) > 20.0, f"a blueprint pane is blank (pixel spread per pane {np.round(spreads, 1)})"
