@@ -136,7 +136,7 @@ def _loop(cell: SimCell, scenario: Scenario, recorder: Recorder | None, timer: S
             wrist = tick % wrist_every == 0
             obs = cell.observe(wrist=wrist, overhead=tick % overhead_every == 0, frames=wrist)
     if fsm.state not in TERMINAL:
-        fsm._fail(obs.stamp_s, f"run stopped at {scenario.max_sim_time_s:.0f} s of sim time in {fsm.state.value}")
+        fsm.fail(obs.stamp_s, f"run stopped at {scenario.max_sim_time_s:.0f} s of sim time in {fsm.state.value}")
         if recorder:
             recorder.log_transition(fsm.transitions[-1])
     return _result(scenario, cell, fsm, tracker, obs, tick, recorder)

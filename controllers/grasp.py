@@ -175,14 +175,15 @@ class GraspStateMachine:
         try:
             q = self.cell.inverse_kinematics(target, self._setpoint.q)
         except ValueError as err:
-            self._fail(now, f"no path in {self.state.value}: {err}")
+            self.fail(now, f"no path in {self.state.value}: {err}")
             return
         carrying = self.state in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE)
         limits = self.config.carry_motion if carrying else self.config.motion
         self._move = JointMove(self._setpoint, q, limits, self.cell.control_dt_s)
         self.moves.append(self._move)
 
-    def _fail(self, now: float, reason: str) -> None:
+    def fail(self, now: float, reason: str) -> None:
+        """End in FAILED with a reason (vents the gripper)."""
         self.failure_reason = reason
         self._enter(GraspState.FAILED, now, reason)
 
@@ -194,7 +195,7 @@ class GraspStateMachine:
         if self.state not in TERMINAL:
             self._guard(obs, estimate, now)
             if self.state not in TERMINAL and now - self._entered_s > self.config.timeouts.of(self.state):
-                self._fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s")
+                self.fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s")
         pressure = self.pressure.update(estimate, self.cell.control_dt_s)
         return Command(arm=arm, pressure_pa=pressure)
 
@@ -204,7 +205,7 @@ class GraspStateMachine:
         try:
             self._setpoint = self._move.update()
         except MotionError as err:
-            self._fail(now, f"motion failed in {self.state.value}: {err}")
+            self.fail(now, f"motion failed in {self.state.value}: {err}")
             return ArmSetpoint(self._setpoint.q.copy(), np.zeros_like(self._setpoint.q))
         return ArmSetpoint(self._setpoint.q.copy(), self._setpoint.qd.copy())
 
@@ -215,7 +216,7 @@ class GraspStateMachine:
         s, c = self.state, self.config
         if s is GraspState.APPROACH:
             if self.grip_width_m > self.cell.gripper.opening_m:
-                self._fail(now, f"object {self.grip_width_m * 100:.1f} cm wide does not fit the "
+                self.fail(now, f"object {self.grip_width_m * 100:.1f} cm wide does not fit the "
                            f"{self.cell.gripper.opening_m * 100:.1f} cm opening")
             elif self._move_done():
                 self._enter(GraspState.DESCEND, now, "above the object")
@@ -225,7 +226,7 @@ class GraspStateMachine:
             if est.contact:
                 self._enter(GraspState.HOLD, now, f"contact at {est.value_n:.2f} N")
             elif self.pressure.command_pa >= self.cell.gripper.pressure_max_pa:
-                self._fail(now, "no contact at full pressure")
+                self.fail(now, "no contact at full pressure")
         elif s is GraspState.HOLD:
             self._guard_hold(est, now)
         elif s in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE):
@@ -252,7 +253,7 @@ class GraspStateMachine:
         if not est.contact:
             self._no_contact_since = self._no_contact_since if self._no_contact_since is not None else now
             if now - self._no_contact_since >= self.config.contact_lost_s:
-                self._fail(now, f"object lost during {self.state.value}: no contact for "
+                self.fail(now, f"object lost during {self.state.value}: no contact for "
                            f"{self.config.contact_lost_s:.2f} s")
             return
         self._no_contact_since = None
