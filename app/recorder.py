@@ -20,7 +20,6 @@ from controllers.grasp import GraspState, Transition
 from perception.force.sources import ForceEstimate
 from sim_cell.interface import Command, Observation, Pose, VisualShape
 
-RERUN_VERSION = "0.41"
 STATES = [s.value for s in GraspState]
 
 
