@@ -81,21 +81,18 @@ def _scenario(args: argparse.Namespace):  # noqa: ANN202
 
 
 def _check_names(scenario) -> None:  # noqa: ANN001
-    """Registry names are checked before anything is built, for a one-line error."""
-    from perception.force import FORCE_SOURCES
-    from sim_cell.grippers import GRIPPERS
+    """Every registry name is looked up before the cell is built, so a bad one is a one-line error."""
+    from perception.force import check_force_source
+    from sim_cell.grippers import make_gripper
     from sim_cell.objects import resolve_object
-    from sim_cell.world import BACKGROUNDS
+    from sim_cell.world import background_rgba
 
     c = scenario.cell
-    if c.gripper not in GRIPPERS:
-        raise BadInput(f"unknown gripper {c.gripper!r} (known: {', '.join(sorted(GRIPPERS))})")
-    if c.background not in BACKGROUNDS:
-        raise BadInput(f"unknown background {c.background!r} (known: {', '.join(BACKGROUNDS)})")
-    if scenario.force_source not in FORCE_SOURCES:
-        raise BadInput(f"unknown force source {scenario.force_source!r} (known: {', '.join(sorted(FORCE_SOURCES))})")
     try:
-        resolve_object(c.object)
+        make_gripper(c.gripper)
+        background_rgba(c.background)
+        check_force_source(scenario.force_source)
+        resolve_object(c.object, c.object_scale)
     except KeyError as err:
         raise BadInput(err.args[0]) from None
 

@@ -111,7 +111,7 @@ def _loop(cell: SimCell, scenario: Scenario, recorder: Recorder | None, timer: S
     obs = cell.observe(wrist=True, overhead=True, frames=True)
     fsm = GraspStateMachine(cell, scenario.grasp, obs)
     if recorder:
-        recorder.log_setup(cell.visual_shapes(), fsm.force_limit_n, fsm.pressure.target_n or scenario.grasp.target_force_n)
+        recorder.log_setup(cell.visual_shapes(), fsm.force_limit_n, fsm.target_force_n)
     tracker, logged, tick = _Tracker(), 0, 0
     end_at = None
     while obs.stamp_s < scenario.max_sim_time_s and (end_at is None or obs.stamp_s < end_at):
@@ -170,7 +170,7 @@ def _result(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker: 
         states=dict(states),
         peak_force_true_n=tracker.peak_force_n,
         force_limit_n=fsm.force_limit_n,
-        target_force_n=fsm.pressure.target_n,
+        target_force_n=fsm.target_force_n,
         broken=cell.broken,
         dropped=tracker.dropped,
         placed_error_m=placed_error,

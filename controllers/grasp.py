@@ -118,6 +118,7 @@ class GraspStateMachine:
         obj = cell.object
         self.force_limit_n = min(config.force_limit_n, obj.force_limit_n)
         self.pressure = PressureController(config.pressure, cell.gripper.pressure_max_pa, self.force_limit_n)
+        self.target_force_n = self.pressure.reachable_target(config.target_force_n)  # what GRIP regulates to
         self.state = GraspState.APPROACH
         self.transitions: list[Transition] = []
         self.failure_reason = ""
@@ -167,7 +168,7 @@ class GraspStateMachine:
         if state in targets:
             self._start_move(targets[state], now)
         if state is GraspState.GRIP:
-            self.pressure.ramp(self.config.target_force_n)
+            self.pressure.ramp(self.target_force_n)
         elif state in (GraspState.RELEASE, GraspState.FAILED):
             self.pressure.vent()
 

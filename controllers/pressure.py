@@ -42,9 +42,13 @@ class PressureController:
         self.command_pa = 0.0
         self._integral_pa = 0.0
 
+    def reachable_target(self, target_n: float) -> float:
+        """The grip force (N) the controller will regulate to when asked for target_n: kept under the limit."""
+        return min(target_n, self.config.limit_headroom * self.force_limit_n)
+
     def ramp(self, target_n: float) -> None:
-        """Ramp pressure until contact, then regulate to target_n."""
-        self.target_n = min(target_n, self.config.limit_headroom * self.force_limit_n)
+        """Ramp pressure until contact, then regulate to target_n (clipped by `reachable_target`)."""
+        self.target_n = self.reachable_target(target_n)
         self.mode = PressureMode.RAMP
 
     def hold(self) -> None:

@@ -87,7 +87,6 @@ class GripperSpec:
     fingers: int
     joints_per_finger: int
     opening_m: float  # free span between fingertips at zero pressure (m)
-    reach_m: float  # TCP depth below the flange (m)
 
 
 @dataclass(frozen=True)
@@ -121,7 +120,5 @@ class Cell(Protocol):
     def visual_shapes(self) -> list[VisualShape]: ...
 
     def inverse_kinematics(self, tcp_pose: Pose, seed_q: np.ndarray) -> np.ndarray: ...
-
-    def arm_limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
     def close(self) -> None: ...

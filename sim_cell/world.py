@@ -18,6 +18,7 @@ from sim_cell.objects import resolve_object
 from sim_cell.regulator import PressureRegulator, RegulatorConfig
 
 BACKGROUNDS = {"white": (0.93, 0.93, 0.93, 1.0), "green": (0.15, 0.6, 0.25, 1.0), "black": (0.04, 0.04, 0.04, 1.0)}
+URDF_FLAGS = pb.URDF_USE_INERTIA_FROM_FILE  # the padded finger inertias must be used as written
 HOME_TCP = Pose((0.45, 0.0, 0.35), (1.0, 0.0, 0.0, 0.0))  # gripper pointing down
 WRIST_EYE_PALM = np.array([0.0, -0.12, -0.05])  # wrist camera in the palm frame (m)
 WRIST_TARGET_PALM = np.array([0.0, 0.0, 0.075])  # what it looks at: the fingers' middle (m)
@@ -47,23 +48,21 @@ class SimCell:
     """A PyBullet cell behind the `Cell` protocol. Use as a context manager."""
 
     def __init__(self, config: CellConfig) -> None:
-        if config.background not in BACKGROUNDS:
-            raise KeyError(f"unknown background {config.background!r} (known: {', '.join(BACKGROUNDS)})")
+        background_rgba(config.background)  # fail before anything is built
         self.config = config
         self._gripper = make_gripper(config.gripper)
-        self._object_def = resolve_object(config.object)
+        self._object_def = resolve_object(config.object, config.object_scale)
         self.substeps = max(1, round(config.physics_hz / config.control_hz))
         self.control_dt_s = self.substeps / config.physics_hz
         self.arm_dof = ARM_DOF
         self._tmp = temp_dir()
         self._client = pb.connect(pb.GUI if config.gui else pb.DIRECT)
         self._urdf = write_robot_urdf(self._gripper, self._tmp)
-        flags = pb.URDF_USE_INERTIA_FROM_FILE
-        self.kinematics = ArmKinematics(pb, self._urdf, self._gripper.tcp_link, flags)
-        self._build(flags)
+        self.kinematics = ArmKinematics(pb, self._urdf, self._gripper.tcp_link, URDF_FLAGS)
+        self._build()
 
     # ----- construction -------------------------------------------------------------------
-    def _build(self, flags: int) -> None:
+    def _build(self) -> None:
         c = self._client
         pb.resetSimulation(physicsClientId=c)
         pb.setGravity(0, 0, -9.81, physicsClientId=c)
@@ -71,7 +70,7 @@ class SimCell:
         pb.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=c)
         self._rng = np.random.default_rng(self.config.seed)
         self._table = self._make_table()
-        self._robot = pb.loadURDF(str(self._urdf), useFixedBase=True, flags=flags, physicsClientId=c)
+        self._robot = pb.loadURDF(str(self._urdf), useFixedBase=True, flags=URDF_FLAGS, physicsClientId=c)
         self._links = link_indices(pb, self._robot, c)
         joints = joint_indices(pb, self._robot, c)
         self._arm_joints = list(range(ARM_DOF))
@@ -80,6 +79,7 @@ class SimCell:
         self._finger_links = [set(finger) for finger in self._finger_joints]
         self._tcp = self._links[self._gripper.tcp_link]
         self._palm = self._links[self._gripper.palm_link]
+        self._frame_names = self._name_frames()
         self._arm_rgba = {v[1]: v[7] for v in pb.getVisualShapeData(self._robot, physicsClientId=c) if v[1] < ARM_DOF}
         self._setup_fingers()
         self.regulator = PressureRegulator(self.config.regulator, self._gripper.spec.pressure_max_pa, self._rng)
@@ -91,7 +91,7 @@ class SimCell:
         half = (0.8, 0.7, 0.02)
         col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
         vis = pb.createVisualShape(
-            pb.GEOM_BOX, halfExtents=half, rgbaColor=BACKGROUNDS[self.config.background], physicsClientId=c
+            pb.GEOM_BOX, halfExtents=half, rgbaColor=background_rgba(self.config.background), physicsClientId=c
         )
         body = pb.createMultiBody(0, col, vis, basePosition=(0.45, 0.0, -half[2]), physicsClientId=c)
         pb.changeDynamics(body, -1, lateralFriction=0.6, physicsClientId=c)
@@ -105,14 +105,10 @@ class SimCell:
             physicsClientId=c,
         )
         for j in self._finger_flat:
-            pb.changeDynamics(self._robot, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
-        for j in self._finger_flat:
-            pb.changeDynamics(self._robot, j, lateralFriction=g.pad_friction, frictionAnchor=True, physicsClientId=c)
-            if g.pad_stiffness_n_per_m > 0:
-                pb.changeDynamics(
-                    self._robot, j, contactStiffness=g.pad_stiffness_n_per_m, contactDamping=g.pad_damping,
-                    physicsClientId=c,
-                )
+            pb.changeDynamics(
+                self._robot, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                lateralFriction=g.pad_friction, frictionAnchor=True, physicsClientId=c,
+            )
 
     def _place_object(self) -> tuple[int, ObjectSpec]:
         c, cfg, odef = self._client, self.config, self._object_def
@@ -145,7 +141,7 @@ class SimCell:
         return body, spec
 
     def _reset_state(self) -> None:
-        q, err = self.kinematics.solve(HOME_TCP, np.array([0.0, 0.5, 0.0, -1.4, 0.0, 1.2, 0.0]))
+        q, _ = self.kinematics.solve(HOME_TCP, np.array([0.0, 0.5, 0.0, -1.4, 0.0, 1.2, 0.0]))
         for j, v in zip(self._arm_joints, q):
             pb.resetJointState(self._robot, j, v, physicsClientId=self._client)
         rest = self._gripper.rest_angles(0.0)
@@ -173,7 +169,7 @@ class SimCell:
 
     def reset(self) -> Observation:
         """Rebuild the world from the config (same seed: same world) and observe it."""
-        self._build(pb.URDF_USE_INERTIA_FROM_FILE)
+        self._build()
         return self.observe(wrist=True, overhead=True, frames=True)
 
     def act(self, command: Command) -> None:
@@ -219,11 +215,6 @@ class SimCell:
             raise ValueError(f"pose {tcp_pose.position} out of reach (IK error {err * 1000:.1f} mm)")
         return q
 
-    def arm_limits(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Arm joint lower and upper positions (rad) and velocity limits (rad/s)."""
-        info = [pb.getJointInfo(self._robot, j, physicsClientId=self._client) for j in self._arm_joints]
-        return np.array([i[8] for i in info]), np.array([i[9] for i in info]), np.array([min(i[11], 1.7) for i in info])
-
     def close(self) -> None:
         if self._client is not None:
             self.kinematics.close()
@@ -252,8 +243,8 @@ class SimCell:
                 shapes.append(VisualShape(names[link], kinds[geom], tuple(dims), mesh_path, rgba, Pose(tuple(v[5]), tuple(v[6]))))
         return shapes
 
-    @property
-    def _frame_names(self) -> dict[int, str]:
+    def _name_frames(self) -> dict[int, str]:
+        """Link index -> frame name on the tree the recorder mirrors."""
         names = {-1: "arm/link0"}
         names.update({j: f"arm/link{j + 1}" for j in self._arm_joints})
         names[self._palm] = "gripper/palm"
@@ -277,10 +268,6 @@ class SimCell:
         return frames
 
     # ----- physics -------------------------------------------------------------------------
-    @property
-    def sim_time_s(self) -> float:
-        return self._sim_time
-
     @property
     def pressure_pa(self) -> float:
         """Delivered (true) pressure (Pa): ground truth for tests and labels."""
@@ -348,6 +335,13 @@ class SimCell:
         for link, rgba in self._arm_rgba.items():
             colour = rgba if visible else (*rgba[:3], 0.0)
             pb.changeVisualShape(self._robot, link, rgbaColor=colour, physicsClientId=self._client)
+
+
+def background_rgba(name: str) -> tuple[float, float, float, float]:
+    """The table colour of a named background; KeyError names the known ones."""
+    if name not in BACKGROUNDS:
+        raise KeyError(f"unknown background {name!r} (known: {', '.join(BACKGROUNDS)})")
+    return BACKGROUNDS[name]
 
 
 class _Client:

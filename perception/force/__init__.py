@@ -10,11 +10,16 @@ FORCE_SOURCES: dict[str, Callable[[int], ForceSource]] = {
     "oracle": lambda seed: OracleForceSource(seed=seed),
 }
 
-__all__ = ["FORCE_SOURCES", "ForceEstimate", "ForceSource", "make_force_source"]
+__all__ = ["FORCE_SOURCES", "ForceEstimate", "ForceSource", "check_force_source", "make_force_source"]
+
+
+def check_force_source(name: str) -> None:
+    """KeyError, naming the known sources, unless `name` is registered (nothing is built)."""
+    if name not in FORCE_SOURCES:
+        raise KeyError(f"unknown force source {name!r} (known: {', '.join(sorted(FORCE_SOURCES))})")
 
 
 def make_force_source(name: str, seed: int) -> ForceSource:
     """A registered force source by name; KeyError names the known ones."""
-    if name not in FORCE_SOURCES:
-        raise KeyError(f"unknown force source {name!r} (known: {', '.join(sorted(FORCE_SOURCES))})")
+    check_force_source(name)
     return FORCE_SOURCES[name](seed)

@@ -40,5 +40,3 @@ class Gripper(ABC):
     tcp_link = "tcp"
     palm_link = "palm"
     pad_friction = 2.5  # fingertip lateral friction coefficient
-    pad_stiffness_n_per_m = 0.0  # silicone pad contact stiffness (N/m)
-    pad_damping = 40.0  # pad contact damping (N s/m)

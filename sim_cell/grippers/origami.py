@@ -116,7 +116,6 @@ class OrigamiGripper(Gripper):
             fingers=2,
             joints_per_finger=d.joints,
             opening_m=2.0 * (d.finger_spacing_m - d.link_thickness_m / 2.0),
-            reach_m=d.palm_offset_m + 0.02 + d.tcp_depth_m,
         )
 
     def finger_joint_names(self) -> list[list[str]]:

@@ -11,8 +11,9 @@ from sim_cell.objects.catalog import OBJECTS, TEST_ENDS, TEST_LENGTHS_MM, Object
 __all__ = ["OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "resolve_object"]
 
 
-def resolve_object(name_or_path: str) -> ObjectDef:
-    """A registered object by name, or any URDF by path (absolute, relative, or in pybullet_data).
+def resolve_object(name_or_path: str, urdf_scale: float = 1.0) -> ObjectDef:
+    """A registered object by name, or any URDF by path (absolute, relative, or in pybullet_data)
+    loaded at `urdf_scale`.
 
     Raises KeyError with a one-line message for anything else.
     """
@@ -21,7 +22,7 @@ def resolve_object(name_or_path: str) -> ObjectDef:
     if name_or_path.endswith(".urdf"):
         for candidate in (Path(name_or_path), Path(pybullet_data.getDataPath()) / name_or_path):
             if candidate.is_file():
-                return ObjectDef(name_or_path, "urdf", urdf_builder(candidate.resolve()), friction=None)
+                return ObjectDef(name_or_path, "urdf", urdf_builder(candidate.resolve(), urdf_scale), friction=None)
         raise KeyError(f"object URDF not found: {name_or_path} (looked here and in pybullet_data)")
     known = ", ".join(sorted(OBJECTS))
     raise KeyError(f"unknown object {name_or_path!r}: give a URDF path or one of {known}")

@@ -20,7 +20,7 @@ _CORE_WIDTH_M = 0.03  # load-cell core along the squeeze axis (m)
 _DEPTH_M = 0.03  # across the squeeze axis (m)
 _HEIGHT_M = 0.04  # (m)
 
-Builder = Callable[[Any], int]
+Builder = Callable[[Any], int]  # pybullet client -> body id
 
 
 @dataclass(frozen=True)
@@ -29,7 +29,7 @@ class ObjectDef:
 
     name: str
     category: str  # "test", "unseen" or "urdf"
-    build: Builder  # pybullet client -> body id, at the origin, resting frame
+    build: Builder  # body at the origin in its resting frame
     force_limit_n: float = 5.0  # grip force it tolerates (N)
     break_force_n: float | None = None  # None: never breaks
     friction: float | None = 1.0  # lateral friction to set; None keeps the file's own
@@ -108,7 +108,7 @@ def _cup(pb: Any) -> int:
 
 
 def urdf_builder(path: Path, scale: float = 1.0) -> Builder:
-    """A builder that loads any URDF (pybullet_data's mug, random_urdfs/NNN, ...)."""
+    """A builder that loads any URDF (pybullet_data's mug, random_urdfs/NNN, ...) at a global scale."""
 
     def build(pb: Any) -> int:
         return pb.loadURDF(str(path), globalScaling=scale)

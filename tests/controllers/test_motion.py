@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.loop import RunResult
 from controllers.motion import JointMove, MotionLimits, Setpoint
 
 
@@ -36,8 +35,8 @@ def test_single_move_reaches_target_within_limits() -> None:
     _check_within_limits(move)
 
 
-def test_every_move_of_the_default_run_within_limits(default_run: tuple[RunResult, object]) -> None:
-    # The loop keeps the state machine's moves on the result via the recording-free rerun below.
+def test_every_move_of_the_default_run_within_limits() -> None:
+    # The default scenario's state machine, driven tick by tick so its moves can be read back.
     from app.scenario import DEFAULT_SCENARIO, load_scenario
     from controllers.grasp import GraspStateMachine
     from perception.force import make_force_source
