@@ -2,17 +2,11 @@
 
 from __future__ import annotations
 
-import os
-import platform
 from pathlib import Path
 
 from app.loop import run_scenario
+from app.machine import machine
 from app.scenario import Scenario
-
-
-def machine() -> str:
-    """A short description of the machine a figure came from."""
-    return f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, Python {platform.python_version()}"
 
 
 def bench_loop(scenario: Scenario, text: str, record_path: Path) -> dict:

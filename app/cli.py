@@ -13,11 +13,8 @@ from pathlib import Path
 
 os.environ.setdefault("RERUN_ANALYTICS", "false")
 
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-
-
-class BadInput(Exception):
-    """Input the command cannot use: printed as one line, exit 2."""
+from app.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput
+from app.force_commands import FORCE_HANDLERS, add_force_commands, bench_force
 
 
 class _Parser(argparse.ArgumentParser):
@@ -34,7 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--gripper", help="origami3 or origami2")
     run.add_argument("--object", help="object name or URDF path")
     run.add_argument("--background", help="white, green or black")
-    run.add_argument("--force-source", help="force source (oracle)")
+    run.add_argument("--force-source", help="force source: oracle (the load cell) or origripnet (the wrist camera)")
     run.add_argument("--seed", type=int)
     run.add_argument("--gui", action="store_true", help="open PyBullet's GUI")
     run.add_argument("--record", type=Path, help="recording path (default recordings/<scenario>-<timestamp>.rrd)")
@@ -46,17 +43,19 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("file", type=Path)
     view.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
     view.add_argument("--port", type=int, default=9090, help="web viewer port")
-    bench = sub.add_parser("bench", help="benchmarks")
-    bench.add_argument("what", choices=["loop"])
+    bench = sub.add_parser("bench", help="benchmarks: the loop's real-time factor, the force networks' latency")
+    bench.add_argument("what", choices=["loop", "force"])
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--force-source", default=None)
+    add_force_commands(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        handler = {"run": _run, "inspect": _inspect, "view": _view, "bench": _bench}[args.command]
+        handlers = {"run": _run, "inspect": _inspect, "view": _view, "bench": _bench, **FORCE_HANDLERS}
+        handler = handlers[args.command]
         return handler(args)
     except BadInput as err:
         print(f"gripcell: {err}", file=sys.stderr)
@@ -82,7 +81,8 @@ def _scenario(args: argparse.Namespace):  # noqa: ANN202
 
 def _check_names(scenario) -> None:  # noqa: ANN001
     """Every registry name is looked up before the cell is built, so a bad one is a one-line error."""
-    from perception.force import check_force_source
+    from perception.force import check_force_source, make_force_source
+    from perception.force.errors import WeightsError
     from sim_cell.grippers import make_gripper
     from sim_cell.objects import resolve_object
     from sim_cell.world import background_rgba
@@ -95,6 +95,10 @@ def _check_names(scenario) -> None:  # noqa: ANN001
         resolve_object(c.object, c.object_scale)
     except KeyError as err:
         raise BadInput(err.args[0]) from None
+    try:
+        make_force_source(scenario.force_source, c.seed, c.gripper)  # a learned source checks its weights here
+    except WeightsError as err:
+        raise BadInput(str(err)) from None
 
 
 def _record_path(args: argparse.Namespace, name: str) -> Path:
@@ -150,6 +154,8 @@ def _view(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from app.bench import bench_loop
 
+    if args.what == "force":
+        return bench_force(args)
     scenario, text = _scenario(args)
     with tempfile.TemporaryDirectory() as tmp:
         report = bench_loop(scenario, text, Path(tmp) / "bench.rrd")

@@ -107,7 +107,7 @@ def _loop(cell: SimCell, scenario: Scenario, recorder: Recorder | None, timer: S
     cfg = scenario.cell
     wrist_every = max(1, round(cfg.control_hz / cfg.wrist.rate_hz))
     overhead_every = max(1, round(cfg.control_hz / cfg.overhead.rate_hz))
-    source = make_force_source(scenario.force_source, cfg.seed)
+    source = make_force_source(scenario.force_source, cfg.seed, cfg.gripper)
     obs = cell.observe(wrist=True, overhead=True, frames=True)
     fsm = GraspStateMachine(cell, scenario.grasp, obs)
     if recorder:

@@ -103,6 +103,9 @@ class Recorder:
                 rec.log(f"world/{name}", _transform(pose))
         if obs.wrist is not None:
             rec.log("cameras/wrist/rgb", rr.Image(obs.wrist.rgb))  # raw: exact pixels for later training
+            if est.keypoints_uv is not None and est.stamp_s == obs.wrist.stamp_s:  # what the joint network saw
+                h, w = obs.wrist.rgb.shape[:2]
+                rec.log("cameras/wrist/rgb/joints", rr.Points2D(est.keypoints_uv * [w, h], radii=1.5, colors=[255, 255, 255]))
         if obs.overhead is not None:
             rec.log("cameras/overhead/rgb", rr.Image(obs.overhead.rgb))  # raw: the web viewer decodes JPEG lazily
             if obs.overhead.depth is not None:

@@ -48,6 +48,7 @@ class Observation:
     # Ground truth: only the oracle force source, labels and evaluation may read these.
     load_cell_force_n: float  # true grip force along the squeeze axis (N)
     object_pose: Pose  # true object pose
+    markers_m: np.ndarray | None = None  # true world positions of the gripper's joint markers, (fingers, markers, 3) (m)
 
 
 @dataclass(frozen=True)

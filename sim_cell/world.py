@@ -129,7 +129,8 @@ class SimCell:
         pb.resetBasePositionAndOrientation(body, (*base_xy, base_z), orn, physicsClientId=c)
         if odef.friction is not None:
             for link in range(-1, pb.getNumJoints(body, physicsClientId=c)):
-                pb.changeDynamics(body, link, lateralFriction=odef.friction, frictionAnchor=True, physicsClientId=c)
+                pb.changeDynamics(body, link, lateralFriction=odef.friction, frictionAnchor=True,
+                                  rollingFriction=odef.rolling_friction, physicsClientId=c)
         spec = ObjectSpec(
             name=odef.name,
             half_extents_m=tuple(float(v) for v in half),
@@ -206,6 +207,7 @@ class SimCell:
             frames=self._frames() if frames else None,
             load_cell_force_n=self._force_n,
             object_pose=Pose(tuple(obj_pos), tuple(obj_orn)),
+            markers_m=self._markers() if wrist else None,
         )
 
     def inverse_kinematics(self, tcp_pose: Pose, seed_q: np.ndarray) -> np.ndarray:
@@ -251,6 +253,21 @@ class SimCell:
         for f, finger in enumerate(self._finger_joints):
             names.update({j: f"gripper/finger{f}/joint{n}" for n, j in enumerate(finger)})
         return names
+
+    def _markers(self) -> np.ndarray | None:
+        """World positions of the joint markers (fingers, markers, 3) (m): the joint network's labels."""
+        points = self._gripper.marker_points()
+        if not points:
+            return None
+        c = self._client
+        out = np.zeros((len(points), len(points[0]), 3))
+        for f, finger in enumerate(points):
+            for m, (joint, offset) in enumerate(finger):
+                link = self._finger_joints[f][joint]
+                pos, orn = pb.getLinkState(self._robot, link, computeForwardKinematics=True, physicsClientId=c)[4:6]
+                rot = np.array(pb.getMatrixFromQuaternion(orn, physicsClientId=c)).reshape(3, 3)
+                out[f, m] = np.array(pos) + rot @ np.array(offset)
+        return out
 
     def _frames(self) -> dict[str, Pose]:
         c = self._client

@@ -6,8 +6,17 @@ from collections.abc import Callable
 
 from perception.force.sources import ForceEstimate, ForceSource, OracleForceSource
 
-FORCE_SOURCES: dict[str, Callable[[int], ForceSource]] = {
-    "oracle": lambda seed: OracleForceSource(seed=seed),
+
+def _origripnet(seed: int, gripper: str) -> ForceSource:
+    from perception.force.origripnet import OriGripNetSource  # torch loads only when it is asked for
+
+    return OriGripNetSource(gripper)
+
+
+# name -> factory(seed, gripper registry name)
+FORCE_SOURCES: dict[str, Callable[[int, str], ForceSource]] = {
+    "oracle": lambda seed, gripper: OracleForceSource(seed=seed),
+    "origripnet": _origripnet,
 }
 
 __all__ = ["FORCE_SOURCES", "ForceEstimate", "ForceSource", "check_force_source", "make_force_source"]
@@ -19,7 +28,10 @@ def check_force_source(name: str) -> None:
         raise KeyError(f"unknown force source {name!r} (known: {', '.join(sorted(FORCE_SOURCES))})")
 
 
-def make_force_source(name: str, seed: int) -> ForceSource:
-    """A registered force source by name; KeyError names the known ones."""
+def make_force_source(name: str, seed: int, gripper: str) -> ForceSource:
+    """A registered force source by name, for the named gripper; KeyError names the known ones.
+
+    A learned source raises `perception.force.weights.WeightsError` if its weights are unusable.
+    """
     check_force_source(name)
-    return FORCE_SOURCES[name](seed)
+    return FORCE_SOURCES[name](seed, gripper)

@@ -23,6 +23,7 @@ class ForceEstimate:
     variance_n2: float
     contact: bool
     stamp_s: float  # sim time of the measurement behind it (s)
+    keypoints_uv: np.ndarray | None = None  # joints found in that wrist frame, (K, 2) fractions of width, height
 
     @property
     def sigma_n(self) -> float:

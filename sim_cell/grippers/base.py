@@ -37,6 +37,13 @@ class Gripper(ABC):
     def marker_colors(self) -> np.ndarray:
         """RGB (0..1) of the joint markers, shape (fingers, joints + 1, 3); the last is the tip."""
 
+    def marker_points(self) -> list[list[tuple[int, tuple[float, float, float]]]]:
+        """Per finger, each marker's (joint index in the finger, offset in that joint's link frame (m)).
+
+        Same order as `marker_colors`; a gripper without markers returns no fingers.
+        """
+        return []
+
     tcp_link = "tcp"
     palm_link = "palm"
     pad_friction = 2.5  # fingertip lateral friction coefficient

@@ -124,6 +124,12 @@ class OrigamiGripper(Gripper):
     def marker_colors(self) -> np.ndarray:
         return self._colors.copy()
 
+    def marker_points(self) -> list[list[tuple[int, tuple[float, float, float]]]]:
+        d = self.design
+        side = -d.link_width_m / 2  # on the face the wrist camera sees
+        per_finger = [(n, (0.0, side, 0.0)) for n in range(d.joints)] + [(d.joints - 1, (0.0, side, d.link_length_m))]
+        return [list(per_finger) for _ in range(2)]
+
     def rest_angles(self, pressure_pa: float) -> np.ndarray:
         d = self.design
         frac = float(np.clip(pressure_pa / d.pressure_max_pa, 0.0, 1.0))
@@ -168,10 +174,9 @@ class OrigamiGripper(Gripper):
         for n in range(d.joints):
             link = f"finger{f}_link{n}"
             visuals = _box_visual(size, (0, 0, d.link_length_m / 2), (0.12, 0.12, 0.14, 1))
-            visuals += _marker_visual((0, -d.link_width_m / 2, 0), self._colors[f, n])
-            if n == d.joints - 1:
-                tip = (0, -d.link_width_m / 2, d.link_length_m)
-                visuals += _marker_visual(tip, self._colors[f, n + 1])
+            for m, (joint, offset) in enumerate(self.marker_points()[f]):
+                if joint == n:
+                    visuals += _marker_visual(offset, self._colors[f, m])
             parts.append(
                 f'<link name="{link}">{_inertial(d.link_mass_kg, inertia, (0, 0, d.link_length_m / 2))}'
                 f"{visuals}{_box_collision(size, (0, 0, d.link_length_m / 2))}</link>"

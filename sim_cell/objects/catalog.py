@@ -33,6 +33,7 @@ class ObjectDef:
     force_limit_n: float = 5.0  # grip force it tolerates (N)
     break_force_n: float | None = None  # None: never breaks
     friction: float | None = 1.0  # lateral friction to set; None keeps the file's own
+    rolling_friction: float = 0.0  # PyBullet rolling friction (m): keeps a ball where the fixture put it
     squeeze_along_x: bool = False  # grip along the body's x axis (the test object's load-cell axis);
     # otherwise along the narrower horizontal side of its bounding box
 
@@ -123,7 +124,7 @@ def _catalog() -> dict[str, ObjectDef]:
             name = f"test-{end}-{length}"
             objects[name] = ObjectDef(name, "test", _test_object(end, length), squeeze_along_x=True)
     objects["cylinder"] = ObjectDef("cylinder", "unseen", _cylinder)
-    objects["sphere"] = ObjectDef("sphere", "unseen", _sphere)
+    objects["sphere"] = ObjectDef("sphere", "unseen", _sphere, rolling_friction=0.003)
     objects["cup"] = ObjectDef("cup", "unseen", _cup)
     return objects
 

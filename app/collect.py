@@ -1,0 +1,218 @@
+"""Force-data collection in the cell, by seed 000's protocol (sec. II-D).
+
+Both gripper designs; the test object with Flat and Round ends in six lengths, and the unseen
+cylinder, sphere and cup; three backgrounds; and five pressure profiles: a long hold at a constant
+pressure, a slow continuous change, step-wise change, rapid grip and release, and a carry in which
+the arm lifts the gripped object and moves it up, back and forth and side to side.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import multiprocessing as mp
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from app.machine import machine
+from controllers.grasp import top_down
+from controllers.motion import JointMove, MotionLimits, Setpoint
+from perception.force.dataset import CONTACT_FORCE_N, ForceDataset, write_shard
+from perception.force.keypoints import project
+from sim_cell.interface import ArmSetpoint, Command, Pose
+from sim_cell.objects import OBJECTS
+from sim_cell.world import BACKGROUNDS, CellConfig, SimCell
+
+GRIPPERS = ("origami3", "origami2")
+PROFILES = ("hold", "slow", "steps", "rapid", "carry")
+TEST_OBJECTS = tuple(name for name, o in OBJECTS.items() if o.category == "test")
+UNSEEN_OBJECTS = tuple(name for name, o in OBJECTS.items() if o.category == "unseen")
+FRAME_HZ = 15.0  # wrist frames stored per second of sim time
+CARRY_LIMITS = MotionLimits(velocity_rad_s=0.6, acceleration_rad_s2=1.5, jerk_rad_s3=8.0)
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    """One episode of the protocol."""
+
+    id: str
+    gripper: str
+    object: str
+    background: str
+    profile: str
+    seed: int
+
+    def meta(self) -> dict:
+        obj = OBJECTS[self.object]
+        parts = self.object.split("-")
+        return {**asdict(self), "category": obj.category,
+                "end": parts[1] if obj.category == "test" else None,
+                "length_mm": int(parts[2]) if obj.category == "test" else None}
+
+
+REPEATS = 2  # episodes per combination of the factors, each with its own seed
+
+
+def protocol(seed: int = 0) -> list[EpisodeSpec]:
+    """Every episode of the protocol, in a seeded order so that any prefix spans the factors."""
+    specs = []
+    for g in GRIPPERS:
+        for o in TEST_OBJECTS + UNSEEN_OBJECTS:
+            for b in BACKGROUNDS:
+                for p in PROFILES:
+                    for r in range(REPEATS):
+                        key = f"{g}_{o}_{b}_{p}_{r}"
+                        s = int(hashlib.sha256(f"{seed}:{key}".encode()).hexdigest()[:8], 16)
+                        specs.append(EpisodeSpec(key, g, o, b, p, s))
+    order = np.random.default_rng(seed).permutation(len(specs))
+    return [specs[i] for i in order]
+
+
+# ----- pressure profiles: t (s) -> command (Pa), each with its length (s) ---------------------------
+def _profile(name: str, p_max: float, rng: np.random.Generator) -> tuple[Callable[[float], float], float]:
+    if name == "hold":
+        level, hold = rng.uniform(0.5, 1.0) * p_max, rng.uniform(3.5, 5.0)
+        return (lambda t: level if 0.3 < t < 0.3 + hold else 0.0), hold + 1.3
+    if name == "slow":
+        peak, rise = rng.uniform(0.7, 1.0) * p_max, rng.uniform(2.5, 3.5)
+        return (lambda t: peak * max(0.0, 1.0 - abs(t - rise) / rise)), 2 * rise + 0.5
+    if name == "steps":
+        levels = np.sort(rng.uniform(0.3, 1.0, 4)) * p_max
+        levels = np.concatenate([levels, levels[-2::-1], [0.0]])
+        dwell = rng.uniform(0.6, 0.9)
+        return (lambda t: float(levels[min(int(t / dwell), len(levels) - 1)])), dwell * len(levels) + 0.5
+    if name == "rapid":
+        cycles, period = int(rng.integers(2, 4)), rng.uniform(1.4, 1.8)
+        peaks = rng.uniform(0.6, 1.0, cycles) * p_max
+        return (lambda t: float(peaks[min(int(t / period), cycles - 1)]) if (t % period) < 0.5 * period
+                and t < cycles * period else 0.0), cycles * period + 0.5
+    if name == "carry":
+        level = rng.uniform(0.8, 1.0) * p_max
+        return (lambda t: level if t < 5.6 else 0.0), 6.6
+    raise KeyError(f"unknown profile {name!r} (known: {', '.join(PROFILES)})")
+
+
+def _carry_offsets(rng: np.random.Generator) -> list[tuple[float, np.ndarray]]:
+    """(start time (s), TCP offset from the grasp pose (m)) of each arm move in a carry episode."""
+    up, dx, dy = rng.uniform(0.04, 0.08), rng.uniform(0.02, 0.04), rng.uniform(0.02, 0.04)
+    path = [(1.2, (0, 0, up)), (2.0, (dx, 0, up)), (2.6, (-dx, 0, up)), (3.2, (0, dy, up)),
+            (3.8, (0, -dy, up)), (4.4, (0, 0, up)), (4.9, (0, 0, 0.015))]
+    return [(t, np.array(v, float)) for t, v in path]
+
+
+class _Arm:
+    """Jerk-limited moves of the arm between TCP poses, one Ruckig move at a time."""
+
+    def __init__(self, cell: SimCell, q: np.ndarray) -> None:
+        self.cell = cell
+        self.setpoint = Setpoint(q.copy(), np.zeros(cell.arm_dof), np.zeros(cell.arm_dof))
+        self.move: JointMove | None = None
+
+    def go(self, pose: Pose, limits: MotionLimits) -> None:
+        q = self.cell.inverse_kinematics(pose, self.setpoint.q)
+        self.move = JointMove(self.setpoint, q, limits, self.cell.control_dt_s)
+
+    def tick(self) -> ArmSetpoint | None:
+        if self.move is None:
+            return None
+        self.setpoint = self.move.update()
+        return ArmSetpoint(self.setpoint.q, self.setpoint.qd)
+
+    @property
+    def done(self) -> bool:
+        return self.move is None or self.move.finished
+
+
+def run_episode(spec: EpisodeSpec) -> dict[str, np.ndarray]:
+    """Drive one episode in a fresh cell and return its frames (see perception/force/dataset.py)."""
+    rng = np.random.default_rng(spec.seed)
+    config = CellConfig(gripper=spec.gripper, object=spec.object, background=spec.background, seed=spec.seed,
+                        object_yaw_rad=float(rng.uniform(-0.15, 0.15)))
+    with SimCell(config) as cell:
+        obs = cell.observe(wrist=False, overhead=False)
+        arm = _Arm(cell, obs.arm_q)
+        centre = np.array(cell.object.start_pose.position)
+        grasp = top_down(np.array([centre[0], centre[1], max(centre[2], 0.02)]), cell.object.grip_yaw_rad)
+        for pose in (Pose(tuple(centre + [0, 0, 0.12]), grasp.orientation), grasp):  # not recorded
+            arm.go(pose, MotionLimits())
+            while not arm.done:
+                cell.act(Command(arm.tick(), 0.0))
+                cell.step()
+        for _ in range(int(0.3 / cell.control_dt_s)):
+            cell.act(Command(arm.tick(), 0.0))
+            cell.step()
+        return _record(cell, arm, spec, grasp, rng)
+
+
+def _record(cell: SimCell, arm: _Arm, spec: EpisodeSpec, grasp: Pose, rng: np.random.Generator) -> dict[str, np.ndarray]:
+    schedule, length_s = _profile(spec.profile, cell.gripper.pressure_max_pa, rng)
+    moves = _carry_offsets(rng) if spec.profile == "carry" else []
+    every = max(1, round(1.0 / (FRAME_HZ * cell.control_dt_s)))
+    frames: dict[str, list] = {k: [] for k in ("rgb", "pressure_pa", "keypoints_px", "force_n", "command_pa", "stamp_s")}
+    t0, tick = cell.observe(wrist=False, overhead=False).stamp_s, 0
+    while True:
+        obs = cell.observe(wrist=tick % every == 0, overhead=False)
+        t = obs.stamp_s - t0
+        if t > length_s:
+            break
+        if moves and t >= moves[0][0]:
+            offset = moves.pop(0)[1]
+            arm.go(Pose(tuple(np.array(grasp.position) + offset), grasp.orientation), CARRY_LIMITS)
+        command = float(np.clip(schedule(t), 0.0, cell.gripper.pressure_max_pa))
+        if obs.wrist is not None:
+            frames["rgb"].append(obs.wrist.rgb)
+            frames["pressure_pa"].append(obs.pressure_measured_pa)
+            frames["keypoints_px"].append(project(obs.markers_m, obs.wrist).reshape(-1, 2))
+            frames["force_n"].append(obs.load_cell_force_n)
+            frames["command_pa"].append(command)
+            frames["stamp_s"].append(t)
+        cell.act(Command(arm.tick(), command))
+        cell.step()
+        tick += 1
+    out = {k: np.asarray(v, dtype=np.uint8 if k == "rgb" else np.float32) for k, v in frames.items()}
+    out["contact"] = out["force_n"] > CONTACT_FORCE_N
+    return out
+
+
+def _work(spec: EpisodeSpec, root: str) -> tuple[EpisodeSpec, str, int, str, float]:
+    start = time.perf_counter()
+    arrays = run_episode(spec)
+    rel, n, digest = write_shard(Path(root), spec.id, arrays)
+    return spec, rel, n, digest, time.perf_counter() - start
+
+
+def collect(out: Path, episodes: int | None, workers: int, seed: int = 0,
+            log: Callable[[str], None] = lambda s: print(s, file=sys.stderr)) -> dict:
+    """Collect the protocol's first `episodes` episodes into `out`, skipping those already there."""
+    dataset = ForceDataset(out, create=True, frame_hz=FRAME_HZ)
+    for stray in (out / "episodes").glob("*.tmp") if (out / "episodes").exists() else []:
+        stray.unlink()  # a shard cut off mid-write by an interrupted run
+    wanted = protocol(seed)[: episodes if episodes is not None else None]
+    todo = [s for s in wanted if not dataset.has(s.id)]
+    log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} episodes already in {out}; {len(todo)} to run on {workers} workers")
+    frames, busy_s, start = 0, 0.0, time.perf_counter()
+    ctx = mp.get_context("spawn")
+    with ctx.Pool(workers) as pool:
+        for done, (spec, rel, n, digest, seconds) in enumerate(
+                pool.imap_unordered(_star_work, [(s, str(out)) for s in todo]), 1):
+            dataset.add(spec.id, rel, n, digest, spec.meta())
+            frames, busy_s = frames + n, busy_s + seconds
+            rate = frames / busy_s
+            log(f"[{done}/{len(todo)}] {spec.id}: {n} frames, {rate:.1f} frames/s per worker, "
+                f"{frames / (time.perf_counter() - start):.1f} frames/s in all")
+    wall = time.perf_counter() - start
+    report = {"episodes": len(dataset.episodes), "new_episodes": len(todo), "new_frames": frames,
+              "frames_per_s_per_worker": frames / busy_s if busy_s else 0.0,
+              "frames_per_s": frames / wall if todo else 0.0, "workers": workers, "out": str(out), "machine": machine()}
+    if todo:  # the throughput the report quotes: of the last run that collected anything
+        (out / "collection.json").write_text(json.dumps(report, indent=1))
+    return report
+
+
+def _star_work(args: tuple[EpisodeSpec, str]) -> tuple[EpisodeSpec, str, int, str, float]:
+    return _work(*args)

@@ -1,0 +1,105 @@
+"""`gripcell bench force`: OriGripNet's latency per frame at batch 1, per preset and runtime.
+
+Each preset runs the whole per-frame path: the joint network, then the force network on the
+image, the pressure and J-hat. Runtimes: eager torch (1 and 2 threads) and ONNX Runtime on an
+export of the same networks. Latency does not depend on the weights, so the `paper` preset is
+timed on freshly initialised networks.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from app.machine import machine
+from perception.force.nets import PRESETS, ForceNet, JointNet, Variant
+from perception.force.origripnet import export_pair
+
+SEED_MS = 26.1  # OriGripNet on a Titan V (seed 000, Table I)
+
+
+def _time(fn: Callable[[], object], budget_s: float = 3.0, min_runs: int = 20) -> float:
+    """Median milliseconds per call after a warm-up."""
+    for _ in range(5):
+        fn()
+    times = []
+    start = time.perf_counter()
+    while len(times) < min_runs or time.perf_counter() - start < budget_s:
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+        if len(times) >= 400:
+            break
+    return float(np.median(times) * 1000.0)
+
+
+def _nets(preset_name: str, keypoints: int = 8) -> tuple[JointNet, ForceNet]:
+    torch.manual_seed(0)
+    joints = JointNet(preset_name, keypoints).eval()
+    force = ForceNet(Variant.parse("img+p+j"), preset_name, keypoints).eval()
+    return joints, force
+
+
+def _torch_runner(joints: JointNet, force: ForceNet, px: int) -> Callable[[], object]:
+    image = torch.zeros(1, px, px, 3, dtype=torch.uint8)
+    pressure = torch.zeros(1)
+
+    @torch.no_grad()
+    def run() -> object:
+        return force(image, pressure, joints(image))
+
+    return run
+
+
+def _onnx_runner(joints: JointNet, force: ForceNet, px: int, folder: Path, threads: int) -> Callable[[], object]:
+    import onnxruntime as ort
+
+    jpath, fpath = export_pair(joints, force, folder)
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads
+    js = ort.InferenceSession(str(jpath), opts, providers=["CPUExecutionProvider"])
+    fs = ort.InferenceSession(str(fpath), opts, providers=["CPUExecutionProvider"])
+    image = np.zeros((1, px, px, 3), np.uint8)
+    pressure = np.zeros(1, np.float32)
+
+    def run() -> object:
+        jhat = js.run(None, {"image": image})[0]
+        return fs.run(None, {"image": image, "pressure": pressure, "joints": jhat})[0]
+
+    return run
+
+
+def bench() -> dict:
+    """Latency (ms per frame) of every preset on every runtime; each preset's best runtime."""
+    report: dict = {"machine": machine(), "seed_ms_titan_v": SEED_MS, "presets": {}}
+    for name, preset in PRESETS.items():
+        joints, force = _nets(name)
+        runtimes = {}
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            runtimes[f"torch-eager-{threads}t"] = _time(_torch_runner(joints, force, preset.image_px))
+        with tempfile.TemporaryDirectory() as tmp:
+            for threads in (1, 2):
+                runtimes[f"onnxruntime-{threads}t"] = _time(_onnx_runner(joints, force, preset.image_px, Path(tmp), threads))
+        best = min(runtimes, key=runtimes.get)
+        report["presets"][name] = {"ms_per_frame": runtimes[best], "runtime": best, "runtimes": runtimes,
+                                   "image_px": preset.image_px,
+                                   "parameters": sum(p.numel() for p in joints.parameters()) +
+                                   sum(p.numel() for p in force.parameters())}
+    torch.set_num_threads(2)
+    return report
+
+
+def print_table(report: dict) -> None:
+    print(f"OriGripNet (joint + force network) per frame at batch 1, on {report['machine']}:")
+    names = list(next(iter(report["presets"].values()))["runtimes"])
+    print(f"  {'preset':<9}" + "".join(f"{n:>20}" for n in names) + f"{'best':>22}")
+    for preset, row in report["presets"].items():
+        cells = "".join(f"{row['runtimes'][n]:>17.2f} ms" for n in names)
+        print(f"  {preset:<9}{cells}   {row['ms_per_frame']:.2f} ms ({row['runtime']})")
+    print(f"  the seed's OriGripNet: {report['seed_ms_titan_v']} ms on a Titan V GPU")

@@ -1,0 +1,161 @@
+"""The force-estimation commands: collect, train, eval, bench and export."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from pathlib import Path
+
+from app.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput
+
+
+def add_force_commands(sub: argparse._SubParsersAction) -> None:
+    """The `collect`, `train`, `eval` and `export` subcommands (each takes `force` as its target)."""
+    col = sub.add_parser("collect", help="collect force data in the cell (seed 000's protocol)")
+    col.add_argument("what", choices=["force"])
+    col.add_argument("--out", type=Path, required=True, help="data set directory (resumes if it exists)")
+    col.add_argument("--episodes", type=int, help="collect only the protocol's first N episodes")
+    col.add_argument("--workers", type=int, default=2, help="parallel cells")
+    col.add_argument("--seed", type=int, default=0, help="protocol order and episode seeds")
+    col.add_argument("--json", action="store_true")
+    tr = sub.add_parser("train", help="train a force-estimation network")
+    tr.add_argument("what", choices=["force", "joints"])
+    tr.add_argument("--data", type=Path, required=True)
+    tr.add_argument("--variant", default="img+p+j", help="img, img+j, img+p, img+p+j or p+j")
+    tr.add_argument("--preset", default="compact", help="compact or paper")
+    tr.add_argument("--gripper", default="origami3", help="gripper design the network is for")
+    tr.add_argument("--train-on", default="round+flat", help="round, flat or round+flat test objects")
+    tr.add_argument("--background", default=None, help="train on one background only")
+    tr.add_argument("--random", default="", help="feed random values in place of: p, j or p+j (Table II)")
+    tr.add_argument("--epochs", type=int, default=None)
+    tr.add_argument("--out", type=Path, default=Path("reports/force"), help="campaign directory (checkpoints in OUT/runs)")
+    tr.add_argument("--json", action="store_true")
+    tr.add_argument("--seed", type=int, default=0)
+    ev = sub.add_parser("eval", help="evaluate force estimation: the seed's tables on cell data")
+    ev.add_argument("what", choices=["force"])
+    ev.add_argument("--data", type=Path, default=Path("data/force"))
+    ev.add_argument("--out", type=Path, default=Path("reports/force"))
+    ev.add_argument("--quick", action="store_true", help="check the shipped weights on the small held-out set")
+    ev.add_argument("--ship", action="store_true", help="copy the compact OriGripNet into the package with its quick set")
+    ev.add_argument("--json", action="store_true")
+    ex = sub.add_parser("export", help="export the shipped force networks to ONNX")
+    ex.add_argument("what", choices=["force"])
+    ex.add_argument("--out", type=Path, default=None)
+
+
+def _collect(args: argparse.Namespace) -> int:
+    from app.collect import collect
+    from perception.force.dataset import DatasetError
+
+    if args.workers < 1 or (args.episodes is not None and args.episodes < 1):
+        raise BadInput("--workers and --episodes must be at least 1")
+    try:
+        report = collect(args.out, args.episodes, args.workers, args.seed)
+    except DatasetError as err:
+        raise BadInput(str(err)) from None
+    except KeyboardInterrupt:
+        print("gripcell: collection interrupted; finished episodes are kept, run the same command to resume",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(f"{report['episodes']} episodes in {report['out']}; {report['new_frames']} new frames at "
+              f"{report['frames_per_s_per_worker']:.1f} frames/s per worker ({report['frames_per_s']:.1f} frames/s "
+              f"on {report['workers']} workers)")
+    return EXIT_OK
+
+
+def _train_config(args: argparse.Namespace):  # noqa: ANN202
+    from perception.force.train import TrainConfig
+
+    cfg = TrainConfig(seed=args.seed)
+    if args.epochs is not None:
+        if args.epochs < 1:
+            raise BadInput("--epochs must be at least 1")
+        cfg = dataclasses.replace(cfg, epochs=args.epochs, joint_epochs=args.epochs, mlp_epochs=args.epochs)
+    return cfg
+
+
+def _train(args: argparse.Namespace) -> int:
+    from app.force_eval import TRAIN_SETS, Campaign, RunSpec
+    from perception.force.dataset import DatasetError
+    from perception.force.nets import PRESETS, Variant
+    from perception.force.weights import WeightsError
+
+    if args.train_on not in TRAIN_SETS:
+        raise BadInput(f"--train-on {args.train_on!r}: expected one of {', '.join(TRAIN_SETS)}")
+    if args.preset not in PRESETS:
+        raise BadInput(f"--preset {args.preset!r}: expected one of {', '.join(PRESETS)}")
+    try:
+        Variant.parse(args.variant, args.random)
+        campaign = Campaign(args.data, args.out, _train_config(args))
+        if args.what == "joints":
+            campaign.gripper(args.gripper, args.preset)
+            report = {k: v for k, v in campaign.joint_report[(args.gripper, args.preset)].items() if k != "history"}
+            path = campaign.runs / f"joints_{args.gripper}_{args.preset}.pt"
+        else:
+            spec = RunSpec(args.gripper, args.variant, args.train_on, args.background, args.random, args.preset)
+            campaign.force_net(spec)
+            path = campaign.runs / f"{spec.key}.pt"
+            report = campaign.run_metrics(spec)
+    except (ValueError, DatasetError, WeightsError) as err:
+        raise BadInput(str(err)) from None
+    print(json.dumps({"weights": str(path), **report}) if getattr(args, "json", False) else
+          f"{path}: " + ", ".join(f"{k} {v:.4g}" for k, v in report.items() if isinstance(v, float)))
+    return EXIT_OK
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from app.force_eval import quick_check, run_campaign
+    from perception.force.dataset import DatasetError
+    from perception.force.weights import WeightsError
+
+    try:
+        from perception.force.origripnet import WEIGHTS_DIR
+
+        ship_to = WEIGHTS_DIR if args.ship else None
+        report = quick_check() if args.quick else run_campaign(args.data, args.out, ship_to=ship_to)
+    except (DatasetError, WeightsError) as err:
+        raise BadInput(str(err)) from None
+    if args.json:
+        print(json.dumps(report, default=float))
+    elif args.quick:
+        for line in report["lines"]:
+            print(line)
+    else:
+        print(f"report: {args.out / 'report.md'}")
+        for f in report["findings"]:
+            print(f"  {f['claim']}: {'holds' if f['holds'] else 'does not hold'}")
+        t4 = report["table4"]["img+p+j"]
+        print(f"  Img+P+J on unseen objects: MSE {t4['mse']:.4f} N^2, MAE {t4['mae']:.3f} N, MAPE {t4['mape']:.2f} %")
+    return EXIT_OK if not args.quick or report["ok"] else EXIT_FAILED
+
+
+def bench_force(args: argparse.Namespace) -> int:
+    from app.force_bench import bench, print_table
+
+    report = bench()
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print_table(report)
+    return EXIT_OK
+
+
+def _export(args: argparse.Namespace) -> int:
+    from perception.force.origripnet import export_onnx
+    from perception.force.weights import WeightsError
+
+    try:
+        paths = export_onnx(args.out)
+    except WeightsError as err:
+        raise BadInput(str(err)) from None
+    for p in paths:
+        print(p)
+    return EXIT_OK
+
+
+FORCE_HANDLERS = {"collect": _collect, "train": _train, "eval": _eval, "export": _export}

@@ -1,0 +1,151 @@
+"""The on-disk force data set: one compressed shard per episode and a manifest.
+
+Format `gripcell-force`, version 1 (see docs/force_data.md):
+
+    DIR/manifest.json        format, version, image size, frame rate, and one entry per finished
+                             episode: its shard file, frame count, SHA-256 and metadata
+    DIR/episodes/<id>.npz    rgb (N, H, W, 3) uint8 wrist images; pressure_pa (N,) float32 measured
+                             pressure; keypoints_px (N, K, 2) float32 true marker pixels (u, v);
+                             force_n (N,) float32 true load-cell force; contact (N,) bool;
+                             command_pa (N,) float32; stamp_s (N,) float32
+
+A shard is written to a temporary name and renamed into place, and the manifest is rewritten the
+same way after it, so an interrupted collection leaves only finished episodes behind.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import zipfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "gripcell-force"
+VERSION = 1
+ARRAYS = ("rgb", "pressure_pa", "keypoints_px", "force_n", "contact", "command_pa", "stamp_s")
+CONTACT_FORCE_N = 0.1  # a frame is "in contact" above this true grip force (N): the estimators' threshold
+
+
+class DatasetError(Exception):
+    """A missing, corrupt or mismatched data set or shard (one-line message)."""
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One manifest entry: a finished episode and what it holds."""
+
+    id: str
+    file: str  # shard path relative to the data set root
+    frames: int
+    sha256: str
+    meta: dict  # gripper, object, category, end, length_mm, background, profile, seed
+
+    def __getitem__(self, key: str) -> object:
+        return self.meta[key]
+
+
+def _sha256(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    write(tmp)
+    os.replace(tmp, path)
+
+
+def write_shard(root: Path, episode_id: str, arrays: dict[str, np.ndarray]) -> tuple[str, int, str]:
+    """Write one episode's arrays atomically; returns (relative file, frames, sha256)."""
+    missing = [k for k in ARRAYS if k not in arrays]
+    if missing:
+        raise ValueError(f"episode {episode_id} lacks {', '.join(missing)}")
+    rel = f"episodes/{episode_id}.npz"
+    path = root / rel
+    path.parent.mkdir(parents=True, exist_ok=True)
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **{k: arrays[k] for k in ARRAYS})
+
+    _atomic_write(path, write)
+    return rel, int(len(arrays["force_n"])), _sha256(path)
+
+
+class ForceDataset:
+    """A force data set on disk: its manifest, and shards loaded (and checked) on demand."""
+
+    def __init__(self, root: Path, create: bool = False, image_shape: tuple[int, int, int] = (128, 128, 3),
+                 frame_hz: float = 15.0) -> None:
+        self.root = Path(root)
+        self.manifest_path = self.root / "manifest.json"
+        if not self.manifest_path.exists():
+            if not create:
+                raise DatasetError(f"{self.root}: no manifest.json (not a force data set; run `gripcell collect force`)")
+            self.root.mkdir(parents=True, exist_ok=True)
+            self.manifest = {"format": FORMAT, "version": VERSION, "image": list(image_shape), "frame_hz": frame_hz,
+                             "episodes": {}}
+            self._save()
+        self.manifest = self._read_manifest()
+
+    def _read_manifest(self) -> dict:
+        try:
+            manifest = json.loads(self.manifest_path.read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            raise DatasetError(f"{self.manifest_path}: unreadable manifest ({err})") from None
+        if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+            raise DatasetError(f"{self.manifest_path}: not a {FORMAT} manifest")
+        if manifest.get("version") != VERSION:
+            raise DatasetError(f"{self.manifest_path}: format version {manifest.get('version')}, this build reads {VERSION}")
+        return manifest
+
+    def _save(self) -> None:
+        _atomic_write(self.manifest_path, lambda tmp: tmp.write_text(json.dumps(self.manifest, indent=1)))
+
+    @property
+    def frame_hz(self) -> float:
+        return float(self.manifest["frame_hz"])
+
+    @property
+    def episodes(self) -> list[Episode]:
+        return [Episode(k, **v) for k, v in sorted(self.manifest["episodes"].items())]
+
+    def has(self, episode_id: str) -> bool:
+        entry = self.manifest["episodes"].get(episode_id)
+        return entry is not None and (self.root / entry["file"]).exists()
+
+    def add(self, episode_id: str, file: str, frames: int, sha256: str, meta: dict) -> None:
+        """Record a finished shard in the manifest (rewritten atomically)."""
+        self.manifest["episodes"][episode_id] = {"file": file, "frames": frames, "sha256": sha256, "meta": meta}
+        self._save()
+
+    def select(self, **where: object) -> list[Episode]:
+        """Episodes whose metadata matches every key; a value may be a tuple of allowed values."""
+        def ok(ep: Episode) -> bool:
+            return all(ep.meta.get(k) in (v if isinstance(v, tuple) else (v,)) for k, v in where.items())
+
+        return [ep for ep in self.episodes if ok(ep)]
+
+    def load(self, episode: Episode, verify: bool = True) -> dict[str, np.ndarray]:
+        """All arrays of one shard; DatasetError if it is missing, corrupt or not what the manifest says."""
+        path = self.root / episode.file
+        if not path.exists():
+            raise DatasetError(f"{path}: shard missing (listed in the manifest)")
+        if verify and _sha256(path) != episode.sha256:
+            raise DatasetError(f"{path}: corrupt shard (checksum differs from the manifest)")
+        try:
+            with np.load(path) as data:
+                arrays = {k: data[k] for k in ARRAYS}
+        except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as err:
+            raise DatasetError(f"{path}: corrupt shard ({type(err).__name__}: {err})") from None
+        if len(arrays["force_n"]) != episode.frames or any(len(a) != episode.frames for a in arrays.values()):
+            raise DatasetError(f"{path}: corrupt shard (frame counts differ from the manifest's {episode.frames})")
+        return arrays

@@ -1,0 +1,62 @@
+"""The seed's error measures (MSE, MAE, MAPE) and contact recall around gripping and releasing."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from perception.force.sources import ContactHysteresis
+
+MAPE_EPS_N = 0.05  # the seed's small epsilon for MAPE where the true force is zero (N): 5x the load cell's noise
+CONTACT_WINDOW_S = 1.0  # Table III counts frames within this time of a true contact change (s)
+
+
+def errors(true_n: np.ndarray, pred_n: np.ndarray, eps_n: float = MAPE_EPS_N) -> dict[str, float]:
+    """MSE (N^2), MAE (N) and MAPE (%), the last with |Y| floored at eps_n."""
+    true_n, pred_n = np.asarray(true_n, float), np.asarray(pred_n, float)
+    err = pred_n - true_n
+    return {
+        "mse": float(np.mean(err**2)),
+        "mae": float(np.mean(np.abs(err))),
+        "mape": float(100.0 * np.mean(np.abs(err) / np.maximum(np.abs(true_n), eps_n))),
+        "frames": int(len(true_n)),
+    }
+
+
+def contact_flags(pred_n: np.ndarray, episode: np.ndarray, rule: ContactHysteresis | None = None) -> np.ndarray:
+    """Contact declared from a force-estimate sequence by hysteresis, restarted at each episode."""
+    rule = rule or ContactHysteresis()
+    flags = np.zeros(len(pred_n), bool)
+    state, last = False, None
+    for i, (f, ep) in enumerate(zip(pred_n, episode)):
+        if ep != last:
+            state, last = False, ep
+        state = rule.next(state, float(f))
+        flags[i] = state
+    return flags
+
+
+def contact_scores(true_contact: np.ndarray, pred_contact: np.ndarray, episode: np.ndarray,
+                   frame_hz: float, window_s: float = CONTACT_WINDOW_S) -> dict[str, float]:
+    """Recall on gripping and on releasing (frames within window_s of a true onset or release), and
+    the false-contact rate over every frame without true contact."""
+    half = int(round(window_s * frame_hz))
+    grip = np.zeros(len(true_contact), bool)
+    release = np.zeros(len(true_contact), bool)
+    for ep in np.unique(episode):
+        idx = np.flatnonzero(episode == ep)
+        c = true_contact[idx].astype(int)
+        for edge in np.flatnonzero(np.diff(c)) + 1:
+            target = grip if c[edge] == 1 else release
+            target[idx[max(0, edge - half):edge + half]] = True
+    def recall(window: np.ndarray) -> float:
+        positives = window & true_contact
+        return float(pred_contact[positives].mean()) if positives.any() else float("nan")
+
+    negatives = ~true_contact
+    return {
+        "recall_grip": recall(grip),
+        "recall_release": recall(release),
+        "recall_avg": float(np.nanmean([recall(grip), recall(release)])),
+        "false_contact_rate": float(pred_contact[negatives].mean()) if negatives.any() else float("nan"),
+        "window_frames": int(2 * half),
+    }

@@ -1,0 +1,252 @@
+"""Training of the joint and force networks on a force data set (seed 000, sec. II-D).
+
+As in the seed: Adam, learning rate 1e-3 (here with a cosine decay), weight decay 1e-2 (decoupled),
+MSE loss; the joint layer is trained
+first and frozen, and its estimates J-hat feed the force network. Episodes are split by a hash of
+their id into train (70 %), validation (10 %) and test (20 %), so no episode is in two splits.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+
+from perception.force.dataset import Episode, ForceDataset
+from perception.force.nets import ForceNet, JointNet
+
+PRESSURE_SCALE_PA = 100e3  # P is fed to the networks as P / 100 kPa
+CAMERA_PX = 128  # the wrist camera's side (px): keypoints are fed as pixels / CAMERA_PX
+Log = Callable[[str], None]
+
+
+def stderr_log(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run's budget and optimiser (the seed's Adam settings by default)."""
+
+    epochs: int = 12  # passes over the training frames (CNN force networks)
+    joint_epochs: int = 10  # passes for the joint network
+    mlp_epochs: int = 60  # passes for P+J, which has no CNN and trains in seconds
+    batch: int = 64  # frames per step
+    lr: float = 1e-3  # Adam learning rate
+    weight_decay: float = 1e-2  # Adam weight decay
+    augment: bool = True  # jitter colour and position of training images (force network)
+    frame_stride: int = 3  # keep every n-th frame of an episode (15 Hz frames are near duplicates)
+    seed: int = 0
+
+
+def split_of(episode_id: str) -> str:
+    """train, val or test, fixed by the episode id."""
+    h = int(hashlib.sha256(episode_id.encode()).hexdigest()[:8], 16) % 100
+    return "train" if h < 70 else "val" if h < 80 else "test"
+
+
+@dataclass
+class Frames:
+    """Frames ready for the networks, with what evaluation needs to group them."""
+
+    image: np.ndarray  # (N, px, px, 3) uint8
+    pressure: np.ndarray  # (N,) P / PRESSURE_SCALE_PA
+    joints: np.ndarray  # (N, K, 2) true keypoints / CAMERA_PX
+    force: np.ndarray  # (N,) true force (N)
+    contact: np.ndarray  # (N,) bool
+    episode: np.ndarray  # (N,) index into `episodes`
+    episodes: list[Episode]
+
+    def __len__(self) -> int:
+        return len(self.force)
+
+    def subset(self, mask: np.ndarray) -> Frames:
+        idx = np.flatnonzero(mask)
+        return Frames(self.image[idx], self.pressure[idx], self.joints[idx], self.force[idx], self.contact[idx],
+                      self.episode[idx], self.episodes)
+
+
+def prepare_image(rgb: np.ndarray, image_px: int) -> np.ndarray:
+    """A wrist image (H, W, 3) uint8 resized (area filter) to the networks' (image_px, image_px, 3)."""
+    if rgb.shape[0] == image_px and rgb.shape[1] == image_px:
+        return np.ascontiguousarray(rgb)
+    return cv2.resize(rgb, (image_px, image_px), interpolation=cv2.INTER_AREA)
+
+
+def load_frames(dataset: ForceDataset, episodes: list[Episode], image_px: int, stride: int = 1,
+                log: Log | None = None) -> Frames:
+    """Read shards one at a time from disk, keeping only the resized frames the networks eat."""
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("image", "pressure", "joints", "force", "contact", "episode")}
+    start = time.perf_counter()
+    for i, ep in enumerate(episodes):
+        a = dataset.load(ep)
+        keep = slice(None, None, stride)
+        rgb = np.stack([prepare_image(im, image_px) for im in a["rgb"][keep]])
+        parts["image"].append(rgb)
+        parts["pressure"].append(a["pressure_pa"][keep] / PRESSURE_SCALE_PA)
+        parts["joints"].append(a["keypoints_px"][keep] / CAMERA_PX)
+        parts["force"].append(a["force_n"][keep])
+        parts["contact"].append(a["contact"][keep])
+        parts["episode"].append(np.full(len(rgb), i))
+        if log and (i + 1) % 50 == 0:
+            log(f"  read {i + 1}/{len(episodes)} shards ({time.perf_counter() - start:.0f} s)")
+    if not episodes:
+        raise ValueError("no episodes to load")
+    cat = {k: np.concatenate(v) for k, v in parts.items()}
+    return Frames(cat["image"], cat["pressure"].astype(np.float32), cat["joints"].astype(np.float32),
+                  cat["force"].astype(np.float32), cat["contact"], cat["episode"], episodes)
+
+
+def _batches(n: int, batch: int, rng: np.random.Generator | None) -> list[np.ndarray]:
+    idx = rng.permutation(n) if rng is not None else np.arange(n)
+    return [idx[i:i + batch] for i in range(0, n, batch)]
+
+
+def _optimiser(net: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
+    # The seed's Adam with weight decay 1e-2, decoupled (AdamW): coupled into the gradient, the same
+    # decay held the joint network at 6 to 19 px of error here, against 0.8 px decoupled.
+    return torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+
+
+# ----- the shared loop ---------------------------------------------------------------------------
+def _fit(net: nn.Module, frames: int, batch_loss: Callable[[np.ndarray, np.random.Generator], torch.Tensor],
+         evaluate: Callable[[], float], cfg: TrainConfig, log: Log, label: str) -> dict:
+    """Adam with a cosine decay of the seed's learning rate; keeps the best validation epoch's weights."""
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    opt = _optimiser(net, cfg)
+    steps = cfg.epochs * -(-frames // cfg.batch)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(steps, 1))
+    history: list[dict] = []
+    best: tuple[float, dict | None] = (np.inf, None)
+    start = time.perf_counter()
+    for epoch in range(cfg.epochs):
+        net.train()
+        losses = []
+        for idx in _batches(frames, cfg.batch, rng):
+            loss = batch_loss(idx, rng)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            schedule.step()
+            losses.append(loss.item())
+        val = evaluate()
+        history.append({"epoch": epoch + 1, "train_loss": float(np.mean(losses)), "val": val})
+        log(f"{label} epoch {epoch + 1}/{cfg.epochs}: train loss {np.mean(losses):.5f}, validation {val:.4f} "
+            f"({time.perf_counter() - start:.0f} s)")
+        if val < best[0]:
+            best = (val, {k: v.clone() for k, v in net.state_dict().items()})
+    net.load_state_dict(best[1])
+    net.eval()
+    return {"history": history, "val": best[0], "train_s": time.perf_counter() - start}
+
+
+# ----- joint network ---------------------------------------------------------------------------
+def train_joints(net: JointNet, train: Frames, val: Frames, cfg: TrainConfig, log: Log = stderr_log) -> dict:
+    """Fit keypoints by MSE on normalised coordinates; validation is the mean pixel error."""
+
+    def batch_loss(idx: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
+        return nn.functional.mse_loss(net(torch.from_numpy(train.image[idx])), torch.from_numpy(train.joints[idx]))
+
+    return _fit(net, len(train), batch_loss, lambda: joint_pixel_error(net, val), cfg, log, "joints")
+
+
+@torch.no_grad()
+def predict_joints(net: JointNet, frames: Frames, batch: int = 256) -> np.ndarray:
+    """J-hat (N, K, 2) in [0, 1] of the image."""
+    net.eval()
+    out = [net(torch.from_numpy(frames.image[idx])).numpy() for idx in _batches(len(frames), batch, None)]
+    return np.concatenate(out).astype(np.float32)
+
+
+def joint_pixel_error(net: JointNet, frames: Frames) -> float:
+    """Mean keypoint distance (px of the 128 px wrist image)."""
+    pred = predict_joints(net, frames)
+    return float(np.linalg.norm((pred - frames.joints) * CAMERA_PX, axis=-1).mean())
+
+
+# ----- force network ---------------------------------------------------------------------------
+def augment(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Training-time colour and position jitter of a uint8 batch (B, H, W, 3).
+
+    A random channel order and gain per image make the object's and the table's colour useless as
+    a cue, and a shift of up to 3 px keeps the image branch from reading force off exact pixel
+    positions, so what it learns is the shape of the fingers and the object between them.
+    """
+    out = np.empty_like(images)
+    for i, im in enumerate(images):
+        im = im[..., rng.permutation(3)].astype(np.float32) * rng.uniform(0.75, 1.25, 3)
+        dy, dx = rng.integers(-3, 4, 2)
+        out[i] = np.roll(np.clip(im, 0, 255), (dy, dx), axis=(0, 1)).astype(np.uint8)
+    return out
+
+
+def force_inputs(net: ForceNet, frames: Frames, jhat: np.ndarray, idx: np.ndarray, rng: np.random.Generator,
+                 train: bool = False) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor | None]:
+    """The switched inputs of a batch; Table II's random variants get uniform noise instead.
+
+    With `train`, the image is jittered (`augment`) when the config asks for it."""
+    v = net.variant
+    image = None
+    if v.image:
+        image = torch.from_numpy(augment(frames.image[idx], rng) if train else frames.image[idx])
+    pressure = joints = None
+    if v.pressure:
+        p = rng.uniform(0, 1, len(idx)).astype(np.float32) if v.random_pressure else frames.pressure[idx]
+        pressure = torch.from_numpy(p)
+    if v.joints:
+        j = rng.uniform(0, 1, jhat[idx].shape).astype(np.float32) if v.random_joints else jhat[idx]
+        joints = torch.from_numpy(j)
+    return image, pressure, joints
+
+
+def train_force(net: ForceNet, train: Frames, jhat_train: np.ndarray, val: Frames, jhat_val: np.ndarray,
+                cfg: TrainConfig, log: Log = stderr_log) -> dict:
+    """Fit the force network by MSE (N^2); validation is the MSE on the validation frames."""
+
+    def batch_loss(idx: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
+        pred = net(*force_inputs(net, train, jhat_train, idx, rng, train=cfg.augment))
+        return nn.functional.mse_loss(pred, torch.from_numpy(train.force[idx]))
+
+    def evaluate() -> float:
+        return float(np.mean((predict_force(net, val, jhat_val) - val.force) ** 2))
+
+    return _fit(net, len(train), batch_loss, evaluate, cfg, log, net.variant.name)
+
+
+@torch.no_grad()
+def predict_force(net: ForceNet, frames: Frames, jhat: np.ndarray, batch: int = 256, seed: int = 1) -> np.ndarray:
+    """Force estimates (N,) in N."""
+    net.eval()
+    rng = np.random.default_rng(seed)
+    out = [net(*force_inputs(net, frames, jhat, idx, rng)).numpy() for idx in _batches(len(frames), batch, None)]
+    return np.concatenate(out).astype(np.float32)
+
+
+def save_loss_curve(history: list[dict], keys: tuple[str, ...], path: Path, title: str) -> None:
+    """A PNG of the per-epoch losses."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5, 3.2))
+    epochs = [h["epoch"] for h in history]
+    for k in keys:
+        ax.plot(epochs, [h[k] for h in history], marker="o", label=k)
+    ax.set_xlabel("epoch")
+    ax.set_yscale("log")
+    ax.set_title(title)
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

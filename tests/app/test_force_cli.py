@@ -1,0 +1,58 @@
+"""The force commands: a corrupt shard, a missing or mismatched weight file give one line and exit 2."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from perception.force.dataset import ForceDataset, write_shard
+from perception.force.origripnet import WEIGHTS_DIR
+
+
+def gripcell(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, **(env or {})})
+
+
+def _one_line_exit_2(proc: subprocess.CompletedProcess, needle: str) -> None:
+    assert proc.returncode == 2, proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert needle in lines[0], lines[0]
+
+
+def test_corrupt_shard_stops_training(tmp_path: Path) -> None:
+    ds = ForceDataset(tmp_path, create=True)
+    n = 6
+    arrays = {"rgb": np.zeros((n, 128, 128, 3), np.uint8), "pressure_pa": np.zeros(n, np.float32),
+              "keypoints_px": np.zeros((n, 8, 2), np.float32), "force_n": np.zeros(n, np.float32),
+              "contact": np.zeros(n, bool), "command_pa": np.zeros(n, np.float32), "stamp_s": np.zeros(n, np.float32)}
+    meta = {"gripper": "origami3", "category": "test", "end": "flat", "object": "test-flat-20", "background": "white",
+            "profile": "hold"}
+    for i in range(12):
+        ds.add(f"ep{i}", *write_shard(tmp_path, f"ep{i}", arrays), meta)
+    shard = tmp_path / "episodes" / "ep3.npz"
+    shard.write_bytes(shard.read_bytes()[:-40] + b"\0" * 40)
+    _one_line_exit_2(gripcell("train", "force", "--data", str(tmp_path), "--out", str(tmp_path / "out")), "corrupt shard")
+    _one_line_exit_2(gripcell("train", "force", "--data", str(tmp_path / "none")), "no manifest.json")
+
+
+def test_bad_weights_are_one_line(tmp_path: Path) -> None:
+    weights = tmp_path / "weights"
+    shutil.copytree(WEIGHTS_DIR, weights)
+    env = {"GRIPCELL_WEIGHTS_DIR": str(weights)}
+    force = weights / "origripnet_origami3.pt"
+    force.write_bytes(force.read_bytes()[:5000])
+    _one_line_exit_2(gripcell("eval", "force", "--quick", env=env), "does not match its manifest checksum")
+    _one_line_exit_2(gripcell("run", "--force-source", "origripnet", env=env), "does not match its manifest checksum")
+    shutil.copyfile(weights / "joints_origami3.pt", force)  # a valid file of the wrong kind
+    _one_line_exit_2(gripcell("eval", "force", "--quick", env=env), "origripnet_origami3.pt")
+    force.unlink()
+    _one_line_exit_2(gripcell("run", "--force-source", "origripnet", env=env), "weight file missing")
+    _one_line_exit_2(gripcell("run", "--force-source", "origripnet", env={"GRIPCELL_WEIGHTS_DIR": str(tmp_path / "none")}),
+                     "missing")

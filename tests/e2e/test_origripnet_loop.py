@@ -1,0 +1,37 @@
+"""The loop closed on OriGripNet's estimate, and the shipped weights against their recorded metrics."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from app.force_eval import quick_check
+from app.inspect_rrd import read_recording
+
+
+def test_shipped_weights_match_their_recorded_metrics() -> None:
+    report = quick_check()
+    assert report["ok"], "\n".join(report["lines"])
+    for row in report["measured"].values():
+        assert row["frames"] > 500
+
+
+def test_run_on_the_estimate(tmp_path: Path) -> None:
+    rec = tmp_path / "origripnet.rrd"
+    proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "--force-source", "origripnet", "--json",
+                           "--record", str(rec)], capture_output=True, text=True, timeout=400)
+    result = json.loads(proc.stdout)
+    assert result["outcome"] == "success", result["reason"]
+    assert not result["broken"] and result["peak_force_true_n"] <= result["force_limit_n"]
+    data = read_recording(rec)
+    true = {t: v[0] for t, v in data["force/true"] if v}
+    estimate = {t: v[0] for t, v in data["force/estimate"] if v and t in true}
+    gripped = [t for t, v in true.items() if v > 0.5]
+    assert len(gripped) > 60  # it held the object for more than a second
+    error = np.mean([abs(estimate[t] - true[t]) for t in gripped])
+    assert error < 0.5, f"estimate off the load cell by {error:.2f} N on average while gripped"
+    assert "cameras/wrist/rgb/joints" in data  # the joints the network found, over the wrist image
