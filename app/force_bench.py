@@ -1,24 +1,23 @@
 """`gripcell bench force`: OriGripNet's latency per frame at batch 1, per preset and runtime.
 
 Each preset runs the whole per-frame path: the joint network, then the force network on the
-image, the pressure and J-hat. Runtimes: eager torch (1 and 2 threads) and ONNX Runtime on an
-export of the same networks. Latency does not depend on the weights, so the `paper` preset is
+image, the pressure and J-hat. Runtimes: eager torch (1 and 2 threads) and ONNX Runtime (1 and 2
+threads) on one exported graph of both networks (`gripcell export force` writes the shipped ones).
+Latency does not depend on the weights, so the `paper` preset is
 timed on freshly initialised networks.
 """
 
 from __future__ import annotations
 
-import tempfile
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 import numpy as np
 import torch
 
 from app.machine import machine
 from perception.force.nets import PRESETS, ForceNet, JointNet, Variant
-from perception.force.origripnet import export_pair
+from perception.force.origripnet import export_graph, onnx_session
 
 SEED_MS = 26.1  # OriGripNet on a Titan V (seed 000, Table I)
 
@@ -56,22 +55,10 @@ def _torch_runner(joints: JointNet, force: ForceNet, px: int) -> Callable[[], ob
     return run
 
 
-def _onnx_runner(joints: JointNet, force: ForceNet, px: int, folder: Path, threads: int) -> Callable[[], object]:
-    import onnxruntime as ort
-
-    jpath, fpath = export_pair(joints, force, folder)
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = threads
-    js = ort.InferenceSession(str(jpath), opts, providers=["CPUExecutionProvider"])
-    fs = ort.InferenceSession(str(fpath), opts, providers=["CPUExecutionProvider"])
-    image = np.zeros((1, px, px, 3), np.uint8)
-    pressure = np.zeros(1, np.float32)
-
-    def run() -> object:
-        jhat = js.run(None, {"image": image})[0]
-        return fs.run(None, {"image": image, "pressure": pressure, "joints": jhat})[0]
-
-    return run
+def _onnx_runner(joints: JointNet, force: ForceNet, px: int, threads: int) -> Callable[[], object]:
+    session = onnx_session(export_graph(joints, force), threads, spin=True)
+    feed = {"image": np.zeros((1, px, px, 3), np.uint8), "pressure": np.zeros(1, np.float32)}
+    return lambda: session.run(None, feed)
 
 
 def bench() -> dict:
@@ -83,9 +70,8 @@ def bench() -> dict:
         for threads in (1, 2):
             torch.set_num_threads(threads)
             runtimes[f"torch-eager-{threads}t"] = _time(_torch_runner(joints, force, preset.image_px))
-        with tempfile.TemporaryDirectory() as tmp:
-            for threads in (1, 2):
-                runtimes[f"onnxruntime-{threads}t"] = _time(_onnx_runner(joints, force, preset.image_px, Path(tmp), threads))
+        for threads in (1, 2):
+            runtimes[f"onnxruntime-{threads}t"] = _time(_onnx_runner(joints, force, preset.image_px, threads))
         best = min(runtimes, key=runtimes.get)
         report["presets"][name] = {"ms_per_frame": runtimes[best], "runtime": best, "runtimes": runtimes,
                                    "image_px": preset.image_px,

@@ -29,7 +29,8 @@ def add_force_commands(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--train-on", default="round+flat", help="round, flat or round+flat test objects")
     tr.add_argument("--background", default=None, help="train on one background only")
     tr.add_argument("--random", default="", help="feed random values in place of: p, j or p+j (Table II)")
-    tr.add_argument("--epochs", type=int, default=None)
+    tr.add_argument("--epochs", type=int, default=None, help="passes over the training frames (default: the campaign's)")
+    tr.add_argument("--frame-stride", type=int, default=None, help="train on every n-th frame (default 3)")
     tr.add_argument("--out", type=Path, default=Path("reports/force"), help="campaign directory (checkpoints in OUT/runs)")
     tr.add_argument("--json", action="store_true")
     tr.add_argument("--seed", type=int, default=0)
@@ -76,6 +77,10 @@ def _train_config(args: argparse.Namespace):  # noqa: ANN202
         if args.epochs < 1:
             raise BadInput("--epochs must be at least 1")
         cfg = dataclasses.replace(cfg, epochs=args.epochs, joint_epochs=args.epochs, mlp_epochs=args.epochs)
+    if args.frame_stride is not None:
+        if args.frame_stride < 1:
+            raise BadInput("--frame-stride must be at least 1")
+        cfg = dataclasses.replace(cfg, frame_stride=args.frame_stride)
     return cfg
 
 

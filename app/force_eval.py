@@ -23,7 +23,7 @@ import torch
 
 from perception.force import metrics
 from perception.force.dataset import ForceDataset
-from perception.force.nets import VARIANTS, ForceNet, JointNet, Variant, preset
+from perception.force.nets import PRESETS, VARIANTS, ForceNet, JointNet, Variant, preset
 from perception.force.train import (
     Frames,
     Log,
@@ -120,7 +120,8 @@ class Campaign:
         else:
             net = JointNet(preset_name, data.keypoints)
             self.log(f"training the {preset_name} joint network for {data.gripper} on {len(data.train)} frames")
-            result = train_joints(net, data.train, data.val, replace(self.cfg, epochs=self.cfg.joint_epochs), self.log)
+            result = train_joints(net, data.train, data.val, replace(self.cfg, epochs=self.cfg.joint_epochs), self.log,
+                                  self._checkpoint(path, data.gripper))
             report = {"val_px": result["val"], "test_px": joint_pixel_error(net, data.test),
                       "unseen_px": joint_pixel_error(net, data.unseen), "train_frames": len(data.train),
                       "train_s": result["train_s"], "history": result["history"]}
@@ -130,6 +131,11 @@ class Campaign:
             self.joint_report[key] = report
         self.joint_nets[key] = net
         return net
+
+    @staticmethod
+    def _checkpoint(path: Path, gripper: str):  # noqa: ANN205
+        """Save every epoch's weights to <run>.last.pt; the best epoch's go to <run>.pt at the end."""
+        return lambda net, record: save(path.with_suffix(".last.pt"), net, gripper, {"epoch": record})
 
     def force_net(self, spec: RunSpec) -> ForceNet:
         """The trained network of a run: loaded if it was trained before, else trained now."""
@@ -145,20 +151,35 @@ class Campaign:
         train, val = data.train.subset(tr), data.val.subset(va)
         self.log(f"training {spec.key} on {len(train)} frames (validation {len(val)})")
         cfg = self.cfg if variant.image else replace(self.cfg, epochs=self.cfg.mlp_epochs)
-        result = train_force(net, train, data.jhat["train"][tr], val, data.jhat["val"][va], cfg, self.log)
+        result = train_force(net, train, data.jhat["train"][tr], val, data.jhat["val"][va], cfg, self.log,
+                             self._checkpoint(path, spec.gripper))
         save(path, net, spec.gripper, {"val_mse": result["val"], "train_frames": len(train), "train_s": result["train_s"],
                                        "history": result["history"]})
         save_loss_curve(result["history"], ("train_loss", "val"), path.with_suffix(".png"), f"{spec.key} (MSE, N^2)")
         return net
 
     def run_metrics(self, spec: RunSpec) -> dict:
-        """A trained run's errors on the held-out test episodes and on the unseen objects."""
+        """A trained run's errors on the held-out test episodes and on the unseen objects.
+
+        Kept in <run>.eval.json with the weights' SHA-256, so a paper-preset run is evaluated once."""
+        import hashlib
+
+        weights = self.runs / f"{spec.key}.pt"
+        cache = weights.with_suffix(".eval.json")
+        digest = hashlib.sha256(weights.read_bytes()).hexdigest() if weights.exists() else None
+        if cache.exists() and digest is not None:
+            cached = json.loads(cache.read_text())
+            if cached.get("weights_sha256") == digest:
+                return cached["metrics"]
         pred, frames = self.predict(spec, "test")
         test = metrics.errors(frames.force, pred)
         pred, frames = self.predict(spec, "unseen")
         unseen = metrics.errors(frames.force, pred)
-        return {"test_mse": test["mse"], "test_mae": test["mae"], "unseen_mse": unseen["mse"],
-                "unseen_mae": unseen["mae"], "unseen_mape": unseen["mape"]}
+        out = {"test_mse": test["mse"], "test_mae": test["mae"], "unseen_mse": unseen["mse"],
+               "unseen_mae": unseen["mae"], "unseen_mape": unseen["mape"]}
+        digest = hashlib.sha256(weights.read_bytes()).hexdigest()
+        cache.write_text(json.dumps({"weights_sha256": digest, "metrics": out}, indent=1))
+        return out
 
     def predict(self, spec: RunSpec, split: str, mask: np.ndarray | None = None) -> tuple[np.ndarray, Frames]:
         data = self.gripper(spec.gripper, spec.preset)
@@ -203,6 +224,19 @@ def table3(c: Campaign) -> dict:
     return rows
 
 
+def table3_all(c: Campaign) -> dict:
+    """Table III's measures for the Round+Flat networks on every held-out test episode (all backgrounds)."""
+    rows = {}
+    for variant in VARIANTS:
+        per = []
+        for g in GRIPPERS:
+            pred, frames = c.predict(RunSpec(g, variant), "test")
+            flags = metrics.contact_flags(pred, frames.episode)
+            per.append(metrics.contact_scores(frames.contact, flags, frames.episode, c.dataset.frame_hz))
+        rows[variant] = {k: float(np.nanmean([p[k] for p in per])) for k in per[0]}
+    return rows
+
+
 def table4(c: Campaign) -> tuple[dict, dict]:
     rows, traces = {}, {}
     for variant in VARIANTS:
@@ -239,6 +273,30 @@ def latency_ms(c: Campaign, variant: str, runs: int = 50) -> float:
     for _ in range(runs):
         once()
     return (time.perf_counter() - start) / runs * 1000.0
+
+
+def preset_table(c: Campaign) -> dict:
+    """Each preset's accuracy (origami3, Img+P+J, Round+Flat) beside its latency from `bench force`.
+
+    The paper preset is listed with accuracy only where `gripcell train force --preset paper` has
+    been run into this campaign: it is too slow to train here as part of every evaluation.
+    """
+    from app.force_bench import bench
+
+    speed = bench()
+    rows = {}
+    for name in PRESETS:
+        spec = RunSpec("origami3", "img+p+j", preset=name)
+        row = {k: speed["presets"][name][k] for k in ("ms_per_frame", "runtime", "parameters", "image_px")}
+        joints_path = c.runs / f"joints_origami3_{name}.pt"
+        if (c.runs / f"{spec.key}.pt").exists() and joints_path.exists():
+            info = load(c.runs / f"{spec.key}.pt", "force", "origami3")[1]["metrics"]
+            joints = load(joints_path, "joints", "origami3")[1]["metrics"]
+            row |= c.run_metrics(spec) | {"train_frames": info["train_frames"], "train_s": info["train_s"],
+                                          "epochs": len(info["history"]), "joint_px": joints["test_px"],
+                                          "joint_train_s": joints["train_s"]}
+        rows[name] = row
+    return {"machine": speed["machine"], "presets": rows}
 
 
 # ----- figures ---------------------------------------------------------------------------------
@@ -298,6 +356,14 @@ def figures(c: Campaign, traces: dict) -> list[str]:
     plot_traces(unseen, {v: traces[g][v] for v in VARIANTS}, _pick_episodes(unseen, "object", UNSEEN_OBJECTS),
                 c.out / "fig4_unseen_traces.png", f"{g}: unseen objects", c.dataset.frame_hz)
     names.append("fig4_unseen_traces.png")
+    import shutil
+
+    for g in GRIPPERS:  # the loss curves of the shipped networks, beside the report
+        for src, dst in ((f"{RunSpec(g, 'img+p+j').key}.png", f"loss_origripnet_{g}.png"),
+                         (f"joints_{g}_compact.png", f"loss_joints_{g}.png")):
+            if (c.runs / src).exists():
+                shutil.copyfile(c.runs / src, c.out / dst)
+                names.append(dst)
     return names
 
 
@@ -307,7 +373,7 @@ SEED_TABLE4 = {"img": (0.0808, 0.2315, 16.32), "img+j": (0.0778, 0.2184, 11.34),
 SEED_TABLE3 = {"img": (87.6, 77.6), "img+j": (89.2, 78.6), "img+p": (90.3, 66.3), "img+p+j": (94.7, 86.2), "p+j": (82.2, 74.6)}
 
 
-def findings(t1: dict, t3: dict, t4: dict) -> list[dict]:
+def findings(t1: dict, t3: dict, t4: dict, t3_all: dict) -> list[dict]:
     """The seed's claims, checked on these tables."""
     cases = [k for k in t1["img"] if "/" in k]
     better = sum(t1["img+p+j"][k] < t1["img+p"][k] for k in cases)
@@ -324,7 +390,9 @@ def findings(t1: dict, t3: dict, t4: dict) -> list[dict]:
         {"claim": "J cuts false contacts",
          "holds": bool(t3["img+p+j"]["false_contact_rate"] < t3["img+p"]["false_contact_rate"]),
          "evidence": f"Table III false-contact rate Img+P {t3['img+p']['false_contact_rate'] * 100:.1f} % -> Img+P+J "
-                     f"{t3['img+p+j']['false_contact_rate'] * 100:.1f} %"},
+                     f"{t3['img+p+j']['false_contact_rate'] * 100:.1f} %; with the Round+Flat networks on every test "
+                     f"episode {t3_all['img+p']['false_contact_rate'] * 100:.1f} % -> "
+                     f"{t3_all['img+p+j']['false_contact_rate'] * 100:.1f} %"},
     ]
 
 
@@ -353,9 +421,11 @@ def run_campaign(data: Path, out: Path, cfg: TrainConfig | None = None, log: Log
     t1 = table1(c)
     t2 = table2(c)
     t3 = table3(c)
+    t3_all = table3_all(c)
     t4, traces = table4(c)
     for variant in VARIANTS:  # timed last, once nothing else is training
         t1[variant]["ms_per_frame"] = latency_ms(c, variant)
+    presets = preset_table(c)
     report = {
         "data": data_summary(c),
         "joints": {g: {k: v for k, v in c.joint_report[(g, "compact")].items() if k != "history"} for g in GRIPPERS},
@@ -363,7 +433,9 @@ def run_campaign(data: Path, out: Path, cfg: TrainConfig | None = None, log: Log
             "per_gripper": v["per_gripper"]} for k, v in t4.items()},
         "contact": {k: {m: t3[k][m] for m in ("recall_grip", "recall_release", "recall_avg", "false_contact_rate")}
                     for k in t3},
-        "findings": findings(t1, t3, t4),
+        "table3_all": t3_all,
+        "findings": findings(t1, t3, t4, t3_all),
+        "presets": presets,
         "train_config": cfg.__dict__ if cfg else TrainConfig().__dict__,
         "figures": figures(c, traces),
     }
@@ -403,7 +475,10 @@ def markdown(r: dict) -> str:
     lines += ["| model | " + " | ".join(cols) + " | ms per frame |", "|---" * (len(cols) + 2) + "|"]
     for v, row in r["table1"].items():
         lines.append(f"| {v} | " + " | ".join(_fmt(row[k]) for k in cols) + f" | {row['ms_per_frame']:.2f} |")
-    lines += ["", "## Table II: random values in place of P, J or both (origami3, Round+Flat)", "",
+    lines += ["", "Each model is trained on the named ends of one design and tested on the held-out episodes of both "
+                  "ends of that design. Time: eager torch at batch 1, compact preset, the joint network included where "
+                  "J is used (`gripcell bench force` has the faster ONNX Runtime figures).",
+              "", "## Table II: random values in place of P, J or both (origami3, Round+Flat)", "",
               "| model | random | MSE (N^2) |", "|---|---|---|"]
     lines += [f"| {row['variant']} | {row['random']} | {_fmt(row['mse'])} |" for row in r["table2"]]
     lines += ["", "## Table III: contact, flat objects, black background (mean of both designs)", "",
@@ -413,6 +488,12 @@ def markdown(r: dict) -> str:
         seed = np.mean(SEED_TABLE3[v])
         lines.append(f"| {v} | {row['recall_grip'] * 100:.1f} | {row['recall_release'] * 100:.1f} | "
                      f"{row['recall_avg'] * 100:.1f} | {row['false_contact_rate'] * 100:.1f} | {seed:.1f} |")
+    lines += ["", "The same measures for the Round+Flat networks (the shipped kind) on every held-out test episode, all "
+                  "backgrounds:", "", "| model | recall gripping (%) | recall releasing (%) | avg (%) | false contacts (%) |",
+              "|---|---|---|---|---|"]
+    for v, row in r["table3_all"].items():
+        lines.append(f"| {v} | {row['recall_grip'] * 100:.1f} | {row['recall_release'] * 100:.1f} | "
+                     f"{row['recall_avg'] * 100:.1f} | {row['false_contact_rate'] * 100:.1f} |")
     lines += ["", f"Window: frames within {metrics.CONTACT_WINDOW_S:.0f} s of a true contact change; contact is declared "
                   "by hysteresis (0.10 N on, 0.04 N off) on the estimate; the false-contact rate counts every frame without "
                   "true contact.", "", "## Table IV: unseen objects (cylinder, sphere, cup; never in training)", "",
@@ -426,7 +507,18 @@ def markdown(r: dict) -> str:
                   "pooled, each on its own networks.", "", "## The seed's findings", ""]
     for f in r["findings"]:
         lines.append(f"- **{f['claim']}**: {'holds' if f['holds'] else 'does not hold'} ({f['evidence']}).")
-    lines += ["", "## Figures", ""] + [f"![{name}]({name})" for name in r["figures"]]
+    lines += ["", "## Presets: accuracy against speed (origami3, Img+P+J, Round+Flat)", "",
+              "| preset | input (px) | parameters | ms per frame | runtime | test MSE | unseen MSE | unseen MAE (N) | "
+              "unseen MAPE (%) | joint error (px) | train frames x epochs | train time, both networks (s) |", "|---" * 12 + "|"]
+    for name, p in r["presets"]["presets"].items():
+        train_s = p.get("train_s", 0.0) + p.get("joint_train_s", 0.0)
+        acc = (f"{_fmt(p['test_mse'])} | {_fmt(p['unseen_mse'])} | {_fmt(p['unseen_mae'], 3)} | {p['unseen_mape']:.2f} | "
+               f"{p['joint_px']:.2f} | {p['train_frames']} x {p['epochs']} | {train_s:.0f}") if "test_mse" in p else \
+            "not trained here | | | | | |"
+        lines.append(f"| {name} | {p['image_px']} | {p['parameters']:,} | {p['ms_per_frame']:.2f} | {p['runtime']} | {acc} |")
+    lines += ["", f"Latency from `gripcell bench force` on {r['presets']['machine']}: joint network plus force network at "
+                  "batch 1, the best of eager torch and ONNX Runtime at 1 and 2 threads.", "", "## Figures", ""]
+    lines += [f"![{name}]({name})" for name in r["figures"]]
     return "\n".join(lines) + "\n"
 
 

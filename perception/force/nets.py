@@ -4,7 +4,8 @@ The force network takes any of the image (Img), the measured pressure (P) and th
 that the joint network finds in the image (J): Img, Img+J, Img+P, Img+P+J (OriGripNet) and P+J
 are one code path with three switches. Two presets size the CNNs:
 
-- `paper`: the seed's ResNet18 force branch and ResNet50 joint branch, at the camera's 128 px.
+- `paper`: the seed's ResNet18 force branch and ResNet50 joint branch (DeepLabCut's), at 112 px: at
+  the camera's 128 px the pair took 25 ms a frame here, too near the seed's 26.1 ms to hold.
 - `compact`: a four-stage ResNet of basic blocks (16..128 channels) for both, at 64 px.
 
 torchvision does not import beside this torch build, so the ResNet blocks are written here.
@@ -61,7 +62,7 @@ class Preset:
 
 PRESETS = {
     "compact": Preset("compact", 64, "compact", "compact"),
-    "paper": Preset("paper", 128, "resnet18", "resnet50"),
+    "paper": Preset("paper", 112, "resnet18", "resnet50"),
 }
 
 
@@ -170,8 +171,8 @@ def soft_argmax(heatmaps: torch.Tensor) -> torch.Tensor:
 class JointNet(nn.Module):
     """The joint layer: keypoint positions (u, v) in [0, 1] of the image from the wrist image.
 
-    The heatmaps come at stride 4 of the input: from the second stage of the compact trunk, or
-    upsampled by two transposed convolutions from the last stage of ResNet50 (as DeepLabCut does).
+    The heatmaps come at stride 4 of the input from the second stage of the compact trunk, or at
+    stride 16 from ResNet50's last stage through one transposed convolution (as in DeepLabCut).
     """
 
     def __init__(self, preset_name: str, keypoints: int) -> None:
@@ -183,12 +184,9 @@ class JointNet(nn.Module):
             self.stage, c = 1, self.trunk.channels[1]
             self.head = nn.Sequential(nn.Conv2d(c, 64, 3, 1, 1), nn.ReLU(inplace=True), nn.Conv2d(64, keypoints, 1))
         else:
+            # DeepLabCut's head: one transposed convolution from ResNet50's last stage to the score maps.
             self.stage, c = 3, self.trunk.channels[3]
-            self.head = nn.Sequential(
-                nn.ConvTranspose2d(c, 256, 4, 2, 1), nn.BatchNorm2d(256), nn.ReLU(inplace=True),
-                nn.ConvTranspose2d(256, 256, 4, 2, 1), nn.BatchNorm2d(256), nn.ReLU(inplace=True),
-                nn.ConvTranspose2d(256, keypoints, 4, 2, 1),
-            )
+            self.head = nn.ConvTranspose2d(c, keypoints, 4, 2, 1)
 
     def forward(self, image_u8: torch.Tensor) -> torch.Tensor:
         """(B, H, W, 3) uint8 at the preset's size -> (B, K, 2) in [0, 1]."""

@@ -47,6 +47,9 @@ def _checked(weights_dir: Path, manifest: dict, name: str) -> Path:
     return path
 
 
+RUNTIMES = ("onnxruntime", "torch")  # onnxruntime first: `gripcell bench force` measured it 4x faster here
+
+
 @dataclass
 class OriGripNet:
     """The joint and force networks of one gripper design, with the error they were measured at."""
@@ -55,13 +58,26 @@ class OriGripNet:
     force: ForceNet
     variance_n2: float  # validation MSE of the force network (N^2): the estimate's variance
     image_px: int
+    runtime: str = "torch"  # "torch" (eager) or "onnxruntime" (an in-memory export of the same weights)
+    _session: object = None
+
+    def use(self, runtime: str) -> OriGripNet:
+        if runtime not in RUNTIMES:
+            raise ValueError(f"unknown runtime {runtime!r} (known: {', '.join(RUNTIMES)})")
+        self.runtime = runtime
+        self._session = onnx_session(export_graph(self.joints, self.force), threads=1) if runtime == "onnxruntime" else None
+        return self
 
     @torch.no_grad()
     def estimate(self, rgb: np.ndarray, pressure_pa: float) -> tuple[float, np.ndarray]:
         """Force (N) and J-hat (K, 2) in [0, 1] from one 128 px wrist image and the measured pressure (Pa)."""
-        image = torch.from_numpy(prepare_image(rgb, self.image_px)[None])
-        jhat = self.joints(image)
-        force = self.force(image, torch.tensor([pressure_pa / PRESSURE_SCALE_PA], dtype=torch.float32), jhat)
+        image = prepare_image(rgb, self.image_px)[None]
+        pressure = np.array([pressure_pa / PRESSURE_SCALE_PA], dtype=np.float32)
+        if self._session is not None:
+            force, jhat = self._session.run(None, {"image": image, "pressure": pressure})
+            return float(force[0]), jhat[0]
+        jhat = self.joints(torch.from_numpy(image))
+        force = self.force(torch.from_numpy(image), torch.from_numpy(pressure), jhat)
         return float(force[0]), jhat[0].numpy()
 
 
@@ -86,9 +102,9 @@ class OriGripNetSource:
 
     name = "origripnet"
 
-    def __init__(self, gripper: str, weights_dir: Path = WEIGHTS_DIR, contact: ContactHysteresis | None = None) -> None:
-        torch.set_num_threads(1)  # one frame at a time: a second thread costs more than it gives
-        self.model = load_shipped(gripper, weights_dir)
+    def __init__(self, gripper: str, weights_dir: Path = WEIGHTS_DIR, contact: ContactHysteresis | None = None,
+                 runtime: str = RUNTIMES[0]) -> None:
+        self.model = load_shipped(gripper, weights_dir).use(runtime)
         self._contact_rule = contact or ContactHysteresis()
         self._last = ForceEstimate(0.0, self.model.variance_n2, False, 0.0)
         self.last_joints: np.ndarray | None = None
@@ -105,29 +121,50 @@ class OriGripNetSource:
         return self._last
 
 
-class _ForceGraph(torch.nn.Module):
-    """ForceNet with plain tensor inputs, for export."""
+class OriGripNetGraph(torch.nn.Module):
+    """The joint and force networks as one graph: (image, pressure) -> (force, joints), for export.
 
-    def __init__(self, net: ForceNet) -> None:
+    One ONNX Runtime session over both runs faster than two, whose thread pools contend."""
+
+    def __init__(self, joints: JointNet, force: ForceNet) -> None:
         super().__init__()
-        self.net = net
+        self.joints = joints
+        self.force = force
 
-    def forward(self, image: torch.Tensor, pressure: torch.Tensor, joints: torch.Tensor) -> torch.Tensor:
-        return self.net(image, pressure, joints)
+    def forward(self, image: torch.Tensor, pressure: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        jhat = self.joints(image)
+        return self.force(image, pressure, jhat), jhat
 
 
-def export_pair(joints: JointNet, force: ForceNet, folder: Path, stem: str = "origripnet") -> tuple[Path, Path]:
-    """Write the joint and force networks as ONNX graphs at batch 1; returns their paths."""
-    folder.mkdir(parents=True, exist_ok=True)
+def export_graph(joints: JointNet, force: ForceNet, path: Path | None = None) -> bytes:
+    """The ONNX graph of OriGripNet at batch 1 (written to `path` when given); returns its bytes."""
+    import io
+    import warnings
+
     px = force.preset.image_px
-    image = torch.zeros(1, px, px, 3, dtype=torch.uint8)
-    jpath, fpath = folder / f"{stem}_joints.onnx", folder / f"{stem}_force.onnx"
-    with torch.no_grad():
-        jhat = joints(image)
-        torch.onnx.export(joints, (image,), str(jpath), input_names=["image"], output_names=["joints"], dynamo=False)
-        torch.onnx.export(_ForceGraph(force), (image, torch.zeros(1), jhat), str(fpath),
-                          input_names=["image", "pressure", "joints"], output_names=["force"], dynamo=False)
-    return jpath, fpath
+    buffer = io.BytesIO()
+    with torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
+        torch.onnx.export(OriGripNetGraph(joints, force).eval(), (torch.zeros(1, px, px, 3, dtype=torch.uint8),
+                          torch.zeros(1)), buffer, input_names=["image", "pressure"], output_names=["force", "joints"],
+                          dynamo=False)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(buffer.getvalue())
+    return buffer.getvalue()
+
+
+def onnx_session(graph: bytes, threads: int, spin: bool = False):  # noqa: ANN201 - an onnxruntime.InferenceSession
+    """An ONNX Runtime session on the CPU with `threads` intra-op threads.
+
+    Spinning threads answer faster but keep a core busy between frames: the loop turns it off so
+    that physics and rendering keep their core; the latency benchmark turns it on."""
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
+    return ort.InferenceSession(graph, opts, providers=["CPUExecutionProvider"])
 
 
 def export_onnx(out: Path | None = None, weights_dir: Path = WEIGHTS_DIR) -> list[Path]:
@@ -136,5 +173,7 @@ def export_onnx(out: Path | None = None, weights_dir: Path = WEIGHTS_DIR) -> lis
     paths = []
     for gripper in sorted(read_manifest(weights_dir).get("grippers", {})):
         model = load_shipped(gripper, weights_dir)
-        paths.extend(export_pair(model.joints, model.force, out, f"origripnet_{gripper}"))
+        path = out / f"origripnet_{gripper}.onnx"
+        export_graph(model.joints, model.force, path)
+        paths.append(path)
     return paths

@@ -117,8 +117,11 @@ def _optimiser(net: nn.Module, cfg: TrainConfig) -> torch.optim.Optimizer:
 
 
 # ----- the shared loop ---------------------------------------------------------------------------
+Checkpoint = Callable[[nn.Module, dict], None]  # called after every epoch with the net and that epoch's record
+
+
 def _fit(net: nn.Module, frames: int, batch_loss: Callable[[np.ndarray, np.random.Generator], torch.Tensor],
-         evaluate: Callable[[], float], cfg: TrainConfig, log: Log, label: str) -> dict:
+         evaluate: Callable[[], float], cfg: TrainConfig, log: Log, label: str, checkpoint: Checkpoint | None) -> dict:
     """Adam with a cosine decay of the seed's learning rate; keeps the best validation epoch's weights."""
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
@@ -144,19 +147,22 @@ def _fit(net: nn.Module, frames: int, batch_loss: Callable[[np.ndarray, np.rando
             f"({time.perf_counter() - start:.0f} s)")
         if val < best[0]:
             best = (val, {k: v.clone() for k, v in net.state_dict().items()})
+        if checkpoint is not None:
+            checkpoint(net, history[-1])
     net.load_state_dict(best[1])
     net.eval()
     return {"history": history, "val": best[0], "train_s": time.perf_counter() - start}
 
 
 # ----- joint network ---------------------------------------------------------------------------
-def train_joints(net: JointNet, train: Frames, val: Frames, cfg: TrainConfig, log: Log = stderr_log) -> dict:
+def train_joints(net: JointNet, train: Frames, val: Frames, cfg: TrainConfig, log: Log = stderr_log,
+                 checkpoint: Checkpoint | None = None) -> dict:
     """Fit keypoints by MSE on normalised coordinates; validation is the mean pixel error."""
 
     def batch_loss(idx: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
         return nn.functional.mse_loss(net(torch.from_numpy(train.image[idx])), torch.from_numpy(train.joints[idx]))
 
-    return _fit(net, len(train), batch_loss, lambda: joint_pixel_error(net, val), cfg, log, "joints")
+    return _fit(net, len(train), batch_loss, lambda: joint_pixel_error(net, val), cfg, log, "joints", checkpoint)
 
 
 @torch.no_grad()
@@ -209,7 +215,7 @@ def force_inputs(net: ForceNet, frames: Frames, jhat: np.ndarray, idx: np.ndarra
 
 
 def train_force(net: ForceNet, train: Frames, jhat_train: np.ndarray, val: Frames, jhat_val: np.ndarray,
-                cfg: TrainConfig, log: Log = stderr_log) -> dict:
+                cfg: TrainConfig, log: Log = stderr_log, checkpoint: Checkpoint | None = None) -> dict:
     """Fit the force network by MSE (N^2); validation is the MSE on the validation frames."""
 
     def batch_loss(idx: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
@@ -219,7 +225,7 @@ def train_force(net: ForceNet, train: Frames, jhat_train: np.ndarray, val: Frame
     def evaluate() -> float:
         return float(np.mean((predict_force(net, val, jhat_val) - val.force) ** 2))
 
-    return _fit(net, len(train), batch_loss, evaluate, cfg, log, net.variant.name)
+    return _fit(net, len(train), batch_loss, evaluate, cfg, log, net.variant.name, checkpoint)
 
 
 @torch.no_grad()

@@ -20,10 +20,11 @@ def gripcell(*args: str, env: dict | None = None) -> subprocess.CompletedProcess
 
 
 def _one_line_exit_2(proc: subprocess.CompletedProcess, needle: str) -> None:
+    """Exit 2 with one error line (after any progress lines), and no traceback."""
     assert proc.returncode == 2, proc.stderr
-    lines = [line for line in proc.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
-    assert needle in lines[0], lines[0]
+    errors = [line for line in proc.stderr.splitlines() if line.startswith("gripcell:")]
+    assert len(errors) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert needle in errors[0] and proc.stderr.strip().endswith(errors[0]), errors[0]
 
 
 def test_corrupt_shard_stops_training(tmp_path: Path) -> None:

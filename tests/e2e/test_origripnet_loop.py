@@ -35,3 +35,16 @@ def test_run_on_the_estimate(tmp_path: Path) -> None:
     error = np.mean([abs(estimate[t] - true[t]) for t in gripped])
     assert error < 0.5, f"estimate off the load cell by {error:.2f} N on average while gripped"
     assert "cameras/wrist/rgb/joints" in data  # the joints the network found, over the wrist image
+
+
+def test_onnx_runtime_gives_what_the_checked_weights_give() -> None:
+    """The loop runs an ONNX Runtime export; it must estimate what the torch weights on record do."""
+    from perception.force.origripnet import WEIGHTS_DIR, load_shipped
+
+    eager = load_shipped("origami3")
+    onnx = load_shipped("origami3").use("onnxruntime")
+    with np.load(WEIGHTS_DIR / "quick_set.npz") as q:
+        rgb, pressure = q["origami3__rgb"][::40], q["origami3__pressure_pa"][::40]
+    for image, p in zip(rgb, pressure):
+        (fa, ja), (fb, jb) = eager.estimate(image, float(p)), onnx.estimate(image, float(p))
+        assert abs(fa - fb) < 1e-3 and np.abs(ja - jb).max() < 1e-4

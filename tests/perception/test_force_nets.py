@@ -70,7 +70,7 @@ def tiny_frames() -> Frames:
 
 
 def test_tiny_training_lowers_the_loss(tiny_frames: Frames) -> None:
-    cfg = TrainConfig(epochs=4, batch=16)
+    cfg = TrainConfig(epochs=10, batch=16)
     net = ForceNet(Variant.parse("img+p+j"), "compact", K)
     result = train_force(net, tiny_frames, tiny_frames.joints, tiny_frames, tiny_frames.joints, cfg, log=lambda s: None)
     losses = [h["train_loss"] for h in result["history"]]
