@@ -331,11 +331,13 @@ def plot_traces(frames: Frames, preds: dict[str, np.ndarray], episodes: list[int
     plt.close(fig)
 
 
-def _pick_episodes(frames: Frames, key: str, values: tuple[str, ...]) -> list[int]:
-    """The first episode (with some contact) for each value of a metadata key."""
+def _pick_episodes(frames: Frames, key: str, values: tuple[str, ...], profiles: tuple[str, ...] | None = None) -> list[int]:
+    """The first episode (with some contact) for each value of a metadata key, optionally each with its own profile."""
     picked = []
-    for v in values:
+    for n, v in enumerate(values):
         for i, ep in enumerate(frames.episodes):
+            if profiles is not None and ep.meta["profile"] != profiles[n % len(profiles)]:
+                continue
             if ep.meta[key] == v and frames.force[frames.episode == i].max() > 0.5:
                 picked.append(i)
                 break
@@ -353,7 +355,8 @@ def figures(c: Campaign, traces: dict) -> list[str]:
                 f"{g}: test objects, held-out episodes (trained on Round+Flat)", c.dataset.frame_hz)
     names.append("fig3_test_traces.png")
     unseen = traces[g]["frames"]
-    plot_traces(unseen, {v: traces[g][v] for v in VARIANTS}, _pick_episodes(unseen, "object", UNSEEN_OBJECTS),
+    plot_traces(unseen, {v: traces[g][v] for v in VARIANTS},
+                _pick_episodes(unseen, "object", UNSEEN_OBJECTS, ("slow", "steps", "rapid")),
                 c.out / "fig4_unseen_traces.png", f"{g}: unseen objects", c.dataset.frame_hz)
     names.append("fig4_unseen_traces.png")
     import shutil
@@ -507,6 +510,11 @@ def markdown(r: dict) -> str:
                   "pooled, each on its own networks.", "", "## The seed's findings", ""]
     for f in r["findings"]:
         lines.append(f"- **{f['claim']}**: {'holds' if f['holds'] else 'does not hold'} ({f['evidence']}).")
+    lines += ["", "Where a finding fails, compare the Round+Flat column and Table IV with the one-end columns: a network "
+                  "trained on one end of the test object is tested on both, and with about 4,000 frames no image network "
+                  "carries over to the other end (P+J, which sees no image, does). Table III's protocol trains on flat "
+                  "objects on black only (about 1,300 frames), where every image network reads 0.1 N or more on many "
+                  "no-contact frames; the Round+Flat networks show the seed's effect of J on false contacts."]
     lines += ["", "## Presets: accuracy against speed (origami3, Img+P+J, Round+Flat)", "",
               "| preset | input (px) | parameters | ms per frame | runtime | test MSE | unseen MSE | unseen MAE (N) | "
               "unseen MAPE (%) | joint error (px) | train frames x epochs | train time, both networks (s) |", "|---" * 12 + "|"]
