@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -209,14 +210,14 @@ def table2(c: Campaign) -> list[dict]:
     return rows
 
 
-def table3(c: Campaign) -> dict:
+def _contact_rows(c: Campaign, run: Callable[[str, str], RunSpec], flat_black: bool) -> dict:
+    """Contact recall and false contacts per variant, the mean of both designs (and each design)."""
     rows = {}
     for variant in VARIANTS:
         per = []
         for g in GRIPPERS:
-            spec = RunSpec(g, variant, "flat", "black")
-            data = c.gripper(g)
-            pred, frames = c.predict(spec, "test", _mask(data.test, ("flat",), "black"))
+            mask = _mask(c.gripper(g).test, ("flat",), "black") if flat_black else None
+            pred, frames = c.predict(run(g, variant), "test", mask)
             flags = metrics.contact_flags(pred, frames.episode)
             per.append(metrics.contact_scores(frames.contact, flags, frames.episode, c.dataset.frame_hz))
         rows[variant] = {k: float(np.nanmean([p[k] for p in per])) for k in per[0]}
@@ -224,17 +225,14 @@ def table3(c: Campaign) -> dict:
     return rows
 
 
+def table3(c: Campaign) -> dict:
+    """Table III: trained and tested on flat objects on the black background."""
+    return _contact_rows(c, lambda g, v: RunSpec(g, v, "flat", "black"), flat_black=True)
+
+
 def table3_all(c: Campaign) -> dict:
     """Table III's measures for the Round+Flat networks on every held-out test episode (all backgrounds)."""
-    rows = {}
-    for variant in VARIANTS:
-        per = []
-        for g in GRIPPERS:
-            pred, frames = c.predict(RunSpec(g, variant), "test")
-            flags = metrics.contact_flags(pred, frames.episode)
-            per.append(metrics.contact_scores(frames.contact, flags, frames.episode, c.dataset.frame_hz))
-        rows[variant] = {k: float(np.nanmean([p[k] for p in per])) for k in per[0]}
-    return rows
+    return _contact_rows(c, lambda g, v: RunSpec(g, v), flat_black=False)
 
 
 def table4(c: Campaign) -> tuple[dict, dict]:
