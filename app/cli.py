@@ -81,7 +81,7 @@ def _scenario(args: argparse.Namespace):  # noqa: ANN202
 
 def _check_names(scenario) -> None:  # noqa: ANN001
     """Every registry name is looked up before the cell is built, so a bad one is a one-line error."""
-    from perception.force import check_force_source, make_force_source
+    from perception.force import check_force_source
     from perception.force.errors import WeightsError
     from sim_cell.grippers import make_gripper
     from sim_cell.objects import resolve_object
@@ -96,7 +96,7 @@ def _check_names(scenario) -> None:  # noqa: ANN001
     except KeyError as err:
         raise BadInput(err.args[0]) from None
     try:
-        make_force_source(scenario.force_source, c.seed, c.gripper)  # a learned source checks its weights here
+        check_force_source(scenario.force_source, c.gripper)  # a learned source checks its weights here
     except WeightsError as err:
         raise BadInput(str(err)) from None
 

@@ -22,7 +22,7 @@ from perception.force.origripnet import export_graph, onnx_session
 SEED_MS = 26.1  # OriGripNet on a Titan V (seed 000, Table I)
 
 
-def _time(fn: Callable[[], object], budget_s: float = 3.0, min_runs: int = 20) -> float:
+def median_ms(fn: Callable[[], object], budget_s: float = 3.0, min_runs: int = 20) -> float:
     """Median milliseconds per call after a warm-up."""
     for _ in range(5):
         fn()
@@ -69,9 +69,9 @@ def bench() -> dict:
         runtimes = {}
         for threads in (1, 2):
             torch.set_num_threads(threads)
-            runtimes[f"torch-eager-{threads}t"] = _time(_torch_runner(joints, force, preset.image_px))
+            runtimes[f"torch-eager-{threads}t"] = median_ms(_torch_runner(joints, force, preset.image_px))
         for threads in (1, 2):
-            runtimes[f"onnxruntime-{threads}t"] = _time(_onnx_runner(joints, force, preset.image_px, threads))
+            runtimes[f"onnxruntime-{threads}t"] = median_ms(_onnx_runner(joints, force, preset.image_px, threads))
         best = min(runtimes, key=runtimes.get)
         report["presets"][name] = {"ms_per_frame": runtimes[best], "runtime": best, "runtimes": runtimes,
                                    "image_px": preset.image_px,

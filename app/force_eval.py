@@ -22,8 +22,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from app.force_bench import median_ms
 from perception.force import metrics
-from perception.force.dataset import ForceDataset
+from perception.force.dataset import ForceDataset, sha256_file
 from perception.force.nets import PRESETS, VARIANTS, ForceNet, JointNet, Variant, preset
 from perception.force.train import (
     Frames,
@@ -163,14 +164,11 @@ class Campaign:
         """A trained run's errors on the held-out test episodes and on the unseen objects.
 
         Kept in <run>.eval.json with the weights' SHA-256, so a paper-preset run is evaluated once."""
-        import hashlib
-
         weights = self.runs / f"{spec.key}.pt"
         cache = weights.with_suffix(".eval.json")
-        digest = hashlib.sha256(weights.read_bytes()).hexdigest() if weights.exists() else None
-        if cache.exists() and digest is not None:
+        if cache.exists() and weights.exists():
             cached = json.loads(cache.read_text())
-            if cached.get("weights_sha256") == digest:
+            if cached.get("weights_sha256") == sha256_file(weights):
                 return cached["metrics"]
         pred, frames = self.predict(spec, "test")
         test = metrics.errors(frames.force, pred)
@@ -178,8 +176,7 @@ class Campaign:
         unseen = metrics.errors(frames.force, pred)
         out = {"test_mse": test["mse"], "test_mae": test["mae"], "unseen_mse": unseen["mse"],
                "unseen_mae": unseen["mae"], "unseen_mape": unseen["mape"]}
-        digest = hashlib.sha256(weights.read_bytes()).hexdigest()
-        cache.write_text(json.dumps({"weights_sha256": digest, "metrics": out}, indent=1))
+        cache.write_text(json.dumps({"weights_sha256": sha256_file(weights), "metrics": out}, indent=1))
         return out
 
     def predict(self, spec: RunSpec, split: str, mask: np.ndarray | None = None) -> tuple[np.ndarray, Frames]:
@@ -252,7 +249,7 @@ def table4(c: Campaign) -> tuple[dict, dict]:
 
 
 @torch.no_grad()
-def latency_ms(c: Campaign, variant: str, runs: int = 50) -> float:
+def latency_ms(c: Campaign, variant: str) -> float:
     """Per-frame compute at batch 1 (ms): the force network, plus the joint network where J is used."""
     g = GRIPPERS[0]
     net = c.force_net(RunSpec(g, variant))
@@ -265,12 +262,7 @@ def latency_ms(c: Campaign, variant: str, runs: int = 50) -> float:
         j = joints(image) if net.variant.joints else None
         net(image, pressure, j)
 
-    for _ in range(5):
-        once()
-    start = time.perf_counter()
-    for _ in range(runs):
-        once()
-    return (time.perf_counter() - start) / runs * 1000.0
+    return median_ms(once)
 
 
 def preset_table(c: Campaign) -> dict:
@@ -561,6 +553,7 @@ def _write_quick_set(c: Campaign, dest: Path) -> None:
 
 def evaluate_quick(weights_dir: Path) -> dict:
     """The shipped networks' errors on the quick set, per gripper."""
+    from app.collect import FRAME_HZ
     from perception.force.errors import WeightsError
     from perception.force.origripnet import load_shipped
     from perception.force.train import CAMERA_PX, PRESSURE_SCALE_PA, prepare_image
@@ -572,23 +565,22 @@ def evaluate_quick(weights_dir: Path) -> dict:
     with np.load(path) as q:
         for g in (str(g) for g in q["grippers"]):
             model = load_shipped(g, weights_dir)
-            images = torch.from_numpy(np.stack([prepare_image(im, model.image_px) for im in q[f"{g}__rgb"]]))
-            pressure = torch.from_numpy(q[f"{g}__pressure_pa"] / PRESSURE_SCALE_PA).float()
-            with torch.no_grad():
-                chunks = [slice(i, i + 256) for i in range(0, len(images), 256)]
-                jhat = torch.cat([model.joints(images[s]) for s in chunks])
-                pred = torch.cat([model.force(images[s], pressure[s], jhat[s]) for s in chunks]).numpy()
-            episode, force = q[f"{g}__episode"], q[f"{g}__force_n"]
-            row = metrics.errors(force, pred)
-            row |= metrics.contact_scores(q[f"{g}__contact"], metrics.contact_flags(pred, episode), episode, 15.0)
-            row["joint_px"] = float(np.linalg.norm(jhat.numpy() * CAMERA_PX - q[f"{g}__keypoints_px"], axis=-1).mean())
+            frames = Frames(np.stack([prepare_image(im, model.image_px) for im in q[f"{g}__rgb"]]),
+                            (q[f"{g}__pressure_pa"] / PRESSURE_SCALE_PA).astype(np.float32),
+                            (q[f"{g}__keypoints_px"] / CAMERA_PX).astype(np.float32), q[f"{g}__force_n"],
+                            q[f"{g}__contact"], q[f"{g}__episode"], [])
+            jhat = predict_joints(model.joints, frames)
+            pred = predict_force(model.force, frames, jhat)
+            row = metrics.errors(frames.force, pred)
+            flags = metrics.contact_flags(pred, frames.episode)
+            row |= metrics.contact_scores(frames.contact, flags, frames.episode, FRAME_HZ)
+            row["joint_px"] = float(np.linalg.norm((jhat - frames.joints) * CAMERA_PX, axis=-1).mean())
             out[g] = row
     return out
 
 
 def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS) -> dict:
     """Copy the compact OriGripNet of each design into `dest` with the quick set and its metrics."""
-    import hashlib
     import shutil
 
     dest.mkdir(parents=True, exist_ok=True)
@@ -602,7 +594,7 @@ def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS) -> dict:
         manifest["grippers"][g] = files | {"campaign": c.run_metrics(spec)}
     _write_quick_set(c, dest)
     for name in sorted(p.name for p in dest.iterdir() if p.suffix in (".pt", ".npz")):
-        manifest["files"][name] = hashlib.sha256((dest / name).read_bytes()).hexdigest()
+        manifest["files"][name] = sha256_file(dest / name)
     (dest / "manifest.json").write_text(json.dumps(manifest, indent=1))
     manifest["quick"] = evaluate_quick(dest)
     (dest / "manifest.json").write_text(json.dumps(manifest, indent=1))

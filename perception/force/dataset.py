@@ -45,11 +45,9 @@ class Episode:
     sha256: str
     meta: dict  # gripper, object, category, end, length_mm, background, profile, seed
 
-    def __getitem__(self, key: str) -> object:
-        return self.meta[key]
 
-
-def _sha256(path: Path) -> str:
+def sha256_file(path: Path) -> str:
+    """Hex SHA-256 of a file, read in 1 MiB blocks."""
     digest = hashlib.sha256()
     with open(path, "rb") as f:
         for block in iter(lambda: f.read(1 << 20), b""):
@@ -77,7 +75,7 @@ def write_shard(root: Path, episode_id: str, arrays: dict[str, np.ndarray]) -> t
             np.savez_compressed(f, **{k: arrays[k] for k in ARRAYS})
 
     _atomic_write(path, write)
-    return rel, int(len(arrays["force_n"])), _sha256(path)
+    return rel, int(len(arrays["force_n"])), sha256_file(path)
 
 
 class ForceDataset:
@@ -139,7 +137,7 @@ class ForceDataset:
         path = self.root / episode.file
         if not path.exists():
             raise DatasetError(f"{path}: shard missing (listed in the manifest)")
-        if verify and _sha256(path) != episode.sha256:
+        if verify and sha256_file(path) != episode.sha256:
             raise DatasetError(f"{path}: corrupt shard (checksum differs from the manifest)")
         try:
             with np.load(path) as data:

@@ -13,7 +13,7 @@ torchvision does not import beside this torch build, so the ResNet blocks are wr
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import torch
 from torch import nn
@@ -226,11 +226,3 @@ class ForceNet(nn.Module):
             parts.append(joints.flatten(1).float())
         # Grip force is a compression: the output is clamped at zero, so no contact reads exactly 0 N.
         return torch.relu(self.fc(torch.cat(parts, dim=1))).squeeze(1)
-
-
-def describe(net: nn.Module) -> dict:
-    """Parameter count and config of a network, for reports."""
-    info = {"parameters": sum(p.numel() for p in net.parameters())}
-    if isinstance(net, ForceNet):
-        info |= {"variant": net.variant.name, **asdict(net.preset)}
-    return info

@@ -7,7 +7,6 @@ mismatched file is a `WeightsError` with one line, before the loop starts.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import dataclass
@@ -16,6 +15,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from perception.force.dataset import sha256_file
 from perception.force.nets import ForceNet, JointNet
 from perception.force.sources import ContactHysteresis, ForceEstimate
 from perception.force.train import PRESSURE_SCALE_PA, prepare_image
@@ -42,7 +42,7 @@ def _checked(weights_dir: Path, manifest: dict, name: str) -> Path:
     expected = manifest.get("files", {}).get(name)
     if expected is None:
         raise WeightsError(f"{path}: not listed in {weights_dir / 'manifest.json'}")
-    if hashlib.sha256(path.read_bytes()).hexdigest() != expected:
+    if sha256_file(path) != expected:
         raise WeightsError(f"{path}: does not match its manifest checksum (corrupt or replaced)")
     return path
 
