@@ -60,6 +60,8 @@ class GraspConfig:
     approach_height_m: float = 0.12  # TCP above the grasp point before descending (m)
     lift_height_m: float = 0.15  # how far the object is lifted (m)
     min_tcp_height_m: float = 0.02  # the TCP never goes lower: fingertips clear the table (m)
+    grasp_above_centre: float = 0.25  # grasp this fraction of the object's half height above its centre: compliant
+    # fingers let a held object swing about the squeeze axis, and below the contacts its weight hangs (stable)
     target_force_n: float = 1.5  # grip force to hold (N)
     force_limit_n: float = 4.0  # grip force never to exceed (N); the object's own may be lower
     force_tolerance: float = 0.15  # a grip is settled within this fraction of the target
@@ -136,11 +138,11 @@ class GraspStateMachine:
     def _plan_poses(self) -> tuple[Pose, Pose]:
         obj, c = self.cell.object, self.config
         yaw = obj.grip_yaw_rad
-        hx, hy, _ = obj.half_extents_m
+        hx, hy, hz = obj.half_extents_m
         along_x = abs(np.cos(yaw - _yaw_of(obj.start_pose.orientation))) > 0.5
         self.grip_width_m = 2 * (hx if along_x else hy)
         centre = np.array(obj.start_pose.position)
-        z = max(centre[2], c.min_tcp_height_m)
+        z = max(centre[2] + c.grasp_above_centre * hz, c.min_tcp_height_m)
         grasp = top_down(np.array([centre[0], centre[1], z]), yaw)
         place = top_down(np.array([c.place_xy_m[0], c.place_xy_m[1], z + 0.004]), yaw)
         return grasp, place

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from dataclasses import dataclass, field
 
@@ -14,9 +15,10 @@ from sim_cell.cameras import CameraConfig
 from sim_cell.grippers import make_gripper
 from sim_cell.interface import CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, VisualShape
 from sim_cell.load_cell import squeeze_force
-from sim_cell.objects import resolve_object
+from sim_cell.objects import ObjectDef, resolve_object
 from sim_cell.regulator import PressureRegulator, RegulatorConfig
 
+BROKEN_RGBA = (0.35, 0.05, 0.05, 1.0)  # what a broken object looks like
 BACKGROUNDS = {"white": (0.93, 0.93, 0.93, 1.0), "green": (0.15, 0.6, 0.25, 1.0), "black": (0.04, 0.04, 0.04, 1.0)}
 URDF_FLAGS = pb.URDF_USE_INERTIA_FROM_FILE  # the padded finger inertias must be used as written
 HOME_TCP = Pose((0.45, 0.0, 0.35), (1.0, 0.0, 0.0, 0.0))  # gripper pointing down
@@ -34,6 +36,8 @@ class CellConfig:
     object_yaw_rad: float = 0.0  # its yaw about world z (rad)
     object_jitter_m: float = 0.005  # seeded random offset of the placement (m)
     object_scale: float = 1.0  # global scale for URDF objects
+    object_mass_kg: float | None = None  # overrides the object's mass (kg); None keeps its own
+    break_force_n: float | None = None  # makes the object fragile: it breaks above this true force (N)
     background: str = "white"  # table colour seen behind the fingers: white, green, black
     seed: int = 0  # seeds placement and sensor noise
     physics_hz: float = 240.0  # physics steps per second of sim time
@@ -51,7 +55,7 @@ class SimCell:
         background_rgba(config.background)  # fail before anything is built
         self.config = config
         self._gripper = make_gripper(config.gripper)
-        self._object_def = resolve_object(config.object, config.object_scale)
+        self._object_def = fragile(resolve_object(config.object, config.object_scale), config.break_force_n)
         self.substeps = max(1, round(config.physics_hz / config.control_hz))
         self.control_dt_s = self.substeps / config.physics_hz
         self.arm_dof = ARM_DOF
@@ -127,10 +131,17 @@ class SimCell:
         base_z = half[2] - centre_offset[2] + 0.001
         orn = pb.getQuaternionFromEuler((0, 0, yaw))
         pb.resetBasePositionAndOrientation(body, (*base_xy, base_z), orn, physicsClientId=c)
+        links = range(-1, pb.getNumJoints(body, physicsClientId=c))
         if odef.friction is not None:
-            for link in range(-1, pb.getNumJoints(body, physicsClientId=c)):
+            for link in links:
                 pb.changeDynamics(body, link, lateralFriction=odef.friction, frictionAnchor=True,
                                   rollingFriction=odef.rolling_friction, physicsClientId=c)
+        if cfg.object_mass_kg is not None:  # scale every link so that the whole body weighs what was asked
+            masses = [pb.getDynamicsInfo(body, link, physicsClientId=c)[0] for link in links]
+            scale = cfg.object_mass_kg / max(sum(masses), 1e-9)
+            for link, m in zip(links, masses):
+                pb.changeDynamics(body, link, mass=m * scale if sum(masses) > 0 else cfg.object_mass_kg,
+                                  physicsClientId=c)
         spec = ObjectSpec(
             name=odef.name,
             half_extents_m=tuple(float(v) for v in half),
@@ -150,9 +161,11 @@ class SimCell:
             for j, v in zip(finger, angles):
                 pb.resetJointState(self._robot, j, v, physicsClientId=self._client)
         self._arm_target = (q.copy(), np.zeros(ARM_DOF))
+        self._since_command_s = 0.0  # time since the arm setpoint was set (s)
         self._sim_time = 0.0
         self._force_n = 0.0
         self.broken = False
+        self.broken_at_s: float | None = None
         self.peak_finger_speed = 0.0
         self._apply_arm()
         for _ in range(int(0.25 * self.config.physics_hz)):  # let the object settle
@@ -177,7 +190,7 @@ class SimCell:
         """Apply a command: the arm setpoint (if any) and the pressure setpoint."""
         if command.arm is not None:
             self._arm_target = (np.asarray(command.arm.q, float), np.asarray(command.arm.qd, float))
-            self._apply_arm()
+            self._since_command_s = 0.0
         self.regulator.command(command.pressure_pa)
 
     def step(self) -> None:
@@ -186,6 +199,10 @@ class SimCell:
         for _ in range(self.substeps):
             force += self._physics_step()
         self._force_n = force / self.substeps
+        # The break reads the load cell's value (the control period's mean): single-step contact
+        # impulses of PyBullet's solver are not forces a material would feel.
+        if self.object.break_force_n is not None and self._force_n > self.object.break_force_n and not self.broken:
+            self._break()
 
     def observe(self, wrist: bool, overhead: bool, frames: bool = False) -> Observation:
         """The cell's state now, with camera frames where asked for."""
@@ -290,8 +307,14 @@ class SimCell:
         """Delivered (true) pressure (Pa): ground truth for tests and labels."""
         return self.regulator.pressure_pa
 
-    def _apply_arm(self) -> None:
+    def _apply_arm(self, ahead_s: float = 0.0) -> None:
+        """Drive the arm's motors to the setpoint extrapolated ahead_s (s) along its velocity.
+
+        The servo interpolates between control ticks: a target that jumps once per control period
+        kicks the arm every tick (measured: 30 m/s^2 rms at the TCP while lifting), which shakes a held
+        object out of a soft grip."""
         q, qd = self._arm_target
+        q = q + qd * ahead_s
         pb.setJointMotorControlArray(
             self._robot, self._arm_joints, pb.POSITION_CONTROL, targetPositions=q.tolist(),
             targetVelocities=qd.tolist(), forces=[320.0] * ARM_DOF, positionGains=[0.4] * ARM_DOF,
@@ -307,6 +330,8 @@ class SimCell:
         """One physics step with the PRBM finger torques; returns the load-cell force (N)."""
         c, h = self._client, 1.0 / self.config.physics_hz
         pressure = self.regulator.step(h)
+        self._apply_arm(self._since_command_s)
+        self._since_command_s += h
         q, qd = self._finger_state()
         self.peak_finger_speed = max(self.peak_finger_speed, float(np.abs(qd).max()))
         tau = self._gripper.joint_torques(pressure, q, qd).ravel()
@@ -315,11 +340,14 @@ class SimCell:
         )
         pb.stepSimulation(physicsClientId=c)
         self._sim_time += h
-        force = self._load_cell()
-        if self.object.break_force_n is not None and force > self.object.break_force_n and not self.broken:
-            self.broken = True
-            pb.changeVisualShape(self._object, -1, rgbaColor=(0.35, 0.05, 0.05, 1), physicsClientId=c)
-        return force
+        return self._load_cell()
+
+    def _break(self) -> None:
+        """The object broke: it stays broken and shows it (dark, crushed red) in every camera and viewer."""
+        self.broken = True
+        self.broken_at_s = self._sim_time
+        for link in range(-1, pb.getNumJoints(self._object, physicsClientId=self._client)):
+            pb.changeVisualShape(self._object, link, rgbaColor=BROKEN_RGBA, physicsClientId=self._client)
 
     def _load_cell(self) -> float:
         c = self._client
@@ -352,6 +380,15 @@ class SimCell:
         for link, rgba in self._arm_rgba.items():
             colour = rgba if visible else (*rgba[:3], 0.0)
             pb.changeVisualShape(self._robot, link, rgbaColor=colour, physicsClientId=self._client)
+
+
+def fragile(odef: ObjectDef, break_force_n: float | None) -> ObjectDef:
+    """The object made fragile at break_force_n (N), which also becomes its force limit; None keeps it as it is."""
+    if break_force_n is None:
+        return odef
+    if not break_force_n > 0:
+        raise ValueError(f"break force must be positive, got {break_force_n} N")
+    return dataclasses.replace(odef, break_force_n=break_force_n, force_limit_n=break_force_n)
 
 
 def background_rgba(name: str) -> tuple[float, float, float, float]:

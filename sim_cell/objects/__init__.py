@@ -8,7 +8,9 @@ import pybullet_data
 
 from sim_cell.objects.catalog import OBJECTS, TEST_ENDS, TEST_LENGTHS_MM, ObjectDef, urdf_builder
 
-__all__ = ["OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "resolve_object"]
+__all__ = ["FRAGILE_SUITE", "OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "resolve_object"]
+
+FRAGILE_SUITE: tuple[str, ...] = tuple(n for n, o in OBJECTS.items() if o.category == "fragile")  # easy to hard
 
 
 def resolve_object(name_or_path: str, urdf_scale: float = 1.0) -> ObjectDef:

@@ -13,12 +13,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 TEST_LENGTHS_MM = (1, 10, 15, 20, 30, 40)
 TEST_ENDS = ("flat", "round")
 _CORE_WIDTH_M = 0.03  # load-cell core along the squeeze axis (m)
 _DEPTH_M = 0.03  # across the squeeze axis (m)
 _HEIGHT_M = 0.04  # (m)
+
+FRAGILE_FILE = Path(__file__).parent / "fragile.yaml"
 
 Builder = Callable[[Any], int]  # pybullet client -> body id
 
@@ -28,7 +31,7 @@ class ObjectDef:
     """A placeable object: how to build it and what the fixture knows of it."""
 
     name: str
-    category: str  # "test", "unseen" or "urdf"
+    category: str  # "test", "unseen", "fragile" or "urdf"
     build: Builder  # body at the origin in its resting frame
     force_limit_n: float = 5.0  # grip force it tolerates (N)
     break_force_n: float | None = None  # None: never breaks
@@ -96,16 +99,60 @@ def _sphere(pb: Any) -> int:
     return _compound(pb, [Shape("sphere", (0.028,))], 0.06, [0.9, 0.3, 0.6, 1])
 
 
-def _cup(pb: Any) -> int:
-    """A thin-walled cup: 10 wall staves on a ring and a base disc (createVisualShapeArray crashes past about 16 shapes)."""
-    radius, height, wall, staves = 0.03, 0.07, 0.005, 10
+def _cup_shapes(radius: float, height: float, wall: float = 0.005, staves: int = 10) -> list[Shape]:
+    """A thin-walled cup: wall staves on a ring and a base disc (createVisualShapeArray crashes past about 16 shapes)."""
     half_w = radius * np.tan(np.pi / staves) + 0.0005
     shapes = [Shape("cylinder", (radius, 0.006), (0.0, 0.0, -height / 2 + 0.003))]
     for i in range(staves):
         a = 2 * np.pi * i / staves
         pos = ((radius - wall / 2) * np.cos(a), (radius - wall / 2) * np.sin(a), 0.0)
         shapes.append(Shape("box", (wall / 2, half_w, height / 2), pos, a))
-    return _compound(pb, shapes, 0.05, [0.95, 0.95, 0.8, 1])
+    return shapes
+
+
+def _cup(pb: Any) -> int:
+    return _compound(pb, _cup_shapes(0.03, 0.07), 0.05, [0.95, 0.95, 0.8, 1])
+
+
+_FRAGILE_SHAPES: dict[str, Callable[[list[float]], list[Shape]]] = {
+    "sphere": lambda s: [Shape("sphere", (s[0],))],
+    "box": lambda s: [Shape("box", (s[0], s[1], s[2]))],
+    "cylinder": lambda s: [Shape("cylinder", (s[0], s[1]))],
+    "cup": lambda s: _cup_shapes(s[0], s[1]),
+}
+_FRAGILE_FIELDS = {"name": str, "shape": str, "size": list, "mass_kg": float, "friction": float,
+                   "break_force_n": float, "rgba": list}
+
+
+def _fragile_def(entry: dict, where: str) -> ObjectDef:
+    """One fragile object from its data-file entry; ValueError names the entry and the field."""
+    if not isinstance(entry, dict) or set(entry) != set(_FRAGILE_FIELDS):
+        raise ValueError(f"{where}: expected the fields {', '.join(_FRAGILE_FIELDS)}")
+    for key, kind in _FRAGILE_FIELDS.items():
+        value = entry[key]
+        if not (isinstance(value, kind) or (kind is float and isinstance(value, int) and not isinstance(value, bool))):
+            raise ValueError(f"{where}: field '{key}': expected {kind.__name__}, got {value!r}")
+    if entry["shape"] not in _FRAGILE_SHAPES:
+        raise ValueError(f"{where}: field 'shape': expected one of {', '.join(_FRAGILE_SHAPES)}")
+    shapes = _FRAGILE_SHAPES[entry["shape"]]([float(v) for v in entry["size"]])
+    mass, rgba, limit = float(entry["mass_kg"]), [float(v) for v in entry["rgba"]], float(entry["break_force_n"])
+    return ObjectDef(
+        entry["name"], "fragile", lambda pb: _compound(pb, shapes, mass, rgba), force_limit_n=limit,
+        break_force_n=limit, friction=float(entry["friction"]),
+        rolling_friction=0.003 if entry["shape"] == "sphere" else 0.0,
+    )
+
+
+def load_fragile(path: Path = FRAGILE_FILE) -> dict[str, ObjectDef]:
+    """The fragile suite from its data file, in the file's order (easy to hard)."""
+    try:
+        data = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as err:
+        raise ValueError(f"{path}: cannot read the fragile suite ({str(err).splitlines()[0]})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("objects"), list):
+        raise ValueError(f"{path}: expected a mapping with a list 'objects'")
+    objects = [_fragile_def(e, f"{path}: objects[{i}]") for i, e in enumerate(data["objects"])]
+    return {o.name: o for o in objects}
 
 
 def urdf_builder(path: Path, scale: float = 1.0) -> Builder:
@@ -126,6 +173,7 @@ def _catalog() -> dict[str, ObjectDef]:
     objects["cylinder"] = ObjectDef("cylinder", "unseen", _cylinder)
     objects["sphere"] = ObjectDef("sphere", "unseen", _sphere, rolling_friction=0.003)
     objects["cup"] = ObjectDef("cup", "unseen", _cup)
+    objects.update(load_fragile())
     return objects
 
 
