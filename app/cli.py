@@ -16,6 +16,8 @@ os.environ.setdefault("RERUN_ANALYTICS", "false")
 from app.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput
 from app.force_commands import FORCE_HANDLERS, add_force_commands, bench_force
 
+_FAULTS = ("drop-frames", "freeze-image", "pressure-bias", "pressure-noise", "occlusion")  # sim_cell.faults.FAULTS
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
@@ -27,11 +29,16 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="gripcell", description="Closed-loop grasping in a PyBullet cell, recorded to Rerun.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     run = sub.add_parser("run", help="run a scenario")
-    run.add_argument("scenario", nargs="?", help="YAML or TOML scenario file (default: pick-and-place)")
+    run.add_argument("scenario", nargs="?", help="a built-in scenario (pick-and-place, fragile) or a YAML or TOML "
+                     "scenario file (default: pick-and-place)")
     run.add_argument("--gripper", help="origami3 or origami2")
     run.add_argument("--object", help="object name or URDF path")
     run.add_argument("--background", help="white, green or black")
-    run.add_argument("--force-source", help="force source: oracle (the load cell) or origripnet (the wrist camera)")
+    run.add_argument("--force-source", help="force source: oracle (the load cell), origripnet (the wrist camera) "
+                     "or open-loop (a fixed pressure per object class)")
+    run.add_argument("--break-force", type=float, help="make the object fragile: it breaks above this true force (N)")
+    run.add_argument("--mass", type=float, help="the object's mass (kg)")
+    run.add_argument("--fault", help="inject a sensing fault: " + ", ".join(_FAULTS))
     run.add_argument("--seed", type=int)
     run.add_argument("--gui", action="store_true", help="open PyBullet's GUI")
     run.add_argument("--record", type=Path, help="recording path (default recordings/<scenario>-<timestamp>.rrd)")
@@ -44,9 +51,14 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
     view.add_argument("--port", type=int, default=9090, help="web viewer port")
     bench = sub.add_parser("bench", help="benchmarks: the loop's real-time factor, the force networks' latency")
-    bench.add_argument("what", choices=["loop", "force"])
+    bench.add_argument("what", choices=["loop", "force", "fragile"])
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--force-source", default=None)
+    bench.add_argument("--seeds", type=int, default=3, help="fragile: runs per object and force source")
+    bench.add_argument("--sources", default="oracle,origripnet,open-loop", help="fragile: force sources to compare")
+    bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite)")
+    bench.add_argument("--workers", type=int, default=2, help="fragile: parallel cells")
+    bench.add_argument("--out", type=Path, default=Path("reports/fragile"), help="fragile: where the table and plots go")
     add_force_commands(sub)
     return parser
 
@@ -63,14 +75,25 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _scenario(args: argparse.Namespace):  # noqa: ANN202
-    from app.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario
+    from app.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario, scenario_path
+    from sim_cell.faults import FaultConfig
 
-    path = Path(args.scenario) if getattr(args, "scenario", None) else DEFAULT_SCENARIO
+    path = scenario_path(args.scenario) if getattr(args, "scenario", None) else DEFAULT_SCENARIO
     try:
         scenario = load_scenario(path)
     except ScenarioError as err:
         raise BadInput(str(err)) from None
     overrides = {k: getattr(args, k, None) for k in ("gripper", "object", "background", "seed", "gui")}
+    overrides["break_force_n"] = getattr(args, "break_force", None)
+    overrides["object_mass_kg"] = getattr(args, "mass", None)
+    for name in ("break_force_n", "object_mass_kg"):
+        if overrides[name] is not None and not overrides[name] > 0:
+            raise BadInput(f"--{'break-force' if name == 'break_force_n' else 'mass'} must be positive, got {overrides[name]}")
+    if getattr(args, "fault", None):
+        try:
+            overrides["fault"] = FaultConfig(args.fault)
+        except KeyError as err:
+            raise BadInput(err.args[0]) from None
     cell = dataclasses.replace(scenario.cell, **{k: v for k, v in overrides.items() if v not in (None, False)})
     scenario = dataclasses.replace(scenario, cell=cell)
     if getattr(args, "force_source", None):
@@ -125,6 +148,9 @@ def _run(args: argparse.Namespace) -> int:
         print(f"peak grip force {result.peak_force_true_n:.2f} N (limit {result.force_limit_n:.2f} N), "
               f"sim {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall "
               f"(real-time factor {result.real_time_factor:.2f})")
+        if result.slips or result.fault or result.broken:
+            print(f"slips answered {result.slips}; sensing fault: {result.fault or 'none'}; "
+                  f"broken: {'yes, at %.2f s' % result.broken_at_s if result.broken else 'no'}")
         print(f"recording: {result.recording}")
     return EXIT_OK if result.outcome == "success" else EXIT_FAILED
 
@@ -156,6 +182,10 @@ def _bench(args: argparse.Namespace) -> int:
 
     if args.what == "force":
         return bench_force(args)
+    if args.what == "fragile":
+        from app.fragile_bench import bench_fragile_command
+
+        return bench_fragile_command(args)
     scenario, text = _scenario(args)
     with tempfile.TemporaryDirectory() as tmp:
         report = bench_loop(scenario, text, Path(tmp) / "bench.rrd")

@@ -15,6 +15,9 @@ from app.recorder import Recorder
 from app.scenario import Scenario
 from controllers.grasp import TERMINAL, GraspState, GraspStateMachine
 from perception.force import make_force_source
+from perception.force.dataset import CONTACT_FORCE_N
+from perception.force.observer import ForcePipeline
+from perception.force.sources import ForceEstimate
 from sim_cell.interface import Observation
 from sim_cell.world import SimCell
 
@@ -58,6 +61,16 @@ class RunResult:
     peak_finger_speed_rad_s: float  # fastest finger joint speed seen in any physics step (rad/s)
     sections: dict[str, float] = field(default_factory=dict)  # wall seconds per loop section
     real_time_factor: float = 0.0
+    force_source: str = ""
+    overshoot_pct: float = 0.0  # peak true force over the target in force from contact to release (% of the target)
+    time_to_hold_s: float | None = None  # from the start of the grip to a settled hold (s)
+    hold_pressure_kpa: float | None = None  # the pressure held when the grip settled (kPa)
+    slips: int = 0  # slip events the controller answered
+    fault: str | None = None  # the first sensing fault the controller saw, and what it did is in `reason`
+    injected_fault: str | None = None  # the fault the cell was told to inject
+    broken_at_s: float | None = None
+    contact_frames: dict[str, int] = field(default_factory=dict)  # true/false positives and negatives, per tick
+    events: list[tuple[float, str, str]] = field(default_factory=list)  # (sim time, kind, what): slips and faults
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -68,13 +81,21 @@ class _Tracker:
     """Ground-truth bookkeeping for the outcome: peak force, drops, pressure range."""
 
     peak_force_n: float = 0.0
+    overshoot: float = 0.0  # largest (true force / target - 1) from contact to release
+    contact: dict[str, int] = field(default_factory=lambda: {"tp": 0, "fp": 0, "tn": 0, "fn": 0})
     p_min: float = np.inf
     p_max: float = -np.inf
     carry_offset_m: float | None = None
     dropped: bool = False
+    break_logged: bool = False
 
-    def update(self, obs: Observation, state: GraspState, command_pa: float) -> None:
+    def update(self, obs: Observation, state: GraspState, command_pa: float, est: ForceEstimate, target_n: float) -> None:
         self.peak_force_n = max(self.peak_force_n, obs.load_cell_force_n)
+        if state in (GraspState.HOLD, GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE) and target_n > 0:
+            self.overshoot = max(self.overshoot, obs.load_cell_force_n / target_n - 1.0)
+        truth = obs.load_cell_force_n > CONTACT_FORCE_N
+        key = ("t" if truth == est.contact else "f") + ("p" if est.contact else "n")
+        self.contact[key] += 1
         self.p_min = min(self.p_min, obs.pressure_measured_pa, command_pa)
         self.p_max = max(self.p_max, obs.pressure_measured_pa, command_pa)
         gap = obs.tcp_pose.position[2] - obs.object_pose.position[2]
@@ -107,25 +128,32 @@ def _loop(cell: SimCell, scenario: Scenario, recorder: Recorder | None, timer: S
     cfg = scenario.cell
     wrist_every = max(1, round(cfg.control_hz / cfg.wrist.rate_hz))
     overhead_every = max(1, round(cfg.control_hz / cfg.overhead.rate_hz))
-    source = make_force_source(scenario.force_source, cfg.seed, cfg.gripper)
+    source = ForcePipeline(make_force_source(scenario.force_source, cfg.seed, cfg.gripper, cell.object),
+                           cell.gripper, cell.control_dt_s, scenario.perception)
     obs = cell.observe(wrist=True, overhead=True, frames=True)
     fsm = GraspStateMachine(cell, scenario.grasp, obs)
     if recorder:
         recorder.log_setup(cell.visual_shapes(), fsm.force_limit_n, fsm.target_force_n)
-    tracker, logged, tick = _Tracker(), 0, 0
+    tracker, logged, events, tick = _Tracker(), 0, 0, 0
     end_at = None
     while obs.stamp_s < scenario.max_sim_time_s and (end_at is None or obs.stamp_s < end_at):
         with timer.section("estimation"):
             estimate = source.update(obs)
         with timer.section("control"):
             command = fsm.tick(obs, estimate)
-        tracker.update(obs, fsm.state, command.pressure_pa)
+            source.command_pa = command.pressure_pa
+        tracker.update(obs, fsm.state, command.pressure_pa, estimate, fsm.pressure.target_n)
         with timer.section("recording"):
             if recorder:
-                recorder.log_tick(tick, obs, estimate, command, fsm.state)
+                recorder.log_tick(tick, obs, estimate, command, fsm.state, fsm.pressure.target_n)
                 for t in fsm.transitions[logged:]:
                     recorder.log_transition(t)
-            logged = len(fsm.transitions)
+                for event in fsm.events[events:]:
+                    recorder.log_event(*event, estimate.value_n)
+                if cell.broken_at_s is not None and not tracker.break_logged:
+                    recorder.log_break(cell.broken_at_s, obs.load_cell_force_n, cell.object.break_force_n)
+                    tracker.break_logged = True
+            logged, events = len(fsm.transitions), len(fsm.events)
         if fsm.state in TERMINAL and end_at is None:
             end_at = obs.stamp_s + scenario.settle_after_s
         with timer.section("physics"):
@@ -166,7 +194,8 @@ def _result(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker: 
     return RunResult(
         scenario=scenario.name,
         outcome="failure" if reasons else "success",
-        reason="; ".join(reasons) if reasons else "placed within tolerance, force within the limit",
+        reason="; ".join(reasons) if reasons else "placed within tolerance, force within the limit"
+        + (f"; sensing fault ({fsm.fault}): carried on the last safe pressure" if fsm.fault else ""),
         states=dict(states),
         peak_force_true_n=tracker.peak_force_n,
         force_limit_n=fsm.force_limit_n,
@@ -180,4 +209,21 @@ def _result(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker: 
         recording=str(recorder.path) if recorder else None,
         ticks=ticks,
         peak_finger_speed_rad_s=cell.peak_finger_speed,
+        force_source=scenario.force_source,
+        overshoot_pct=100.0 * max(tracker.overshoot, 0.0),
+        time_to_hold_s=_time_to_hold(fsm),
+        hold_pressure_kpa=fsm.hold_pressure_pa / 1000.0 if fsm.hold_pressure_pa is not None else None,
+        slips=fsm.pressure.slips,
+        fault=fsm.fault,
+        injected_fault=scenario.cell.fault.name if scenario.cell.fault is not None else None,
+        broken_at_s=cell.broken_at_s,
+        contact_frames=dict(tracker.contact),
+        events=list(fsm.events),
     )
+
+
+def _time_to_hold(fsm: GraspStateMachine) -> float | None:
+    """From entering GRIP to the settled hold (the move to LIFT), when both happened (s)."""
+    grip = next((t.stamp_s for t in fsm.transitions if t.target is GraspState.GRIP), None)
+    held = next((t.stamp_s for t in fsm.transitions if t.source is GraspState.HOLD and t.target is GraspState.LIFT), None)
+    return held - grip if grip is not None and held is not None else None

@@ -35,7 +35,7 @@ def blueprint() -> rrb.Blueprint:
             ),
             rrb.Spatial3DView(name="cell", origin="world"),
             rrb.Vertical(
-                rrb.TimeSeriesView(name="grip force (N)", origin="force"),
+                rrb.TimeSeriesView(name="grip force (N): raw, filtered ±2σ, true, limit, contact, slips", origin="force"),
                 rrb.TimeSeriesView(name="pressure (kPa)", origin="pressure"),
                 rrb.TextLogView(name="state", origin="state"),
             ),
@@ -65,17 +65,23 @@ class Recorder:
             log(path, rr.Transform3D(translation=s.local.position, quaternion=rr.Quaternion(xyzw=s.local.orientation)), static=True)
             log(path, _geometry(s), static=True)
         log("force/true", rr.SeriesLines(names="true (load cell)", colors=[40, 40, 40], widths=2), static=True)
-        log("force/estimate", rr.SeriesLines(names="estimate", colors=[30, 120, 230]), static=True)
+        log("force/raw", rr.SeriesPoints(names="raw estimate", colors=[150, 150, 230], marker_sizes=1.5), static=True)
+        log("force/estimate", rr.SeriesLines(names="filtered estimate", colors=[30, 120, 230]), static=True)
+        log("force/slip", rr.SeriesPoints(names="slip", colors=[230, 0, 160], markers="cross", marker_sizes=6),
+            static=True)
+        log("force/break", rr.SeriesPoints(names="object broke", colors=[200, 0, 0], markers="asterisk",
+                                           marker_sizes=8), static=True)
         log("force/limit", rr.SeriesLines(names="limit", colors=[220, 30, 30], widths=2), static=True)
         log("force/target", rr.SeriesLines(names="target", colors=[30, 170, 60]), static=True)
-        log("force/estimate_band", rr.SeriesLines(names=["estimate -2 sigma", "estimate +2 sigma"],
+        log("force/estimate_band", rr.SeriesLines(names=["filtered -2 sigma", "filtered +2 sigma"],
                                                   colors=[[150, 190, 240]] * 2), static=True)
         log("force/contact", rr.SeriesLines(names="contact (0/1)", colors=[250, 160, 0]), static=True)
         log("pressure/command", rr.SeriesLines(names="command", colors=[120, 60, 200]), static=True)
         log("pressure/measured", rr.SeriesLines(names="measured", colors=[230, 120, 30]), static=True)
         self._limit, self._target = force_limit_n, target_n
 
-    def log_tick(self, tick: int, obs: Observation, est: ForceEstimate, cmd: Command, state: GraspState) -> None:
+    def log_tick(self, tick: int, obs: Observation, est: ForceEstimate, cmd: Command, state: GraspState,
+                 target_n: float) -> None:
         """One control tick: signals every tick (batched), frames and images when the observation has them."""
         estimate = est.value_n if np.isfinite(est.value_n) else np.nan
         band = 2.0 * est.sigma_n if np.isfinite(est.variance_n2) else np.nan
@@ -84,7 +90,7 @@ class Recorder:
             "force/estimate": estimate,
             "force/estimate_band": [estimate - band, estimate + band],
             "force/limit": self._limit,
-            "force/target": self._target,
+            "force/target": target_n if target_n > 0 else self._target,
             "force/contact": 1.0 if est.contact else 0.0,
             "pressure/command": cmd.pressure_pa / 1000.0,
             "pressure/measured": obs.pressure_measured_pa / 1000.0,
@@ -93,9 +99,13 @@ class Recorder:
             "arm/joints/setpoint": cmd.arm.q if cmd.arm is not None else np.full(len(obs.arm_q), np.nan),
             "gripper/joints/measured": obs.finger_q.ravel(),
         })
+        rec = self.rec
+        if np.isfinite(est.raw_n) and est.stamp_s == obs.stamp_s:  # a fresh raw estimate, at camera rate
+            rec.set_time("tick", sequence=tick)
+            rec.set_time("sim_time", duration=obs.stamp_s)
+            rec.log("force/raw", rr.Scalars(est.raw_n))
         if obs.frames is None and obs.wrist is None and obs.overhead is None:
             return
-        rec = self.rec
         rec.set_time("tick", sequence=tick)
         rec.set_time("sim_time", duration=obs.stamp_s)
         if obs.frames is not None:
@@ -110,6 +120,22 @@ class Recorder:
             rec.log("cameras/overhead/rgb", rr.Image(obs.overhead.rgb))  # raw: the web viewer decodes JPEG lazily
             if obs.overhead.depth is not None:
                 rec.log("cameras/overhead/depth", rr.DepthImage(obs.overhead.depth, meter=1.0))
+
+    def log_event(self, stamp_s: float, kind: str, text: str, force_n: float) -> None:
+        """A slip (marked on the force plot) or a sensing fault (a warning in the state log)."""
+        self.rec.set_time("sim_time", duration=stamp_s)
+        if kind == "slip":
+            self.rec.log("force/slip", rr.Scalars(force_n if np.isfinite(force_n) else 0.0))
+        self.rec.log("state", rr.TextLog(text, level=rr.TextLogLevel.WARN))
+
+    def log_break(self, stamp_s: float, force_n: float, break_force_n: float | None) -> None:
+        """The object broke: a mark on the force plot, an error in the state log, the object shown broken."""
+        self.rec.set_time("sim_time", duration=stamp_s)
+        self.rec.log("force/break", rr.Scalars(force_n))
+        self.rec.log("state", rr.TextLog(f"object broke: true force {force_n:.2f} N above its {break_force_n} N",
+                                         level=rr.TextLogLevel.ERROR))
+        self.rec.log("world/object/broken", rr.Points3D([[0, 0, 0]], radii=0.03, colors=[[90, 13, 13, 200]],
+                                                         labels=["broken"]))
 
     def log_transition(self, t: Transition) -> None:
         level = rr.TextLogLevel.ERROR if t.target is GraspState.FAILED else rr.TextLogLevel.INFO

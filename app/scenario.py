@@ -13,10 +13,17 @@ from typing import Any
 import yaml
 
 from controllers.grasp import GraspConfig
+from perception.force.observer import PipelineConfig
 from sim_cell.world import CellConfig
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
 DEFAULT_SCENARIO = SCENARIO_DIR / "pick_and_place.yaml"
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """A built-in scenario by name (`fragile`, `pick-and-place`) or a scenario file's path."""
+    builtin = SCENARIO_DIR / f"{name_or_path.replace('-', '_')}.yaml"
+    return builtin if builtin.is_file() and not Path(name_or_path).is_file() else Path(name_or_path)
 
 
 class ScenarioError(ValueError):
@@ -34,6 +41,7 @@ class Scenario:
     settle_after_s: float = 0.5  # physics keeps running this long after the end, to record it (s)
     cell: CellConfig = field(default_factory=CellConfig)
     grasp: GraspConfig = field(default_factory=GraspConfig)
+    perception: PipelineConfig = field(default_factory=PipelineConfig)
 
 
 def load_scenario(path: Path) -> Scenario:
@@ -64,7 +72,10 @@ def from_mapping(cls: type, data: dict[str, Any], where: str, prefix: str = "") 
         if key not in names:
             raise ScenarioError(f"{where}: unknown field '{dotted}' (expected one of: {', '.join(sorted(names))})")
         kwargs[key] = _convert(hints[key], value, where, dotted)
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except (KeyError, ValueError) as err:
+        raise ScenarioError(f"{where}: field '{prefix.rstrip('.') or cls.__name__}': {err.args[0]}") from None
 
 
 def _convert(hint: Any, value: Any, where: str, dotted: str) -> Any:

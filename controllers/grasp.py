@@ -40,7 +40,7 @@ class StateTimeouts:
 
     approach: float = 6.0
     descend: float = 4.0
-    grip: float = 6.0
+    grip: float = 10.0  # the touch ramp is slow under a low force limit
     hold: float = 4.0
     lift: float = 4.0
     transport: float = 6.0
@@ -63,6 +63,7 @@ class GraspConfig:
     grasp_above_centre: float = 0.25  # grasp this fraction of the object's half height above its centre: compliant
     # fingers let a held object swing about the squeeze axis, and below the contacts its weight hangs (stable)
     target_force_n: float = 1.5  # grip force to hold (N)
+    target_fraction_of_limit: float = 0.9  # ... at most this fraction of the force limit; slips raise it from there
     force_limit_n: float = 4.0  # grip force never to exceed (N); the object's own may be lower
     force_tolerance: float = 0.15  # a grip is settled within this fraction of the target
     settle_s: float = 0.4  # ... for this long (s)
@@ -120,10 +121,14 @@ class GraspStateMachine:
         obj = cell.object
         self.force_limit_n = min(config.force_limit_n, obj.force_limit_n)
         self.pressure = PressureController(config.pressure, cell.gripper.pressure_max_pa, self.force_limit_n)
-        self.target_force_n = self.pressure.reachable_target(config.target_force_n)  # what GRIP regulates to
+        self.target_force_n = self.pressure.reachable_target(  # what GRIP regulates to
+            min(config.target_force_n, config.target_fraction_of_limit * self.force_limit_n))
         self.state = GraspState.APPROACH
         self.transitions: list[Transition] = []
         self.failure_reason = ""
+        self.events: list[tuple[float, str, str]] = []  # (sim time (s), kind: "slip" or "fault", what)
+        self.fault: str | None = None  # the first sensing fault seen
+        self.hold_pressure_pa: float | None = None  # the pressure when the grip settled (Pa)
         self.moves: list[JointMove] = []
         self._entered_s = start.stamp_s
         self._setpoint = Setpoint(start.arm_q.copy(), np.zeros(cell.arm_dof), np.zeros(cell.arm_dof))
@@ -199,7 +204,7 @@ class GraspStateMachine:
             self._guard(obs, estimate, now)
             if self.state not in TERMINAL and now - self._entered_s > self.config.timeouts.of(self.state):
                 self.fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s")
-        pressure = self.pressure.update(estimate, self.cell.control_dt_s)
+        pressure = self.pressure.update(estimate, self.cell.control_dt_s, obs.pressure_measured_pa)
         return Command(arm=arm, pressure_pa=pressure)
 
     def _advance_motion(self, now: float) -> ArmSetpoint | None:
@@ -217,6 +222,12 @@ class GraspStateMachine:
 
     def _guard(self, obs: Observation, est: ForceEstimate, now: float) -> None:
         s, c = self.state, self.config
+        if est.fault is not None and self._on_fault(est.fault, now):
+            return
+        if est.slip and s in (GraspState.HOLD, GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE):
+            raised = self.pressure.on_slip()
+            self.events.append((now, "slip", f"slip in {s.value}: target {'raised to' if raised else 'already at'} "
+                                             f"{self.pressure.target_n:.2f} N"))
         if s is GraspState.APPROACH:
             if self.grip_width_m > self.cell.gripper.opening_m:
                 self.fail(now, f"object {self.grip_width_m * 100:.1f} cm wide does not fit the "
@@ -241,20 +252,56 @@ class GraspStateMachine:
         elif s is GraspState.RETREAT and self._move_done():
             self._enter(GraspState.DONE, now, "retreated")
 
+    def _on_fault(self, fault: str, now: float) -> bool:
+        """A sensing fault: before the grip is made, vent and abort; once made, hold the last safe pressure
+        and carry on without trusting the force. True when the guards must not read the estimate."""
+        if self.fault is None:
+            self.fault = fault
+            self.events.append((now, "fault", f"{fault} in {self.state.value}"))
+        if self.state in (GraspState.APPROACH, GraspState.DESCEND, GraspState.GRIP):
+            self.fail(now, f"aborted safely: {fault} during {self.state.value} (vented)")
+            return True
+        if self.state is GraspState.HOLD:
+            self.pressure.hold()
+            self._enter(GraspState.LIFT, now, f"{fault}: holding the last safe pressure "
+                                              f"{self.pressure.command_pa / 1000:.1f} kPa")
+            return True
+        if self.state in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE):
+            if self._move_done():
+                nxt = {GraspState.LIFT: GraspState.TRANSPORT, GraspState.TRANSPORT: GraspState.PLACE,
+                       GraspState.PLACE: GraspState.RELEASE}[self.state]
+                self._enter(nxt, now, f"{self.state.value} done (force unobserved: {fault})")
+            return True
+        return self.state is not GraspState.RELEASE and self.state is not GraspState.RETREAT
+
     def _guard_hold(self, est: ForceEstimate, now: float) -> None:
         c = self.config
         target = self.pressure.target_n
+        if est.pressure_pa is not None:  # open loop: nothing to settle on but time
+            self._settled_since = self._settled_since if self._settled_since is not None else now
+            if now - self._settled_since >= c.settle_s:
+                self.hold_pressure_pa = self.pressure.command_pa
+                self._enter(GraspState.LIFT, now, f"open loop: held {est.pressure_pa / 1000:.1f} kPa for {c.settle_s:.1f} s")
+            return
         if abs(est.value_n - target) <= c.force_tolerance * target:
             self._settled_since = self._settled_since if self._settled_since is not None else now
             if now - self._settled_since >= c.settle_s:
                 self.pressure.hold()
+                self.hold_pressure_pa = self.pressure.command_pa
                 self._enter(GraspState.LIFT, now, f"grip settled at {est.value_n:.2f} N")
         else:
             self._settled_since = None
 
+    def _near_place(self, now: float) -> bool:  # noqa: ARG002 - the guards pass the time
+        """The place move is in its last 2 cm of travel (the object may already stand on the table)."""
+        return self._move is not None and self._move.remaining_s() < 0.35
+
     def _guard_carry(self, est: ForceEstimate, now: float) -> None:
         if not est.contact:
             self._no_contact_since = self._no_contact_since if self._no_contact_since is not None else now
+            if self.state is GraspState.PLACE and self._near_place(now):
+                self._enter(GraspState.RELEASE, now, "set down: contact ended at the place height")
+                return
             if now - self._no_contact_since >= self.config.contact_lost_s:
                 self.fail(now, f"object lost during {self.state.value}: no contact for "
                            f"{self.config.contact_lost_s:.2f} s")

@@ -21,13 +21,18 @@ class PressureMode(enum.Enum):
 class PressureConfig:
     """Gains and rates of the grip-force loop."""
 
-    ramp_rate_pa_s: float = 25e3  # pressure ramp before contact (Pa/s)
+    ramp_rate_pa_s: float = 25e3  # pressure ramp before contact while the fingers only unfold (Pa/s)
+    touch_from_frac: float = 0.25  # above this fraction of the gripper's pressure limit the fingers bend and may touch
+    touch_rate_pa_s_per_n: float = 12e3  # ... then the ramp slows to this much per newton of force limit (Pa/(s N)):
+    # the fingers meet the object slower, so the impact stays under a low limit
+    touch_rate_min_pa_s: float = 4e3  # the slowest touch ramp (Pa/s)
     ki_pa_per_ns: float = 12e3  # integral gain: pressure rate per newton of error (Pa / (N s))
     kp_pa_per_n: float = 2e3  # proportional gain (Pa / N)
     slew_pa_s: float = 30e3  # fastest command change while regulating (Pa/s)
     margin_sigma: float = 2.0  # the estimate plus this many sigmas must stay under the limit
     backoff_pa_s: float = 40e3  # command decrease while the margin is violated (Pa/s)
     limit_headroom: float = 0.9  # the target never exceeds this fraction of the limit
+    slip_raise: float = 0.25  # each slip raises the target by this fraction of the limit, up to the headroom
 
 
 class PressureController:
@@ -40,6 +45,8 @@ class PressureController:
         self.mode = PressureMode.VENT
         self.target_n = 0.0
         self.command_pa = 0.0
+        self.safe_pa = 0.0  # the last command given while the estimate was trusted and within the margin (Pa)
+        self.slips = 0
         self._integral_pa = 0.0
 
     def reachable_target(self, target_n: float) -> float:
@@ -57,18 +64,50 @@ class PressureController:
     def vent(self) -> None:
         self.mode = PressureMode.VENT
 
-    def update(self, estimate: ForceEstimate, dt_s: float) -> float:
-        """The next pressure command (Pa) for this control tick."""
-        c = self.config
+    def on_slip(self) -> bool:
+        """Raise the target after a slip, within the headroom under the limit; False if it is already at the top."""
+        top = self.reachable_target(np.inf)
+        if self.target_n >= top - 1e-9:
+            return False
+        self.target_n = min(self.target_n + self.config.slip_raise * self.force_limit_n, top)
+        self.slips += 1
+        self.mode = PressureMode.REGULATE
+        return True
+
+    def update(self, estimate: ForceEstimate, dt_s: float, measured_pa: float | None = None) -> float:
+        """The next pressure command (Pa) for this control tick.
+
+        A NaN estimate vents; a sensing fault holds the last safe command; an open-loop estimate
+        names its own pressure, which is ramped to and held."""
         if self.mode is PressureMode.VENT or not np.isfinite(estimate.value_n):
-            # A NaN estimate means nothing is known: the safe state is to vent.
-            self.command_pa = 0.0
-            self._integral_pa = 0.0
+            self.command_pa = self._integral_pa = 0.0  # nothing is known, or the grip is over: vent
             return 0.0
+        if estimate.fault is not None:
+            self.command_pa = self._integral_pa = min(self.command_pa, self.safe_pa)  # never raise on a bad sensor
+            return self.command_pa
+        if estimate.pressure_pa is not None:
+            return self._open_loop(estimate.pressure_pa, dt_s)
+        command = self._closed_loop(estimate, dt_s, measured_pa)
+        self._integral_pa = float(np.clip(self._integral_pa, 0.0, self.pressure_max_pa))
+        self.command_pa = float(np.clip(command, 0.0, self.pressure_max_pa))
+        if estimate.value_n + self.config.margin_sigma * estimate.sigma_n < self.force_limit_n:
+            self.safe_pa = self.command_pa
+        return self.command_pa
+
+    def _ramp_rate(self) -> float:
+        c = self.config
+        if self._integral_pa < c.touch_from_frac * self.pressure_max_pa:
+            return c.ramp_rate_pa_s
+        return float(np.clip(c.touch_rate_pa_s_per_n * self.force_limit_n, c.touch_rate_min_pa_s, c.ramp_rate_pa_s))
+
+    def _closed_loop(self, estimate: ForceEstimate, dt_s: float, measured_pa: float | None) -> float:
+        c = self.config
         if self.mode is PressureMode.RAMP:
-            self._integral_pa += c.ramp_rate_pa_s * dt_s
+            self._integral_pa += self._ramp_rate() * dt_s
             if estimate.contact:
                 self.mode = PressureMode.REGULATE
+                if measured_pa is not None:  # drop the regulator's lead: start from what the pouches hold
+                    self._integral_pa = min(self._integral_pa, measured_pa)
         elif self.mode is PressureMode.REGULATE:
             error = self.target_n - estimate.value_n
             step = float(np.clip(c.ki_pa_per_ns * error * dt_s, -c.slew_pa_s * dt_s, c.slew_pa_s * dt_s))
@@ -80,6 +119,11 @@ class PressureController:
             # Over the margin: never raise the pressure, back off until the margin is met.
             self._integral_pa = min(self._integral_pa, self.command_pa) - c.backoff_pa_s * dt_s
             command = min(command, self._integral_pa)
-        self._integral_pa = float(np.clip(self._integral_pa, 0.0, self.pressure_max_pa))
-        self.command_pa = float(np.clip(command, 0.0, self.pressure_max_pa))
+        return command
+
+    def _open_loop(self, schedule_pa: float, dt_s: float) -> float:
+        """Ramp to the scheduled pressure and hold it: a gripper without force feedback."""
+        step = self.config.ramp_rate_pa_s * dt_s
+        self.command_pa = float(np.clip(min(self.command_pa + step, schedule_pa), 0.0, self.pressure_max_pa))
+        self._integral_pa = self.safe_pa = self.command_pa
         return self.command_pa

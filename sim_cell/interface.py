@@ -88,6 +88,8 @@ class GripperSpec:
     fingers: int
     joints_per_finger: int
     opening_m: float  # free span between fingertips at zero pressure (m)
+    rest_pa: tuple[float, ...] = ()  # pressures (Pa) at which the free rest angles are tabulated
+    rest_rad: tuple[tuple[float, ...], ...] = ()  # free rest angle phi(P) of every finger joint (flat) at each
 
 
 @dataclass(frozen=True)

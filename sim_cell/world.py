@@ -12,6 +12,7 @@ from sim_cell import cameras
 from sim_cell._pybullet import pb
 from sim_cell.arm import ARM_DOF, ArmKinematics, joint_indices, link_indices, temp_dir, write_robot_urdf
 from sim_cell.cameras import CameraConfig
+from sim_cell.faults import FaultConfig, FaultInjector
 from sim_cell.grippers import make_gripper
 from sim_cell.interface import CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, VisualShape
 from sim_cell.load_cell import squeeze_force
@@ -45,6 +46,7 @@ class CellConfig:
     wrist: CameraConfig = field(default_factory=CameraConfig)
     overhead: CameraConfig = field(default_factory=lambda: CameraConfig(rate_hz=5.0, fov_deg=45.0, depth=True))
     regulator: RegulatorConfig = field(default_factory=RegulatorConfig)
+    fault: FaultConfig | None = None  # a sensing fault to inject (see sim_cell/faults.py); None: a good day
     gui: bool = False  # open PyBullet's GUI instead of DIRECT
 
 
@@ -87,6 +89,8 @@ class SimCell:
         self._arm_rgba = {v[1]: v[7] for v in pb.getVisualShapeData(self._robot, physicsClientId=c) if v[1] < ARM_DOF}
         self._setup_fingers()
         self.regulator = PressureRegulator(self.config.regulator, self._gripper.spec.pressure_max_pa, self._rng)
+        fault = self.config.fault
+        self.faults = FaultInjector(fault, np.random.default_rng(self.config.seed + 104729)) if fault else None
         self._object, self.object = self._place_object()
         self._reset_state()
 
@@ -211,7 +215,7 @@ class SimCell:
         fq, fqd = self._finger_state()
         tcp = pb.getLinkState(self._robot, self._tcp, computeForwardKinematics=True, physicsClientId=c)
         obj_pos, obj_orn = pb.getBasePositionAndOrientation(self._object, physicsClientId=c)
-        return Observation(
+        obs = Observation(
             stamp_s=self._sim_time,
             arm_q=np.array([s[0] for s in arm]),
             arm_qd=np.array([s[1] for s in arm]),
@@ -226,6 +230,7 @@ class SimCell:
             object_pose=Pose(tuple(obj_pos), tuple(obj_orn)),
             markers_m=self._markers() if wrist else None,
         )
+        return self.faults.apply(obs) if self.faults is not None else obs
 
     def inverse_kinematics(self, tcp_pose: Pose, seed_q: np.ndarray) -> np.ndarray:
         """Arm joint angles (rad) that reach tcp_pose; ValueError if out of reach (> 5 mm)."""

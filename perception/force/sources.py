@@ -24,6 +24,10 @@ class ForceEstimate:
     contact: bool
     stamp_s: float  # sim time of the measurement behind it (s)
     keypoints_uv: np.ndarray | None = None  # joints found in that wrist frame, (K, 2) fractions of width, height
+    raw_n: float = float("nan")  # the estimator's own value before the force observer filtered it (N)
+    slip: bool = False  # the object moved against the fingers since the last frame
+    fault: str | None = None  # a sensing fault the estimate cannot be trusted through ("camera frames missing", ...)
+    pressure_pa: float | None = None  # an open-loop source sets the pressure itself (Pa); None: feedback
 
     @property
     def sigma_n(self) -> float:
@@ -64,3 +68,37 @@ class OracleForceSource:
         value = obs.load_cell_force_n + float(self._rng.normal(0.0, self.noise_n))
         self._contact = self._contact_rule.next(self._contact, value)
         return ForceEstimate(value, self.noise_n**2, self._contact, obs.stamp_s)
+
+
+@dataclass(frozen=True)
+class OpenLoopSchedule:
+    """The fixed pressure a lab without force feedback uses per object class (by the object's force limit).
+
+    Set from the hold pressures the oracle needed on the fragile suite (`gripcell bench fragile`
+    reports them per object): one pressure per class, as a lab would settle on after a few trials."""
+
+    delicate_limit_n: float = 1.0  # objects up to this limit are delicate (N)
+    medium_limit_n: float = 3.0  # ... up to this, medium; above, firm (N)
+    delicate_pa: float = 45e3  # (Pa)
+    medium_pa: float = 50e3  # (Pa)
+    firm_pa: float = 56e3  # (Pa)
+
+    def pressure_for(self, force_limit_n: float) -> float:
+        if force_limit_n <= self.delicate_limit_n:
+            return self.delicate_pa
+        return self.medium_pa if force_limit_n <= self.medium_limit_n else self.firm_pa
+
+
+class OpenLoopSource:
+    """No force sensing: the schedule's pressure for the object's class, 'contact' once the pouches hold it."""
+
+    name = "open-loop"
+
+    def __init__(self, force_limit_n: float, schedule: OpenLoopSchedule | None = None) -> None:
+        self.pressure_pa = (schedule or OpenLoopSchedule()).pressure_for(force_limit_n)
+        self._contact = False
+
+    def update(self, obs: Observation) -> ForceEstimate:
+        reached = obs.pressure_measured_pa >= 0.95 * self.pressure_pa
+        self._contact = reached or (self._contact and obs.pressure_measured_pa > 0.3 * self.pressure_pa)
+        return ForceEstimate(0.0, 0.0, self._contact, obs.stamp_s, pressure_pa=self.pressure_pa)

@@ -19,6 +19,7 @@ keeps the quasi-static grip within 0.5 % of a dt = 1/2400 reference.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -107,7 +108,7 @@ class OrigamiGripper(Gripper):
         self._fold = design.fold_pattern
         self._colors = _MARKER_PALETTE[: 2 * (design.joints + 1)].reshape(2, design.joints + 1, 3)
 
-    @property
+    @cached_property
     def spec(self) -> GripperSpec:
         d = self.design
         return GripperSpec(
@@ -116,6 +117,9 @@ class OrigamiGripper(Gripper):
             fingers=2,
             joints_per_finger=d.joints,
             opening_m=2.0 * (d.finger_spacing_m - d.link_thickness_m / 2.0),
+            rest_pa=tuple(float(p) for p in np.linspace(0.0, d.pressure_max_pa, 33)),
+            rest_rad=tuple(tuple(float(a) for a in self.rest_angles(p).ravel())
+                           for p in np.linspace(0.0, d.pressure_max_pa, 33)),
         )
 
     def finger_joint_names(self) -> list[list[str]]:

@@ -1,0 +1,317 @@
+"""The force observer: a Kalman filter over a force source, contact and slip detection, sensor checks.
+
+One `ForcePipeline` per run turns each observation into a `ForceEstimate`:
+
+    raw estimate (camera rate) -> sensor checks -> Kalman filter (control rate) -> contact -> slip
+
+The filter's state is the grip force and its rate. Between camera frames, and when a frame is
+missing, it only predicts; in contact the prediction follows the measured pressure through the
+grip's force-per-pressure gain. A measurement far outside the filter's innovation (a gate in
+sigmas) or a NaN is not used; several in a row re-initialise the filter on the measurement.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import cv2
+import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import KalmanFilter
+
+from perception.force.sources import ForceEstimate, ForceSource
+from sim_cell.interface import GripperSpec, Observation
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """The Kalman filter over the raw force estimate."""
+
+    accel_noise_n_s2: float = 6.0  # white-noise force acceleration of the motion model (N/s^2)
+    gain_n_per_pa: float = 1.5e-4  # grip force per pressure once in contact (N/Pa); measured 0.15 N/kPa in the cell
+    gate_sigma: float = 4.0  # a measurement this many innovation sigmas off is an outlier (not used)
+    max_rejects: int = 4  # this many outliers in a row re-initialise the filter on the measurement
+    initial_sigma_n: float = 0.05  # force uncertainty at the start, gripper open (N)
+
+
+@dataclass(frozen=True)
+class ContactConfig:
+    """Contact from the filtered force and the joints' deflection from their free rest angles."""
+
+    force_on_n: float = 0.08  # filtered force above this ... (N)
+    deflection_on_rad: float = 0.012  # ... with the joints held this far from phi(P) on average: contact (rad)
+    force_strong_n: float = 0.3  # filtered force above this is contact whatever the joints say (N)
+    force_off_n: float = 0.04  # contact ends below this force ... (N)
+    deflection_off_rad: float = 0.006  # ... and this deflection (rad)
+
+
+@dataclass(frozen=True)
+class SlipConfig:
+    """Slip: the object moving against the fingers, seen as a shift of the object's patch in the wrist image."""
+
+    patch: tuple[float, float, float, float] = (0.39, 0.72, 0.33, 0.67)  # rows, cols as fractions: between the fingers
+    settle_s: float = 0.4  # the reference patch is taken once contact has lasted this long (s)
+    shift_px: float = 1.5  # the patch moved this far (px) since the reference: slip
+
+
+@dataclass(frozen=True)
+class MonitorConfig:
+    """Checks on the sensors behind the estimate: camera frames and the pressure sensor."""
+
+    frame_stale_s: float = 0.25  # no new wrist frame for this long: the camera is lost (s)
+    frozen_frames: int = 3  # this many identical wrist frames while the pressure or the arm moves: frozen image
+    pressure_bias_pa: float = 6e3  # measured pressure this far from the regulator's expected response, on median (Pa)
+    pressure_noise_pa: float = 2.5e3  # sensor noise estimated from the reading's second differences above this (Pa)
+    pressure_window_s: float = 0.3  # window of the pressure checks (s)
+    regulator_tau_s: float = 0.08  # the pressure regulator's datasheet lag (s) ...
+    regulator_rate_pa_s: float = 150e3  # ... and slew rate (Pa/s): what the reading should follow
+    keypoint_jump_px: float = 10.0  # joints found this far from the last frame while the joints barely moved (px)
+    camera_px: int = 128  # wrist image width the keypoint fractions scale to (px)
+
+
+@dataclass(frozen=True)
+class PipelineConfig:
+    """Everything between the raw force source and the controller."""
+
+    observer: ObserverConfig = field(default_factory=ObserverConfig)
+    contact: ContactConfig = field(default_factory=ContactConfig)
+    slip: SlipConfig = field(default_factory=SlipConfig)
+    monitor: MonitorConfig = field(default_factory=MonitorConfig)
+
+
+class ForceObserver:
+    """Kalman filter on [force (N), force rate (N/s)], predicted every tick, updated on fresh frames."""
+
+    def __init__(self, config: ObserverConfig, dt_s: float) -> None:
+        self.config = config
+        self.dt_s = dt_s
+        kf = KalmanFilter(dim_x=2, dim_z=1, dim_u=1)
+        kf.F = np.array([[1.0, dt_s], [0.0, 1.0]])
+        kf.H = np.array([[1.0, 0.0]])
+        kf.B = np.array([[config.gain_n_per_pa], [0.0]])
+        kf.Q = Q_discrete_white_noise(2, dt_s, config.accel_noise_n_s2**2)
+        kf.x = np.zeros((2, 1))
+        kf.P = np.diag([config.initial_sigma_n**2, 1.0])
+        self.kf = kf
+        self.rejects = 0
+        self.rejected_total = 0
+
+    @property
+    def value_n(self) -> float:
+        return float(self.kf.x[0, 0])
+
+    @property
+    def variance_n2(self) -> float:
+        return float(self.kf.P[0, 0])
+
+    def predict(self, pressure_step_pa: float, in_contact: bool) -> None:
+        """One control tick of the motion model; in contact the force follows the pressure change (Pa)."""
+        self.kf.predict(u=np.array([[pressure_step_pa if in_contact else 0.0]]))
+        self._clamp()
+
+    def update(self, z_n: float, variance_n2: float) -> bool:
+        """Fuse one measurement (N) of the given variance (N^2); False if it was gated out."""
+        if not (np.isfinite(z_n) and np.isfinite(variance_n2)):
+            self._reject()
+            return False
+        r = np.array([[max(variance_n2, 1e-6)]])
+        innovation = z_n - self.value_n
+        s = self.variance_n2 + r[0, 0]
+        if innovation**2 > self.config.gate_sigma**2 * s:
+            if self._reject():
+                self.kf.x = np.array([[z_n], [0.0]])
+                self.kf.P = np.diag([r[0, 0], 1.0])
+            return False
+        self.rejects = 0
+        self.kf.update(np.array([[z_n]]), R=r)
+        self._clamp()
+        return True
+
+    def _reject(self) -> bool:
+        self.rejects += 1
+        self.rejected_total += 1
+        if self.rejects >= self.config.max_rejects:
+            self.rejects = 0
+            return True
+        return False
+
+    def _clamp(self) -> None:
+        if self.kf.x[0, 0] < 0.0:  # grip force is a compression
+            self.kf.x[0, 0] = 0.0
+            self.kf.x[1, 0] = max(self.kf.x[1, 0], 0.0)
+
+
+def joint_deflection(gripper: GripperSpec, finger_q: np.ndarray, pressure_pa: float) -> float:
+    """Mean deflection (rad) of the finger joints from their free rest angles phi(P): > 0 when held open."""
+    if not gripper.rest_pa:
+        return 0.0
+    table = np.asarray(gripper.rest_rad)
+    phi = np.array([np.interp(pressure_pa, gripper.rest_pa, table[:, j]) for j in range(table.shape[1])])
+    return float(np.mean(phi - finger_q.ravel()))
+
+
+class ContactDetector:
+    """Contact with hysteresis: on from the force and the joints together (or a strong force), off when both fall."""
+
+    def __init__(self, config: ContactConfig) -> None:
+        self.config = config
+        self.contact = False
+
+    def update(self, force_n: float, deflection_rad: float) -> bool:
+        c = self.config
+        if self.contact:
+            self.contact = force_n > c.force_off_n or deflection_rad > c.deflection_off_rad
+        else:
+            self.contact = (force_n > c.force_on_n and deflection_rad > c.deflection_on_rad) or force_n > c.force_strong_n
+        return self.contact
+
+
+class SlipDetector:
+    """The object's patch in the wrist image, tracked by phase correlation against a reference taken in a settled grip.
+
+    The camera rides on the palm, so a held object stays put in its image: a shift is the object
+    moving against the fingers. After each slip the reference is taken again."""
+
+    def __init__(self, config: SlipConfig) -> None:
+        self.config = config
+        self._reference: np.ndarray | None = None
+        self._contact_since: float | None = None
+        self.events = 0
+
+    def update(self, rgb: np.ndarray | None, contact: bool, now_s: float) -> bool:
+        if not contact:
+            self._reference, self._contact_since = None, None
+            return False
+        self._contact_since = now_s if self._contact_since is None else self._contact_since
+        if rgb is None or now_s - self._contact_since < self.config.settle_s:
+            return False
+        patch = self._patch(rgb)
+        if self._reference is None:
+            self._reference = patch
+            return False
+        (dx, dy), _ = cv2.phaseCorrelate(self._reference, patch, self._window)
+        if np.hypot(dx, dy) > self.config.shift_px:
+            self._reference = patch
+            self.events += 1
+            return True
+        return False
+
+    def _patch(self, rgb: np.ndarray) -> np.ndarray:
+        h, w = rgb.shape[:2]
+        r0, r1, c0, c1 = self.config.patch
+        gray = cv2.cvtColor(rgb[int(r0 * h):int(r1 * h), int(c0 * w):int(c1 * w)], cv2.COLOR_RGB2GRAY).astype(np.float64)
+        if not hasattr(self, "_window") or self._window.shape != gray.shape:
+            self._window = cv2.createHanningWindow(gray.shape[::-1], cv2.CV_64F)
+        return gray
+
+
+class SensorMonitor:
+    """Names a sensing fault when one shows: the camera lost or frozen, the pressure sensor biased or noisy,
+    or a wrist image whose joints jump while the joints' own angles stay put (occluded)."""
+
+    def __init__(self, config: MonitorConfig, dt_s: float) -> None:
+        self.config = config
+        self._window = max(2, int(round(config.pressure_window_s / dt_s)))
+        self._dt_s = dt_s
+        self._residuals: list[float] = []
+        self._readings: list[float] = []
+        self.expected_pa = 0.0  # the regulator's response to the commands, by its datasheet (Pa)
+        self._last_frame_s: float | None = None
+        self._last_rgb: np.ndarray | None = None
+        self._same = 0
+        self._last_uv: np.ndarray | None = None
+        self._last_q: np.ndarray | None = None
+        self.first: tuple[float, str] | None = None  # when and what was first seen
+
+    def check(self, obs: Observation, command_pa: float, keypoints_uv: np.ndarray | None) -> str | None:
+        fault = self._camera(obs) or self._pressure(obs, command_pa) or self._keypoints(obs, keypoints_uv)
+        if fault and self.first is None:
+            self.first = (obs.stamp_s, fault)
+        return fault
+
+    def _camera(self, obs: Observation) -> str | None:
+        c = self.config
+        if obs.wrist is not None:
+            moving = self._last_rgb is not None and (np.abs(obs.arm_qd).max() > 0.01 or self._pressure_moving())
+            self._frame_pressure = obs.pressure_measured_pa
+            same = self._last_rgb is not None and np.array_equal(obs.wrist.rgb, self._last_rgb)
+            self._same = self._same + 1 if same and moving else 0
+            self._last_rgb, self._last_frame_s = obs.wrist.rgb, obs.stamp_s
+        if self._last_frame_s is not None and obs.stamp_s - self._last_frame_s > c.frame_stale_s:
+            return f"camera frames missing for {obs.stamp_s - self._last_frame_s:.2f} s"
+        if self._same >= c.frozen_frames:
+            return f"wrist image frozen ({self._same + 1} identical frames while the cell moved)"
+        return None
+
+    def _pressure_moving(self) -> bool:
+        return abs(self.expected_pa - getattr(self, "_frame_pressure", self.expected_pa)) > 500.0
+
+    def _pressure(self, obs: Observation, command_pa: float) -> str | None:
+        c = self.config
+        step = (command_pa - self.expected_pa) * min(self._dt_s / c.regulator_tau_s, 1.0)
+        limit = c.regulator_rate_pa_s * self._dt_s
+        self.expected_pa += float(np.clip(step, -limit, limit))
+        self._residuals = (self._residuals + [obs.pressure_measured_pa - self.expected_pa])[-self._window:]
+        self._readings = (self._readings + [obs.pressure_measured_pa])[-self._window:]
+        if len(self._residuals) < self._window:
+            return None
+        bias = float(np.median(self._residuals))
+        if abs(bias) > c.pressure_bias_pa:
+            return f"pressure sensor off the regulator's response by {bias / 1000:+.1f} kPa (biased)"
+        noise = float(np.std(np.diff(self._readings, 2)) / np.sqrt(6.0))  # the delivered pressure itself is smooth
+        if noise > c.pressure_noise_pa:
+            return f"pressure sensor noisy ({noise / 1000:.1f} kPa)"
+        return None
+
+    def _keypoints(self, obs: Observation, uv: np.ndarray | None) -> str | None:
+        if uv is None or obs.wrist is None:
+            return None
+        jump = None
+        if self._last_uv is not None and self._last_q is not None:
+            jump_px = float(np.median(np.linalg.norm(uv - self._last_uv, axis=-1))) * self.config.camera_px
+            joints_still = float(np.abs(obs.finger_q - self._last_q).max()) < 0.02
+            if jump_px > self.config.keypoint_jump_px and joints_still:
+                jump = f"wrist image disagrees with the joints: keypoints jumped {jump_px:.0f} px (occluded?)"
+        if jump is None:
+            self._last_uv, self._last_q = uv, obs.finger_q.copy()
+        return jump
+
+
+class ForcePipeline:
+    """A force source behind the monitor, the Kalman filter, contact and slip detection: one estimate per tick."""
+
+    def __init__(self, source: ForceSource, gripper: GripperSpec, dt_s: float, config: PipelineConfig | None = None) -> None:
+        self.source = source
+        self.name = source.name
+        self.gripper = gripper
+        self.config = config or PipelineConfig()
+        self.observer = ForceObserver(self.config.observer, dt_s)
+        self.contact = ContactDetector(self.config.contact)
+        self.slip = SlipDetector(self.config.slip)
+        self.monitor = SensorMonitor(self.config.monitor, dt_s)
+        self._last_stamp: float | None = None
+        self._last_pressure: float | None = None
+        self.command_pa = 0.0  # the pressure command last sent, for the sensor checks (Pa)
+
+    def update(self, obs: Observation) -> ForceEstimate:
+        raw = self.source.update(obs)
+        if raw.pressure_pa is not None:  # an open-loop source: nothing to filter
+            return raw
+        fault = self.monitor.check(obs, self.command_pa, raw.keypoints_uv)
+        if raw.pressure_pa is None and not np.isfinite(raw.value_n):
+            fault = fault or "force estimate is not a number"
+        # The regulator's expected response to the commands drives the model: the sensor's noise would
+        # enter the prediction every tick, and a faulty sensor would steer it.
+        pressure = self.monitor.expected_pa
+        step = 0.0 if self._last_pressure is None else pressure - self._last_pressure
+        self._last_pressure = pressure
+        self.observer.predict(step, self.contact.contact)
+        fresh = self._last_stamp is None or raw.stamp_s > self._last_stamp
+        if fresh and fault is None:
+            self.observer.update(raw.value_n, raw.variance_n2)
+        self._last_stamp = raw.stamp_s
+        value, variance = self.observer.value_n, self.observer.variance_n2
+        contact = self.contact.update(value, joint_deflection(self.gripper, obs.finger_q, pressure))
+        slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and fault is None else None, contact, obs.stamp_s)
+        return replace(raw, value_n=value, variance_n2=variance, contact=contact, raw_n=raw.value_n, slip=slip,
+                       fault=fault)
