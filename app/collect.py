@@ -25,11 +25,12 @@ from controllers.motion import JointMove, MotionLimits, Setpoint
 from perception.force.dataset import CONTACT_FORCE_N, ForceDataset, write_shard
 from perception.force.keypoints import project
 from sim_cell.interface import ArmSetpoint, Command, Pose
-from sim_cell.objects import OBJECTS
+from sim_cell.objects import FRAGILE_SUITE, OBJECTS
 from sim_cell.world import BACKGROUNDS, CellConfig, SimCell
 
 GRIPPERS = ("origami3", "origami2")
 PROFILES = ("hold", "slow", "steps", "rapid", "carry")
+FRAGILE_PROFILES = PROFILES + ("gentle",)  # gentle: low grip forces held on the load cell, where fragile grips live
 TEST_OBJECTS = tuple(name for name, o in OBJECTS.items() if o.category == "test")
 UNSEEN_OBJECTS = tuple(name for name, o in OBJECTS.items() if o.category == "unseen")
 FRAME_HZ = 15.0  # wrist frames stored per second of sim time
@@ -56,15 +57,23 @@ class EpisodeSpec:
 
 
 REPEATS = 2  # episodes per combination of the factors, each with its own seed
+SUITES = {  # which grippers and objects each collection protocol covers
+    "seed000": (GRIPPERS, TEST_OBJECTS + UNSEEN_OBJECTS),  # the OriGripNet paper's protocol
+    "fragile": (("origami3",), FRAGILE_SUITE),  # the fragile suite, for the force-limited scenarios
+}
+SUITE_PROFILES = {"seed000": PROFILES, "fragile": FRAGILE_PROFILES}
+FRAGILE_PRESSURE_FRAC = 0.75  # fragile episodes keep their profiles under this fraction of P_max: low forces
+GRASP_ABOVE_CENTRE = 0.25  # fragile episodes are gripped where the grasp controller grips (GraspConfig)
 
 
-def protocol(seed: int = 0) -> list[EpisodeSpec]:
-    """Every episode of the protocol, in a seeded order so that any prefix spans the factors."""
+def protocol(seed: int = 0, suite: str = "seed000") -> list[EpisodeSpec]:
+    """Every episode of a suite's protocol, in a seeded order so that any prefix spans the factors."""
     specs = []
-    for g in GRIPPERS:
-        for o in TEST_OBJECTS + UNSEEN_OBJECTS:
+    grippers, objects = SUITES[suite]
+    for g in grippers:
+        for o in objects:
             for b in BACKGROUNDS:
-                for p in PROFILES:
+                for p in SUITE_PROFILES[suite]:
                     for r in range(REPEATS):
                         key = f"{g}_{o}_{b}_{p}_{r}"
                         s = int(hashlib.sha256(f"{seed}:{key}".encode()).hexdigest()[:8], 16)
@@ -95,6 +104,44 @@ def _profile(name: str, p_max: float, rng: np.random.Generator) -> tuple[Callabl
         level = rng.uniform(0.8, 1.0) * p_max
         return (lambda t: level if t < 5.6 else 0.0), 6.6
     raise KeyError(f"unknown profile {name!r} (known: {', '.join(PROFILES)})")
+
+
+class GentleGrip:
+    """The `gentle` profile: close slowly, then hold three low grip forces on the load cell (labels may read it),
+    with a lift during the second, and release. Fragile grips live at these forces."""
+
+    dwell_s = 1.4
+
+    def __init__(self, break_force_n: float, p_max: float, rng: np.random.Generator) -> None:
+        self.levels = np.minimum(rng.uniform(0.15, 1.0, 3) * break_force_n, 3.0)
+        self.p_max = p_max
+        self.command = 0.0
+        self.touched_at: float | None = None
+
+    @property
+    def length_s(self) -> float:
+        return 9.0
+
+    def update(self, t: float, force_n: float, dt: float) -> float:
+        if self.touched_at is None:
+            self.command += 20e3 * dt
+            if force_n > 0.03 or self.command >= self.p_max:
+                self.touched_at = t
+        else:
+            k = int((t - self.touched_at) / self.dwell_s)
+            if k >= len(self.levels):
+                self.command = 0.0
+            else:
+                self.command += float(np.clip(15e3 * (self.levels[k] - force_n) * dt, -15e3 * dt, 15e3 * dt))
+        self.command = float(np.clip(self.command, 0.0, self.p_max))
+        return self.command
+
+    def moves(self, t: float) -> float | None:
+        """The lift's height (m) from the grasp pose while the second level holds, else None."""
+        if self.touched_at is None:
+            return None
+        k = (t - self.touched_at) / self.dwell_s
+        return 0.05 if 1.2 <= k < 1.8 else (0.0 if k >= 1.8 else None)
 
 
 def _carry_offsets(rng: np.random.Generator) -> list[tuple[float, np.ndarray]]:
@@ -131,13 +178,16 @@ class _Arm:
 def run_episode(spec: EpisodeSpec) -> dict[str, np.ndarray]:
     """Drive one episode in a fresh cell and return its frames (see perception/force/dataset.py)."""
     rng = np.random.default_rng(spec.seed)
+    fragile = OBJECTS[spec.object].category == "fragile"
     config = CellConfig(gripper=spec.gripper, object=spec.object, background=spec.background, seed=spec.seed,
-                        object_yaw_rad=float(rng.uniform(-0.15, 0.15)))
+                        object_yaw_rad=float(rng.uniform(-0.15, 0.15)),
+                        break_force_n=float("inf") if fragile else None)  # labels need it whole
     with SimCell(config) as cell:
         obs = cell.observe(wrist=False, overhead=False)
         arm = _Arm(cell, obs.arm_q)
         centre = np.array(cell.object.start_pose.position)
-        grasp = top_down(np.array([centre[0], centre[1], max(centre[2], 0.02)]), cell.object.grip_yaw_rad)
+        above = GRASP_ABOVE_CENTRE * cell.object.half_extents_m[2] if fragile else 0.0
+        grasp = top_down(np.array([centre[0], centre[1], max(centre[2] + above, 0.02)]), cell.object.grip_yaw_rad)
         for pose in (Pose(tuple(centre + [0, 0, 0.12]), grasp.orientation), grasp):  # not recorded
             arm.go(pose, MotionLimits())
             while not arm.done:
@@ -146,11 +196,18 @@ def run_episode(spec: EpisodeSpec) -> dict[str, np.ndarray]:
         for _ in range(int(0.3 / cell.control_dt_s)):
             cell.act(Command(arm.tick(), 0.0))
             cell.step()
-        return _record(cell, arm, spec, grasp, rng)
+        return _record(cell, arm, spec, grasp, rng, FRAGILE_PRESSURE_FRAC if fragile else 1.0)
 
 
-def _record(cell: SimCell, arm: _Arm, spec: EpisodeSpec, grasp: Pose, rng: np.random.Generator) -> dict[str, np.ndarray]:
-    schedule, length_s = _profile(spec.profile, cell.gripper.pressure_max_pa, rng)
+def _record(cell: SimCell, arm: _Arm, spec: EpisodeSpec, grasp: Pose, rng: np.random.Generator,
+            pressure_frac: float) -> dict[str, np.ndarray]:
+    gentle = None
+    if spec.profile == "gentle":
+        gentle = GentleGrip(OBJECTS[spec.object].break_force_n or 5.0, pressure_frac * cell.gripper.pressure_max_pa, rng)
+        schedule, length_s = (lambda t: 0.0), gentle.length_s
+    else:
+        schedule, length_s = _profile(spec.profile, pressure_frac * cell.gripper.pressure_max_pa, rng)
+    lifted: float | None = None
     moves = _carry_offsets(rng) if spec.profile == "carry" else []
     every = max(1, round(1.0 / (FRAME_HZ * cell.control_dt_s)))
     frames: dict[str, list] = {k: [] for k in ("rgb", "pressure_pa", "keypoints_px", "force_n", "command_pa", "stamp_s")}
@@ -163,7 +220,15 @@ def _record(cell: SimCell, arm: _Arm, spec: EpisodeSpec, grasp: Pose, rng: np.ra
         if moves and t >= moves[0][0]:
             offset = moves.pop(0)[1]
             arm.go(Pose(tuple(np.array(grasp.position) + offset), grasp.orientation), CARRY_LIMITS)
-        command = float(np.clip(schedule(t), 0.0, cell.gripper.pressure_max_pa))
+        if gentle is not None:
+            height = gentle.moves(t)
+            if height is not None and height != lifted:
+                lifted = height
+                arm.go(Pose(tuple(np.array(grasp.position) + [0, 0, height]), grasp.orientation), CARRY_LIMITS)
+            schedule_pa = gentle.update(t, obs.load_cell_force_n, cell.control_dt_s)
+        else:
+            schedule_pa = schedule(t)
+        command = float(np.clip(schedule_pa, 0.0, cell.gripper.pressure_max_pa))
         if obs.wrist is not None:
             frames["rgb"].append(obs.wrist.rgb)
             frames["pressure_pa"].append(obs.pressure_measured_pa)
@@ -187,12 +252,12 @@ def _work(spec: EpisodeSpec, root: str) -> tuple[EpisodeSpec, str, int, str, flo
 
 
 def collect(out: Path, episodes: int | None, workers: int, seed: int = 0,
-            log: Callable[[str], None] = lambda s: print(s, file=sys.stderr)) -> dict:
-    """Collect the protocol's first `episodes` episodes into `out`, skipping those already there."""
+            log: Callable[[str], None] = lambda s: print(s, file=sys.stderr), suite: str = "seed000") -> dict:
+    """Collect a suite's first `episodes` episodes into `out`, skipping those already there."""
     dataset = ForceDataset(out, create=True, frame_hz=FRAME_HZ)
     for stray in (out / "episodes").glob("*.tmp") if (out / "episodes").exists() else []:
         stray.unlink()  # a shard cut off mid-write by an interrupted run
-    wanted = protocol(seed)[: episodes if episodes is not None else None]
+    wanted = protocol(seed, suite)[: episodes if episodes is not None else None]
     todo = [s for s in wanted if not dataset.has(s.id)]
     log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} episodes already in {out}; {len(todo)} to run on {workers} workers")
     frames, busy_s, start = 0, 0.0, time.perf_counter()

@@ -19,6 +19,8 @@ def add_force_commands(sub: argparse._SubParsersAction) -> None:
     col.add_argument("--episodes", type=int, help="collect only the protocol's first N episodes")
     col.add_argument("--workers", type=int, default=2, help="parallel cells")
     col.add_argument("--seed", type=int, default=0, help="protocol order and episode seeds")
+    col.add_argument("--suite", default="seed000", choices=["seed000", "fragile"],
+                     help="seed000: the OriGripNet paper's objects, both designs; fragile: the fragile suite, origami3")
     col.add_argument("--json", action="store_true")
     tr = sub.add_parser("train", help="train a force-estimation network")
     tr.add_argument("what", choices=["force", "joints"])
@@ -53,7 +55,7 @@ def _collect(args: argparse.Namespace) -> int:
     if args.workers < 1 or (args.episodes is not None and args.episodes < 1):
         raise BadInput("--workers and --episodes must be at least 1")
     try:
-        report = collect(args.out, args.episodes, args.workers, args.seed)
+        report = collect(args.out, args.episodes, args.workers, args.seed, suite=args.suite)
     except DatasetError as err:
         raise BadInput(str(err)) from None
     except KeyboardInterrupt:

@@ -24,7 +24,7 @@ import torch
 
 from app.force_bench import median_ms
 from perception.force import metrics
-from perception.force.dataset import ForceDataset, sha256_file
+from perception.force.dataset import DatasetError, ForceDataset, sha256_file
 from perception.force.nets import PRESETS, VARIANTS, ForceNet, JointNet, Variant, preset
 from perception.force.train import (
     Frames,
@@ -43,7 +43,11 @@ from perception.force.train import (
 from perception.force.weights import load, save
 
 GRIPPERS = ("origami3", "origami2")
-TRAIN_SETS = {"round": ("round",), "flat": ("flat",), "round+flat": ("round", "flat")}
+TRAIN_SETS = {"round": ("round",), "flat": ("flat",), "round+flat": ("round", "flat"),
+              "round+flat+fragile": ("round", "flat")}  # ... and the fragile suite's training episodes
+WITH_FRAGILE = ("round+flat+fragile",)
+TABLE1_TRAIN_SETS = ("round", "flat", "round+flat")  # the seed's Table I columns
+SPLITS = ("train", "val", "test", "unseen", "fragile_train", "fragile_val", "fragile_test")
 TABLE2 = (("img", ""), ("img+p", "p"), ("img+p+j", "p+j"), ("img+p+j", "p"), ("img+p+j", "j"), ("img+p+j", ""))
 
 
@@ -76,12 +80,18 @@ class GripperData:
         self.val = load_frames(dataset, [e for e in test_objects if split_of(e.id) == "val"], image_px, cfg.frame_stride, log)
         self.test = load_frames(dataset, [e for e in test_objects if split_of(e.id) == "test"], image_px, 1, log)
         self.unseen = load_frames(dataset, [e for e in eps if e.meta["category"] == "unseen"], image_px, 1, log)
+        fragile = [e for e in eps if e.meta["category"] == "fragile"]  # the fragile suite, where collected
+        for split, stride in (("train", cfg.frame_stride), ("val", cfg.frame_stride), ("test", 1)):
+            mine = [e for e in fragile if split_of(e.id) == split]
+            none = self.train.subset(np.zeros(len(self.train), bool))
+            setattr(self, f"fragile_{split}", load_frames(dataset, mine, image_px, stride, log) if mine else none)
         self.keypoints = self.train.joints.shape[1]
         self.jhat: dict[str, np.ndarray] = {}
 
     def attach_joints(self, net: JointNet) -> None:
-        for name in ("train", "val", "test", "unseen"):
-            self.jhat[name] = predict_joints(net, getattr(self, name))
+        for name in SPLITS:
+            frames = getattr(self, name)
+            self.jhat[name] = predict_joints(net, frames) if len(frames) else np.zeros((0, self.keypoints, 2), np.float32)
 
 
 def _mask(frames: Frames, ends: tuple[str, ...], background: str | None) -> np.ndarray:
@@ -151,10 +161,17 @@ class Campaign:
         tr = _mask(data.train, ends, spec.background)
         va = _mask(data.val, ends, spec.background)
         train, val = data.train.subset(tr), data.val.subset(va)
+        jtrain, jval = data.jhat["train"][tr], data.jhat["val"][va]
+        if spec.train_on in WITH_FRAGILE:
+            if not len(data.fragile_train):
+                raise DatasetError(f"{self.dataset.root}: no fragile-suite episodes for {spec.gripper} "
+                                   "(collect them with: gripcell collect force --suite fragile)")
+            train, val = Frames.concat([train, data.fragile_train]), Frames.concat([val, data.fragile_val])
+            jtrain = np.concatenate([jtrain, data.jhat["fragile_train"]])
+            jval = np.concatenate([jval, data.jhat["fragile_val"]])
         self.log(f"training {spec.key} on {len(train)} frames (validation {len(val)})")
         cfg = self.cfg if variant.image else replace(self.cfg, epochs=self.cfg.mlp_epochs)
-        result = train_force(net, train, data.jhat["train"][tr], val, data.jhat["val"][va], cfg, self.log,
-                             self._checkpoint(path, spec.gripper))
+        result = train_force(net, train, jtrain, val, jval, cfg, self.log, self._checkpoint(path, spec.gripper))
         save(path, net, spec.gripper, {"val_mse": result["val"], "train_frames": len(train), "train_s": result["train_s"],
                                        "history": result["history"]})
         save_loss_curve(result["history"], ("train_loss", "val"), path.with_suffix(".png"), f"{spec.key} (MSE, N^2)")
@@ -176,6 +193,10 @@ class Campaign:
         unseen = metrics.errors(frames.force, pred)
         out = {"test_mse": test["mse"], "test_mae": test["mae"], "unseen_mse": unseen["mse"],
                "unseen_mae": unseen["mae"], "unseen_mape": unseen["mape"]}
+        if len(self.gripper(spec.gripper, spec.preset).fragile_test):
+            pred, frames = self.predict(spec, "fragile_test")
+            fragile = metrics.errors(frames.force, pred)
+            out |= {"fragile_mse": fragile["mse"], "fragile_mae": fragile["mae"]}
         cache.write_text(json.dumps({"weights_sha256": sha256_file(weights), "metrics": out}, indent=1))
         return out
 
@@ -193,7 +214,7 @@ def table1(c: Campaign) -> dict:
     for variant in VARIANTS:
         rows[variant] = {}
         for g in GRIPPERS:
-            for train_on in TRAIN_SETS:
+            for train_on in TABLE1_TRAIN_SETS:
                 pred, frames = c.predict(RunSpec(g, variant, train_on), "test")
                 rows[variant][f"{g}/{train_on}"] = metrics.errors(frames.force, pred)["mse"]
     return rows
@@ -522,8 +543,11 @@ def markdown(r: dict) -> str:
 
 # ----- the shipped weights and their quick check -----------------------------------------------
 SHIP_COMMANDS = ["gripcell collect force --out data/force --workers 2",
+                 "gripcell collect force --out data/force --suite fragile --workers 2",
                  "gripcell eval force --data data/force --out reports/force --ship"]
 QUICK_EPISODES = 6  # held-out test-object episodes per gripper in the quick set, beside one per unseen object
+QUICK_FRAGILE_EPISODES = 8  # ... and held-out fragile-suite episodes, where the gripper has them
+SHIP_TRAIN_ON = {"origami3": "round+flat+fragile", "origami2": "round+flat"}  # origami3 grips the fragile suite
 
 
 def _quick_episodes(c: Campaign, g: str) -> list:
@@ -533,7 +557,41 @@ def _quick_episodes(c: Campaign, g: str) -> list:
     picked = [next(e for e in test if e.meta["profile"] == p) for p in PROFILES][:QUICK_EPISODES]
     picked += [e for e in test if e not in picked][: QUICK_EPISODES - len(picked)]
     unseen = c.dataset.select(gripper=g, category="unseen")
-    return picked + [next(e for e in unseen if e.meta["object"] == o) for o in UNSEEN_OBJECTS]
+    picked += [next(e for e in unseen if e.meta["object"] == o) for o in UNSEEN_OBJECTS]
+    fragile = [e for e in c.dataset.select(gripper=g, category="fragile") if split_of(e.id) == "test"]
+    return picked + fragile[:QUICK_FRAGILE_EPISODES]
+
+
+NOISE_EDGES_N = (0.0, 0.05, 0.3, 1.0, 2.0, 4.0, 8.0)  # bins of the estimate (N) the error is measured in
+
+
+def noise_model(pred: np.ndarray, true: np.ndarray) -> dict:
+    """The estimate's RMS error (N) per bin of the estimate itself: the force observer's measurement noise."""
+    idx = np.digitize(pred, NOISE_EDGES_N[1:])
+    sigma = []
+    for b in range(len(NOISE_EDGES_N)):
+        err = (pred - true)[idx == b]
+        sigma.append(float(np.sqrt(np.mean(err**2))) if len(err) >= 10 else float("nan"))
+    sigma = np.array(sigma)
+    sigma = np.where(np.isnan(sigma), np.nanmax(sigma), sigma)  # a sparse bin takes the worst
+    return {"noise_edges_n": list(NOISE_EDGES_N), "noise_sigma_n": [float(v) for v in sigma]}
+
+
+def _held_out_noise(c: Campaign, spec: RunSpec) -> dict:
+    """The noise model of a shipped network where the force-limited controller uses it: the fragile suite's
+    held-out frames (the test objects' where a design has none), in steady grips (force changed < 0.05 N
+    since the last frame). Fast transients are the Kalman filter's motion model's to follow."""
+    data = c.gripper(spec.gripper, spec.preset)
+    split = "fragile_test" if len(data.fragile_test) else "test"
+    pred, frames = c.predict(spec, split)
+    steady = np.ones(len(frames), bool)
+    for ep in np.unique(frames.episode):
+        idx = np.flatnonzero(frames.episode == ep)
+        steady[idx[1:]] = np.abs(np.diff(frames.force[idx])) < STEADY_N
+    return noise_model(pred[steady], frames.force[steady]) | {"noise_frames": int(steady.sum()), "noise_split": split}
+
+
+STEADY_N = 0.05  # a frame whose true force moved less than this since the last is a steady grip (N)
 
 
 def _write_quick_set(c: Campaign, dest: Path) -> None:
@@ -586,12 +644,12 @@ def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS) -> dict:
     dest.mkdir(parents=True, exist_ok=True)
     manifest: dict = {"commands": commands, "grippers": {}, "files": {}}
     for g in GRIPPERS:
-        spec = RunSpec(g, "img+p+j")
+        spec = RunSpec(g, "img+p+j", SHIP_TRAIN_ON[g])
         c.force_net(spec)
         files = {"force": f"origripnet_{g}.pt", "joints": f"joints_{g}.pt"}
         shutil.copyfile(c.runs / f"{spec.key}.pt", dest / files["force"])
         shutil.copyfile(c.runs / f"joints_{g}_compact.pt", dest / files["joints"])
-        manifest["grippers"][g] = files | {"campaign": c.run_metrics(spec)}
+        manifest["grippers"][g] = files | {"campaign": c.run_metrics(spec)} | _held_out_noise(c, spec)
     _write_quick_set(c, dest)
     for name in sorted(p.name for p in dest.iterdir() if p.suffix in (".pt", ".npz")):
         manifest["files"][name] = sha256_file(dest / name)

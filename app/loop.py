@@ -142,10 +142,10 @@ def _loop(cell: SimCell, scenario: Scenario, recorder: Recorder | None, timer: S
         with timer.section("control"):
             command = fsm.tick(obs, estimate)
             source.command_pa = command.pressure_pa
-        tracker.update(obs, fsm.state, command.pressure_pa, estimate, fsm.pressure.target_n)
+        tracker.update(obs, fsm.state, command.pressure_pa, estimate, fsm.pressure.effective_target_n)
         with timer.section("recording"):
             if recorder:
-                recorder.log_tick(tick, obs, estimate, command, fsm.state, fsm.pressure.target_n)
+                recorder.log_tick(tick, obs, estimate, command, fsm.state, fsm.pressure.effective_target_n)
                 for t in fsm.transitions[logged:]:
                     recorder.log_transition(t)
                 for event in fsm.events[events:]:

@@ -64,6 +64,10 @@ class GraspConfig:
     # fingers let a held object swing about the squeeze axis, and below the contacts its weight hangs (stable)
     target_force_n: float = 1.5  # grip force to hold (N)
     target_fraction_of_limit: float = 0.9  # ... at most this fraction of the force limit; slips raise it from there
+    min_target_fraction: float = 0.5  # the target may come down this far to keep the estimate's margin under the
+    # limit; an estimate too uncertain for even that aborts the grip (vents) instead of risking the object
+    uncertain_s: float = 0.3  # ... once it has been too uncertain for this long (s)
+    ceiling_gap: float = 0.05  # the capped target sits this fraction of the limit below where the margin backs off
     force_limit_n: float = 4.0  # grip force never to exceed (N); the object's own may be lower
     force_tolerance: float = 0.15  # a grip is settled within this fraction of the target
     settle_s: float = 0.4  # ... for this long (s)
@@ -135,6 +139,7 @@ class GraspStateMachine:
         self._move: JointMove | None = None
         self._settled_since: float | None = None
         self._no_contact_since: float | None = None
+        self._uncertain_since: float | None = None
         self._carried_n = 0.0
         self._grasp_pose, self._place_pose = self._plan_poses()
         self._enter(GraspState.APPROACH, start.stamp_s, "start")
@@ -274,9 +279,27 @@ class GraspStateMachine:
             return True
         return self.state is not GraspState.RELEASE and self.state is not GraspState.RETREAT
 
+    def _margin_allows(self, est: ForceEstimate, now: float) -> bool:
+        """Keep the target under the limit less the estimate's margin; fail safe if that leaves too little."""
+        c = self.config
+        margin = self.pressure.config.margin_sigma * est.sigma_n
+        room = self.force_limit_n - margin
+        if room >= c.min_target_fraction * self.target_force_n:
+            self._uncertain_since = None
+            self.pressure.ceiling_n = max(room - c.ceiling_gap * self.force_limit_n, 0.0)
+            return True
+        self._uncertain_since = self._uncertain_since if self._uncertain_since is not None else now
+        if now - self._uncertain_since >= c.uncertain_s:
+            self.fail(now, f"cannot grip safely: the estimate is uncertain by ±{margin:.2f} N (2 sigma) against the "
+                           f"{self.force_limit_n:.2f} N limit (vented)")
+            return False
+        return True
+
     def _guard_hold(self, est: ForceEstimate, now: float) -> None:
         c = self.config
-        target = self.pressure.target_n
+        if est.pressure_pa is None and not self._margin_allows(est, now):
+            return
+        target = self.pressure.effective_target_n
         if est.pressure_pa is not None:  # open loop: nothing to settle on but time
             self._settled_since = self._settled_since if self._settled_since is not None else now
             if now - self._settled_since >= c.settle_s:

@@ -47,7 +47,13 @@ class PressureController:
         self.command_pa = 0.0
         self.safe_pa = 0.0  # the last command given while the estimate was trusted and within the margin (Pa)
         self.slips = 0
+        self.ceiling_n = np.inf  # the grip state machine's cap on the target: the limit less the estimate's margin (N)
         self._integral_pa = 0.0
+
+    @property
+    def effective_target_n(self) -> float:
+        """The force (N) regulated to now: the target, under the margin's ceiling."""
+        return min(self.target_n, self.ceiling_n)
 
     def reachable_target(self, target_n: float) -> float:
         """The grip force (N) the controller will regulate to when asked for target_n: kept under the limit."""
@@ -109,12 +115,12 @@ class PressureController:
                 if measured_pa is not None:  # drop the regulator's lead: start from what the pouches hold
                     self._integral_pa = min(self._integral_pa, measured_pa)
         elif self.mode is PressureMode.REGULATE:
-            error = self.target_n - estimate.value_n
+            error = self.effective_target_n - estimate.value_n
             step = float(np.clip(c.ki_pa_per_ns * error * dt_s, -c.slew_pa_s * dt_s, c.slew_pa_s * dt_s))
             self._integral_pa += step
         command = self._integral_pa
         if self.mode is PressureMode.REGULATE:
-            command += c.kp_pa_per_n * (self.target_n - estimate.value_n)
+            command += c.kp_pa_per_n * (self.effective_target_n - estimate.value_n)
         if estimate.value_n + c.margin_sigma * estimate.sigma_n >= self.force_limit_n:
             # Over the margin: never raise the pressure, back off until the margin is met.
             self._integral_pa = min(self._integral_pa, self.command_pa) - c.backoff_pa_s * dt_s

@@ -27,11 +27,13 @@ from sim_cell.interface import GripperSpec, Observation
 class ObserverConfig:
     """The Kalman filter over the raw force estimate."""
 
-    accel_noise_n_s2: float = 6.0  # white-noise force acceleration of the motion model (N/s^2)
+    accel_noise_n_s2: float = 2.0  # white-noise force acceleration of the motion model (N/s^2)
     gain_n_per_pa: float = 1.5e-4  # grip force per pressure once in contact (N/Pa); measured 0.15 N/kPa in the cell
     gate_sigma: float = 4.0  # a measurement this many innovation sigmas off is an outlier (not used)
     max_rejects: int = 4  # this many outliers in a row re-initialise the filter on the measurement
     initial_sigma_n: float = 0.05  # force uncertainty at the start, gripper open (N)
+    floor_at_measurement: bool = True  # the reported variance never drops below the last measurement's own:
+    # a learned estimator's error is mostly a bias that lasts a whole grasp, which averaging frames cannot remove
 
 
 @dataclass(frozen=True)
@@ -41,6 +43,8 @@ class ContactConfig:
     force_on_n: float = 0.08  # filtered force above this ... (N)
     deflection_on_rad: float = 0.012  # ... with the joints held this far from phi(P) on average: contact (rad)
     force_strong_n: float = 0.3  # filtered force above this is contact whatever the joints say (N)
+    deflection_strong_rad: float = 0.025  # joints held this far from phi(P) is contact whatever the force says (rad):
+    # an estimator that reads low must not keep the ramp going
     force_off_n: float = 0.04  # contact ends below this force ... (N)
     deflection_off_rad: float = 0.006  # ... and this deflection (rad)
 
@@ -162,7 +166,8 @@ class ContactDetector:
         if self.contact:
             self.contact = force_n > c.force_off_n or deflection_rad > c.deflection_off_rad
         else:
-            self.contact = (force_n > c.force_on_n and deflection_rad > c.deflection_on_rad) or force_n > c.force_strong_n
+            self.contact = ((force_n > c.force_on_n and deflection_rad > c.deflection_on_rad)
+                            or force_n > c.force_strong_n or deflection_rad > c.deflection_strong_rad)
         return self.contact
 
 
@@ -311,7 +316,11 @@ class ForcePipeline:
             self.observer.update(raw.value_n, raw.variance_n2)
         self._last_stamp = raw.stamp_s
         value, variance = self.observer.value_n, self.observer.variance_n2
+        if self.config.observer.floor_at_measurement and np.isfinite(raw.variance_n2):
+            variance = max(variance, raw.variance_n2)
         contact = self.contact.update(value, joint_deflection(self.gripper, obs.finger_q, pressure))
+        if contact and raw.contact_variance_n2 is not None:
+            variance = max(variance, raw.contact_variance_n2)
         slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and fault is None else None, contact, obs.stamp_s)
         return replace(raw, value_n=value, variance_n2=variance, contact=contact, raw_n=raw.value_n, slip=slip,
                        fault=fault)

@@ -56,10 +56,29 @@ class OriGripNet:
 
     joints: JointNet
     force: ForceNet
-    variance_n2: float  # validation MSE of the force network (N^2): the estimate's variance
+    variance_n2: float  # validation MSE of the force network (N^2): the estimate's variance where no noise model is
     image_px: int
+    noise_edges_n: tuple[float, ...] = ()  # bins of the estimate (N) ...
+    noise_sigma_n: tuple[float, ...] = ()  # ... and the RMS error measured in each on the held-out quick set (N)
     runtime: str = "torch"  # "torch" (eager) or "onnxruntime" (an in-memory export of the same weights)
     _session: object = None
+
+    def variance_at(self, force_n: float) -> float:
+        """The estimate's variance (N^2) at an estimated force (N).
+
+        Open (below the first bin's edge) it is that bin's held-out error; in contact it is the worst
+        contact bin's: the estimate's error is mostly an object's bias, and a biased estimate must not
+        pick itself a smaller uncertainty by reading low (measured: -0.27 N on a 0.35 N grip)."""
+        if not self.noise_sigma_n:
+            return self.variance_n2
+        if force_n < self.noise_edges_n[1]:
+            return float(self.noise_sigma_n[0]) ** 2
+        return self.contact_variance_n2
+
+    @property
+    def contact_variance_n2(self) -> float:
+        """The worst held-out contact bin's variance (N^2)."""
+        return float(max(self.noise_sigma_n[1:])) ** 2 if self.noise_sigma_n else self.variance_n2
 
     def use(self, runtime: str) -> OriGripNet:
         if runtime not in RUNTIMES:
@@ -94,7 +113,9 @@ def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR) -> OriGripNet:
         raise WeightsError(f"{entry['force']}: holds {force.variant.name}, OriGripNet is img+p+j")
     if joints.keypoints != force.keypoints:
         raise WeightsError(f"{entry['joints']}: {joints.keypoints} keypoints, the force network takes {force.keypoints}")
-    return OriGripNet(joints, force, float(info["metrics"]["val_mse"]), force.preset.image_px)
+    noise = entry  # the noise model measured on the held-out frames when it was shipped
+    return OriGripNet(joints, force, float(info["metrics"]["val_mse"]), force.preset.image_px,
+                      tuple(noise.get("noise_edges_n", ())), tuple(noise.get("noise_sigma_n", ())))
 
 
 class OriGripNetSource:
@@ -117,7 +138,8 @@ class OriGripNetSource:
             self._last = ForceEstimate(float("nan"), float("inf"), self._last.contact, obs.wrist.stamp_s)
             return self._last
         contact = self._contact_rule.next(self._last.contact, value)
-        self._last = ForceEstimate(value, self.model.variance_n2, contact, obs.wrist.stamp_s, self.last_joints)
+        self._last = ForceEstimate(value, self.model.variance_at(value), contact, obs.wrist.stamp_s, self.last_joints,
+                                   contact_variance_n2=self.model.contact_variance_n2)
         return self._last
 
 

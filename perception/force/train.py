@@ -68,6 +68,15 @@ class Frames:
     def __len__(self) -> int:
         return len(self.force)
 
+    @staticmethod
+    def concat(parts: list[Frames]) -> Frames:
+        """Frames of several sets in one (episode indices renumbered onto the joined episode list)."""
+        offsets = np.cumsum([0] + [len(p.episodes) for p in parts[:-1]])
+        return Frames(*(np.concatenate([getattr(p, k) for p in parts]) for k in ("image", "pressure", "joints", "force",
+                                                                                 "contact")),
+                      np.concatenate([p.episode + o for p, o in zip(parts, offsets)]),
+                      [e for p in parts for e in p.episodes])
+
     def subset(self, mask: np.ndarray) -> Frames:
         idx = np.flatnonzero(mask)
         return Frames(self.image[idx], self.pressure[idx], self.joints[idx], self.force[idx], self.contact[idx],

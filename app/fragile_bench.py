@@ -1,0 +1,167 @@
+"""`gripcell bench fragile`: the fragile suite with each force source, as a table, a JSON report and plots.
+
+Every object of the suite (sim_cell/objects/fragile.yaml) is picked, carried and placed by the
+`fragile` scenario with each force source, over several seeds (each seed moves the object's placement
+and the sensors' noise). Success means lifted, carried, placed and not broken.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import multiprocessing as mp
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from app.errors import EXIT_OK, BadInput
+from app.machine import machine
+
+FIELDS = ("success_rate", "breaks", "drops", "overshoot_pct", "overshoot_max_pct", "time_to_hold_s",
+          "false_contact_rate", "contact_recall", "slips", "runs")
+
+
+def _one(job: tuple[str, str, int]) -> dict:
+    """One run of the fragile scenario (in a worker process): its result as a dict."""
+    from app.loop import run_scenario
+    from app.scenario import load_scenario, scenario_path
+
+    obj, source, seed = job
+    base = load_scenario(scenario_path("fragile"))
+    scenario = dataclasses.replace(base, force_source=source, cell=dataclasses.replace(base.cell, object=obj, seed=seed))
+    result = run_scenario(scenario, "", None).to_json()
+    return {"object": obj, "source": source, "seed": seed} | {k: result[k] for k in (
+        "outcome", "reason", "broken", "dropped", "peak_force_true_n", "target_force_n", "force_limit_n",
+        "overshoot_pct", "time_to_hold_s", "hold_pressure_kpa", "slips", "contact_frames", "real_time_factor")}
+
+
+def aggregate(runs: list[dict]) -> dict:
+    """Per source: success rate, breaks, drops, overshoot, time to a stable hold, contact detection."""
+    out = {}
+    for source in dict.fromkeys(r["source"] for r in runs):
+        rs = [r for r in runs if r["source"] == source]
+        frames = {k: sum(r["contact_frames"].get(k, 0) for r in rs) for k in ("tp", "fp", "tn", "fn")}
+        held = [r["time_to_hold_s"] for r in rs if r["time_to_hold_s"] is not None]
+        gripped = [r["overshoot_pct"] for r in rs if r["time_to_hold_s"] is not None]
+        out[source] = {
+            "runs": len(rs),
+            "success_rate": float(np.mean([r["outcome"] == "success" for r in rs])),
+            "breaks": int(sum(r["broken"] for r in rs)),
+            "drops": int(sum(r["dropped"] for r in rs)),
+            "overshoot_pct": float(np.mean(gripped)) if gripped else float("nan"),
+            "overshoot_max_pct": float(np.max(gripped)) if gripped else float("nan"),
+            "time_to_hold_s": float(np.median(held)) if held else float("nan"),
+            "false_contact_rate": frames["fp"] / max(frames["fp"] + frames["tn"], 1),
+            "contact_recall": frames["tp"] / max(frames["tp"] + frames["fn"], 1),
+            "slips": int(sum(r["slips"] for r in rs)),
+        }
+    return out
+
+
+def bench_fragile(objects: list[str], sources: list[str], seeds: int, workers: int,
+                  log=lambda s: print(s, file=sys.stderr)) -> dict:  # noqa: ANN001
+    """Run the suite with every source and seed on `workers` processes; the report as a dict."""
+    jobs = [(o, s, seed) for s in sources for o in objects for seed in range(seeds)]
+    runs, start = [], time.perf_counter()
+    with mp.get_context("spawn").Pool(workers) as pool:
+        for i, r in enumerate(pool.imap_unordered(_one, jobs), 1):
+            runs.append(r)
+            mark = "ok" if r["outcome"] == "success" else ("BROKE" if r["broken"] else "failed")
+            log(f"[{i}/{len(jobs)}] {r['source']:<10} {r['object']:<11} seed {r['seed']}: {mark:<6} "
+                f"peak {r['peak_force_true_n']:.2f} N of {r['force_limit_n']:.2f} ({time.perf_counter() - start:.0f} s)")
+    order = {(o, s, k): n for n, (o, s, k) in enumerate(jobs)}
+    runs.sort(key=lambda r: order[(r["object"], r["source"], r["seed"])])
+    return {"sources": aggregate(runs), "objects": objects, "seeds": seeds, "runs": runs,
+            "wall_s": time.perf_counter() - start, "machine": machine()}
+
+
+def table(report: dict) -> str:
+    """The per-source table and the per-object success table, as Markdown."""
+    lines = ["| source | success | breaks | drops | overshoot mean / max | time to hold | false contacts | recall | slips | runs |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for name, s in report["sources"].items():
+        lines.append(f"| {name} | {100 * s['success_rate']:.1f} % | {s['breaks']} | {s['drops']} | "
+                     f"{s['overshoot_pct']:.1f} / {s['overshoot_max_pct']:.1f} % | {s['time_to_hold_s']:.2f} s | "
+                     f"{100 * s['false_contact_rate']:.2f} % | {100 * s['contact_recall']:.1f} % | {s['slips']} | {s['runs']} |")
+    sources = list(report["sources"])
+    lines += ["", "| object | break force | " + " | ".join(sources) + " |", "|---|---|" + "---|" * len(sources)]
+    for obj in report["objects"]:
+        rs = [r for r in report["runs"] if r["object"] == obj]
+        cells = []
+        for s in sources:
+            mine = [r for r in rs if r["source"] == s]
+            ok = sum(r["outcome"] == "success" for r in mine)
+            extra = ", ".join(f"{n} {w}" for n, w in ((sum(r["broken"] for r in mine), "broke"),
+                                                       (sum(r["dropped"] for r in mine), "dropped")) if n)
+            cells.append(f"{ok}/{len(mine)}" + (f" ({extra})" if extra else ""))
+        lines.append(f"| {obj} | {rs[0]['force_limit_n']:.1f} N | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def plot(report: dict, path: Path) -> None:
+    """Success, breaks and drops per source, and each run's peak force against its object's limit."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    sources = list(report["sources"])
+    fig, (a, b) = plt.subplots(1, 2, figsize=(12, 4.2))
+    x = np.arange(len(sources))
+    for i, (key, label) in enumerate((("success_rate", "success %"), ("breaks", "breaks"), ("drops", "drops"))):
+        vals = [report["sources"][s][key] * (100 if key == "success_rate" else 1) for s in sources]
+        a.bar(x + (i - 1) * 0.27, vals, 0.27, label=label)
+    a.set_xticks(x, sources)
+    a.set_title(f"fragile suite, {report['seeds']} seeds per object")
+    a.legend()
+    colours = dict(zip(sources, ("tab:green", "tab:blue", "tab:orange", "tab:red")))
+    for s in sources:
+        rs = [r for r in report["runs"] if r["source"] == s]
+        b.scatter([r["force_limit_n"] for r in rs], [r["peak_force_true_n"] for r in rs], s=14, label=s, c=colours[s])
+    lim = max(r["force_limit_n"] for r in report["runs"])
+    b.plot([0, lim], [0, lim], "r--", lw=1, label="break force")
+    b.set_xscale("log")
+    b.set_yscale("symlog", linthresh=0.1)
+    b.set_xlabel("object break force (N)")
+    b.set_ylabel("peak true grip force (N)")
+    b.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def bench_fragile_command(args: argparse.Namespace) -> int:
+    """`gripcell bench fragile [--seeds N] [--json]`: prints the table (or JSON); writes report and plot to --out."""
+    from perception.force import check_force_source
+    from perception.force.errors import WeightsError
+    from sim_cell.objects import FRAGILE_SUITE, resolve_object
+
+    sources = [s for s in args.sources.split(",") if s]
+    objects = args.objects.split(",") if args.objects else list(FRAGILE_SUITE)
+    if args.seeds < 1 or args.workers < 1:
+        raise BadInput("--seeds and --workers must be at least 1")
+    try:
+        for s in sources:
+            check_force_source(s, "origami3")
+        for o in objects:
+            resolve_object(o)
+    except KeyError as err:
+        raise BadInput(err.args[0]) from None
+    except WeightsError as err:
+        raise BadInput(str(err)) from None
+    report = bench_fragile(objects, sources, args.seeds, args.workers)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "fragile.json").write_text(json.dumps(report, indent=1))
+    (args.out / "fragile.md").write_text(f"# gripcell bench fragile --seeds {args.seeds}\n\n{report['machine']}, "
+                                         f"{report['wall_s']:.0f} s\n\n{table(report)}\n")
+    plot(report, args.out / "fragile.png")
+    if args.json:
+        print(json.dumps({"sources": report["sources"], "seeds": args.seeds, "machine": report["machine"]}))
+    else:
+        print(table(report))
+        print(f"\n{len(report['runs'])} runs in {report['wall_s']:.0f} s on {report['machine']}; "
+              f"report and plot in {args.out}/fragile.{{md,json,png}}")
+    return EXIT_OK

@@ -1,0 +1,41 @@
+"""`gripcell run fragile ...` and `gripcell bench fragile`, from the command line."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pybullet_data
+
+from tests.app.test_cli import _one_line_exit_2, gripcell
+
+
+def test_any_urdf_made_fragile_runs_and_reports(tmp_path: Path) -> None:
+    urdf = Path(pybullet_data.getDataPath()) / "cube_small.urdf"
+    proc = gripcell("run", "fragile", "--object", str(urdf), "--break-force", "0.8", "--mass", "0.01",
+                    "--force-source", "oracle", "--record", str(tmp_path / "cube.rrd"), "--json")
+    result = json.loads(proc.stdout)
+    assert result["force_limit_n"] == 0.8 and result["force_source"] == "oracle"
+    assert not result["broken"] and result["peak_force_true_n"] < 0.8, result["reason"]
+    assert (tmp_path / "cube.rrd").stat().st_size > 0
+
+
+def test_bad_fragile_arguments_are_one_line() -> None:
+    _one_line_exit_2(gripcell("run", "fragile", "--break-force", "-2"), "--break-force must be positive")
+    _one_line_exit_2(gripcell("run", "fragile", "--fault", "gremlins"), "unknown fault 'gremlins'")
+    _one_line_exit_2(gripcell("run", "fragile", "--force-source", "psychic"), "unknown force source")
+    _one_line_exit_2(gripcell("bench", "fragile", "--objects", "unicorn"), "unknown object 'unicorn'")
+
+
+def test_bench_fragile_json_has_the_sources_table(tmp_path: Path) -> None:
+    proc = gripcell("bench", "fragile", "--objects", "wafer", "--seeds", "1", "--sources", "oracle,open-loop",
+                    "--out", str(tmp_path), "--json")
+    assert proc.returncode == 0, proc.stderr
+    report = json.loads(proc.stdout)
+    for name in ("oracle", "open-loop"):
+        row = report["sources"][name]
+        assert {"success_rate", "breaks", "drops", "overshoot_pct", "runs"} <= set(row)
+        assert row["runs"] == 1
+    assert report["sources"]["oracle"]["breaks"] == 0
+    assert "[1/2]" in proc.stderr  # progress per run
+    assert (tmp_path / "fragile.png").stat().st_size > 0 and "| wafer |" in (tmp_path / "fragile.md").read_text()

@@ -1,0 +1,56 @@
+"""Force-limited gripping on OriGripNet's estimate, and the controller under each injected fault."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from app.loop import RunResult, run_scenario
+from app.scenario import load_scenario, scenario_path
+from sim_cell.faults import FAULTS, FaultConfig
+
+
+def _fragile(obj: str, source: str = "origripnet", fault: str | None = None, seed: int = 0) -> RunResult:
+    base = load_scenario(scenario_path("fragile"))
+    cell = dataclasses.replace(base.cell, object=obj, seed=seed, fault=FaultConfig(fault) if fault else None)
+    return run_scenario(dataclasses.replace(base, force_source=source, cell=cell), "", None)
+
+
+def test_origripnet_carries_a_fragile_object_without_breaking_it() -> None:
+    r = _fragile("tofu")
+    assert r.outcome == "success", r.reason
+    assert not r.broken and r.peak_force_true_n < r.force_limit_n
+    assert r.contact_frames["fp"] <= 0.05 * (r.contact_frames["fp"] + r.contact_frames["tn"])
+
+
+def test_open_loop_has_no_feedback_to_stop_it_from_crushing_a_delicate_object() -> None:
+    r = _fragile("cream-puff", source="open-loop")
+    assert r.broken and r.outcome == "failure" and "broke" in r.reason
+
+
+@pytest.mark.parametrize("fault", FAULTS)
+def test_each_fault_leaves_the_object_whole_and_the_run_says_what_happened(fault: str) -> None:
+    r = _fragile("tomato", fault=fault)
+    assert not r.broken, r.reason
+    assert r.peak_force_true_n <= r.force_limit_n
+    assert r.injected_fault == fault
+    assert r.fault is not None, f"{fault} went unnoticed: {r.reason}"
+    assert r.fault in r.reason or "aborted safely" in r.reason
+    assert any(kind == "fault" for _, kind, _ in r.events)
+
+
+def test_the_force_view_holds_raw_filtered_band_true_limit_and_contact(tmp_path) -> None:  # noqa: ANN001
+    from app.inspect_rrd import read_recording
+
+    base = load_scenario(scenario_path("fragile"))
+    path = tmp_path / "fragile.rrd"
+    scenario = dataclasses.replace(base, cell=dataclasses.replace(base.cell, object="strawberry"))
+    r = run_scenario(scenario, scenario_path("fragile").read_text(), path)
+    data = read_recording(path)
+    for stream in ("force/raw", "force/estimate", "force/estimate_band", "force/true", "force/limit",
+                   "force/target", "force/contact", "state"):
+        assert stream in data, stream
+    raw, filtered = data["force/raw"], data["force/estimate"]
+    assert 0 < len(raw) < len(filtered)  # the raw estimate at camera rate, the filtered one every tick
+    assert r.outcome in ("success", "failure") and r.recording == str(path)

@@ -1,0 +1,151 @@
+"""The force observer: the Kalman filter, contact and slip detection, and the sensor checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from perception.force.observer import (
+    ContactConfig,
+    ContactDetector,
+    ForceObserver,
+    ForcePipeline,
+    MonitorConfig,
+    ObserverConfig,
+    SensorMonitor,
+    SlipConfig,
+    SlipDetector,
+    joint_deflection,
+)
+from perception.force.sources import ForceEstimate
+from sim_cell.grippers import make_gripper
+from sim_cell.interface import CameraFrame, Observation, Pose
+
+DT = 1 / 60
+GRIPPER = make_gripper("origami3").spec
+
+
+def _obs(t: float, rgb: np.ndarray | None = None, pressure: float = 0.0, finger_q: np.ndarray | None = None,
+         arm_qd: float = 0.0) -> Observation:
+    wrist = None if rgb is None else CameraFrame(rgb, None, t, Pose((0, 0, 0)), np.eye(3))
+    return Observation(t, np.zeros(7), np.full(7, arm_qd), Pose((0, 0, 0)),
+                       np.zeros((2, 3)) if finger_q is None else finger_q, np.zeros((2, 3)), pressure, wrist, None,
+                       None, 0.0, Pose((0, 0, 0)))
+
+
+def test_filter_converges_on_a_steady_force_and_its_variance_shrinks() -> None:
+    kf = ForceObserver(ObserverConfig(), DT)
+    rng = np.random.default_rng(0)
+    for k in range(240):
+        kf.predict(0.0, True)
+        if k % 2 == 0:  # a camera at half the control rate
+            kf.update(1.0 + rng.normal(0, 0.1), 0.1**2)
+    assert abs(kf.value_n - 1.0) < 0.05
+    assert kf.variance_n2 < 0.1**2  # better than one measurement
+
+
+def test_prediction_alone_grows_the_variance_and_follows_the_pressure_in_contact() -> None:
+    kf = ForceObserver(ObserverConfig(gain_n_per_pa=1e-4), DT)
+    kf.update(1.0, 0.01)
+    before = kf.variance_n2
+    for _ in range(30):
+        kf.predict(200.0, True)  # 6 kPa over half a second
+    assert kf.variance_n2 > before
+    assert kf.value_n == pytest.approx(1.0 + 30 * 200.0 * 1e-4, abs=0.1)
+
+
+def test_an_outlier_is_gated_and_a_lasting_change_is_taken_up() -> None:
+    kf = ForceObserver(ObserverConfig(max_rejects=4), DT)
+    for _ in range(60):
+        kf.predict(0.0, True)
+        kf.update(1.0, 0.01)
+    assert kf.update(9.0, 0.01) is False
+    assert kf.value_n < 1.2
+    for _ in range(5):
+        kf.update(3.0, 0.01)
+    assert kf.value_n == pytest.approx(3.0, abs=0.2)
+
+
+def test_nan_measurements_are_not_used() -> None:
+    kf = ForceObserver(ObserverConfig(), DT)
+    kf.update(0.5, 0.01)
+    assert kf.update(float("nan"), 0.01) is False
+    assert np.isfinite(kf.value_n) and kf.value_n == pytest.approx(0.5, abs=0.1)
+
+
+def test_contact_needs_force_and_deflection_and_has_hysteresis() -> None:
+    c = ContactDetector(ContactConfig())
+    assert not c.update(0.1, 0.0)  # force alone, joints at rest: not yet
+    assert c.update(0.1, 0.02)
+    assert c.update(0.05, 0.001)  # above the off force: stays
+    assert not c.update(0.01, 0.001)
+    assert c.update(0.5, 0.0)  # a strong force is contact on its own
+
+
+def test_joint_deflection_is_zero_at_rest_and_positive_when_held_open() -> None:
+    rest = make_gripper("origami3").rest_angles(50e3)
+    assert joint_deflection(GRIPPER, rest, 50e3) == pytest.approx(0.0, abs=1e-3)
+    assert joint_deflection(GRIPPER, rest - 0.05, 50e3) == pytest.approx(0.05, abs=1e-3)
+
+
+def _scene(shift: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(3)
+    img = (rng.random((128, 128, 3)) * 40).astype(np.uint8)
+    img[60 + shift:90 + shift, 50:78] = (200, 60, 60)  # the held object between the fingers
+    return img
+
+
+def test_slip_is_a_shift_of_the_object_in_the_wrist_image() -> None:
+    s = SlipDetector(SlipConfig(settle_s=0.0))
+    assert not s.update(_scene(), True, 0.0)  # takes the reference
+    assert not s.update(_scene(), True, 0.1)
+    assert s.update(_scene(4), True, 0.2)  # 4 px down: slipped
+    assert s.events == 1
+    assert not s.update(_scene(4), True, 0.3)  # re-referenced after the slip
+
+
+def test_monitor_names_missing_and_frozen_frames() -> None:
+    m = SensorMonitor(MonitorConfig(), DT)
+    assert m.check(_obs(0.0, _scene()), 0.0, None) is None
+    assert "missing" in m.check(_obs(0.5), 0.0, None)
+    m = SensorMonitor(MonitorConfig(), DT)
+    faults = [m.check(_obs(k * 0.033, _scene(), arm_qd=0.2), 0.0, None) for k in range(6)]
+    assert faults[0] is None and "frozen" in faults[-1]
+
+
+def test_monitor_names_a_biased_and_a_noisy_pressure_sensor() -> None:
+    m = SensorMonitor(MonitorConfig(), DT)
+    faults = [m.check(_obs(k * DT, pressure=20e3 + 15e3), 20e3, None) for k in range(120)]
+    assert faults[5] is None or "biased" in faults[5]
+    assert "biased" in faults[-1]
+    m, rng = SensorMonitor(MonitorConfig(), DT), np.random.default_rng(1)
+    faults = [m.check(_obs(k * DT, pressure=20e3 + rng.normal(0, 8e3)), 20e3, None) for k in range(120)]
+    assert "noisy" in faults[-1]
+    m, rng = SensorMonitor(MonitorConfig(), DT), np.random.default_rng(1)
+    # a good sensor following a ramp and a vent raises nothing
+    command = [min(k * 400.0, 40e3) if k < 200 else 0.0 for k in range(300)]
+    expected, faults = 0.0, []
+    for k, cmd in enumerate(command):
+        expected += np.clip((cmd - expected) * min(DT / 0.08, 1.0), -150e3 * DT, 150e3 * DT)
+        faults.append(m.check(_obs(k * DT, pressure=expected + rng.normal(0, 200.0)), cmd, None))
+    assert all(f is None for f in faults)
+
+
+class _Steady:
+    name = "steady"
+
+    def __init__(self, value: float) -> None:
+        self.value = value
+
+    def update(self, obs: Observation) -> ForceEstimate:
+        return ForceEstimate(self.value, 0.01, False, obs.stamp_s)
+
+
+def test_pipeline_gives_a_finite_estimate_and_names_a_nan_source() -> None:
+    pipe = ForcePipeline(_Steady(float("nan")), GRIPPER, DT)
+    est = pipe.update(_obs(0.0, _scene()))
+    assert np.isfinite(est.value_n) and est.fault == "force estimate is not a number"
+    pipe = ForcePipeline(_Steady(0.8), GRIPPER, DT)
+    for k in range(60):
+        est = pipe.update(_obs(k * DT, _scene()))
+    assert est.fault is None and est.value_n == pytest.approx(0.8, abs=0.05) and est.raw_n == 0.8
