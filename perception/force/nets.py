@@ -159,13 +159,20 @@ def _normalise(image_u8: torch.Tensor) -> torch.Tensor:
     return image_u8.permute(0, 3, 1, 2).float() / 127.5 - 1.0
 
 
-def soft_argmax(heatmaps: torch.Tensor) -> torch.Tensor:
-    """(B, K, h, w) logits -> (B, K, 2) expected (u, v) in [0, 1] of the image."""
+def soft_argmax(heatmaps: torch.Tensor, spread: bool = False) -> torch.Tensor | tuple[torch.Tensor, torch.Tensor]:
+    """(B, K, h, w) logits -> (B, K, 2) expected (u, v) in [0, 1] of the image; with `spread`, also
+    (B, K) the heat map's standard deviation about it (fraction of the image): large when a joint is not seen."""
     b, k, h, w = heatmaps.shape
     prob = torch.softmax(heatmaps.flatten(2), dim=-1).view(b, k, h, w)
     us = (torch.arange(w, dtype=prob.dtype) + 0.5) / w
     vs = (torch.arange(h, dtype=prob.dtype) + 0.5) / h
-    return torch.stack([(prob.sum(2) * us).sum(-1), (prob.sum(3) * vs).sum(-1)], dim=-1)
+    pu, pv = prob.sum(2), prob.sum(3)
+    u, v = (pu * us).sum(-1), (pv * vs).sum(-1)
+    uv = torch.stack([u, v], dim=-1)
+    if not spread:
+        return uv
+    var = (pu * (us - u[..., None]) ** 2).sum(-1) + (pv * (vs - v[..., None]) ** 2).sum(-1)
+    return uv, torch.sqrt(var)
 
 
 class JointNet(nn.Module):
@@ -192,6 +199,11 @@ class JointNet(nn.Module):
         """(B, H, W, 3) uint8 at the preset's size -> (B, K, 2) in [0, 1]."""
         maps = self.trunk(_normalise(image_u8))
         return soft_argmax(self.head(maps[self.stage]))
+
+    def with_spread(self, image_u8: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The keypoints and each one's heat-map spread (B, K) (fraction of the image)."""
+        maps = self.trunk(_normalise(image_u8))
+        return soft_argmax(self.head(maps[self.stage]), spread=True)
 
 
 class ForceNet(nn.Module):

@@ -69,8 +69,9 @@ class MonitorConfig:
     pressure_window_s: float = 0.3  # window of the pressure checks (s)
     regulator_tau_s: float = 0.08  # the pressure regulator's datasheet lag (s) ...
     regulator_rate_pa_s: float = 150e3  # ... and slew rate (Pa/s): what the reading should follow
-    keypoint_jump_px: float = 10.0  # joints found this far from the last frame while the joints barely moved (px)
-    camera_px: int = 128  # wrist image width the keypoint fractions scale to (px)
+    keypoint_spread_max: float = 0.336  # the joint network's heat maps more diffuse than this (fraction of the image):
+    # it cannot see the joints. Measured on the fragile scenario: 0.28-0.32 in clear views, 0.35-0.37 with the
+    # middle 60 % of the image covered
 
 
 @dataclass(frozen=True)
@@ -212,7 +213,7 @@ class SlipDetector:
 
 class SensorMonitor:
     """Names a sensing fault when one shows: the camera lost or frozen, the pressure sensor biased or noisy,
-    or a wrist image whose joints jump while the joints' own angles stay put (occluded)."""
+    or a wrist image in which the joint network cannot find the joints (occluded)."""
 
     def __init__(self, config: MonitorConfig, dt_s: float) -> None:
         self.config = config
@@ -224,12 +225,11 @@ class SensorMonitor:
         self._last_frame_s: float | None = None
         self._last_rgb: np.ndarray | None = None
         self._same = 0
-        self._last_uv: np.ndarray | None = None
-        self._last_q: np.ndarray | None = None
+        self._spread: float | None = None  # the last fresh frame's heat-map spread, when it was too wide
         self.first: tuple[float, str] | None = None  # when and what was first seen
 
-    def check(self, obs: Observation, command_pa: float, keypoints_uv: np.ndarray | None) -> str | None:
-        fault = self._camera(obs) or self._pressure(obs, command_pa) or self._keypoints(obs, keypoints_uv)
+    def check(self, obs: Observation, command_pa: float, keypoint_spread: float | None) -> str | None:
+        fault = self._camera(obs) or self._pressure(obs, command_pa) or self._occluded(obs, keypoint_spread)
         if fault and self.first is None:
             self.first = (obs.stamp_s, fault)
         return fault
@@ -268,18 +268,13 @@ class SensorMonitor:
             return f"pressure sensor noisy ({noise / 1000:.1f} kPa)"
         return None
 
-    def _keypoints(self, obs: Observation, uv: np.ndarray | None) -> str | None:
-        if uv is None or obs.wrist is None:
+    def _occluded(self, obs: Observation, spread: float | None) -> str | None:
+        """Judged on each fresh frame, and kept until the next one."""
+        if spread is not None:
+            self._spread = spread if spread > self.config.keypoint_spread_max else None
+        if self._spread is None:
             return None
-        jump = None
-        if self._last_uv is not None and self._last_q is not None:
-            jump_px = float(np.median(np.linalg.norm(uv - self._last_uv, axis=-1))) * self.config.camera_px
-            joints_still = float(np.abs(obs.finger_q - self._last_q).max()) < 0.02
-            if jump_px > self.config.keypoint_jump_px and joints_still:
-                jump = f"wrist image disagrees with the joints: keypoints jumped {jump_px:.0f} px (occluded?)"
-        if jump is None:
-            self._last_uv, self._last_q = uv, obs.finger_q.copy()
-        return jump
+        return f"wrist image does not show the joints (heat maps {self._spread:.2f} of the image wide: occluded?)"
 
 
 class ForcePipeline:
@@ -302,7 +297,8 @@ class ForcePipeline:
         raw = self.source.update(obs)
         if raw.pressure_pa is not None:  # an open-loop source: nothing to filter
             return raw
-        fault = self.monitor.check(obs, self.command_pa, raw.keypoints_uv)
+        fresh_frame = obs.wrist is not None and raw.stamp_s == obs.wrist.stamp_s
+        fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread if fresh_frame else None)
         if raw.pressure_pa is None and not np.isfinite(raw.value_n):
             fault = fault or "force estimate is not a number"
         # The regulator's expected response to the commands drives the model: the sensor's noise would

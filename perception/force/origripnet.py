@@ -88,16 +88,17 @@ class OriGripNet:
         return self
 
     @torch.no_grad()
-    def estimate(self, rgb: np.ndarray, pressure_pa: float) -> tuple[float, np.ndarray]:
-        """Force (N) and J-hat (K, 2) in [0, 1] from one 128 px wrist image and the measured pressure (Pa)."""
+    def estimate(self, rgb: np.ndarray, pressure_pa: float) -> tuple[float, np.ndarray, float]:
+        """Force (N), J-hat (K, 2) in [0, 1] and the median heat-map spread (fraction of the image)
+        from one 128 px wrist image and the measured pressure (Pa)."""
         image = prepare_image(rgb, self.image_px)[None]
         pressure = np.array([pressure_pa / PRESSURE_SCALE_PA], dtype=np.float32)
         if self._session is not None:
-            force, jhat = self._session.run(None, {"image": image, "pressure": pressure})
-            return float(force[0]), jhat[0]
-        jhat = self.joints(torch.from_numpy(image))
+            force, jhat, spread = self._session.run(None, {"image": image, "pressure": pressure})
+            return float(force[0]), jhat[0], float(np.median(spread[0]))
+        jhat, spread = self.joints.with_spread(torch.from_numpy(image))
         force = self.force(torch.from_numpy(image), torch.from_numpy(pressure), jhat)
-        return float(force[0]), jhat[0].numpy()
+        return float(force[0]), jhat[0].numpy(), float(spread[0].median())
 
 
 def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR) -> OriGripNet:
@@ -133,13 +134,13 @@ class OriGripNetSource:
     def update(self, obs: Observation) -> ForceEstimate:
         if obs.wrist is None:
             return self._last
-        value, self.last_joints = self.model.estimate(obs.wrist.rgb, obs.pressure_measured_pa)
+        value, self.last_joints, spread = self.model.estimate(obs.wrist.rgb, obs.pressure_measured_pa)
         if not np.isfinite(value):  # the pressure controller vents on a NaN estimate
             self._last = ForceEstimate(float("nan"), float("inf"), self._last.contact, obs.wrist.stamp_s)
             return self._last
         contact = self._contact_rule.next(self._last.contact, value)
         self._last = ForceEstimate(value, self.model.variance_at(value), contact, obs.wrist.stamp_s, self.last_joints,
-                                   contact_variance_n2=self.model.contact_variance_n2)
+                                   contact_variance_n2=self.model.contact_variance_n2, keypoint_spread=spread)
         return self._last
 
 
@@ -153,9 +154,9 @@ class OriGripNetGraph(torch.nn.Module):
         self.joints = joints
         self.force = force
 
-    def forward(self, image: torch.Tensor, pressure: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        jhat = self.joints(image)
-        return self.force(image, pressure, jhat), jhat
+    def forward(self, image: torch.Tensor, pressure: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        jhat, spread = self.joints.with_spread(image)
+        return self.force(image, pressure, jhat), jhat, spread
 
 
 def export_graph(joints: JointNet, force: ForceNet, path: Path | None = None) -> bytes:
@@ -168,7 +169,7 @@ def export_graph(joints: JointNet, force: ForceNet, path: Path | None = None) ->
     with torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
         torch.onnx.export(OriGripNetGraph(joints, force).eval(), (torch.zeros(1, px, px, 3, dtype=torch.uint8),
-                          torch.zeros(1)), buffer, input_names=["image", "pressure"], output_names=["force", "joints"],
+                          torch.zeros(1)), buffer, input_names=["image", "pressure"], output_names=["force", "joints", "spread"],
                           dynamo=False)
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)

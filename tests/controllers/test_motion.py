@@ -46,7 +46,7 @@ def test_every_move_of_the_default_run_within_limits() -> None:
     with SimCell(scenario.cell) as cell:
         obs = cell.observe(False, False)
         fsm = GraspStateMachine(cell, scenario.grasp, obs)
-        source = make_force_source("oracle", 0, "origami3")
+        source = make_force_source("oracle", 0, "origami3", cell.object)
         while fsm.state.value not in ("done", "failed"):
             command = fsm.tick(obs, source.update(obs))
             cell.act(command)

@@ -46,5 +46,5 @@ def test_onnx_runtime_gives_what_the_checked_weights_give() -> None:
     with np.load(WEIGHTS_DIR / "quick_set.npz") as q:
         rgb, pressure = q["origami3__rgb"][::40], q["origami3__pressure_pa"][::40]
     for image, p in zip(rgb, pressure):
-        (fa, ja), (fb, jb) = eager.estimate(image, float(p)), onnx.estimate(image, float(p))
+        (fa, ja, sa), (fb, jb, sb) = eager.estimate(image, float(p)), onnx.estimate(image, float(p))
         assert abs(fa - fb) < 1e-3 and np.abs(ja - jb).max() < 1e-4

@@ -46,7 +46,9 @@ def test_filter_converges_on_a_steady_force_and_its_variance_shrinks() -> None:
 
 def test_prediction_alone_grows_the_variance_and_follows_the_pressure_in_contact() -> None:
     kf = ForceObserver(ObserverConfig(gain_n_per_pa=1e-4), DT)
-    kf.update(1.0, 0.01)
+    for _ in range(5):  # a jump from the open gripper's 0 N is gated, then taken up
+        kf.update(1.0, 0.01)
+    assert kf.value_n == pytest.approx(1.0, abs=0.05)
     before = kf.variance_n2
     for _ in range(30):
         kf.predict(200.0, True)  # 6 kPa over half a second
@@ -68,9 +70,10 @@ def test_an_outlier_is_gated_and_a_lasting_change_is_taken_up() -> None:
 
 def test_nan_measurements_are_not_used() -> None:
     kf = ForceObserver(ObserverConfig(), DT)
-    kf.update(0.5, 0.01)
+    kf.update(0.2, 0.01)
+    before = kf.value_n
     assert kf.update(float("nan"), 0.01) is False
-    assert np.isfinite(kf.value_n) and kf.value_n == pytest.approx(0.5, abs=0.1)
+    assert kf.value_n == before and kf.rejected_total == 1
 
 
 def test_contact_needs_force_and_deflection_and_has_hysteresis() -> None:
@@ -149,3 +152,11 @@ def test_pipeline_gives_a_finite_estimate_and_names_a_nan_source() -> None:
     for k in range(60):
         est = pipe.update(_obs(k * DT, _scene()))
     assert est.fault is None and est.value_n == pytest.approx(0.8, abs=0.05) and est.raw_n == 0.8
+
+
+def test_monitor_names_an_occluded_view_until_a_clear_frame() -> None:
+    m = SensorMonitor(MonitorConfig(keypoint_spread_max=0.336), DT)
+    assert m.check(_obs(0.0, _scene()), 0.0, 0.30) is None
+    assert "does not show the joints" in m.check(_obs(0.033, _scene()), 0.0, 0.36)
+    assert "does not show the joints" in m.check(_obs(0.05), 0.0, None)  # between frames it holds
+    assert m.check(_obs(0.066, _scene(1)), 0.0, 0.31) is None

@@ -33,17 +33,20 @@ def test_a_malformed_suite_file_names_the_entry_and_field(tmp_path: Path) -> Non
 
 def _squeeze(config: CellConfig, pressure_pa: float, seconds: float = 2.0) -> tuple[SimCell, list[float], np.ndarray]:
     """Close the fingers on the object at its grasp height and hold a pressure; the cell, forces and last image."""
+    from app.collect import _Arm
     from controllers.grasp import top_down
+    from controllers.motion import MotionLimits
+    from sim_cell.interface import Pose
 
     cell = SimCell(config)
-    obs = cell.observe(wrist=False, overhead=False)
+    arm = _Arm(cell, cell.observe(wrist=False, overhead=False).arm_q)
     centre = np.array(cell.object.start_pose.position)
-    q = cell.inverse_kinematics(top_down(centre + [0, 0, 0.006], cell.object.grip_yaw_rad), obs.arm_q)
-    from sim_cell.interface import ArmSetpoint
-
-    for _ in range(int(1.5 / cell.control_dt_s)):  # teleport-free: the servo pulls the arm there
-        cell.act(Command(ArmSetpoint(q, np.zeros_like(q)), 0.0))
-        cell.step()
+    grasp = top_down(centre + [0, 0, 0.006], cell.object.grip_yaw_rad)
+    for pose in (Pose(tuple(centre + [0, 0, 0.12]), grasp.orientation), grasp):  # above it, then down: Ruckig moves
+        arm.go(pose, MotionLimits())
+        while not arm.done:
+            cell.act(Command(arm.tick(), 0.0))
+            cell.step()
     forces = []
     for _ in range(int(seconds / cell.control_dt_s)):
         cell.act(Command(None, pressure_pa))
