@@ -62,6 +62,7 @@ SUITES = {  # which grippers and objects each collection protocol covers
     "fragile": (("origami3",), FRAGILE_SUITE),  # the fragile suite, for the force-limited scenarios
 }
 SUITE_PROFILES = {"seed000": PROFILES, "fragile": FRAGILE_PROFILES}
+PROFILE_REPEATS = {"gentle": 4}  # profiles with more seeds than REPEATS: the low forces fragile grips live at
 FRAGILE_PRESSURE_FRAC = 0.75  # fragile episodes keep their profiles under this fraction of P_max: low forces
 GRASP_ABOVE_CENTRE = 0.25  # fragile episodes are gripped where the grasp controller grips (GraspConfig)
 
@@ -74,7 +75,7 @@ def protocol(seed: int = 0, suite: str = "seed000") -> list[EpisodeSpec]:
         for o in objects:
             for b in BACKGROUNDS:
                 for p in SUITE_PROFILES[suite]:
-                    for r in range(REPEATS):
+                    for r in range(PROFILE_REPEATS.get(p, REPEATS)):
                         key = f"{g}_{o}_{b}_{p}_{r}"
                         s = int(hashlib.sha256(f"{seed}:{key}".encode()).hexdigest()[:8], 16)
                         specs.append(EpisodeSpec(key, g, o, b, p, s))

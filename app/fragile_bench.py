@@ -35,7 +35,8 @@ def _one(job: tuple[str, str, int]) -> dict:
     result = run_scenario(scenario, "", None).to_json()
     return {"object": obj, "source": source, "seed": seed} | {k: result[k] for k in (
         "outcome", "reason", "broken", "dropped", "peak_force_true_n", "target_force_n", "force_limit_n",
-        "overshoot_pct", "time_to_hold_s", "hold_pressure_kpa", "slips", "contact_frames", "real_time_factor")}
+        "overshoot_pct", "time_to_hold_s", "hold_pressure_kpa", "slips", "contact_frames", "contact_frames_data_set",
+        "real_time_factor")}
 
 
 def aggregate(runs: list[dict]) -> dict:
@@ -44,6 +45,7 @@ def aggregate(runs: list[dict]) -> dict:
     for source in dict.fromkeys(r["source"] for r in runs):
         rs = [r for r in runs if r["source"] == source]
         frames = {k: sum(r["contact_frames"].get(k, 0) for r in rs) for k in ("tp", "fp", "tn", "fn")}
+        coarse = {k: sum(r["contact_frames_data_set"].get(k, 0) for r in rs) for k in ("tp", "fp", "tn", "fn")}
         held = [r["time_to_hold_s"] for r in rs if r["time_to_hold_s"] is not None]
         gripped = [r["overshoot_pct"] for r in rs if r["time_to_hold_s"] is not None]
         out[source] = {
@@ -56,6 +58,8 @@ def aggregate(runs: list[dict]) -> dict:
             "time_to_hold_s": float(np.median(held)) if held else float("nan"),
             "false_contact_rate": frames["fp"] / max(frames["fp"] + frames["tn"], 1),
             "contact_recall": frames["tp"] / max(frames["tp"] + frames["fn"], 1),
+            "false_contact_rate_0p1n": coarse["fp"] / max(coarse["fp"] + coarse["tn"], 1),
+            "contact_recall_0p1n": coarse["tp"] / max(coarse["tp"] + coarse["fn"], 1),
             "slips": int(sum(r["slips"] for r in rs)),
         }
     return out
@@ -80,12 +84,13 @@ def bench_fragile(objects: list[str], sources: list[str], seeds: int, workers: i
 
 def table(report: dict) -> str:
     """The per-source table and the per-object success table, as Markdown."""
-    lines = ["| source | success | breaks | drops | overshoot mean / max | time to hold | false contacts | recall | slips | runs |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| source | success | breaks | drops | overshoot mean / max | time to hold | false contacts | recall "
+             "| at 0.1 N: false / recall | slips | runs |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for name, s in report["sources"].items():
         lines.append(f"| {name} | {100 * s['success_rate']:.1f} % | {s['breaks']} | {s['drops']} | "
                      f"{s['overshoot_pct']:.1f} / {s['overshoot_max_pct']:.1f} % | {s['time_to_hold_s']:.2f} s | "
-                     f"{100 * s['false_contact_rate']:.2f} % | {100 * s['contact_recall']:.1f} % | {s['slips']} | {s['runs']} |")
+                     f"{100 * s['false_contact_rate']:.2f} % | {100 * s['contact_recall']:.1f} % | "
+                     f"{100 * s['false_contact_rate_0p1n']:.2f} / {100 * s['contact_recall_0p1n']:.1f} % | {s['slips']} | {s['runs']} |")
     sources = list(report["sources"])
     lines += ["", "| object | break force | " + " | ".join(sources) + " |", "|---|---|" + "---|" * len(sources)]
     for obj in report["objects"]:

@@ -22,6 +22,8 @@ from sim_cell.interface import Observation
 from sim_cell.world import SimCell
 
 SECTIONS = ("physics", "rendering", "estimation", "control", "recording")
+TOUCH_FORCE_N = 0.01  # the fingers touch the object when the true force exceeds this (N): contact detection's truth.
+# The force data set's 0.1 N (seed 000's objects, gripped at newtons) would call a 0.13 N grip on a wafer 'no contact'.
 
 
 class SectionTimer:
@@ -69,7 +71,9 @@ class RunResult:
     fault: str | None = None  # the first sensing fault the controller saw, and what it did is in `reason`
     injected_fault: str | None = None  # the fault the cell was told to inject
     broken_at_s: float | None = None
-    contact_frames: dict[str, int] = field(default_factory=dict)  # true/false positives and negatives, per tick
+    contact_frames: dict[str, int] = field(default_factory=dict)  # contact detection per tick against the fingers
+    # touching (true force > TOUCH_FORCE_N): true/false positives and negatives
+    contact_frames_data_set: dict[str, int] = field(default_factory=dict)  # ... against the data set's 0.1 N
     events: list[tuple[float, str, str]] = field(default_factory=list)  # (sim time, kind, what): slips and faults
 
     def to_json(self) -> dict:
@@ -83,6 +87,7 @@ class _Tracker:
     peak_force_n: float = 0.0
     overshoot: float = 0.0  # largest (true force / target - 1) from contact to release
     contact: dict[str, int] = field(default_factory=lambda: {"tp": 0, "fp": 0, "tn": 0, "fn": 0})
+    contact_data_set: dict[str, int] = field(default_factory=lambda: {"tp": 0, "fp": 0, "tn": 0, "fn": 0})
     p_min: float = np.inf
     p_max: float = -np.inf
     carry_offset_m: float | None = None
@@ -93,9 +98,9 @@ class _Tracker:
         self.peak_force_n = max(self.peak_force_n, obs.load_cell_force_n)
         if state in (GraspState.HOLD, GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE) and target_n > 0:
             self.overshoot = max(self.overshoot, obs.load_cell_force_n / target_n - 1.0)
-        truth = obs.load_cell_force_n > CONTACT_FORCE_N
-        key = ("t" if truth == est.contact else "f") + ("p" if est.contact else "n")
-        self.contact[key] += 1
+        for counts, threshold in ((self.contact, TOUCH_FORCE_N), (self.contact_data_set, CONTACT_FORCE_N)):
+            truth = obs.load_cell_force_n > threshold
+            counts[("t" if truth == est.contact else "f") + ("p" if est.contact else "n")] += 1
         self.p_min = min(self.p_min, obs.pressure_measured_pa, command_pa)
         self.p_max = max(self.p_max, obs.pressure_measured_pa, command_pa)
         gap = obs.tcp_pose.position[2] - obs.object_pose.position[2]
@@ -218,6 +223,7 @@ def _result(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker: 
         injected_fault=scenario.cell.fault.name if scenario.cell.fault is not None else None,
         broken_at_s=cell.broken_at_s,
         contact_frames=dict(tracker.contact),
+        contact_frames_data_set=dict(tracker.contact_data_set),
         events=list(fsm.events),
     )
 

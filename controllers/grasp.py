@@ -208,7 +208,9 @@ class GraspStateMachine:
         if self.state not in TERMINAL:
             self._guard(obs, estimate, now)
             if self.state not in TERMINAL and now - self._entered_s > self.config.timeouts.of(self.state):
-                self.fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s")
+                held = self.pressure.margin_held_s
+                why = f" (the estimate's margin under the limit held the pressure back for {held:.1f} s)" if held > 0.5 else ""
+                self.fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s{why}")
         pressure = self.pressure.update(estimate, self.cell.control_dt_s, obs.pressure_measured_pa)
         return Command(arm=arm, pressure_pa=pressure)
 
@@ -258,18 +260,14 @@ class GraspStateMachine:
             self._enter(GraspState.DONE, now, "retreated")
 
     def _on_fault(self, fault: str, now: float) -> bool:
-        """A sensing fault: before the grip is made, vent and abort; once made, hold the last safe pressure
-        and carry on without trusting the force. True when the guards must not read the estimate."""
+        """A sensing fault: before the object is lifted, vent and abort (it stays on the table); once lifted,
+        hold the last safe pressure and carry on without trusting the force. True when the guards must not
+        read the estimate."""
         if self.fault is None:
             self.fault = fault
             self.events.append((now, "fault", f"{fault} in {self.state.value}"))
-        if self.state in (GraspState.APPROACH, GraspState.DESCEND, GraspState.GRIP):
+        if self.state in (GraspState.APPROACH, GraspState.DESCEND, GraspState.GRIP, GraspState.HOLD):
             self.fail(now, f"aborted safely: {fault} during {self.state.value} (vented)")
-            return True
-        if self.state is GraspState.HOLD:
-            self.pressure.hold()
-            self._enter(GraspState.LIFT, now, f"{fault}: holding the last safe pressure "
-                                              f"{self.pressure.command_pa / 1000:.1f} kPa")
             return True
         if self.state in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE):
             if self._move_done():

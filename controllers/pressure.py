@@ -47,6 +47,7 @@ class PressureController:
         self.command_pa = 0.0
         self.safe_pa = 0.0  # the last command given while the estimate was trusted and within the margin (Pa)
         self.slips = 0
+        self.margin_held_s = 0.0  # time the margin has held the pressure back (s)
         self.ceiling_n = np.inf  # the grip state machine's cap on the target: the limit less the estimate's margin (N)
         self._integral_pa = 0.0
 
@@ -123,6 +124,7 @@ class PressureController:
             command += c.kp_pa_per_n * (self.effective_target_n - estimate.value_n)
         if estimate.value_n + c.margin_sigma * estimate.sigma_n >= self.force_limit_n:
             # Over the margin: never raise the pressure, back off until the margin is met.
+            self.margin_held_s += dt_s
             self._integral_pa = min(self._integral_pa, self.command_pa) - c.backoff_pa_s * dt_s
             command = min(command, self._integral_pa)
         return command

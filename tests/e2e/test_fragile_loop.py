@@ -11,9 +11,11 @@ from app.scenario import load_scenario, scenario_path
 from sim_cell.faults import FAULTS, FaultConfig
 
 
-def _fragile(obj: str, source: str = "origripnet", fault: str | None = None, seed: int = 0) -> RunResult:
+def _fragile(obj: str, source: str = "origripnet", fault: str | None = None, seed: int = 0,
+             fault_at_s: float = 3.2) -> RunResult:
     base = load_scenario(scenario_path("fragile"))
-    cell = dataclasses.replace(base.cell, object=obj, seed=seed, fault=FaultConfig(fault) if fault else None)
+    cell = dataclasses.replace(base.cell, object=obj, seed=seed,
+                               fault=FaultConfig(fault, start_s=fault_at_s) if fault else None)
     return run_scenario(dataclasses.replace(base, force_source=source, cell=cell), "", None)
 
 
@@ -36,8 +38,16 @@ def test_each_fault_leaves_the_object_whole_and_the_run_says_what_happened(fault
     assert r.peak_force_true_n <= r.force_limit_n
     assert r.injected_fault == fault
     assert r.fault is not None, f"{fault} went unnoticed: {r.reason}"
-    assert r.fault in r.reason or "aborted safely" in r.reason
+    assert "aborted safely" in r.reason and r.fault in r.reason  # while gripping: vent, the object stays down
     assert any(kind == "fault" for _, kind, _ in r.events)
+
+
+@pytest.mark.parametrize("fault", FAULTS)
+def test_a_fault_while_carrying_holds_the_last_safe_pressure_and_places_the_object(fault: str) -> None:
+    r = _fragile("tomato", fault=fault, fault_at_s=6.5)  # in transport
+    assert not r.broken and not r.dropped, r.reason
+    assert r.outcome == "success" and f"sensing fault ({r.fault}): carried on the last safe pressure" in r.reason
+    assert r.events[0][1] == "fault" and "transport" in r.events[0][2]
 
 
 def test_the_force_view_holds_raw_filtered_band_true_limit_and_contact(tmp_path) -> None:  # noqa: ANN001
