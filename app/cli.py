@@ -54,6 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("what", choices=["loop", "force", "fragile"])
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--force-source", default=None)
+    bench.add_argument("--scenario", default=None, help="loop: a built-in scenario or a scenario file (default: pick-and-place)")
     bench.add_argument("--seeds", type=int, default=3, help="fragile: runs per object and force source")
     bench.add_argument("--sources", default="oracle,origripnet,open-loop", help="fragile: force sources to compare")
     bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite)")

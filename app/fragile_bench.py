@@ -118,20 +118,20 @@ def plot(report: dict, path: Path) -> None:
     x = np.arange(len(sources))
     for i, (key, label) in enumerate((("success_rate", "success %"), ("breaks", "breaks"), ("drops", "drops"))):
         vals = [report["sources"][s][key] * (100 if key == "success_rate" else 1) for s in sources]
-        a.bar(x + (i - 1) * 0.27, vals, 0.27, label=label)
+        a.bar(x + (i - 1) * 0.27, vals, 0.27, label=label if i == 0 else f"{label} (runs)")
     a.set_xticks(x, sources)
     a.set_title(f"fragile suite, {report['seeds']} seeds per object")
     a.legend()
     colours = dict(zip(sources, ("tab:green", "tab:blue", "tab:orange", "tab:red")))
-    for s in sources:
-        rs = [r for r in report["runs"] if r["source"] == s]
-        b.scatter([r["force_limit_n"] for r in rs], [r["peak_force_true_n"] for r in rs], s=14, label=s, c=colours[s])
-    lim = max(r["force_limit_n"] for r in report["runs"])
-    b.plot([0, lim], [0, lim], "r--", lw=1, label="break force")
+    for k, src in enumerate(sources):
+        rs = [r for r in report["runs"] if r["source"] == src]
+        jitter = 1.0 + 0.04 * (k - 1)  # side by side at each object's break force
+        b.scatter([r["force_limit_n"] * jitter for r in rs], [r["peak_force_true_n"] / r["force_limit_n"] for r in rs],
+                  s=16, label=src, c=colours[src])
+    b.axhline(1.0, color="r", ls="--", lw=1, label="breaks above")
     b.set_xscale("log")
-    b.set_yscale("symlog", linthresh=0.1)
     b.set_xlabel("object break force (N)")
-    b.set_ylabel("peak true grip force (N)")
+    b.set_ylabel("peak true grip force / break force")
     b.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -30,6 +30,12 @@ class RecordingSummary:
     pressure_range_kpa: tuple[float, float]
     sim_time_s: float
     entities: list[str] = field(default_factory=list)
+    force_source: str = ""
+    broken: bool = False
+    overshoot_pct: float | None = None  # peak true force over the target from contact to release (%)
+    slips: int = 0
+    fault: str | None = None
+    events: list[str] = field(default_factory=list)  # slips and faults, as the state log has them
 
     def text(self) -> str:
         lines = [
@@ -41,6 +47,11 @@ class RecordingSummary:
             f"pressure   {self.pressure_range_kpa[0]:.1f} to {self.pressure_range_kpa[1]:.1f} kPa",
             "states     " + ", ".join(f"{k} {v:.2f} s" for k, v in self.states.items()),
         ]
+        if self.force_source:
+            over = f", overshoot {self.overshoot_pct:.1f} % over the target" if self.overshoot_pct is not None else ""
+            lines.append(f"force      {self.force_source}{over}; object {'BROKE' if self.broken else 'whole'}; "
+                         f"slips {self.slips}; sensing fault: {self.fault or 'none'}")
+        lines += [f"event      {e}" for e in self.events]
         return "\n".join(lines)
 
 
@@ -96,6 +107,12 @@ def summarise(path: Path) -> RecordingSummary:
         pressure_range_kpa=(float(pressure.min()), float(pressure.max())) if pressure.size else (0.0, 0.0),
         sim_time_s=end,
         entities=sorted(data),
+        force_source=result.get("force_source", ""),
+        broken=bool(result.get("broken", False)),
+        overshoot_pct=result.get("overshoot_pct"),
+        slips=int(result.get("slips", 0)),
+        fault=result.get("fault"),
+        events=[f"{t:.2f} s {kind}: {text}" for t, kind, text in result.get("events", [])],
     )
 
 
