@@ -209,7 +209,7 @@ class GraspStateMachine:
             self._guard(obs, estimate, now)
             if self.state not in TERMINAL and now - self._entered_s > self.config.timeouts.of(self.state):
                 held = self.pressure.margin_held_s
-                why = f" (the estimate's margin under the limit held the pressure back for {held:.1f} s)" if held > 0.5 else ""
+                why = f" (the estimate's margin under the limit held the pressure back for {held:.1f} s)" if held > 0.1 else ""
                 self.fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s{why}")
         pressure = self.pressure.update(estimate, self.cell.control_dt_s, obs.pressure_measured_pa)
         return Command(arm=arm, pressure_pa=pressure)

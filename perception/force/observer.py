@@ -43,7 +43,7 @@ class ContactConfig:
     force_on_n: float = 0.08  # filtered force above this ... (N)
     deflection_on_rad: float = 0.012  # ... with the joints held this far from phi(P) on average: contact (rad)
     force_strong_n: float = 0.3  # filtered force above this is contact whatever the joints say (N)
-    deflection_strong_rad: float = 0.025  # joints held this far from phi(P) is contact whatever the force says (rad):
+    deflection_strong_rad: float = 0.014  # joints held this far from phi(P) is contact whatever the force says (rad):
     # an estimator that reads low must not keep the ramp going
     force_off_n: float = 0.04  # contact ends below this force ... (N)
     deflection_off_rad: float = 0.006  # ... and this deflection (rad)
