@@ -150,8 +150,8 @@ def _run(args: argparse.Namespace) -> int:
               f"sim {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall "
               f"(real-time factor {result.real_time_factor:.2f})")
         if result.slips or result.fault or result.broken:
-            print(f"slips answered {result.slips}; sensing fault: {result.fault or 'none'}; "
-                  f"broken: {'yes, at %.2f s' % result.broken_at_s if result.broken else 'no'}")
+            broken = f"yes, at {result.broken_at_s:.2f} s" if result.broken else "no"
+            print(f"slips answered {result.slips}; sensing fault: {result.fault or 'none'}; broken: {broken}")
         print(f"recording: {result.recording}")
     return EXIT_OK if result.outcome == "success" else EXIT_FAILED
 

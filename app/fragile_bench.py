@@ -90,7 +90,8 @@ def table(report: dict) -> str:
         lines.append(f"| {name} | {100 * s['success_rate']:.1f} % | {s['breaks']} | {s['drops']} | "
                      f"{s['overshoot_pct']:.1f} / {s['overshoot_max_pct']:.1f} % | {s['time_to_hold_s']:.2f} s | "
                      f"{100 * s['false_contact_rate']:.2f} % | {100 * s['contact_recall']:.1f} % | "
-                     f"{100 * s['false_contact_rate_0p1n']:.2f} / {100 * s['contact_recall_0p1n']:.1f} % | {s['slips']} | {s['runs']} |")
+                     f"{100 * s['false_contact_rate_0p1n']:.2f} / {100 * s['contact_recall_0p1n']:.1f} % | "
+                     f"{s['slips']} | {s['runs']} |")
     sources = list(report["sources"])
     lines += ["", "| object | break force | " + " | ".join(sources) + " |", "|---|---|" + "---|" * len(sources)]
     for obj in report["objects"]:

@@ -98,7 +98,7 @@ class OriGripNet:
             return float(force[0]), jhat[0], float(np.median(spread[0]))
         jhat, spread = self.joints.with_spread(torch.from_numpy(image))
         force = self.force(torch.from_numpy(image), torch.from_numpy(pressure), jhat)
-        return float(force[0]), jhat[0].numpy(), float(spread[0].median())
+        return float(force[0]), jhat[0].numpy(), float(np.median(spread[0].numpy()))
 
 
 def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR) -> OriGripNet:
