@@ -44,7 +44,7 @@ class StateTimeouts:
     hold: float = 4.0
     lift: float = 4.0
     transport: float = 6.0
-    place: float = 4.0
+    place: float = 6.0
     release: float = 3.0
     retreat: float = 4.0
 
@@ -73,7 +73,14 @@ class GraspConfig:
     settle_s: float = 0.4  # ... for this long (s)
     contact_lost_s: float = 0.2  # no contact for this long while carrying is a drop (s)
     release_force_n: float = 0.05  # released below this force (N)
-    touchdown_rise_n: float = 0.4  # while placing, grip force this far above the carried force is touchdown (N)
+    touchdown_rise_n: float = 0.4  # while placing, grip force this far above the carried force is touchdown (N) ...
+    touchdown_rise_of_limit: float = 0.2  # ... or this fraction of the force limit, if less: a wedge must not crush it
+    slip_place_raise_m: float = 0.02  # after a slip the object sits lower in the fingers: set it down from this higher (m)
+    set_down_m: float = 0.04  # the last this much of the place move is a slow, guarded one (m): an object that
+    # slipped in the fingers meets the table early, and the touchdown must be seen before the fingers wedge it
+    set_down_motion: MotionLimits = field(
+        default_factory=lambda: MotionLimits(velocity_rad_s=0.12, acceleration_rad_s2=0.6, jerk_rad_s3=4.0)
+    )
     timeouts: StateTimeouts = field(default_factory=StateTimeouts)
     motion: MotionLimits = field(default_factory=MotionLimits)  # moves without the object
     carry_motion: MotionLimits = field(  # gentler moves with the object in the fingers
@@ -140,6 +147,7 @@ class GraspStateMachine:
         self._settled_since: float | None = None
         self._no_contact_since: float | None = None
         self._uncertain_since: float | None = None
+        self._setting_down = False  # PLACE is in its slow, guarded last stretch
         self._carried_n = 0.0
         self._grasp_pose, self._place_pose = self._plan_poses()
         self._enter(GraspState.APPROACH, start.stamp_s, "start")
@@ -173,7 +181,7 @@ class GraspStateMachine:
             GraspState.DESCEND: self._grasp_pose,
             GraspState.LIFT: self._above(self._grasp_pose, self.config.lift_height_m),
             GraspState.TRANSPORT: self._above(self._place_pose, self.config.lift_height_m),
-            GraspState.PLACE: self._place_pose,
+            GraspState.PLACE: self._above(self._place_pose, self.config.set_down_m),
             GraspState.RETREAT: self._above(self._place_pose, self.config.approach_height_m),
         }
         self._move = None
@@ -184,14 +192,14 @@ class GraspStateMachine:
         elif state in (GraspState.RELEASE, GraspState.FAILED):
             self.pressure.vent()
 
-    def _start_move(self, target: Pose, now: float) -> None:
+    def _start_move(self, target: Pose, now: float, limits: MotionLimits | None = None) -> None:
         try:
             q = self.cell.inverse_kinematics(target, self._setpoint.q)
         except ValueError as err:
             self.fail(now, f"no path in {self.state.value}: {err}")
             return
         carrying = self.state in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE)
-        limits = self.config.carry_motion if carrying else self.config.motion
+        limits = limits or (self.config.carry_motion if carrying else self.config.motion)
         self._move = JointMove(self._setpoint, q, limits, self.cell.control_dt_s)
         self.moves.append(self._move)
 
@@ -314,8 +322,8 @@ class GraspStateMachine:
             self._settled_since = None
 
     def _near_place(self, now: float) -> bool:  # noqa: ARG002 - the guards pass the time
-        """The place move is in its last 2 cm of travel (the object may already stand on the table)."""
-        return self._move is not None and self._move.remaining_s() < 0.35
+        """The guarded set-down is under way (the object may already stand on the table)."""
+        return self._setting_down
 
     def _guard_carry(self, est: ForceEstimate, now: float) -> None:
         if not est.contact:
@@ -330,12 +338,17 @@ class GraspStateMachine:
         self._no_contact_since = None
         if self.state is GraspState.LIFT:
             self._carried_n = est.value_n
-        if self.state is GraspState.PLACE and est.value_n > self._carried_n + self.config.touchdown_rise_n:
+        rise = min(self.config.touchdown_rise_n, self.config.touchdown_rise_of_limit * self.force_limit_n)
+        if self.state is GraspState.PLACE and est.value_n > self._carried_n + rise:
             # The object met the table before the move ended (it slipped in the fingers): stop and let go.
             self._setpoint = Setpoint(self._setpoint.q.copy(), np.zeros(self.cell.arm_dof), np.zeros(self.cell.arm_dof))
             self._enter(GraspState.RELEASE, now, f"touchdown: grip force rose to {est.value_n:.2f} N")
             return
-        if self._move_done():
+        if self._move_done() and self.state is GraspState.PLACE and not self._setting_down:
+            self._setting_down = True  # the guarded last stretch, slowly
+            lower = self.config.slip_place_raise_m if self.pressure.slips else 0.0
+            self._start_move(self._above(self._place_pose, lower), now, self.config.set_down_motion)
+        elif self._move_done():
             nxt = {GraspState.LIFT: GraspState.TRANSPORT, GraspState.TRANSPORT: GraspState.PLACE,
                    GraspState.PLACE: GraspState.RELEASE}[self.state]
             self._enter(nxt, now, f"{self.state.value} done")

@@ -53,6 +53,6 @@ def test_every_move_of_the_default_run_within_limits() -> None:
             cell.step()
             obs = cell.observe(False, False)
     assert fsm.state.value == "done", fsm.failure_reason
-    assert len(fsm.moves) == 6  # approach, descend, lift, transport, place, retreat
+    assert len(fsm.moves) == 7  # approach, descend, lift, transport, place, the slow set-down, retreat
     for move in fsm.moves:
         _check_within_limits(move)
