@@ -15,6 +15,7 @@ os.environ.setdefault("RERUN_ANALYTICS", "false")
 
 from app.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput
 from app.force_commands import FORCE_HANDLERS, add_force_commands, bench_force
+from sim_cell.errors import ObjectDataError
 
 _FAULTS = ("drop-frames", "freeze-image", "pressure-bias", "pressure-noise", "occlusion")  # sim_cell.faults.FAULTS
 
@@ -71,6 +72,9 @@ def main(argv: list[str] | None = None) -> int:
         handler = handlers[args.command]
         return handler(args)
     except BadInput as err:
+        print(f"gripcell: {err}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ObjectDataError as err:  # the object catalog reads its data file when it is first imported
         print(f"gripcell: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

@@ -7,6 +7,7 @@ modules and a length module of 1, 10, 15, 20, 30 or 40 mm along the squeeze axis
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,13 +16,15 @@ from typing import Any
 import numpy as np
 import yaml
 
+from sim_cell.errors import ObjectDataError
+
 TEST_LENGTHS_MM = (1, 10, 15, 20, 30, 40)
 TEST_ENDS = ("flat", "round")
 _CORE_WIDTH_M = 0.03  # load-cell core along the squeeze axis (m)
 _DEPTH_M = 0.03  # across the squeeze axis (m)
 _HEIGHT_M = 0.04  # (m)
 
-FRAGILE_FILE = Path(__file__).parent / "fragile.yaml"
+FRAGILE_FILE = Path(os.environ.get("GRIPCELL_FRAGILE_FILE", Path(__file__).parent / "fragile.yaml"))  # tests override
 
 Builder = Callable[[Any], int]  # pybullet client -> body id
 
@@ -127,13 +130,13 @@ _FRAGILE_FIELDS = {"name": str, "shape": str, "size": list, "mass_kg": float, "f
 def _fragile_def(entry: dict, where: str) -> ObjectDef:
     """One fragile object from its data-file entry; ValueError names the entry and the field."""
     if not isinstance(entry, dict) or set(entry) != set(_FRAGILE_FIELDS):
-        raise ValueError(f"{where}: expected the fields {', '.join(_FRAGILE_FIELDS)}")
+        raise ObjectDataError(f"{where}: expected the fields {', '.join(_FRAGILE_FIELDS)}")
     for key, kind in _FRAGILE_FIELDS.items():
         value = entry[key]
         if not (isinstance(value, kind) or (kind is float and isinstance(value, int) and not isinstance(value, bool))):
-            raise ValueError(f"{where}: field '{key}': expected {kind.__name__}, got {value!r}")
+            raise ObjectDataError(f"{where}: field '{key}': expected {kind.__name__}, got {value!r}")
     if entry["shape"] not in _FRAGILE_SHAPES:
-        raise ValueError(f"{where}: field 'shape': expected one of {', '.join(_FRAGILE_SHAPES)}")
+        raise ObjectDataError(f"{where}: field 'shape': expected one of {', '.join(_FRAGILE_SHAPES)}")
     shapes = _FRAGILE_SHAPES[entry["shape"]]([float(v) for v in entry["size"]])
     mass, rgba, limit = float(entry["mass_kg"]), [float(v) for v in entry["rgba"]], float(entry["break_force_n"])
     return ObjectDef(
@@ -148,9 +151,9 @@ def load_fragile(path: Path = FRAGILE_FILE) -> dict[str, ObjectDef]:
     try:
         data = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as err:
-        raise ValueError(f"{path}: cannot read the fragile suite ({str(err).splitlines()[0]})") from None
+        raise ObjectDataError(f"{path}: cannot read the fragile suite ({str(err).splitlines()[0]})") from None
     if not isinstance(data, dict) or not isinstance(data.get("objects"), list):
-        raise ValueError(f"{path}: expected a mapping with a list 'objects'")
+        raise ObjectDataError(f"{path}: expected a mapping with a list 'objects'")
     objects = [_fragile_def(e, f"{path}: objects[{i}]") for i, e in enumerate(data["objects"])]
     return {o.name: o for o in objects}
 

@@ -39,3 +39,15 @@ def test_bench_fragile_json_has_the_sources_table(tmp_path: Path) -> None:
     assert report["sources"]["oracle"]["breaks"] == 0
     assert "[1/2]" in proc.stderr  # progress per run
     assert (tmp_path / "fragile.png").stat().st_size > 0 and "| wafer |" in (tmp_path / "fragile.md").read_text()
+
+
+def test_a_malformed_fragile_suite_file_is_one_line(tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    bad = tmp_path / "fragile.yaml"
+    bad.write_text("objects:\n  - {name: egg, shape: egg}\n")
+    proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "fragile"], capture_output=True, text=True,
+                          env={**os.environ, "GRIPCELL_FRAGILE_FILE": str(bad)}, timeout=120)
+    _one_line_exit_2(proc, "objects[0]: expected the fields")
