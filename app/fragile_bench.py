@@ -141,6 +141,7 @@ def plot(report: dict, path: Path) -> None:
 
 def bench_fragile_command(args: argparse.Namespace) -> int:
     """`gripcell bench fragile [--seeds N] [--json]`: prints the table (or JSON); writes report and plot to --out."""
+    from app.recorder import save_bench_report
     from perception.force import check_force_source
     from perception.force.errors import WeightsError
     from sim_cell.objects import FRAGILE_SUITE, resolve_object
@@ -164,10 +165,12 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
     (args.out / "fragile.md").write_text(f"# gripcell bench fragile --seeds {args.seeds}\n\n{report['machine']}, "
                                          f"{report['wall_s']:.0f} s\n\n{table(report)}\n")
     plot(report, args.out / "fragile.png")
+    save_bench_report(args.out / "fragile.rrd", f"gripcell bench fragile --seeds {args.seeds}", table(report),
+                      report["sources"])
     if args.json:
         print(json.dumps({"sources": report["sources"], "seeds": args.seeds, "machine": report["machine"]}))
     else:
         print(table(report))
         print(f"\n{len(report['runs'])} runs in {report['wall_s']:.0f} s on {report['machine']}; "
-              f"report and plot in {args.out}/fragile.{{md,json,png}}")
+              f"report, plot and recording in {args.out}/fragile.{{md,json,png,rrd}}")
     return EXIT_OK

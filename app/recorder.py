@@ -200,3 +200,17 @@ def _geometry(s: VisualShape) -> Any:
     if s.kind == "cylinder":
         return rr.Cylinders3D(lengths=[s.size[0]], radii=[s.size[1]], colors=[colour], fill_mode="solid")
     return rr.Points3D([[0, 0, 0]], colors=[colour], radii=0.01)
+
+
+def save_bench_report(path: Path, title: str, table_md: str, sources: dict[str, dict]) -> None:
+    """A benchmark's results as a recording: the table as Markdown and one bar chart per metric, bars by source."""
+    rec = rr.RecordingStream("gripcell", recording_id=str(uuid.uuid4()))
+    rec.save(str(path))
+    rec.log("bench/table", rr.TextDocument(f"# {title}\n\n{table_md}", media_type="text/markdown"), static=True)
+    names = list(sources)
+    rec.log("bench/sources", rr.TextDocument("bars, left to right: " + ", ".join(names)), static=True)
+    for metric in ("success_rate", "breaks", "drops", "overshoot_pct", "false_contact_rate", "contact_recall"):
+        values = np.array([float(sources[n].get(metric, np.nan)) for n in names])
+        rec.log(f"bench/{metric}", rr.BarChart(np.nan_to_num(values)), static=True)
+    rec.flush()
+    rec.disconnect()
