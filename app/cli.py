@@ -16,8 +16,7 @@ os.environ.setdefault("RERUN_ANALYTICS", "false")
 from app.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput
 from app.force_commands import FORCE_HANDLERS, add_force_commands, bench_force
 from sim_cell.errors import ObjectDataError
-
-_FAULTS = ("drop-frames", "freeze-image", "pressure-bias", "pressure-noise", "occlusion")  # sim_cell.faults.FAULTS
+from sim_cell.faults import FAULTS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -39,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "or open-loop (a fixed pressure per object class)")
     run.add_argument("--break-force", type=float, help="make the object fragile: it breaks above this true force (N)")
     run.add_argument("--mass", type=float, help="the object's mass (kg)")
-    run.add_argument("--fault", help="inject a sensing fault: " + ", ".join(_FAULTS))
+    run.add_argument("--fault", help="inject a sensing fault: " + ", ".join(FAULTS))
     run.add_argument("--seed", type=int)
     run.add_argument("--gui", action="store_true", help="open PyBullet's GUI")
     run.add_argument("--record", type=Path, help="recording path (default recordings/<scenario>-<timestamp>.rrd)")
@@ -80,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _scenario(args: argparse.Namespace):  # noqa: ANN202
-    from app.scenario import DEFAULT_SCENARIO, ScenarioError, load_scenario, scenario_path
+    from app.scenario import DEFAULT_SCENARIO, ScenarioError, check_names, load_scenario, scenario_path
     from sim_cell.faults import FaultConfig
 
     path = scenario_path(args.scenario) if getattr(args, "scenario", None) else DEFAULT_SCENARIO
@@ -103,30 +102,11 @@ def _scenario(args: argparse.Namespace):  # noqa: ANN202
     scenario = dataclasses.replace(scenario, cell=cell)
     if getattr(args, "force_source", None):
         scenario = dataclasses.replace(scenario, force_source=args.force_source)
-    _check_names(scenario)
-    return scenario, path.read_text()
-
-
-def _check_names(scenario) -> None:  # noqa: ANN001
-    """Every registry name is looked up before the cell is built, so a bad one is a one-line error."""
-    from perception.force import check_force_source
-    from perception.force.errors import WeightsError
-    from sim_cell.grippers import make_gripper
-    from sim_cell.objects import resolve_object
-    from sim_cell.world import background_rgba
-
-    c = scenario.cell
     try:
-        make_gripper(c.gripper)
-        background_rgba(c.background)
-        check_force_source(scenario.force_source)
-        resolve_object(c.object, c.object_scale)
-    except KeyError as err:
-        raise BadInput(err.args[0]) from None
-    try:
-        check_force_source(scenario.force_source, c.gripper)  # a learned source checks its weights here
-    except WeightsError as err:
+        check_names(scenario)
+    except ScenarioError as err:
         raise BadInput(str(err)) from None
+    return scenario, path.read_text()
 
 
 def _record_path(args: argparse.Namespace, name: str) -> Path:

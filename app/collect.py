@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from app.machine import machine
-from controllers.grasp import top_down
+from controllers.grasp import GraspConfig, top_down
 from controllers.motion import JointMove, MotionLimits, Setpoint
 from perception.force.dataset import CONTACT_FORCE_N, ForceDataset, write_shard
 from perception.force.keypoints import project
@@ -64,7 +64,6 @@ SUITES = {  # which grippers and objects each collection protocol covers
 SUITE_PROFILES = {"seed000": PROFILES, "fragile": FRAGILE_PROFILES}
 PROFILE_REPEATS = {"gentle": 4}  # profiles with more seeds than REPEATS: the low forces fragile grips live at
 FRAGILE_PRESSURE_FRAC = 0.75  # fragile episodes keep their profiles under this fraction of P_max: low forces
-GRASP_ABOVE_CENTRE = 0.25  # fragile episodes are gripped where the grasp controller grips (GraspConfig)
 
 
 def protocol(seed: int = 0, suite: str = "seed000") -> list[EpisodeSpec]:
@@ -112,16 +111,13 @@ class GentleGrip:
     with a lift during the second, and release. Fragile grips live at these forces."""
 
     dwell_s = 1.4
+    length_s = 9.0
 
     def __init__(self, break_force_n: float, p_max: float, rng: np.random.Generator) -> None:
         self.levels = np.minimum(rng.uniform(0.15, 1.0, 3) * break_force_n, 3.0)
         self.p_max = p_max
         self.command = 0.0
         self.touched_at: float | None = None
-
-    @property
-    def length_s(self) -> float:
-        return 9.0
 
     def update(self, t: float, force_n: float, dt: float) -> float:
         if self.touched_at is None:
@@ -187,7 +183,8 @@ def run_episode(spec: EpisodeSpec) -> dict[str, np.ndarray]:
         obs = cell.observe(wrist=False, overhead=False)
         arm = _Arm(cell, obs.arm_q)
         centre = np.array(cell.object.start_pose.position)
-        above = GRASP_ABOVE_CENTRE * cell.object.half_extents_m[2] if fragile else 0.0
+        # Fragile episodes are gripped where the grasp controller grips them.
+        above = GraspConfig().grasp_above_centre * cell.object.half_extents_m[2] if fragile else 0.0
         grasp = top_down(np.array([centre[0], centre[1], max(centre[2] + above, 0.02)]), cell.object.grip_yaw_rad)
         for pose in (Pose(tuple(centre + [0, 0, 0.12]), grasp.orientation), grasp):  # not recorded
             arm.go(pose, MotionLimits())

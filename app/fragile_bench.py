@@ -20,18 +20,21 @@ import numpy as np
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 
-FIELDS = ("success_rate", "breaks", "drops", "overshoot_pct", "overshoot_max_pct", "time_to_hold_s",
-          "false_contact_rate", "contact_recall", "slips", "runs")
+
+def _scenario(obj: str, source: str, seed: int = 0):  # noqa: ANN202 - an app.scenario.Scenario
+    """The fragile scenario with one object, force source and seed."""
+    from app.scenario import load_scenario, scenario_path
+
+    base = load_scenario(scenario_path("fragile"))
+    return dataclasses.replace(base, force_source=source, cell=dataclasses.replace(base.cell, object=obj, seed=seed))
 
 
 def _one(job: tuple[str, str, int]) -> dict:
     """One run of the fragile scenario (in a worker process): its result as a dict."""
     from app.loop import run_scenario
-    from app.scenario import load_scenario, scenario_path
 
     obj, source, seed = job
-    base = load_scenario(scenario_path("fragile"))
-    scenario = dataclasses.replace(base, force_source=source, cell=dataclasses.replace(base.cell, object=obj, seed=seed))
+    scenario = _scenario(obj, source, seed)
     result = run_scenario(scenario, "", None).to_json()
     return {"object": obj, "source": source, "seed": seed} | {k: result[k] for k in (
         "outcome", "reason", "broken", "dropped", "peak_force_true_n", "target_force_n", "force_limit_n",
@@ -142,22 +145,21 @@ def plot(report: dict, path: Path) -> None:
 def bench_fragile_command(args: argparse.Namespace) -> int:
     """`gripcell bench fragile [--seeds N] [--json]`: prints the table (or JSON); writes report and plot to --out."""
     from app.recorder import save_bench_report
-    from perception.force import check_force_source
-    from perception.force.errors import WeightsError
-    from sim_cell.objects import FRAGILE_SUITE, resolve_object
+    from app.scenario import ScenarioError, check_names
+    from sim_cell.objects import FRAGILE_SUITE
 
     sources = [s for s in args.sources.split(",") if s]
     objects = args.objects.split(",") if args.objects else list(FRAGILE_SUITE)
     if args.seeds < 1 or args.workers < 1:
         raise BadInput("--seeds and --workers must be at least 1")
+    if not sources or not objects:
+        raise BadInput("--sources and --objects must name at least one each")
     try:
-        for s in sources:
-            check_force_source(s, "origami3")
+        for s in sources:  # each source once (a learned one checks its weights), then each object
+            check_names(_scenario(objects[0], s))
         for o in objects:
-            resolve_object(o)
-    except KeyError as err:
-        raise BadInput(err.args[0]) from None
-    except WeightsError as err:
+            check_names(_scenario(o, sources[0]))
+    except ScenarioError as err:
         raise BadInput(str(err)) from None
     report = bench_fragile(objects, sources, args.seeds, args.workers)
     args.out.mkdir(parents=True, exist_ok=True)

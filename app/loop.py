@@ -92,7 +92,6 @@ class _Tracker:
     p_max: float = -np.inf
     carry_offset_m: float | None = None
     dropped: bool = False
-    break_logged: bool = False
 
     def update(self, obs: Observation, state: GraspState, command_pa: float, est: ForceEstimate, target_n: float) -> None:
         self.peak_force_n = max(self.peak_force_n, obs.load_cell_force_n)
@@ -139,7 +138,7 @@ def _loop(cell: SimCell, scenario: Scenario, recorder: Recorder | None, timer: S
     fsm = GraspStateMachine(cell, scenario.grasp, obs)
     if recorder:
         recorder.log_setup(cell.visual_shapes(), fsm.force_limit_n, fsm.target_force_n)
-    tracker, logged, events, tick = _Tracker(), 0, 0, 0
+    tracker, logged, events, tick, break_logged = _Tracker(), 0, 0, 0, False
     end_at = None
     while obs.stamp_s < scenario.max_sim_time_s and (end_at is None or obs.stamp_s < end_at):
         with timer.section("estimation"):
@@ -155,9 +154,9 @@ def _loop(cell: SimCell, scenario: Scenario, recorder: Recorder | None, timer: S
                     recorder.log_transition(t)
                 for event in fsm.events[events:]:
                     recorder.log_event(*event, estimate.value_n)
-                if cell.broken_at_s is not None and not tracker.break_logged:
+                if cell.broken_at_s is not None and not break_logged:
                     recorder.log_break(cell.broken_at_s, obs.load_cell_force_n, cell.object.break_force_n)
-                    tracker.break_logged = True
+                    break_logged = True
             logged, events = len(fsm.transitions), len(fsm.events)
         if fsm.state in TERMINAL and end_at is None:
             end_at = obs.stamp_s + scenario.settle_after_s

@@ -101,3 +101,26 @@ def _convert(hint: Any, value: Any, where: str, dotted: str) -> Any:
     if hint in (int, str, bool) and type(value) is hint:
         return value
     raise ScenarioError(f"{where}: field '{dotted}': expected {getattr(hint, '__name__', hint)}, got {value!r}")
+
+
+def check_names(scenario: Scenario) -> None:
+    """Every registry name is looked up before a cell is built, and a learned force source checks its
+    weights: ScenarioError with one line for the first that is off."""
+    from perception.force import check_force_source
+    from perception.force.errors import WeightsError
+    from sim_cell.grippers import make_gripper
+    from sim_cell.objects import resolve_object
+    from sim_cell.world import background_rgba
+
+    c = scenario.cell
+    try:
+        make_gripper(c.gripper)
+        background_rgba(c.background)
+        check_force_source(scenario.force_source)
+        resolve_object(c.object, c.object_scale)
+    except KeyError as err:
+        raise ScenarioError(err.args[0]) from None
+    try:
+        check_force_source(scenario.force_source, c.gripper)  # a learned source checks its weights here
+    except WeightsError as err:
+        raise ScenarioError(str(err)) from None

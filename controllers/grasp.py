@@ -32,6 +32,8 @@ class GraspState(enum.Enum):
 
 
 TERMINAL = (GraspState.DONE, GraspState.FAILED)
+CARRY_NEXT = {GraspState.LIFT: GraspState.TRANSPORT, GraspState.TRANSPORT: GraspState.PLACE,
+              GraspState.PLACE: GraspState.RELEASE}  # where each carrying state leads once its move is done
 
 
 @dataclass(frozen=True)
@@ -279,16 +281,14 @@ class GraspStateMachine:
             return True
         if self.state in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE):
             if self._move_done():
-                nxt = {GraspState.LIFT: GraspState.TRANSPORT, GraspState.TRANSPORT: GraspState.PLACE,
-                       GraspState.PLACE: GraspState.RELEASE}[self.state]
-                self._enter(nxt, now, f"{self.state.value} done (force unobserved: {fault})")
+                self._enter(CARRY_NEXT[self.state], now, f"{self.state.value} done (force unobserved: {fault})")
             return True
-        return self.state is not GraspState.RELEASE and self.state is not GraspState.RETREAT
+        return False  # releasing or retreating: the guards go on
 
     def _margin_allows(self, est: ForceEstimate, now: float) -> bool:
         """Keep the target under the limit less the estimate's margin; fail safe if that leaves too little."""
         c = self.config
-        margin = self.pressure.config.margin_sigma * est.sigma_n
+        margin = self.pressure.margin_n(est)
         room = self.force_limit_n - margin
         if room >= c.min_target_fraction * self.target_force_n:
             self._uncertain_since = None
@@ -303,15 +303,15 @@ class GraspStateMachine:
 
     def _guard_hold(self, est: ForceEstimate, now: float) -> None:
         c = self.config
-        if est.pressure_pa is None and not self._margin_allows(est, now):
-            return
-        target = self.pressure.effective_target_n
         if est.pressure_pa is not None:  # open loop: nothing to settle on but time
             self._settled_since = self._settled_since if self._settled_since is not None else now
             if now - self._settled_since >= c.settle_s:
                 self.hold_pressure_pa = self.pressure.command_pa
                 self._enter(GraspState.LIFT, now, f"open loop: held {est.pressure_pa / 1000:.1f} kPa for {c.settle_s:.1f} s")
             return
+        if not self._margin_allows(est, now):
+            return
+        target = self.pressure.effective_target_n
         if abs(est.value_n - target) <= c.force_tolerance * target:
             self._settled_since = self._settled_since if self._settled_since is not None else now
             if now - self._settled_since >= c.settle_s:
@@ -321,14 +321,10 @@ class GraspStateMachine:
         else:
             self._settled_since = None
 
-    def _near_place(self, now: float) -> bool:  # noqa: ARG002 - the guards pass the time
-        """The guarded set-down is under way (the object may already stand on the table)."""
-        return self._setting_down
-
     def _guard_carry(self, est: ForceEstimate, now: float) -> None:
         if not est.contact:
             self._no_contact_since = self._no_contact_since if self._no_contact_since is not None else now
-            if self.state is GraspState.PLACE and self._near_place(now):
+            if self.state is GraspState.PLACE and self._setting_down:  # it may already stand on the table
                 self._enter(GraspState.RELEASE, now, "set down: contact ended at the place height")
                 return
             if now - self._no_contact_since >= self.config.contact_lost_s:
@@ -349,6 +345,4 @@ class GraspStateMachine:
             lower = self.config.slip_place_raise_m if self.pressure.slips else 0.0
             self._start_move(self._above(self._place_pose, lower), now, self.config.set_down_motion)
         elif self._move_done():
-            nxt = {GraspState.LIFT: GraspState.TRANSPORT, GraspState.TRANSPORT: GraspState.PLACE,
-                   GraspState.PLACE: GraspState.RELEASE}[self.state]
-            self._enter(nxt, now, f"{self.state.value} done")
+            self._enter(CARRY_NEXT[self.state], now, f"{self.state.value} done")

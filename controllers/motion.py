@@ -71,11 +71,3 @@ class JointMove:
         self.history.append(setpoint)
         self.finished = result == Result.Finished
         return setpoint
-
-    def remaining_s(self) -> float:
-        """Time (s) left until the move ends (0 once finished; its whole length before the first update)."""
-        if self.finished:
-            return 0.0
-        if self.duration_s is None:
-            return float("inf")
-        return max(self.duration_s - self.dt_s * (len(self.history) - 1), 0.0)

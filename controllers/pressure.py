@@ -51,6 +51,13 @@ class PressureController:
         self.ceiling_n = np.inf  # the grip state machine's cap on the target: the limit less the estimate's margin (N)
         self._integral_pa = 0.0
 
+    def margin_n(self, estimate: ForceEstimate) -> float:
+        """How far under the limit the estimate must stay (N): `margin_sigma` of its sigmas."""
+        return self.config.margin_sigma * estimate.sigma_n
+
+    def _over_margin(self, estimate: ForceEstimate) -> bool:
+        return estimate.value_n + self.margin_n(estimate) >= self.force_limit_n
+
     @property
     def effective_target_n(self) -> float:
         """The force (N) regulated to now: the target, under the margin's ceiling."""
@@ -97,7 +104,7 @@ class PressureController:
         command = self._closed_loop(estimate, dt_s, measured_pa)
         self._integral_pa = float(np.clip(self._integral_pa, 0.0, self.pressure_max_pa))
         self.command_pa = float(np.clip(command, 0.0, self.pressure_max_pa))
-        if estimate.value_n + self.config.margin_sigma * estimate.sigma_n < self.force_limit_n:
+        if not self._over_margin(estimate):
             self.safe_pa = self.command_pa
         return self.command_pa
 
@@ -122,7 +129,7 @@ class PressureController:
         command = self._integral_pa
         if self.mode is PressureMode.REGULATE:
             command += c.kp_pa_per_n * (self.effective_target_n - estimate.value_n)
-        if estimate.value_n + c.margin_sigma * estimate.sigma_n >= self.force_limit_n:
+        if self._over_margin(estimate):
             # Over the margin: never raise the pressure, back off until the margin is met.
             self.margin_held_s += dt_s
             self._integral_pa = min(self._integral_pa, self.command_pa) - c.backoff_pa_s * dt_s

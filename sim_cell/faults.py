@@ -7,13 +7,12 @@ with a bias or with heavy noise.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from sim_cell.interface import CameraFrame, Observation
-
-FAULTS = ("drop-frames", "freeze-image", "pressure-bias", "pressure-noise", "occlusion")
 
 
 @dataclass(frozen=True)
@@ -39,31 +38,49 @@ class FaultInjector:
         self.config = config
         self._rng = rng
         self._frozen: CameraFrame | None = None
-        self.acted = 0  # observations it changed
+        self._effect = _EFFECTS[config.name]
 
     def active(self, stamp_s: float) -> bool:
         c = self.config
         return c.start_s <= stamp_s < c.start_s + c.duration_s
 
     def apply(self, obs: Observation) -> Observation:
-        c = self.config
         if not self.active(obs.stamp_s):
             if obs.wrist is not None:
                 self._frozen = obs.wrist
             return obs
-        self.acted += 1
-        if c.name == "drop-frames":
-            return replace(obs, wrist=None, markers_m=None)
-        if c.name == "freeze-image" and obs.wrist is not None and self._frozen is not None:
-            return replace(obs, wrist=replace(obs.wrist, rgb=self._frozen.rgb.copy()))
-        if c.name == "occlusion" and obs.wrist is not None:
-            rgb = obs.wrist.rgb.copy()
-            h, w = rgb.shape[:2]
-            half_h, half_w = int(h * c.occluded_fraction / 2), int(w * c.occluded_fraction / 2)
-            rgb[h // 2 - half_h:h // 2 + half_h, w // 2 - half_w:w // 2 + half_w] = (96, 80, 70)  # a hand, a cable
-            return replace(obs, wrist=replace(obs.wrist, rgb=rgb))
-        if c.name == "pressure-bias":
-            return replace(obs, pressure_measured_pa=obs.pressure_measured_pa + c.pressure_bias_pa)
-        if c.name == "pressure-noise":
-            return replace(obs, pressure_measured_pa=obs.pressure_measured_pa + float(self._rng.normal(0, c.pressure_noise_pa)))
-        return obs
+        return self._effect(self, obs)
+
+    def _drop_frames(self, obs: Observation) -> Observation:
+        return replace(obs, wrist=None, markers_m=None)
+
+    def _freeze_image(self, obs: Observation) -> Observation:
+        if obs.wrist is None or self._frozen is None:
+            return obs
+        return replace(obs, wrist=replace(obs.wrist, rgb=self._frozen.rgb.copy()))
+
+    def _occlusion(self, obs: Observation) -> Observation:
+        if obs.wrist is None:
+            return obs
+        rgb = obs.wrist.rgb.copy()
+        h, w = rgb.shape[:2]
+        half_h, half_w = int(h * self.config.occluded_fraction / 2), int(w * self.config.occluded_fraction / 2)
+        rgb[h // 2 - half_h:h // 2 + half_h, w // 2 - half_w:w // 2 + half_w] = (96, 80, 70)  # a hand, a cable
+        return replace(obs, wrist=replace(obs.wrist, rgb=rgb))
+
+    def _pressure_bias(self, obs: Observation) -> Observation:
+        return replace(obs, pressure_measured_pa=obs.pressure_measured_pa + self.config.pressure_bias_pa)
+
+    def _pressure_noise(self, obs: Observation) -> Observation:
+        noise = float(self._rng.normal(0.0, self.config.pressure_noise_pa))
+        return replace(obs, pressure_measured_pa=obs.pressure_measured_pa + noise)
+
+
+_EFFECTS: dict[str, Callable[[FaultInjector, Observation], Observation]] = {  # the one registry of faults
+    "drop-frames": FaultInjector._drop_frames,
+    "freeze-image": FaultInjector._freeze_image,
+    "pressure-bias": FaultInjector._pressure_bias,
+    "pressure-noise": FaultInjector._pressure_noise,
+    "occlusion": FaultInjector._occlusion,
+}
+FAULTS = tuple(_EFFECTS)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
 import shutil
 from dataclasses import dataclass, field
 
@@ -16,7 +15,7 @@ from sim_cell.faults import FaultConfig, FaultInjector
 from sim_cell.grippers import make_gripper
 from sim_cell.interface import CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, VisualShape
 from sim_cell.load_cell import squeeze_force
-from sim_cell.objects import ObjectDef, resolve_object
+from sim_cell.objects import made_fragile, resolve_object
 from sim_cell.regulator import PressureRegulator, RegulatorConfig
 
 BROKEN_RGBA = (0.35, 0.05, 0.05, 1.0)  # what a broken object looks like
@@ -57,7 +56,7 @@ class SimCell:
         background_rgba(config.background)  # fail before anything is built
         self.config = config
         self._gripper = make_gripper(config.gripper)
-        self._object_def = fragile(resolve_object(config.object, config.object_scale), config.break_force_n)
+        self._object_def = made_fragile(resolve_object(config.object, config.object_scale), config.break_force_n)
         self.substeps = max(1, round(config.physics_hz / config.control_hz))
         self.control_dt_s = self.substeps / config.physics_hz
         self.arm_dof = ARM_DOF
@@ -142,10 +141,10 @@ class SimCell:
                                   rollingFriction=odef.rolling_friction, physicsClientId=c)
         if cfg.object_mass_kg is not None:  # scale every link so that the whole body weighs what was asked
             masses = [pb.getDynamicsInfo(body, link, physicsClientId=c)[0] for link in links]
-            scale = cfg.object_mass_kg / max(sum(masses), 1e-9)
-            for link, m in zip(links, masses):
-                pb.changeDynamics(body, link, mass=m * scale if sum(masses) > 0 else cfg.object_mass_kg,
-                                  physicsClientId=c)
+            total = sum(masses)
+            for link, m in zip(links, masses):  # a massless file puts it all on the base
+                share = m / total if total > 0 else float(link == -1)
+                pb.changeDynamics(body, link, mass=share * cfg.object_mass_kg, physicsClientId=c)
         spec = ObjectSpec(
             name=odef.name,
             half_extents_m=tuple(float(v) for v in half),
@@ -168,8 +167,7 @@ class SimCell:
         self._since_command_s = 0.0  # time since the arm setpoint was set (s)
         self._sim_time = 0.0
         self._force_n = 0.0
-        self.broken = False
-        self.broken_at_s: float | None = None
+        self.broken_at_s: float | None = None  # when the object broke (s); None: whole
         self.peak_finger_speed = 0.0
         self._apply_arm()
         for _ in range(int(0.25 * self.config.physics_hz)):  # let the object settle
@@ -177,6 +175,11 @@ class SimCell:
         self._sim_time = 0.0
 
     # ----- the Cell protocol ---------------------------------------------------------------
+    @property
+    def broken(self) -> bool:
+        """The object broke (ground truth)."""
+        return self.broken_at_s is not None
+
     @property
     def gripper(self) -> GripperSpec:
         return self._gripper.spec
@@ -349,7 +352,6 @@ class SimCell:
 
     def _break(self) -> None:
         """The object broke: it stays broken and shows it (dark, crushed red) in every camera and viewer."""
-        self.broken = True
         self.broken_at_s = self._sim_time
         for link in range(-1, pb.getNumJoints(self._object, physicsClientId=self._client)):
             pb.changeVisualShape(self._object, link, rgbaColor=BROKEN_RGBA, physicsClientId=self._client)
@@ -385,15 +387,6 @@ class SimCell:
         for link, rgba in self._arm_rgba.items():
             colour = rgba if visible else (*rgba[:3], 0.0)
             pb.changeVisualShape(self._robot, link, rgbaColor=colour, physicsClientId=self._client)
-
-
-def fragile(odef: ObjectDef, break_force_n: float | None) -> ObjectDef:
-    """The object made fragile at break_force_n (N), which also becomes its force limit; None keeps it as it is."""
-    if break_force_n is None:
-        return odef
-    if not break_force_n > 0:
-        raise ValueError(f"break force must be positive, got {break_force_n} N")
-    return dataclasses.replace(odef, break_force_n=break_force_n, force_limit_n=break_force_n)
 
 
 def background_rgba(name: str) -> tuple[float, float, float, float]:

@@ -12,6 +12,7 @@ sigmas) or a NaN is not used; several in a row re-initialise the filter on the m
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, field, replace
 
 import cv2
@@ -146,13 +147,26 @@ class ForceObserver:
             self.kf.x[1, 0] = max(self.kf.x[1, 0], 0.0)
 
 
+class RestAngles:
+    """The gripper's free rest angles phi(P), from the table in its spec, as arrays built once."""
+
+    def __init__(self, gripper: GripperSpec) -> None:
+        self._pa = np.asarray(gripper.rest_pa, float)
+        self._rad = np.asarray(gripper.rest_rad, float)  # (pressures, joints)
+
+    def deflection(self, finger_q: np.ndarray, pressure_pa: float) -> float:
+        """Mean deflection (rad) of the finger joints from phi(P): > 0 when held open."""
+        if not len(self._pa):
+            return 0.0
+        i = int(np.clip(np.searchsorted(self._pa, pressure_pa) - 1, 0, len(self._pa) - 2))
+        w = float(np.clip((pressure_pa - self._pa[i]) / (self._pa[i + 1] - self._pa[i]), 0.0, 1.0))
+        phi = (1.0 - w) * self._rad[i] + w * self._rad[i + 1]
+        return float(np.mean(phi - finger_q.ravel()))
+
+
 def joint_deflection(gripper: GripperSpec, finger_q: np.ndarray, pressure_pa: float) -> float:
     """Mean deflection (rad) of the finger joints from their free rest angles phi(P): > 0 when held open."""
-    if not gripper.rest_pa:
-        return 0.0
-    table = np.asarray(gripper.rest_rad)
-    phi = np.array([np.interp(pressure_pa, gripper.rest_pa, table[:, j]) for j in range(table.shape[1])])
-    return float(np.mean(phi - finger_q.ravel()))
+    return RestAngles(gripper).deflection(finger_q, pressure_pa)
 
 
 class ContactDetector:
@@ -181,6 +195,7 @@ class SlipDetector:
     def __init__(self, config: SlipConfig) -> None:
         self.config = config
         self._reference: np.ndarray | None = None
+        self._window: np.ndarray | None = None  # Hanning window of the patch's size
         self._contact_since: float | None = None
         self.events = 0
 
@@ -206,7 +221,7 @@ class SlipDetector:
         h, w = rgb.shape[:2]
         r0, r1, c0, c1 = self.config.patch
         gray = cv2.cvtColor(rgb[int(r0 * h):int(r1 * h), int(c0 * w):int(c1 * w)], cv2.COLOR_RGB2GRAY).astype(np.float64)
-        if not hasattr(self, "_window") or self._window.shape != gray.shape:
+        if self._window is None or self._window.shape != gray.shape:
             self._window = cv2.createHanningWindow(gray.shape[::-1], cv2.CV_64F)
         return gray
 
@@ -217,28 +232,26 @@ class SensorMonitor:
 
     def __init__(self, config: MonitorConfig, dt_s: float) -> None:
         self.config = config
-        self._window = max(2, int(round(config.pressure_window_s / dt_s)))
+        window = max(2, int(round(config.pressure_window_s / dt_s)))
         self._dt_s = dt_s
-        self._residuals: list[float] = []
-        self._readings: list[float] = []
+        self._residuals: deque[float] = deque(maxlen=window)  # reading less the expected response (Pa)
+        self._readings: deque[float] = deque(maxlen=window)
         self.expected_pa = 0.0  # the regulator's response to the commands, by its datasheet (Pa)
         self._last_frame_s: float | None = None
         self._last_rgb: np.ndarray | None = None
+        self._frame_pressure_pa = 0.0  # the pressure reading at the last wrist frame (Pa)
         self._same = 0
         self._spread: float | None = None  # the last fresh frame's heat-map spread, when it was too wide
-        self.first: tuple[float, str] | None = None  # when and what was first seen
 
     def check(self, obs: Observation, command_pa: float, keypoint_spread: float | None) -> str | None:
-        fault = self._camera(obs) or self._pressure(obs, command_pa) or self._occluded(obs, keypoint_spread)
-        if fault and self.first is None:
-            self.first = (obs.stamp_s, fault)
-        return fault
+        return self._camera(obs) or self._pressure(obs, command_pa) or self._occluded(obs, keypoint_spread)
 
     def _camera(self, obs: Observation) -> str | None:
         c = self.config
         if obs.wrist is not None:
-            moving = self._last_rgb is not None and (np.abs(obs.arm_qd).max() > 0.01 or self._pressure_moving())
-            self._frame_pressure = obs.pressure_measured_pa
+            pressure_moved = abs(self.expected_pa - self._frame_pressure_pa) > 500.0
+            moving = self._last_rgb is not None and (np.abs(obs.arm_qd).max() > 0.01 or pressure_moved)
+            self._frame_pressure_pa = obs.pressure_measured_pa
             same = self._last_rgb is not None and np.array_equal(obs.wrist.rgb, self._last_rgb)
             self._same = self._same + 1 if same and moving else 0
             self._last_rgb, self._last_frame_s = obs.wrist.rgb, obs.stamp_s
@@ -248,17 +261,14 @@ class SensorMonitor:
             return f"wrist image frozen ({self._same + 1} identical frames while the cell moved)"
         return None
 
-    def _pressure_moving(self) -> bool:
-        return abs(self.expected_pa - getattr(self, "_frame_pressure", self.expected_pa)) > 500.0
-
     def _pressure(self, obs: Observation, command_pa: float) -> str | None:
         c = self.config
         step = (command_pa - self.expected_pa) * min(self._dt_s / c.regulator_tau_s, 1.0)
         limit = c.regulator_rate_pa_s * self._dt_s
         self.expected_pa += float(np.clip(step, -limit, limit))
-        self._residuals = (self._residuals + [obs.pressure_measured_pa - self.expected_pa])[-self._window:]
-        self._readings = (self._readings + [obs.pressure_measured_pa])[-self._window:]
-        if len(self._residuals) < self._window:
+        self._residuals.append(obs.pressure_measured_pa - self.expected_pa)
+        self._readings.append(obs.pressure_measured_pa)
+        if len(self._residuals) < self._residuals.maxlen:
             return None
         bias = float(np.median(self._residuals))
         if abs(bias) > c.pressure_bias_pa:
@@ -283,7 +293,7 @@ class ForcePipeline:
     def __init__(self, source: ForceSource, gripper: GripperSpec, dt_s: float, config: PipelineConfig | None = None) -> None:
         self.source = source
         self.name = source.name
-        self.gripper = gripper
+        self.rest = RestAngles(gripper)
         self.config = config or PipelineConfig()
         self.observer = ForceObserver(self.config.observer, dt_s)
         self.contact = ContactDetector(self.config.contact)
@@ -297,9 +307,9 @@ class ForcePipeline:
         raw = self.source.update(obs)
         if raw.pressure_pa is not None:  # an open-loop source: nothing to filter
             return raw
-        fresh_frame = obs.wrist is not None and raw.stamp_s == obs.wrist.stamp_s
-        fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread if fresh_frame else None)
-        if raw.pressure_pa is None and not np.isfinite(raw.value_n):
+        fresh = self._last_stamp is None or raw.stamp_s > self._last_stamp
+        fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread if fresh else None)
+        if not np.isfinite(raw.value_n):
             fault = fault or "force estimate is not a number"
         # The regulator's expected response to the commands drives the model: the sensor's noise would
         # enter the prediction every tick, and a faulty sensor would steer it.
@@ -307,14 +317,13 @@ class ForcePipeline:
         step = 0.0 if self._last_pressure is None else pressure - self._last_pressure
         self._last_pressure = pressure
         self.observer.predict(step, self.contact.contact)
-        fresh = self._last_stamp is None or raw.stamp_s > self._last_stamp
         if fresh and fault is None:
             self.observer.update(raw.value_n, raw.variance_n2)
         self._last_stamp = raw.stamp_s
         value, variance = self.observer.value_n, self.observer.variance_n2
         if self.config.observer.floor_at_measurement and np.isfinite(raw.variance_n2):
             variance = max(variance, raw.variance_n2)
-        contact = self.contact.update(value, joint_deflection(self.gripper, obs.finger_q, pressure))
+        contact = self.contact.update(value, self.rest.deflection(obs.finger_q, pressure))
         if contact and raw.contact_variance_n2 is not None:
             variance = max(variance, raw.contact_variance_n2)
         slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and fault is None else None, contact, obs.stamp_s)

@@ -59,7 +59,7 @@ class OriGripNet:
     variance_n2: float  # validation MSE of the force network (N^2): the estimate's variance where no noise model is
     image_px: int
     noise_edges_n: tuple[float, ...] = ()  # bins of the estimate (N) ...
-    noise_sigma_n: tuple[float, ...] = ()  # ... and the RMS error measured in each on the held-out quick set (N)
+    noise_sigma_n: tuple[float, ...] = ()  # ... and the RMS error measured in each on held-out steady grips (N)
     runtime: str = "torch"  # "torch" (eager) or "onnxruntime" (an in-memory export of the same weights)
     _session: object = None
 
@@ -114,9 +114,8 @@ def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR) -> OriGripNet:
         raise WeightsError(f"{entry['force']}: holds {force.variant.name}, OriGripNet is img+p+j")
     if joints.keypoints != force.keypoints:
         raise WeightsError(f"{entry['joints']}: {joints.keypoints} keypoints, the force network takes {force.keypoints}")
-    noise = entry  # the noise model measured on the held-out frames when it was shipped
     return OriGripNet(joints, force, float(info["metrics"]["val_mse"]), force.preset.image_px,
-                      tuple(noise.get("noise_edges_n", ())), tuple(noise.get("noise_sigma_n", ())))
+                      tuple(entry.get("noise_edges_n", ())), tuple(entry.get("noise_sigma_n", ())))  # measured at shipping
 
 
 class OriGripNetSource:

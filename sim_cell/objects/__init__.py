@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import pybullet_data
 
 from sim_cell.objects.catalog import OBJECTS, TEST_ENDS, TEST_LENGTHS_MM, ObjectDef, urdf_builder
 
-__all__ = ["FRAGILE_SUITE", "OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "resolve_object"]
+__all__ = ["FRAGILE_SUITE", "OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "made_fragile", "resolve_object"]
 
 FRAGILE_SUITE: tuple[str, ...] = tuple(n for n, o in OBJECTS.items() if o.category == "fragile")  # easy to hard
 
@@ -28,3 +29,12 @@ def resolve_object(name_or_path: str, urdf_scale: float = 1.0) -> ObjectDef:
         raise KeyError(f"object URDF not found: {name_or_path} (looked here and in pybullet_data)")
     known = ", ".join(sorted(OBJECTS))
     raise KeyError(f"unknown object {name_or_path!r}: give a URDF path or one of {known}")
+
+
+def made_fragile(odef: ObjectDef, break_force_n: float | None) -> ObjectDef:
+    """The object made fragile at break_force_n (N), which also becomes its force limit; None keeps it as it is."""
+    if break_force_n is None:
+        return odef
+    if not break_force_n > 0:
+        raise ValueError(f"break force must be positive, got {break_force_n} N")
+    return dataclasses.replace(odef, break_force_n=break_force_n, force_limit_n=break_force_n)
