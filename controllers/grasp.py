@@ -281,7 +281,7 @@ class GraspStateMachine:
             return True
         if self.state in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE):
             if self._move_done():
-                self._enter(CARRY_NEXT[self.state], now, f"{self.state.value} done (force unobserved: {fault})")
+                self._advance_carry(now, f" (force unobserved: {fault})")
             return True
         return False  # releasing or retreating: the guards go on
 
@@ -340,9 +340,14 @@ class GraspStateMachine:
             self._setpoint = Setpoint(self._setpoint.q.copy(), np.zeros(self.cell.arm_dof), np.zeros(self.cell.arm_dof))
             self._enter(GraspState.RELEASE, now, f"touchdown: grip force rose to {est.value_n:.2f} N")
             return
-        if self._move_done() and self.state is GraspState.PLACE and not self._setting_down:
-            self._setting_down = True  # the guarded last stretch, slowly
+        if self._move_done():
+            self._advance_carry(now)
+
+    def _advance_carry(self, now: float, note: str = "") -> None:
+        """A carrying move is done: on to the next state, except that PLACE first sets down, slowly."""
+        if self.state is GraspState.PLACE and not self._setting_down:
+            self._setting_down = True  # the guarded last stretch
             lower = self.config.slip_place_raise_m if self.pressure.slips else 0.0
             self._start_move(self._above(self._place_pose, lower), now, self.config.set_down_motion)
-        elif self._move_done():
-            self._enter(CARRY_NEXT[self.state], now, f"{self.state.value} done")
+        else:
+            self._enter(CARRY_NEXT[self.state], now, f"{self.state.value} done{note}")
