@@ -9,12 +9,13 @@ import sys
 from pathlib import Path
 
 from app.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput
+from app.planner_commands import add_planner_options, collect_planner, eval_planner, train_planner
 
 
 def add_force_commands(sub: argparse._SubParsersAction) -> None:
     """The `collect`, `train`, `eval` and `export` subcommands (each takes `force` as its target)."""
     col = sub.add_parser("collect", help="collect force data in the cell (seed 000's protocol)")
-    col.add_argument("what", choices=["force"])
+    col.add_argument("what", choices=["force", "planner"])
     col.add_argument("--out", type=Path, required=True, help="data set directory (resumes if it exists)")
     col.add_argument("--episodes", type=int, help="collect only the protocol's first N episodes")
     col.add_argument("--workers", type=int, default=2, help="parallel cells")
@@ -23,7 +24,7 @@ def add_force_commands(sub: argparse._SubParsersAction) -> None:
                      help="seed000: the OriGripNet paper's objects, both designs; fragile: the fragile suite, origami3")
     col.add_argument("--json", action="store_true")
     tr = sub.add_parser("train", help="train a force-estimation network")
-    tr.add_argument("what", choices=["force", "joints"])
+    tr.add_argument("what", choices=["force", "joints", "planner"])
     tr.add_argument("--data", type=Path, required=True)
     tr.add_argument("--variant", default="img+p+j", help="img, img+j, img+p, img+p+j or p+j")
     tr.add_argument("--preset", default="compact", help="compact or paper")
@@ -37,12 +38,13 @@ def add_force_commands(sub: argparse._SubParsersAction) -> None:
     tr.add_argument("--json", action="store_true")
     tr.add_argument("--seed", type=int, default=0)
     ev = sub.add_parser("eval", help="evaluate force estimation: the seed's tables on cell data")
-    ev.add_argument("what", choices=["force"])
+    ev.add_argument("what", choices=["force", "planner"])
     ev.add_argument("--data", type=Path, default=Path("data/force"))
     ev.add_argument("--out", type=Path, default=Path("reports/force"))
     ev.add_argument("--quick", action="store_true", help="check the shipped weights on the small held-out set")
     ev.add_argument("--ship", action="store_true", help="copy the compact OriGripNet into the package with its quick set")
     ev.add_argument("--json", action="store_true")
+    add_planner_options(col, tr, ev)
     ex = sub.add_parser("export", help="export the shipped force networks to ONNX")
     ex.add_argument("what", choices=["force"])
     ex.add_argument("--out", type=Path, default=None)
@@ -165,4 +167,9 @@ def _export(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-FORCE_HANDLERS = {"collect": _collect, "train": _train, "eval": _eval, "export": _export}
+def _by_target(force, planner):  # noqa: ANN001, ANN202 - the handler of the named target
+    return lambda args: planner(args) if args.what == "planner" else force(args)
+
+
+FORCE_HANDLERS = {"collect": _by_target(_collect, collect_planner), "train": _by_target(_train, train_planner),
+                  "eval": _by_target(_eval, eval_planner), "export": _export}

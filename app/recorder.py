@@ -214,3 +214,47 @@ def save_bench_report(path: Path, title: str, table_md: str, sources: dict[str, 
         rec.log(f"bench/{metric}", rr.BarChart(np.nan_to_num(values)), static=True)
     rec.flush()
     rec.disconnect()
+
+
+RECT_COLOURS = {"jamming": (40, 200, 40), "parallel": (40, 90, 240), "centroid": (230, 40, 40)}
+
+
+def log_plan(rec: rr.RecordingStream, path: str, rgb: np.ndarray, rects: dict[str, list[tuple[Any, float]]],
+             depth: np.ndarray | None = None) -> None:
+    """An overhead frame with oriented rectangles per gripper (label: gripper and score).
+
+    rects: gripper (or "centroid") -> [(GraspRect, score)], best first."""
+    rec.log(f"{path}/rgb", rr.Image(rgb))
+    if depth is not None:
+        rec.log(f"{path}/depth", rr.DepthImage(depth, meter=1.0))
+    for name, items in rects.items():
+        if not items:
+            continue
+        strips = [np.vstack([r.corners(), r.corners()[:1]]) for r, _ in items]
+        labels = [f"{name} {score:.2f}" for _, score in items]
+        radii = [1.0 if k == 0 else 0.5 for k in range(len(items))]
+        rec.log(f"{path}/rgb/{name}", rr.LineStrips2D(strips, colors=RECT_COLOURS.get(name, (255, 255, 0)),
+                                                      labels=labels, radii=radii))
+
+
+def save_planner_report(path: Path, report_md: str, table: dict, poses: list[dict]) -> None:
+    """The planner evaluation as a recording: the report, G/H bar charts per category, every pose's plan."""
+    from perception.grasp.rect import GraspRect
+
+    rec = rr.RecordingStream("gripcell", recording_id=str(uuid.uuid4()))
+    rec.save(str(path))
+    rec.log("eval/report", rr.TextDocument(report_md, media_type="text/markdown"), static=True)
+    cats = [c for c in table if table[c]["poses"]]
+    rec.log("eval/categories", rr.TextDocument("bars, left to right: " + ", ".join(cats)), static=True)
+    for method in ("jamming_learning", "jamming_centroid", "parallel_learning"):
+        rec.log(f"eval/gh/{method}", rr.BarChart(np.nan_to_num([table[c][method]["gh"] for c in cats])), static=True)
+    rec.log("eval/gh/auto", rr.BarChart(np.nan_to_num([table[c]["auto_gh"] for c in cats])), static=True)
+    names = {"jamming_learning": "jamming", "parallel_learning": "parallel", "jamming_centroid": "centroid"}
+    for k, p in enumerate(poses):
+        rec.set_time("pose", sequence=k)
+        rects = {names[m]: [(GraspRect(*v["rect"]), float(v["gh"]))] for m, v in p["methods"].items() if v["rect"]}
+        log_plan(rec, "eval/overhead", p["rgb"], rects)
+        rec.log("eval/pose", rr.TextLog(f"{p['object']} pose {p['trial']} ({p['category']}): auto picked "
+                                        f"{p['chosen']}; held: " + ", ".join(f"{m} {v['gh']}" for m, v in p['methods'].items())))
+    rec.flush()
+    rec.disconnect()

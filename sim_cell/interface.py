@@ -104,6 +104,17 @@ class ObjectSpec:
     break_force_n: float | None  # breaks above this true force (N); None: unbreakable
 
 
+@dataclass(frozen=True)
+class TopGrasp:
+    """A vertical grasp in the world: where the head goes, how it turns, how far the jaws open."""
+
+    x_m: float
+    y_m: float
+    top_z_m: float  # highest surface under the head's footprint (m), from the depth image
+    yaw_rad: float  # head yaw about world z; the jaws close along the head's x axis (rad)
+    opening_m: float = 0.0  # jaw span to open to before descending (m); 0: fully open
+
+
 class Cell(Protocol):
     """A grasping cell: an arm, a gripper, cameras and one object."""
 

@@ -8,9 +8,12 @@ from pathlib import Path
 import pybullet_data
 
 from sim_cell.objects.catalog import OBJECTS, TEST_ENDS, TEST_LENGTHS_MM, ObjectDef, urdf_builder
+from sim_cell.objects.shapes import cell_shapes
 
 __all__ = ["FRAGILE_SUITE", "OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "made_fragile", "resolve_object"]
 
+OBJECTS.update(cell_shapes("train"))
+OBJECTS.update(cell_shapes("eval"))
 FRAGILE_SUITE: tuple[str, ...] = tuple(n for n, o in OBJECTS.items() if o.category == "fragile")  # easy to hard
 
 

@@ -1,0 +1,199 @@
+"""The planner's commands: `collect planner`, `train planner`, `eval planner` and `plan`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from app.errors import EXIT_INTERRUPTED, EXIT_OK, BadInput
+
+DEFAULT_LABELS = Path("data/planner")
+
+
+def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, ev: argparse.ArgumentParser) -> None:
+    """Options of the `planner` target on the shared collect, train and eval subcommands."""
+    col.add_argument("--urdfs", type=int, default=50, help="planner: objects drawn from random_urdfs 000-499")
+    col.add_argument("--poses", type=int, default=2, help="planner: random poses per cell shape (URDFs get one)")
+    col.add_argument("--trials", type=int, default=8, help="planner: rectangles tried per gripper and image")
+    col.add_argument("--hold-s", type=float, default=1.5, help="planner: hold time of a label trial (s)")
+    tr.add_argument("--protocol", default="trials", choices=["trials", "seed"],
+                    help="planner: every tried rectangle, or the seed's 3 good and 5 bad per image and gripper")
+    ev.add_argument("--objects", type=int, default=30, help="planner: objects spread over random_urdfs 500-699")
+    ev.add_argument("--trials", type=int, default=3, help="planner: random poses per object")
+    ev.add_argument("--hold-s", type=float, default=15.0, help="planner: Grasp-and-Hold time (s)")
+    ev.add_argument("--workers", type=int, default=2, help="planner: parallel cells")
+    ev.add_argument("--labels", type=Path, default=DEFAULT_LABELS, help="planner: label folder for the held-out "
+                    "rectangle metric")
+
+
+def collect_planner(args: argparse.Namespace) -> int:
+    """`gripcell collect planner --out DIR`: label rectangles by trying them in the cell."""
+    from app.planner_data import collect_labels, training_objects
+
+    if min(args.urdfs, args.poses, args.trials, args.workers) < 1 or args.hold_s <= 0:
+        raise BadInput("--urdfs, --poses, --trials and --workers must be at least 1, --hold-s positive")
+    objects = training_objects(args.urdfs, args.seed)
+    shapes = [o for o in objects if o.startswith("shape-")]
+    try:
+        report = collect_labels(shapes, args.poses, args.trials, args.hold_s, args.out, args.workers)
+        more = collect_labels([o for o in objects if o not in shapes], 1, args.trials, args.hold_s, args.out,
+                              args.workers)
+    except KeyboardInterrupt:
+        print("gripcell: collection interrupted; finished images are kept, run the same command to resume",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
+    total = {"images": report["images"] + more["images"], "wall_s": report["wall_s"] + more["wall_s"],
+             "good": {k: report["good"][k] + more["good"][k] for k in report["good"]}, "out": str(args.out)}
+    if args.json:
+        print(json.dumps(total))
+    else:
+        print(f"{total['images']} new images in {args.out} ({total['wall_s']:.0f} s); good rectangles: "
+              f"{total['good']['jamming']} jamming, {total['good']['parallel']} parallel")
+    return EXIT_OK
+
+
+def train_planner(args: argparse.Namespace) -> int:
+    """`gripcell train planner --data DIR`: one ranker per gripper, calibrated, written with the package."""
+    from app.planner_data import GRIPPER_NAMES, load_labels
+    from perception.grasp.training import WEIGHTS_DIR, Labels, save_weights, train_gripper
+
+    try:
+        data = load_labels(args.data)
+    except ValueError as err:
+        raise BadInput(str(err)) from None
+    models, metrics = {}, {}
+    for g, name in enumerate(GRIPPER_NAMES):
+        rows = data.gripper == g
+        labels = Labels(data.features[rows], data.held[rows], data.tried[rows], data.image[rows], data.objects)
+        print(f"training the {name} ranker on {int(rows.sum())} rectangles of {len(set(data.image[rows]))} images",
+              file=sys.stderr)
+        models[name], metrics[name] = train_gripper(labels, args.protocol, args.seed)
+        m = metrics[name]
+        print(f"  {name}: C {m['c']}, pairwise accuracy train {m['train_pairwise_accuracy']:.3f}, "
+              f"held-out objects {m['val_pairwise_accuracy']:.3f}", file=sys.stderr)
+    commands = [f"gripcell collect planner --out {args.data}",
+                f"gripcell train planner --data {args.data} --protocol {args.protocol}"]
+    out = WEIGHTS_DIR if args.protocol == "trials" else Path("reports/planner/seed_protocol")
+    save_weights(models, metrics, commands, out)
+    Path("reports/planner").mkdir(parents=True, exist_ok=True)
+    Path(f"reports/planner/train_{args.protocol}.json").write_text(json.dumps(metrics, indent=1))
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        print(f"rankers written to {out}")
+    return EXIT_OK
+
+
+def eval_planner(args: argparse.Namespace) -> int:
+    """`gripcell eval planner [--out DIR] [--json]`: Table I in the cell, the rectangle metric, planning time."""
+    from app.planner_eval import evaluate_command
+
+    return evaluate_command(args)
+
+
+def add_plan_command(sub: argparse._SubParsersAction) -> None:
+    """`gripcell plan --object NAME|URDF [--gripper G] [--out PNG]`."""
+    plan = sub.add_parser("plan", help="plan grasps on an overhead image: the top rectangles per gripper")
+    plan.add_argument("--object", required=True, help="object name or URDF path")
+    plan.add_argument("--gripper", default="auto", help="jamming, parallel or auto (both, and the choice)")
+    plan.add_argument("--seed", type=int, default=0, help="the object's random pose")
+    plan.add_argument("--top", type=int, default=5, help="rectangles to draw per gripper")
+    plan.add_argument("--out", type=Path, default=None, help="PNG of the overhead image with the rectangles")
+    plan.add_argument("--record", type=Path, default=None, help="recording path (default recordings/plan-<time>.rrd)")
+    plan.add_argument("--try", dest="try_it", action="store_true", help="then grasp, lift and hold with the choice")
+    plan.add_argument("--hold-s", type=float, default=15.0, help="hold time of --try (s)")
+    plan.add_argument("--json", action="store_true")
+
+
+def plan_command(args: argparse.Namespace) -> int:
+    """Plan one pose of an object and show the top rectangles of each gripper with their scores."""
+    import time
+
+    import rerun as rr
+
+    from app.planner_data import GRIPPER_NAMES, TABLE_RGB
+    from app.recorder import log_plan
+    from perception.grasp import planner
+    from perception.grasp.training import PlannerWeightsError, load_weights
+    from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
+    from sim_cell.objects import resolve_object
+
+    grippers = GRIPPER_NAMES if args.gripper == "auto" else (args.gripper,)
+    if args.gripper != "auto" and args.gripper not in GRIPPER_NAMES:
+        raise BadInput(f"unknown gripper {args.gripper!r} for the planner (known: auto, {', '.join(GRIPPER_NAMES)})")
+    if args.top < 1 or args.hold_s <= 0:
+        raise BadInput("--top must be at least 1 and --hold-s positive")
+    try:
+        resolve_object(args.object)
+        models = load_weights(grippers)
+    except KeyError as err:
+        raise BadInput(str(err.args[0])) from None
+    except PlannerWeightsError as err:
+        raise BadInput(str(err)) from None
+    with GraspTrialCell(TrialConfig(object=args.object, seed=args.seed, hold_s=args.hold_s)) as cell:
+        frame, _ = cell.overhead()
+        start = time.perf_counter()
+        scene = planner.prepare(frame, TABLE_RGB)
+        ranked = {g: planner.rank(scene, g, models[g], args.top) for g in grippers}
+        plan_s = time.perf_counter() - start
+        if not scene.mask.any():
+            raise BadInput(f"{args.object}: no object in the overhead image")
+        choice = planner.choose(list(ranked.values()))
+        result = {"object": args.object, "seed": args.seed, "plan_s": plan_s, "chosen": choice.gripper,
+                  "grippers": {g: {"confidence": r.confidence, "rects": [
+                      {"cx": x.cx, "cy": x.cy, "angle_deg": float(np.degrees(x.angle_rad)), "width_px": x.width_px,
+                       "height_px": x.height_px, "score": float(s)} for x, s in zip(r.rects, r.scores)]}
+                      for g, r in ranked.items()}}
+        if args.try_it:
+            out = cell.try_grasp(choice.gripper, planner.to_grasp(scene, choice.rects[0], choice.gripper))
+            result["tried"] = {"gripper": choice.gripper, "lifted": out.lifted, "held": out.held, "held_s": out.held_s}
+    record = args.record or Path("recordings") / f"plan-{time.strftime('%Y%m%d-%H%M%S')}.rrd"
+    record.parent.mkdir(parents=True, exist_ok=True)
+    rec = rr.RecordingStream("gripcell", recording_id=f"plan-{time.time_ns()}")
+    rec.save(str(record))
+    log_plan(rec, "cameras/overhead", frame.rgb, {g: list(zip(r.rects, r.scores)) for g, r in ranked.items()},
+             frame.depth)
+    rec.log("plan/summary", rr.TextDocument(json.dumps(result, indent=1)), static=True)
+    rec.flush()
+    rec.disconnect()
+    result["record"] = str(record)
+    if args.out is not None:
+        draw_plan(frame.rgb, ranked, args.out)
+        result["png"] = str(args.out)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for g, r in ranked.items():
+            best = result["grippers"][g]["rects"][0] if r.rects else None
+            where = (f"best at ({best['cx']:.0f}, {best['cy']:.0f}) px, {best['angle_deg']:.0f} deg, "
+                     f"score {best['score']:.2f}") if best else "no rectangle"
+            print(f"{g:<9} P(success) {r.confidence:.2f}: {where}")
+        print(f"choice: {choice.gripper}; planned in {plan_s:.3f} s; recording {record}"
+              + (f"; picture {args.out}" if args.out else ""))
+        if "tried" in result:
+            t = result["tried"]
+            print(f"tried with {t['gripper']}: {'held' if t['held'] else 'lost'} ({t['held_s']:.1f} s of {args.hold_s:g})")
+    return EXIT_OK
+
+
+def draw_plan(rgb: np.ndarray, ranked: dict, path: Path, scale: int = 4) -> None:
+    """The overhead image, enlarged, with each gripper's top rectangles and their scores."""
+    import cv2
+
+    from app.recorder import RECT_COLOURS
+
+    img = cv2.resize(rgb, (rgb.shape[1] * scale, rgb.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
+    for g, r in ranked.items():
+        for k, (rect, score) in enumerate(zip(r.rects, r.scores)):
+            pts = np.round(rect.corners() * scale).astype(np.int32)
+            cv2.polylines(img, [pts], True, RECT_COLOURS[g], 3 if k == 0 else 1)
+            cv2.putText(img, f"{score:.2f}", tuple(int(v) for v in pts[0]), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                        RECT_COLOURS[g], 1)
+        cv2.putText(img, f"{g} P={r.confidence:.2f}", (6, 16 + 18 * list(ranked).index(g)), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.5, RECT_COLOURS[g], 1)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))

@@ -1,0 +1,195 @@
+"""Labels for the grasp planner, from the cell: overhead RGB-D images of objects in random poses, and
+rectangles labelled per gripper by trying them (approach, grip, lift, hold).
+
+Training and tuning use only the cell's own shapes (training sizes) and pybullet_data's
+random_urdfs 000 to 499; 500 to 699 are the evaluation set and are never labelled here.
+Each image is one `.npz` in the output folder, so an interrupted collection resumes.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+GRIPPER_NAMES = ("jamming", "parallel")
+TRAIN_URDFS = range(0, 500)
+EVAL_URDFS = range(500, 700)
+TABLE_RGB = (237, 237, 237)  # the trial table's colour, as the camera sees it: the background model
+
+
+def urdf_name(index: int) -> str:
+    return f"random_urdfs/{index:03d}/{index:03d}.urdf"
+
+
+def training_objects(urdfs: int, seed: int = 0) -> list[str]:
+    """The cell's training shapes and `urdfs` objects drawn from random_urdfs 000 to 499."""
+    from sim_cell.objects.shapes import cell_shapes
+
+    rng = np.random.default_rng(seed)
+    picks = sorted(rng.choice(np.array(TRAIN_URDFS), size=min(urdfs, len(TRAIN_URDFS)), replace=False))
+    return list(cell_shapes("train")) + [urdf_name(int(i)) for i in picks]
+
+
+def evaluation_objects(count: int) -> list[str]:
+    """`count` objects spread evenly over random_urdfs 500 to 699, then the cell's evaluation shapes."""
+    from sim_cell.objects.shapes import cell_shapes
+
+    idx = np.linspace(EVAL_URDFS.start, EVAL_URDFS.stop - 1, min(count, len(EVAL_URDFS))).round().astype(int)
+    return [urdf_name(int(i)) for i in idx] + list(cell_shapes("eval"))
+
+
+@dataclass(frozen=True)
+class LabelJob:
+    """One image to label."""
+
+    object: str
+    seed: int  # the pose
+    trials: int  # rectangles tried per gripper
+    hold_s: float  # hold time of a label trial (s)
+    out: Path
+
+
+def _sample(rng: np.random.Generator, cands: list, mask: np.ndarray, n: int) -> list:
+    """n candidates: two thirds centred on the object, the rest anywhere around it."""
+    on = [r for r in cands if mask[int(r.cy), int(r.cx)]]
+    k_on = min(len(on), int(round(n * 2 / 3)))
+    picks = [on[i] for i in rng.choice(len(on), k_on, replace=False)] if k_on else []
+    rest = n - len(picks)
+    picks += [cands[i] for i in rng.choice(len(cands), rest, replace=False)]
+    return picks
+
+
+def label_image(job: LabelJob) -> dict:
+    """Render one pose, try `trials` rectangles per gripper, save image, rectangles, outcomes and features."""
+    from perception.grasp import planner
+    from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
+
+    path = job.out / f"{job.object.replace('/', '_').replace('.urdf', '')}_p{job.seed}.npz"
+    if path.exists():
+        return {"object": job.object, "seed": job.seed, "skipped": True}
+    rng = np.random.default_rng(job.seed * 7919 + 17)
+    rows = []
+    with GraspTrialCell(TrialConfig(object=job.object, seed=job.seed)) as cell:
+        frame, true_mask = cell.overhead(with_mask=True)
+        scene = planner.prepare(frame, TABLE_RGB)
+        for g, gripper in enumerate(GRIPPER_NAMES):
+            cands = planner.candidates(scene.mask, gripper)
+            if not cands:
+                continue
+            tried = _sample(rng, cands, scene.mask, job.trials)
+            for rect in tried:
+                out = cell.try_grasp(gripper, planner.to_grasp(scene, rect, gripper), hold_s=job.hold_s)
+                rows.append((g, rect, float(out.held), out.held_s, 1.0))
+            # the seed's protocol also adds random rectangles as bad ones, untried
+            for rect in _sample(rng, cands, np.zeros_like(scene.mask), 5):
+                rows.append((g, rect, 0.0, 0.0, 0.0))
+        rects = [r[1] for r in rows]
+        category = object_category(cell, job.object)
+    np.savez_compressed(
+        path, rgb=frame.rgb, depth=frame.depth, intrinsics=frame.intrinsics,
+        pose=np.array([*frame.pose.position, *frame.pose.orientation]), true_mask=true_mask, mask=scene.mask,
+        gripper=np.array([r[0] for r in rows], int),
+        rects=np.array([[r.cx, r.cy, r.angle_rad, r.width_px, r.height_px] for r in rects]).reshape(-1, 5),
+        held=np.array([r[2] for r in rows]), held_s=np.array([r[3] for r in rows]),
+        tried=np.array([r[4] for r in rows]),
+        object=np.array(job.object), seed=np.array(job.seed), category=np.array(category),
+    )
+    tried = [r for r in rows if r[4]]
+    return {"object": job.object, "seed": job.seed, "skipped": False, "tried": len(tried),
+            "good": {n: int(sum(r[2] for r in tried if r[0] == g)) for g, n in enumerate(GRIPPER_NAMES)}}
+
+
+def object_category(cell: object, name: str) -> str:
+    """The seed's Table I categories, from the object's resting shape (the jamming head is the size standard).
+
+    deformable: articulated (a cable, tongs); flat: under 1.2 cm tall; unstable: taller than 1.3 times its
+    narrowest side (tips under a vertical press); small: fits under the 7.65 cm head; else big."""
+    lo, hi = cell.aabb()
+    ext = hi - lo - 0.002  # AABBs carry a 1 mm margin each side
+    if name.startswith("shape-cable") or name.startswith("shape-tongs"):
+        return "deformable"
+    if ext[2] < 0.012:
+        return "flat"
+    if ext[2] > 1.3 * min(ext[0], ext[1]):
+        return "unstable"
+    return "small" if max(ext[0], ext[1]) <= 0.0765 else "big"
+
+
+CATEGORIES = ("big", "small", "flat", "unstable", "deformable")
+CATEGORY_TITLES = {"big": "Big and stable", "small": "Small and stable", "flat": "Flat", "unstable": "Unstable",
+                   "deformable": "Deformable"}
+
+
+def collect_labels(objects: list[str], poses: int, trials: int, hold_s: float, out: Path, workers: int,
+                   log=lambda s: print(s, file=sys.stderr)) -> dict:  # noqa: ANN001
+    """Label every object in `poses` random poses on `workers` processes, with progress."""
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [LabelJob(o, seed, trials, hold_s, out) for o in objects for seed in range(poses)]
+    start, done, good = time.perf_counter(), 0, {n: 0 for n in GRIPPER_NAMES}
+    with mp.get_context("spawn").Pool(workers) as pool:
+        for i, r in enumerate(pool.imap_unordered(label_image, jobs), 1):
+            if not r["skipped"]:
+                done += 1
+                for n in GRIPPER_NAMES:
+                    good[n] += r["good"][n]
+            elapsed = time.perf_counter() - start
+            eta = elapsed / i * (len(jobs) - i)
+            state = "had it" if r["skipped"] else f"good {r['good']['jamming']}/{trials} jamming, " \
+                                                   f"{r['good']['parallel']}/{trials} parallel"
+            log(f"[{i}/{len(jobs)}] {r['object']} pose {r['seed']}: {state} ({elapsed:.0f} s, ~{eta:.0f} s left)")
+    return {"images": done, "good": good, "wall_s": time.perf_counter() - start}
+
+
+@dataclass(frozen=True)
+class LabelSet:
+    """All labelled rectangles of a folder, as arrays (one row per rectangle)."""
+
+    features: np.ndarray  # (N, 933)
+    held: np.ndarray  # (N,) 1 held, 0 not (untried random rectangles count as not)
+    tried: np.ndarray  # (N,) 1 tried in the cell
+    gripper: np.ndarray  # (N,) index into GRIPPER_NAMES
+    image: np.ndarray  # (N,) image index
+    rects: np.ndarray  # (N, 5)
+    objects: list[str]  # per image
+    files: list[Path]  # per image
+
+
+def label_frame(data: dict) -> object:
+    """The overhead CameraFrame stored in a label file."""
+    from sim_cell.interface import CameraFrame, Pose
+
+    pose = data["pose"]
+    return CameraFrame(data["rgb"], data["depth"], 0.0, Pose(tuple(pose[:3]), tuple(pose[3:])), data["intrinsics"])
+
+
+def load_labels(folder: Path) -> LabelSet:
+    """Every label file in a folder, with features computed by the current code from the stored images.
+
+    ValueError names a corrupt file."""
+    from perception.grasp import planner
+    from perception.grasp.rect import GraspRect
+
+    files = sorted(folder.glob("*.npz"))
+    if not files:
+        raise ValueError(f"{folder}: no label files (run `gripcell collect planner` first)")
+    parts: dict[str, list] = {k: [] for k in ("features", "held", "tried", "gripper", "image", "rects")}
+    objects = []
+    for i, f in enumerate(files):
+        try:
+            with np.load(f, allow_pickle=False) as d:
+                for k in ("held", "tried", "gripper", "rects"):
+                    parts[k].append(d[k])
+                scene = planner.prepare(label_frame(d), TABLE_RGB)
+                parts["features"].append(scene.features.of([GraspRect(*r) for r in d["rects"]]))
+                parts["image"].append(np.full(len(d["held"]), i))
+                objects.append(str(d["object"]))
+        except (OSError, ValueError, KeyError, EOFError) as err:
+            raise ValueError(f"{f}: corrupt label file ({err})") from None
+    cat = {k: np.concatenate(v) for k, v in parts.items()}
+    return LabelSet(cat["features"].astype(np.float64), cat["held"], cat["tried"], cat["gripper"], cat["image"],
+                    cat["rects"], objects, files)

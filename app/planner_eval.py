@@ -1,0 +1,340 @@
+"""`gripcell eval planner`: the seed's Table I in the cell, the Cornell rectangle metric, planning time.
+
+Per evaluation object, `trials` random poses. In each pose the overhead frame is planned once for
+both grippers; the cell then tries the jamming gripper at the learned rectangle and at the centroid,
+and the parallel gripper at its learned rectangle, each held `hold_s` (the seed's 15 s). `auto`
+is the gripper the calibrated choice picks in that pose, with that gripper's outcome; the
+always-* rows are the learned rectangles of one gripper everywhere.
+
+Pred is the seed's "prediction correctness" without a human: a jamming rectangle is correct when
+its centre is on the object and it covers the object over at least half of the smaller of the two
+areas; a parallel one when its centre is on the object and both jaw ends (its outer sixths) land
+mostly (75 %) off it. A pose counts as grippable by the parallel gripper when its learned grasp
+or any of 10 random rectangles on the object holds for 2 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from app.errors import EXIT_OK, BadInput
+from app.machine import machine
+from app.planner_data import (
+    CATEGORIES,
+    CATEGORY_TITLES,
+    GRIPPER_NAMES,
+    TABLE_RGB,
+    evaluation_objects,
+    label_frame,
+    load_labels,
+    object_category,
+)
+
+METHODS = ("jamming_learning", "jamming_centroid", "parallel_learning")
+METHOD_TITLES = {"jamming_learning": "Jamming, learning", "jamming_centroid": "Jamming, centroid",
+                 "parallel_learning": "Parallel, learning"}
+POSE_SEED_BASE = 10_000  # evaluation poses never coincide with the label poses (seeds 0, 1)
+
+
+@dataclass(frozen=True)
+class EvalJob:
+    object: str
+    trial: int
+    hold_s: float
+
+
+def _rect_mask(rect, shape: tuple[int, int]) -> np.ndarray:  # noqa: ANN001 - a GraspRect
+    mask = np.zeros(shape, np.uint8)
+    cv2.fillConvexPoly(mask, np.round(rect.corners()).astype(np.int32), 1)
+    return mask.astype(bool)
+
+
+def prediction_correct(rect, gripper: str, true_mask: np.ndarray) -> bool:  # noqa: ANN001
+    """The cell's stand-in for the seed's human check of a predicted rectangle (see the module's docstring)."""
+    from perception.grasp.rect import GraspRect
+
+    h, w = true_mask.shape
+    col, row = int(np.clip(round(rect.cx), 0, w - 1)), int(np.clip(round(rect.cy), 0, h - 1))
+    if not true_mask[row, col]:
+        return False
+    if gripper == "jamming":
+        area = _rect_mask(rect, true_mask.shape)
+        return (area & true_mask).sum() >= 0.5 * min(area.sum(), true_mask.sum())
+    c, s = np.cos(rect.angle_rad), np.sin(rect.angle_rad)
+    for sign in (-1.0, 1.0):
+        offset = sign * rect.width_px * 5 / 12
+        jaw = GraspRect(rect.cx + offset * c, rect.cy + offset * s, rect.angle_rad, rect.width_px / 6, rect.height_px)
+        jm = _rect_mask(jaw, true_mask.shape)
+        if jm.sum() and (jm & true_mask).sum() > 0.25 * jm.sum():
+            return False
+    return True
+
+
+def evaluate_pose(job: EvalJob) -> dict:
+    """Plan one random pose for both grippers and try the three methods in the cell."""
+    from perception.grasp import planner
+    from perception.grasp.training import load_weights
+    from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
+
+    models = load_weights(GRIPPER_NAMES)
+    with GraspTrialCell(TrialConfig(object=job.object, seed=POSE_SEED_BASE + job.trial, hold_s=job.hold_s)) as cell:
+        frame, true_mask = cell.overhead(with_mask=True)
+        start = time.perf_counter()
+        scene = planner.prepare(frame, TABLE_RGB)
+        ranked = {g: planner.rank(scene, g, models[g]) for g in GRIPPER_NAMES}
+        plan_s = time.perf_counter() - start
+        chosen = planner.choose(list(ranked.values())).gripper if scene.mask.any() else "jamming"
+        picks = {"jamming_learning": ("jamming", ranked["jamming"].rects[:1]),
+                 "jamming_centroid": ("jamming", [r for r in [planner.centroid_rect(scene.mask, "jamming")] if r]),
+                 "parallel_learning": ("parallel", ranked["parallel"].rects[:1])}
+        rows = {}
+        for method, (gripper, rects) in picks.items():
+            if not rects:
+                rows[method] = {"pred": False, "gh": False, "held_s": 0.0, "rect": None}
+                continue
+            out = cell.try_grasp(gripper, planner.to_grasp(scene, rects[0], gripper))
+            r = rects[0]
+            rows[method] = {"pred": bool(prediction_correct(r, gripper, true_mask)), "gh": bool(out.held),
+                            "held_s": out.held_s, "rect": [r.cx, r.cy, r.angle_rad, r.width_px, r.height_px]}
+        grippable = rows["parallel_learning"]["gh"] or _parallel_grippable(cell, scene, job.trial)
+        return {"object": job.object, "trial": job.trial, "category": object_category(cell, job.object),
+                "plan_s": plan_s, "chosen": chosen, "auto_gh": rows[f"{chosen}_learning"]["gh"],
+                "confidence": {g: ranked[g].confidence for g in GRIPPER_NAMES}, "parallel_grippable": bool(grippable),
+                "centroid_on_object": bool(_centroid_on(scene.mask, true_mask)), "methods": rows,
+                "rgb": frame.rgb}
+
+
+def _centroid_on(mask: np.ndarray, true_mask: np.ndarray) -> bool:
+    ys, xs = np.nonzero(mask)
+    return bool(len(xs)) and bool(true_mask[int(round(ys.mean())), int(round(xs.mean()))])
+
+
+def _parallel_grippable(cell, scene, trial: int) -> bool:  # noqa: ANN001
+    from perception.grasp import planner
+
+    rng = np.random.default_rng(trial + 77)
+    cands = [r for r in planner.candidates(scene.mask, "parallel") if scene.mask[int(r.cy), int(r.cx)]]
+    for i in rng.permutation(len(cands))[:10]:
+        if cell.try_grasp("parallel", planner.to_grasp(scene, cands[i], "parallel"), hold_s=2.0).held:
+            return True
+    return False
+
+
+def _rate(rows: list[dict], key) -> float:  # noqa: ANN001
+    return 100.0 * float(np.mean([key(r) for r in rows])) if rows else float("nan")
+
+
+def aggregate(poses: list[dict]) -> dict:
+    """Table I by category, and the summary percentages."""
+    table = {}
+    for cat in (*CATEGORIES, "all"):
+        rows = [p for p in poses if cat == "all" or p["category"] == cat]
+        entry = {"poses": len(rows), "objects": len({p["object"] for p in rows})}
+        for m in METHODS:
+            entry[m] = {"pred": _rate(rows, lambda r, m=m: r["methods"][m]["pred"]),
+                        "gh": _rate(rows, lambda r, m=m: r["methods"][m]["gh"])}
+        grip = [r for r in rows if r["parallel_grippable"]]
+        entry["parallel_learning"]["gh_grippable"] = _rate(grip, lambda r: r["methods"]["parallel_learning"]["gh"])
+        entry["parallel_grippable_poses"] = len(grip)
+        entry["auto_gh"] = _rate(rows, lambda r: r["auto_gh"])
+        table[cat] = entry
+    return table
+
+
+def summary(urdf_poses: list[dict]) -> dict:
+    """The keys the issue asks for, over the evaluation set (random_urdfs 500 to 699)."""
+    t = aggregate(urdf_poses)["all"]
+    plan = [p["plan_s"] for p in urdf_poses]
+    return {
+        "jamming_learning_gh": t["jamming_learning"]["gh"], "jamming_centroid_gh": t["jamming_centroid"]["gh"],
+        "parallel_learning_gh": t["parallel_learning"]["gh"],
+        "parallel_learning_gh_grippable": t["parallel_learning"]["gh_grippable"],
+        "auto_gh": t["auto_gh"], "always_jamming_gh": t["jamming_learning"]["gh"],
+        "always_parallel_gh": t["parallel_learning"]["gh"],
+        "jamming_learning_pred": t["jamming_learning"]["pred"], "jamming_centroid_pred": t["jamming_centroid"]["pred"],
+        "parallel_learning_pred": t["parallel_learning"]["pred"],
+        "plan_time_s": float(np.median(plan)) if plan else float("nan"),
+        "plan_time_max_s": float(np.max(plan)) if plan else float("nan"),
+        "poses": len(urdf_poses), "objects": len({p["object"] for p in urdf_poses}),
+    }
+
+
+def rectangle_accuracy(labels_dir: Path) -> dict:
+    """The Cornell metric on the held-out training images: the top rectangle against the image's good ones."""
+    from perception.grasp import planner
+    from perception.grasp.rect import GraspRect, cornell_match
+    from perception.grasp.training import WEIGHTS_DIR, load_weights
+    manifest = json.loads((WEIGHTS_DIR / "manifest.json").read_text())
+    models = load_weights(GRIPPER_NAMES)
+    data = load_labels(labels_dir)
+    out = {}
+    for g, name in enumerate(GRIPPER_NAMES):
+        held_out = set(manifest["metrics"][name]["val_objects"])
+        hits = []
+        for i, f in enumerate(data.files):
+            if data.objects[i] not in held_out:
+                continue
+            rows = (data.image == i) & (data.gripper == g) & (data.tried == 1) & (data.held == 1)
+            if not rows.any():
+                continue
+            with np.load(f) as d:
+                frame = label_frame(d)
+            top = planner.rank(planner.prepare(frame, TABLE_RGB), name, models[name], top=1).rects
+            truth = [GraspRect(*r) for r in data.rects[rows]]
+            hits.append(bool(top) and cornell_match(top[0], truth))
+        out[name] = {"accuracy": 100.0 * float(np.mean(hits)) if hits else float("nan"), "images": len(hits)}
+    valid = [v["accuracy"] for v in out.values() if np.isfinite(v["accuracy"])]
+    out["mean"] = float(np.mean(valid)) if valid else float("nan")
+    return out
+
+
+def run_evaluation(objects: list[str], trials: int, hold_s: float, workers: int,
+                   log=lambda s: print(s, file=sys.stderr)) -> list[dict]:  # noqa: ANN001
+    """Every pose of every object on `workers` processes, with progress."""
+    jobs = [EvalJob(o, t, hold_s) for o in objects for t in range(trials)]
+    poses, start = [], time.perf_counter()
+    with mp.get_context("spawn").Pool(workers) as pool:
+        for i, p in enumerate(pool.imap_unordered(evaluate_pose, jobs), 1):
+            poses.append(p)
+            marks = " ".join(f"{m.split('_')[0][0]}{m.split('_')[1][0]}:{'ok' if p['methods'][m]['gh'] else '--'}"
+                             for m in METHODS)
+            elapsed = time.perf_counter() - start
+            log(f"[{i}/{len(jobs)}] {p['object']} pose {p['trial']} ({p['category']}): {marks} auto={p['chosen']} "
+                f"plan {p['plan_s']:.2f} s ({elapsed:.0f} s, ~{elapsed / i * (len(jobs) - i):.0f} s left)")
+    order = {(j.object, j.trial): n for n, j in enumerate(jobs)}
+    return sorted(poses, key=lambda p: order[(p["object"], p["trial"])])
+
+
+def table_markdown(table: dict) -> str:
+    """Table I: Pred and G/H per category and method."""
+    head = "| category | poses | " + " | ".join(f"{METHOD_TITLES[m]} Pred % | G/H %" for m in METHODS) + \
+           " | parallel G/H on grippable % | auto G/H % |"
+    lines = [head, "|---" * (4 + 2 * len(METHODS)) + "|"]
+    for cat, e in table.items():
+        if not e["poses"]:
+            continue
+        cells = " | ".join(f"{e[m]['pred']:.1f} | {e[m]['gh']:.1f}" for m in METHODS)
+        grip = e["parallel_learning"]["gh_grippable"]
+        lines.append(f"| {CATEGORY_TITLES.get(cat, 'All')} | {e['poses']} | {cells} | "
+                     f"{grip:.1f} ({e['parallel_grippable_poses']}) | {e['auto_gh']:.1f} |")
+    return "\n".join(lines)
+
+
+def per_object_markdown(poses: list[dict]) -> str:
+    """Per object: G/H of each method over its poses, the centroid on or off the object, the choice."""
+    lines = ["| object | category | " + " | ".join(METHOD_TITLES[m] for m in METHODS) +
+             " | centroid on object | auto picked |", "|---" * (4 + len(METHODS)) + "|"]
+    names = list(dict.fromkeys(p["object"] for p in poses))
+    for name in names:
+        rows = [p for p in poses if p["object"] == name]
+        cells = " | ".join(f"{sum(r['methods'][m]['gh'] for r in rows)}/{len(rows)}" for m in METHODS)
+        on = sum(r["centroid_on_object"] for r in rows)
+        picked = ", ".join(r["chosen"] for r in rows)
+        lines.append(f"| {name} | {rows[0]['category']} | {cells} | {on}/{len(rows)} | {picked} |")
+    return "\n".join(lines)
+
+
+def plot(table: dict, path: Path, title: str) -> None:
+    """Grasp-and-Hold by category, one bar per method."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    cats = [c for c in (*CATEGORIES, "all") if table[c]["poses"]]
+    x = np.arange(len(cats))
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    for k, m in enumerate(METHODS):
+        ax.bar(x + (k - 1.5) * 0.2, [table[c][m]["gh"] for c in cats], 0.2, label=METHOD_TITLES[m])
+    ax.bar(x + 1.5 * 0.2, [table[c]["auto_gh"] for c in cats], 0.2, label="auto")
+    ax.set_xticks(x, [CATEGORY_TITLES.get(c, "All") for c in cats])
+    ax.set_ylabel("Grasp and Hold (%)")
+    ax.set_ylim(0, 105)
+    ax.set_title(title)
+    ax.legend(fontsize=8, ncol=4, loc="lower center")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def examples(poses: list[dict], path: Path) -> None:
+    """A grid of overhead images with the learned (green: jamming, blue: parallel) and centroid (red) rectangles."""
+    from perception.grasp.rect import GraspRect
+
+    tiles = []
+    colours = {"jamming_learning": (40, 200, 40), "jamming_centroid": (230, 40, 40), "parallel_learning": (40, 90, 240)}
+    for p in poses[:24]:
+        img = cv2.resize(p["rgb"], (256, 256), interpolation=cv2.INTER_NEAREST)
+        for m, colour in colours.items():
+            r = p["methods"][m]["rect"]
+            if r is not None:
+                pts = np.round(GraspRect(*r).corners() * 2).astype(np.int32)
+                cv2.polylines(img, [pts], True, colour, 2)
+        cv2.putText(img, p["object"].split("/")[-1].replace(".urdf", ""), (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                    (0, 0, 0), 1)
+        tiles.append(img)
+    while len(tiles) % 6:
+        tiles.append(np.full((256, 256, 3), 255, np.uint8))
+    grid = np.concatenate([np.concatenate(tiles[i:i + 6], axis=1) for i in range(0, len(tiles), 6)], axis=0)
+    cv2.imwrite(str(path), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR))
+
+
+def evaluate_command(args: argparse.Namespace) -> int:
+    """Run the evaluation; print the table (or JSON) and write report, plots and recording to --out."""
+    from app.recorder import save_planner_report
+    from perception.grasp.training import PlannerWeightsError, load_weights
+
+    out = args.out if args.out != Path("reports/force") else Path("reports/planner")
+    if args.objects < 0 or args.trials < 1 or args.hold_s <= 0 or args.workers < 1:
+        raise BadInput("--objects must be at least 0, --trials and --workers at least 1, --hold-s positive")
+    try:
+        load_weights(GRIPPER_NAMES)
+    except PlannerWeightsError as err:
+        raise BadInput(str(err)) from None
+    objects = evaluation_objects(args.objects)
+    start = time.perf_counter()
+    poses = run_evaluation(objects, args.trials, args.hold_s, args.workers)
+    urdf = [p for p in poses if not p["object"].startswith("shape-")]
+    shapes = [p for p in poses if p["object"].startswith("shape-")]
+    result = summary(urdf)
+    result["rectangle"] = rectangle_accuracy(args.labels) if args.labels.exists() else {"mean": float("nan")}
+    result["rectangle_accuracy"] = result["rectangle"]["mean"]
+    result["shapes"] = summary(shapes)
+    result.update({"hold_s": args.hold_s, "trials": args.trials, "wall_s": time.perf_counter() - start,
+                   "machine": machine()})
+    out.mkdir(parents=True, exist_ok=True)
+    urdf_table, shape_table = aggregate(urdf), aggregate(shapes)
+    report = (f"# gripcell eval planner --objects {args.objects} --trials {args.trials} --hold-s {args.hold_s:g}\n\n"
+              f"{machine()}, {result['wall_s']:.0f} s\n\n## Evaluation set: random_urdfs 500-699 "
+              f"({result['objects']} objects, {result['poses']} poses)\n\n{table_markdown(urdf_table)}\n\n"
+              f"## The cell's evaluation shapes (sizes never trained on)\n\n{table_markdown(shape_table)}\n\n"
+              f"{per_object_markdown(shapes)}\n\n## Summary\n\n```json\n"
+              f"{json.dumps({k: v for k, v in result.items() if k != 'shapes'}, indent=1)}\n```\n\n"
+              f"## Every evaluation object\n\n{per_object_markdown(urdf)}\n")
+    (out / "planner.md").write_text(report)
+    (out / "planner.json").write_text(json.dumps(
+        {**result, "table": urdf_table, "shape_table": shape_table,
+         "poses": [{k: v for k, v in p.items() if k != "rgb"} for p in poses]}, indent=1))
+    plot(urdf_table, out / "planner.png", "random_urdfs 500-699")
+    plot(shape_table, out / "planner_shapes.png", "the cell's evaluation shapes")
+    examples(shapes + urdf, out / "examples.png")
+    save_planner_report(out / "planner.rrd", report, urdf_table, poses)
+    if args.json:
+        print(json.dumps({k: v for k, v in result.items()}))
+    else:
+        print(table_markdown(urdf_table))
+        print(f"\nshapes:\n{table_markdown(shape_table)}")
+        print(f"\nauto {result['auto_gh']:.1f} % vs always jamming {result['always_jamming_gh']:.1f} %, always "
+              f"parallel {result['always_parallel_gh']:.1f} %; rectangle metric {result['rectangle_accuracy']:.1f} %; "
+              f"plan {result['plan_time_s']:.3f} s per image (max {result['plan_time_max_s']:.3f}); "
+              f"{result['wall_s']:.0f} s on {machine()}; report in {out}/planner.{{md,json,png,rrd}}")
+    return EXIT_OK

@@ -1,0 +1,325 @@
+"""Rectangle features of seed 001, sec. V: image and point-cloud histograms over three strips.
+
+Per pixel: 17 image channels (nine Laws' masks and six oriented edge filters on the Y of YCbCr,
+and the local average of Cb and Cr), and 3 depth channels (height z, the z component of the
+normal, the curvature from a plane fit over a 7 x 7 neighbourhood: the point and 48 neighbours),
+each normalised to 0..1; and a 33-bin FPFH. A rectangle is cut into three equal strips along its
+width; each strip gets a normalised fuzzy histogram of 15 bins per channel:
+3 x 15 x 17 = 765 image and 3 x 15 x 3 = 135 depth features. The FPFH of the rectangle is the
+sum over its pixels (33). 933 in all.
+
+Every histogram is linear in the per-pixel fuzzy memberships, so a rectangle's feature is a box
+sum of membership maps turned to the rectangle's angle: integral images give any rectangle in
+O(1). A linear score w . phi folds further into one weighted map per strip (`ScoreMaps`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from perception.grasp.rect import GraspRect
+from sim_cell.interface import CameraFrame
+
+BINS = 15  # fuzzy histogram bins on 0..1
+STRIPS = 3  # strips along the rectangle's width
+IMAGE_CHANNELS = 17
+DEPTH_CHANNELS = 3
+FPFH_BINS = 33
+HIST_CHANNELS = IMAGE_CHANNELS + DEPTH_CHANNELS
+FEATURES = STRIPS * BINS * HIST_CHANNELS + FPFH_BINS  # 933
+HEIGHT_RANGE_M = 0.15  # heights above the table map 0..1 over this range (m)
+FPFH_SCALE = 100.0  # the FPFH sum is divided by this many pixels, to sit near the histograms' range
+NORMAL_WINDOW = 7  # plane-fit window (px): 49 points
+FPFH_WINDOW = 5  # FPFH neighbourhood (px): 24 neighbours
+
+_L3, _E3, _S3 = np.array([1.0, 2.0, 1.0]), np.array([-1.0, 0.0, 1.0]), np.array([-1.0, 2.0, -1.0])
+LAWS_MASKS = [np.outer(a, b) for a in (_L3, _E3, _S3) for b in (_L3, _E3, _S3)]  # nine 3x3 masks, L3L3 first
+EDGE_ANGLES_DEG = (0.0, 30.0, 60.0, 90.0, 120.0, 150.0)
+
+
+def _edge_kernel(angle_deg: float, size: int = 7, sigma_across: float = 0.8, sigma_along: float = 2.2) -> np.ndarray:
+    """An elongated first derivative of a Gaussian across `angle_deg`: it answers to intensity changing along
+    angle_deg, i.e. to edges running at angle_deg + 90 deg, and falls to a third 60 deg away."""
+    r = np.arange(size) - size // 2
+    x, y = np.meshgrid(r, r)
+    a = np.radians(angle_deg)
+    across = x * np.cos(a) + y * np.sin(a)
+    along = -x * np.sin(a) + y * np.cos(a)
+    k = -across * np.exp(-across**2 / (2 * sigma_across**2) - along**2 / (2 * sigma_along**2))
+    return k / np.abs(k).sum()
+
+
+EDGE_KERNELS = [_edge_kernel(a) for a in EDGE_ANGLES_DEG]
+
+
+def normalise(channel: np.ndarray, valid: np.ndarray | None = None) -> np.ndarray:
+    """Min-max to 0..1 over the image (a constant channel becomes 0)."""
+    values = channel[valid] if valid is not None and valid.any() else channel
+    lo, hi = float(values.min()), float(values.max())
+    if hi - lo < 1e-9:
+        return np.zeros_like(channel, dtype=np.float32)
+    return np.clip((channel - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
+
+
+def filter_bank(y: np.ndarray) -> np.ndarray:
+    """Raw |responses| (H, W, 15) of the nine Laws' masks, then the six oriented edge filters, on intensity y."""
+    kernels = [*LAWS_MASKS, *EDGE_KERNELS]
+    return np.stack([np.abs(cv2.filter2D(y, -1, k.astype(np.float32), borderType=cv2.BORDER_REFLECT)) for k in kernels],
+                    axis=-1)
+
+
+def image_channels(rgb: np.ndarray) -> np.ndarray:
+    """The 17 per-pixel image features (H, W, 17) in 0..1 of an (H, W, 3) uint8 RGB image."""
+    ycrcb = cv2.cvtColor(rgb, cv2.COLOR_RGB2YCrCb).astype(np.float32) / 255.0
+    y, cr, cb = ycrcb[..., 0], ycrcb[..., 1], ycrcb[..., 2]
+    bank = filter_bank(y)
+    average = LAWS_MASKS[0].astype(np.float32) / 16.0
+    colour = [cv2.filter2D(c, -1, average, borderType=cv2.BORDER_REFLECT) for c in (cb, cr)]
+    return np.stack([normalise(bank[..., i]) for i in range(bank.shape[-1])] + [normalise(c) for c in colour], axis=-1)
+
+
+def point_cloud(frame: CameraFrame) -> np.ndarray:
+    """World points (H, W, 3) (m) of a depth frame (camera +z along the view, +y down the image)."""
+    depth = frame.depth
+    h, w = depth.shape
+    k = frame.intrinsics
+    u, v = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
+    cam = np.stack([(u - k[0, 2]) * depth / k[0, 0], (v - k[1, 2]) * depth / k[1, 1], depth], axis=-1)
+    return cam @ rotation_matrix(frame.pose.orientation).T + np.array(frame.pose.position)
+
+
+def rotation_matrix(q: tuple[float, float, float, float]) -> np.ndarray:
+    """3x3 rotation of an (x, y, z, w) quaternion."""
+    x, y, z, w = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def normals_and_curvature(points: np.ndarray, window: int = NORMAL_WINDOW) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normals (H, W, 3), turned up (+z), and curvature lambda_min / sum(lambda) (H, W) in 0..1/3.
+
+    A plane fit (PCA) over the window around each pixel; box filters give the covariances."""
+    box = lambda a: cv2.boxFilter(a.astype(np.float64), -1, (window, window), borderType=cv2.BORDER_REFLECT)  # noqa: E731
+    mean = np.stack([box(points[..., i]) for i in range(3)], axis=-1)
+    cov = np.empty(points.shape[:2] + (3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            cov[..., i, j] = cov[..., j, i] = box(points[..., i] * points[..., j]) - mean[..., i] * mean[..., j]
+    values, vectors = np.linalg.eigh(cov)  # ascending eigenvalues
+    normal = vectors[..., :, 0]
+    normal = normal * np.where(normal[..., 2:3] < 0, -1.0, 1.0)
+    total = np.maximum(values.sum(axis=-1), 1e-18)
+    curvature = np.clip(values[..., 0], 0.0, None) / total
+    return normal, curvature
+
+
+def depth_channels(points: np.ndarray, table_z_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """The 3 per-pixel depth features (H, W, 3) in 0..1 (height, normal z, curvature), and the normals."""
+    normal, curvature = normals_and_curvature(points)
+    height = np.clip((points[..., 2] - table_z_m) / HEIGHT_RANGE_M, 0.0, 1.0)
+    chans = np.stack([height, np.abs(normal[..., 2]), np.clip(3.0 * curvature, 0.0, 1.0)], axis=-1)
+    return chans.astype(np.float32), normal
+
+
+def fpfh(points: np.ndarray, normals: np.ndarray, window: int = FPFH_WINDOW) -> np.ndarray:
+    """Fast Point Feature Histograms (Rusu et al. 2009), 33 bins per pixel (H, W, 33).
+
+    SPFH: for each neighbour, the Darboux-frame angles alpha, phi, theta in 11 bins each,
+    normalised per point; FPFH(p) = SPFH(p) + mean over neighbours of SPFH(k) / distance(p, k)."""
+    h, w = points.shape[:2]
+    r = window // 2
+    offsets = [(dy, dx) for dy in range(-r, r + 1) for dx in range(-r, r + 1) if (dy, dx) != (0, 0)]
+    pad_p = np.pad(points, ((r, r), (r, r), (0, 0)), mode="edge")
+    pad_n = np.pad(normals, ((r, r), (r, r), (0, 0)), mode="edge")
+    spfh = np.zeros((h * w, FPFH_BINS))
+    dists = []
+    pixel = np.arange(h * w)
+    for dy, dx in offsets:
+        pt = pad_p[r + dy:r + dy + h, r + dx:r + dx + w]
+        nt = pad_n[r + dy:r + dy + h, r + dx:r + dx + w]
+        d = pt - points
+        dist = np.linalg.norm(d, axis=-1)
+        dists.append(dist)
+        ok = (dist > 1e-6).ravel()
+        dn = d / np.maximum(dist, 1e-9)[..., None]
+        u = normals
+        v = np.cross(u, dn)
+        v = v / np.maximum(np.linalg.norm(v, axis=-1), 1e-9)[..., None]
+        wv = np.cross(u, v)
+        alpha = np.sum(v * nt, axis=-1)
+        phi = np.sum(u * dn, axis=-1)
+        theta = np.arctan2(np.sum(wv * nt, axis=-1), np.sum(u * nt, axis=-1))
+        for k, (value, lo, hi) in enumerate(((alpha, -1.0, 1.0), (phi, -1.0, 1.0), (theta, -np.pi, np.pi))):
+            b = np.clip(((value - lo) / (hi - lo) * 11).astype(int), 0, 10).ravel()
+            np.add.at(spfh, (pixel[ok], 11 * k + b[ok]), 1.0)
+    spfh /= np.maximum(spfh[:, :11].sum(axis=1, keepdims=True), 1.0)
+    spfh = spfh.reshape(h, w, FPFH_BINS)
+    pad_s = np.pad(spfh, ((r, r), (r, r), (0, 0)), mode="edge")
+    out = spfh.copy()
+    weight_sum = np.zeros((h, w))
+    neighbour = np.zeros_like(spfh)
+    for (dy, dx), dist in zip(offsets, dists):
+        weight = np.where(dist > 1e-6, 1.0 / np.maximum(dist, 1e-6), 0.0)
+        neighbour += weight[..., None] * pad_s[r + dy:r + dy + h, r + dx:r + dx + w]
+        weight_sum += weight
+    out += neighbour / np.maximum(weight_sum, 1e-9)[..., None]
+    return (out / 2.0).astype(np.float32)  # each of the three histograms sums to 1
+
+
+def fuzzy_memberships(values: np.ndarray, bins: int = BINS) -> np.ndarray:
+    """Linear fuzzy partition of values in 0..1 over `bins` equally spaced centres, shape values.shape + (bins,).
+
+    A value between centres c_i and c_i+1 gives bin i 1 - (x - c_i)/(c_i+1 - c_i) and bin i+1 the rest."""
+    t = np.clip(values, 0.0, 1.0) * (bins - 1)
+    i = np.clip(np.floor(t).astype(int), 0, bins - 2)
+    frac = (t - i).astype(np.float32)
+    out = np.zeros(values.shape + (bins,), dtype=np.float32)
+    np.put_along_axis(out, i[..., None], (1.0 - frac)[..., None], axis=-1)
+    np.put_along_axis(out, (i + 1)[..., None], frac[..., None], axis=-1)
+    return out
+
+
+def fuzzy_histogram(values: np.ndarray, bins: int = BINS) -> np.ndarray:
+    """Normalised fuzzy histogram (bins,) of values in 0..1: it sums to 1."""
+    return fuzzy_memberships(np.asarray(values, dtype=np.float64).ravel(), bins).sum(axis=0) / max(values.size, 1)
+
+
+@dataclass(frozen=True)
+class PixelFeatures:
+    """Per-pixel features of one overhead frame."""
+
+    hist: np.ndarray  # (H, W, 20) channels in 0..1 to histogram: 17 image, then height, normal z, curvature
+    fpfh: np.ndarray  # (H, W, 33)
+    points: np.ndarray  # (H, W, 3) world points (m)
+
+
+def pixel_features(frame: CameraFrame, table_z_m: float = 0.0) -> PixelFeatures:
+    """All per-pixel features of an RGB-D frame."""
+    points = point_cloud(frame)
+    depth, normals = depth_channels(points, table_z_m)
+    return PixelFeatures(np.concatenate([image_channels(frame.rgb), depth], axis=-1), fpfh(points, normals), points)
+
+
+def _integral(maps: np.ndarray) -> np.ndarray:
+    """Integral image (H+1, W+1, C) of (H, W, C) maps."""
+    out = np.zeros((maps.shape[0] + 1, maps.shape[1] + 1, maps.shape[2]), dtype=np.float64)
+    out[1:, 1:] = maps.cumsum(axis=0).cumsum(axis=1)
+    return out
+
+
+def _rotate(maps: np.ndarray, centre: tuple[float, float], angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
+    """Maps turned so that direction angle_rad lies along +x, and the 2x3 transform of pixel coordinates."""
+    m = cv2.getRotationMatrix2D(centre, float(np.degrees(angle_rad)), 1.0)
+    h, w = maps.shape[:2]
+    parts = [cv2.warpAffine(np.ascontiguousarray(maps[..., i:i + 100]), m, (w, h), flags=cv2.INTER_LINEAR,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+             for i in range(0, maps.shape[2], 100)]
+    parts = [p[..., None] if p.ndim == 2 else p for p in parts]
+    return np.concatenate(parts, axis=-1), m
+
+
+def _boxes(rects_xy: np.ndarray, w: np.ndarray, h: np.ndarray, size: tuple[int, int]) -> list[tuple[np.ndarray, ...]]:
+    """Integer box corners (x0, x1, y0, y1) of each of the three strips of axis-aligned rectangles."""
+    x0 = rects_xy[:, 0] - w / 2
+    y0 = np.clip(np.round(rects_xy[:, 1] - h / 2), 0, size[0]).astype(int)
+    y1 = np.clip(np.round(rects_xy[:, 1] + h / 2), 0, size[0]).astype(int)
+    out = []
+    for s in range(STRIPS):
+        a = np.clip(np.round(x0 + s * w / STRIPS), 0, size[1]).astype(int)
+        b = np.clip(np.round(x0 + (s + 1) * w / STRIPS), 0, size[1]).astype(int)
+        out.append((a, b, y0, y1))
+    return out
+
+
+def _box_sum(integral: np.ndarray, box: tuple[np.ndarray, ...]) -> np.ndarray:
+    x0, x1, y0, y1 = box
+    return integral[y1, x1] - integral[y0, x1] - integral[y1, x0] + integral[y0, x0]
+
+
+class StripSums:
+    """Sums of per-pixel maps over the three strips of any rectangles, by integral images per angle."""
+
+    def __init__(self, maps: np.ndarray) -> None:
+        self.maps = maps  # (H, W, C)
+        self.size = maps.shape[:2]
+        self.centre = (self.size[1] / 2.0, self.size[0] / 2.0)
+        self._cache: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+
+    def _at(self, angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
+        key = round(angle_rad, 6)
+        if key not in self._cache:
+            rotated, m = _rotate(self.maps, self.centre, angle_rad)
+            self._cache[key] = (_integral(rotated), m)
+        return self._cache[key]
+
+    def of(self, rects: list[GraspRect]) -> np.ndarray:
+        """Sums (N, 3, C) of every map over each strip of each rectangle."""
+        out = np.zeros((len(rects), STRIPS, self.maps.shape[2]))
+        keys = np.array([round(r.angle_rad, 6) for r in rects])
+        for angle in np.unique(keys):
+            idx = np.flatnonzero(keys == angle)
+            integral, m = self._at(float(angle))
+            centres = np.array([[rects[i].cx, rects[i].cy, 1.0] for i in idx]) @ m.T
+            w = np.array([rects[i].width_px for i in idx])
+            h = np.array([rects[i].height_px for i in idx])
+            for s, box in enumerate(_boxes(centres, w, h, self.size)):
+                out[idx, s] = _box_sum(integral, box)
+        return out
+
+
+N_HIST = HIST_CHANNELS * BINS  # 300 histogram features per strip
+
+
+def feature_maps(pixels: PixelFeatures) -> np.ndarray:
+    """The maps whose strip sums give phi: fuzzy memberships (300), FPFH (33), valid pixels (1): (H, W, 334)."""
+    h, w = pixels.hist.shape[:2]
+    memb = fuzzy_memberships(pixels.hist).reshape(h, w, N_HIST)
+    return np.concatenate([memb, pixels.fpfh, np.ones((h, w, 1), dtype=np.float32)], axis=-1)
+
+
+def features_from_sums(sums: np.ndarray) -> np.ndarray:
+    """Feature matrix (N, 933) from strip sums (N, 3, 334): normalised strip histograms, then the FPFH sum."""
+    count = np.maximum(sums[:, :, -1:], 1e-9)
+    hist = (sums[:, :, :N_HIST] / count).reshape(len(sums), STRIPS * N_HIST)
+    return np.concatenate([hist, sums[:, :, N_HIST:N_HIST + FPFH_BINS].sum(axis=1) / FPFH_SCALE], axis=1)
+
+
+class RectangleFeatures:
+    """Feature vectors phi(G) (933,) of any rectangles in one frame."""
+
+    def __init__(self, pixels: PixelFeatures) -> None:
+        self.pixels = pixels
+        self.sums = StripSums(feature_maps(pixels))
+
+    def of(self, rects: list[GraspRect]) -> np.ndarray:
+        """Feature matrix (N, 933)."""
+        return features_from_sums(self.sums.of(rects))
+
+
+class LinearScorer:
+    """w . phi(G) + b for many rectangles at once: the weights fold into one map per strip and one FPFH map."""
+
+    def __init__(self, maps: np.ndarray, weights: np.ndarray, bias: float) -> None:
+        strips = [maps[..., :N_HIST] @ weights[s * N_HIST:(s + 1) * N_HIST].astype(np.float32) for s in range(STRIPS)]
+        fp = maps[..., N_HIST:N_HIST + FPFH_BINS] @ (weights[STRIPS * N_HIST:] / FPFH_SCALE).astype(np.float32)
+        self._sums = StripSums(np.stack([*strips, fp, maps[..., -1]], axis=-1))
+        self.bias = bias
+
+    def score(self, rects: list[GraspRect]) -> np.ndarray:
+        """Scores (N,)."""
+        s = self._sums.of(rects)
+        count = np.maximum(s[:, :, 4], 1e-9)
+        strip = sum(s[:, k, k] / count[:, k] for k in range(STRIPS))
+        return strip + s[:, :, 3].sum(axis=1) + self.bias
+
+
+def feature_layout() -> list[str]:
+    """Names of the 933 features, in order (strip, channel, bin), then fpfh bins."""
+    names = [f"s{s}_c{c}_b{b}" for s in range(STRIPS) for c in range(HIST_CHANNELS) for b in range(BINS)]
+    return names + [f"fpfh{k}" for k in range(FPFH_BINS)]

@@ -1,0 +1,157 @@
+"""Search over oriented rectangles, the centroid baseline, and the choice of gripper.
+
+The planner scores every candidate rectangle of an overhead RGB-D frame (positions on a
+3-pixel grid around the object, 8 orientations, 3 sizes per gripper) with each gripper's
+ranker, turns each gripper's best score into a calibrated probability of success (Platt
+scaling on held-out training images), and picks the gripper and grasp with the higher one.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from perception.grasp.features import LinearScorer, PixelFeatures, RectangleFeatures, feature_maps, pixel_features, rotation_matrix
+from perception.grasp.ranker import RankModel
+from perception.grasp.rect import GraspRect
+from sim_cell.interface import CameraFrame, TopGrasp
+
+ANGLES_RAD = tuple(float(a) for a in np.radians(np.arange(-90.0, 90.0, 22.5)))  # 8 orientations
+STRIDE_PX = 3  # candidate centre grid (px)
+# Rectangle sizes (width, height) in px of the planner's 128 x 128 overhead image (about 2.8 mm/px):
+# the jamming head is 76 mm (27 px) wide; the parallel jaws open to 85 mm (30 px) and are 22 mm (8 px) wide.
+GRIPPER_RECTS: dict[str, tuple[tuple[float, float], ...]] = {
+    "jamming": ((14.0, 14.0), (20.0, 14.0), (26.0, 26.0)),
+    "parallel": ((16.0, 8.0), (22.0, 8.0), (28.0, 8.0)),
+}
+OBJECT_MIN_HEIGHT_M = 0.003  # background subtraction: a pixel this far above the table is the object (m)
+OBJECT_COLOUR_DELTA = 40  # ... or this far from the empty table's colour (0..255 per channel)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One overhead frame prepared for planning."""
+
+    frame: CameraFrame
+    pixels: PixelFeatures
+    mask: np.ndarray  # (H, W) bool: the object's pixels, by background subtraction
+    features: RectangleFeatures
+
+
+def prepare(frame: CameraFrame, table_rgb: tuple[int, int, int], table_z_m: float = 0.0) -> Scene:
+    """Per-pixel features and the object mask of an RGB-D frame of the table."""
+    if frame.depth is None:
+        raise ValueError("the planner needs a depth image")
+    if not np.all(np.isfinite(frame.depth)):
+        raise ValueError("the depth image has NaN or infinite values")
+    pixels = pixel_features(frame, table_z_m)
+    mask = object_mask(frame, pixels.points, table_rgb, table_z_m)
+    return Scene(frame, pixels, mask, RectangleFeatures(pixels))
+
+
+def object_mask(frame: CameraFrame, points: np.ndarray, table_rgb: tuple[int, int, int],
+                table_z_m: float = 0.0) -> np.ndarray:
+    """Background subtraction: pixels above the table or unlike its colour, largest blob only."""
+    above = points[..., 2] > table_z_m + OBJECT_MIN_HEIGHT_M
+    colour = np.abs(frame.rgb.astype(int) - np.array(table_rgb)).max(axis=-1) > OBJECT_COLOUR_DELTA
+    mask = (above | colour).astype(np.uint8)
+    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask)
+    if n <= 1:
+        return np.zeros(mask.shape, bool)
+    keep = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    return labels == keep
+
+
+def candidates(mask: np.ndarray, gripper: str, stride: int = STRIDE_PX, margin_px: int = 6) -> list[GraspRect]:
+    """Every rectangle to score: centres on a grid over the object's box, each angle, each size of the gripper."""
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return []
+    h, w = mask.shape
+    x0, x1 = max(xs.min() - margin_px, 0), min(xs.max() + margin_px, w - 1)
+    y0, y1 = max(ys.min() - margin_px, 0), min(ys.max() + margin_px, h - 1)
+    out = []
+    for cy in range(int(y0), int(y1) + 1, stride):
+        for cx in range(int(x0), int(x1) + 1, stride):
+            for a in ANGLES_RAD:
+                for rw, rh in GRIPPER_RECTS[gripper]:
+                    out.append(GraspRect(float(cx), float(cy), a, rw, rh))
+    return out
+
+
+def centroid_rect(mask: np.ndarray, gripper: str) -> GraspRect | None:
+    """The seed's baseline: the centroid of the object's pixels, no orientation (angle 0), the gripper's middle size."""
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return None
+    rw, rh = GRIPPER_RECTS[gripper][1]
+    return GraspRect(float(xs.mean()), float(ys.mean()), 0.0, rw, rh)
+
+
+@dataclass(frozen=True)
+class Ranked:
+    """The top rectangles of one gripper in one frame."""
+
+    gripper: str
+    rects: list[GraspRect]  # best first
+    scores: np.ndarray
+    confidence: float  # calibrated P(success) of the best
+    plan_s: float  # search time (s)
+
+
+def rank(scene: Scene, gripper: str, model: RankModel, top: int = 5) -> Ranked:
+    """Score every candidate of a gripper and keep the best `top`, spread apart (non-maximum suppression)."""
+    start = time.perf_counter()
+    rects = candidates(scene.mask, gripper)
+    if not rects:
+        return Ranked(gripper, [], np.zeros(0), 0.0, time.perf_counter() - start)
+    scorer = LinearScorer(feature_maps(scene.pixels), model.weights, model.bias)
+    scores = scorer.score(rects)
+    order = np.argsort(-scores)
+    kept: list[int] = []
+    for i in order:
+        if all(np.hypot(rects[i].cx - rects[k].cx, rects[i].cy - rects[k].cy) > 4.0 for k in kept):
+            kept.append(int(i))
+        if len(kept) == top:
+            break
+    best = [rects[i] for i in kept]
+    return Ranked(gripper, best, scores[kept], float(model.confidence(scores[kept[0]])), time.perf_counter() - start)
+
+
+def choose(ranked: list[Ranked]) -> Ranked:
+    """The gripper whose best grasp is the most likely to succeed."""
+    usable = [r for r in ranked if r.rects]
+    if not usable:
+        raise ValueError("no object in view: nothing to grasp")
+    return max(usable, key=lambda r: r.confidence)
+
+
+def to_grasp(scene: Scene, rect: GraspRect, gripper: str, head_width_m: float = 0.0765) -> TopGrasp:
+    """The world grasp of a rectangle: centre, yaw of its width side, top height under the head, jaw opening."""
+    points = scene.pixels.points
+    h, w = points.shape[:2]
+    col, row = int(np.clip(round(rect.cx), 0, w - 1)), int(np.clip(round(rect.cy), 0, h - 1))
+    centre = points[row, col]
+    step = _pixel_axes(scene.frame)
+    direction = np.cos(rect.angle_rad) * step[0] + np.sin(rect.angle_rad) * step[1]
+    yaw = float(np.arctan2(direction[1], direction[0]))
+    metres_per_px = float(np.linalg.norm(step[0]) * (scene.frame.pose.position[2] - centre[2]))
+    # the highest point under the gripper: the head's footprint (jamming) or the rectangle (parallel)
+    radius_px = head_width_m / 2 / metres_per_px if gripper == "jamming" else max(rect.width_px, rect.height_px) / 2
+    ys, xs = np.ogrid[:h, :w]
+    near = (xs - rect.cx) ** 2 + (ys - rect.cy) ** 2 <= radius_px**2
+    top = float(points[..., 2][near].max()) if near.any() else float(centre[2])
+    opening = rect.width_px * metres_per_px if gripper == "parallel" else 0.0
+    # the pixel's world point sits on the surface: its xy is the grasp's, seen from straight above
+    return TopGrasp(float(centre[0]), float(centre[1]), top, yaw, opening)
+
+
+def _pixel_axes(frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
+    """World directions of one pixel step along the image's columns and rows, per metre of depth."""
+    rot = rotation_matrix(frame.pose.orientation)
+    f = frame.intrinsics[0, 0]
+    return rot[:, 0] / f, rot[:, 1] / f

@@ -1,0 +1,328 @@
+"""The grasp-trial cell: one object in a random pose, the overhead RGB-D camera, and a free gripper head.
+
+Labels and the planner's evaluation need thousands of top-down grasps (approach, press or close,
+lift, hold). The arm adds nothing to a vertical grasp but IK and cost, so here the gripper head
+hangs on a constraint that moves it like the arm's flange would: the same head models, the same
+contact physics, the same solver settings as `SimCell`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim_cell import cameras
+from sim_cell._pybullet import pb
+from sim_cell.cameras import CameraConfig
+from sim_cell.grippers.jamming import JammingDesign, JammingHead
+from sim_cell.grippers.parallel import ParallelJawDesign, ParallelJawHead
+from sim_cell.interface import CameraFrame, TopGrasp
+from sim_cell.objects import resolve_object
+
+TABLE_RGBA = (0.93, 0.93, 0.93, 1.0)
+
+
+@dataclass(frozen=True)
+class TrialOutcome:
+    """What one grasp trial did."""
+
+    lifted: bool  # the object left the table with the head
+    held: bool  # still held at the end of the hold
+    held_s: float  # how long it stayed held after the lift (s)
+    press_n: float  # force the head pressed down with before gripping (N)
+    contacts: int  # pins or jaws touching the object when the grip closed
+
+
+@dataclass(frozen=True)
+class TrialConfig:
+    """One trial world."""
+
+    object: str  # registry name or URDF path
+    object_scale: float = 0.6  # global scale for URDF objects (random_urdfs are about 10 cm at 1)
+    seed: int = 0  # seeds the random pose
+    random_tilt: bool = True  # drop from a random orientation (else upright with a random yaw)
+    physics_hz: float = 240.0
+    solver_iterations: int = 50  # as SimCell: fewer drop small cubes the pins do hold
+    lift_m: float = 0.10  # (m)
+    hold_s: float = 15.0  # the seed's Grasp-and-Hold time (s)
+    camera: CameraConfig = field(default_factory=lambda: CameraConfig(width=128, height=128, fov_deg=32.0,
+                                                                        depth=True, near_m=0.3, far_m=1.0))
+    camera_height_m: float = 0.62  # (m) above the table, looking straight down
+
+
+class GraspTrialCell:
+    """The trial world. Use as a context manager; every trial starts from the same settled object."""
+
+    def __init__(self, config: TrialConfig) -> None:
+        self.config = config
+        self._odef = resolve_object(config.object, config.object_scale)
+        self._c = pb.connect(pb.DIRECT)
+        self._rng = np.random.default_rng(config.seed)
+        c = self._c
+        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        pb.setTimeStep(1.0 / config.physics_hz, physicsClientId=c)
+        pb.setPhysicsEngineParameter(numSolverIterations=config.solver_iterations, physicsClientId=c)
+        half = (0.4, 0.4, 0.02)
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=TABLE_RGBA, physicsClientId=c)
+        self._table = pb.createMultiBody(0, col, vis, basePosition=(0, 0, -half[2]), physicsClientId=c)
+        pb.changeDynamics(self._table, -1, lateralFriction=0.6, physicsClientId=c)
+        self.object = self._odef.build(_Bound(c))
+        if self._odef.friction is not None:
+            for link in range(-1, pb.getNumJoints(self.object, physicsClientId=c)):
+                pb.changeDynamics(self.object, link, lateralFriction=self._odef.friction, physicsClientId=c)
+        self._settled = self._drop()
+
+    def _drop(self) -> tuple[tuple, tuple]:
+        """Drop the object in a random pose near the middle and let it come to rest.
+
+        URDF objects fall from a random orientation; the cell's shapes lie as they are made, at a random yaw."""
+        c, rng = self._c, self._rng
+        tilt = self.config.random_tilt and not self._odef.category.startswith("shape")
+        euler = rng.uniform(-np.pi, np.pi, 3) if tilt else (0.0, 0.0, rng.uniform(-np.pi, np.pi))
+        orn = pb.getQuaternionFromEuler(tuple(euler))
+        pb.resetBasePositionAndOrientation(self.object, (0, 0, 0.5), orn, physicsClientId=c)
+        lo, _ = self.aabb()
+        xy = rng.uniform(-0.02, 0.02, 2)
+        pb.resetBasePositionAndOrientation(self.object, (*xy, 0.5 - lo[2] + 0.005), orn, physicsClientId=c)
+        still = 0
+        for _ in range(int(4.0 * self.config.physics_hz)):
+            pb.stepSimulation(physicsClientId=c)
+            v, w = pb.getBaseVelocity(self.object, physicsClientId=c)
+            still = still + 1 if np.linalg.norm(v) < 2e-3 and np.linalg.norm(w) < 2e-2 else 0
+            if still > 48:  # 0.2 s at rest
+                break
+        pos, orn = pb.getBasePositionAndOrientation(self.object, physicsClientId=c)
+        if abs(pos[0]) > 0.12 or abs(pos[1]) > 0.12:  # rolled away: put it back in view, resting as it lies
+            lo, _ = self.aabb()
+            pos = (0.0, 0.0, pos[2])
+            pb.resetBasePositionAndOrientation(self.object, pos, orn, physicsClientId=c)
+        return pos, orn
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        """The object's world bounding box (m) over all its links."""
+        c = self._c
+        lo, hi = (np.array(v) for v in pb.getAABB(self.object, -1, physicsClientId=c))
+        for j in range(pb.getNumJoints(self.object, physicsClientId=c)):
+            a, b = (np.array(v) for v in pb.getAABB(self.object, j, physicsClientId=c))
+            lo, hi = np.minimum(lo, a), np.maximum(hi, b)
+        return lo, hi
+
+    def _restore(self) -> None:
+        pb.resetBasePositionAndOrientation(self.object, *self._settled, physicsClientId=self._c)
+        pb.resetBaseVelocity(self.object, (0, 0, 0), (0, 0, 0), physicsClientId=self._c)
+
+    # ----- camera --------------------------------------------------------------------------
+    def overhead(self, with_mask: bool = False) -> tuple[CameraFrame, np.ndarray | None]:
+        """The overhead RGB-D frame of the resting object, and (for labels only) its true pixel mask."""
+        self._restore()
+        cfg = self.config
+        eye = np.array([0.0, 0.0, cfg.camera_height_m])
+        frame = cameras.render(pb, self._c, cfg.camera, eye, np.zeros(3), np.array([-1.0, 0.0, 0.0]), 0.0)
+        mask = None
+        if with_mask:
+            view = pb.computeViewMatrix(eye.tolist(), [0, 0, 0], [-1, 0, 0], physicsClientId=self._c)
+            proj = pb.computeProjectionMatrixFOV(cfg.camera.fov_deg, 1.0, cfg.camera.near_m, cfg.camera.far_m,
+                                                 physicsClientId=self._c)
+            seg = pb.getCameraImage(cfg.camera.width, cfg.camera.height, view, proj, shadow=0,
+                                    renderer=pb.ER_TINY_RENDERER, physicsClientId=self._c)[4]
+            mask = np.asarray(seg).reshape(cfg.camera.height, cfg.camera.width) == self.object
+        return frame, mask
+
+    # ----- trials --------------------------------------------------------------------------
+    def try_grasp(self, gripper: str, grasp: TopGrasp, hold_s: float | None = None) -> TrialOutcome:
+        """Run one top-down grasp with a fresh head: approach, press or close, lift, hold."""
+        self._restore()
+        head = HEADS[gripper](self._c)
+        try:
+            return head.run(self, grasp, self.config.hold_s if hold_s is None else hold_s)
+        finally:
+            head.remove()
+
+    def step(self, head: TrialHead) -> None:
+        """One physics step with the head's own per-step actuation."""
+        head.on_step(self.object)
+        pb.stepSimulation(physicsClientId=self._c)
+
+    def object_z(self) -> float:
+        """The object's base height (m)."""
+        return float(pb.getBasePositionAndOrientation(self.object, physicsClientId=self._c)[0][2])
+
+    @property
+    def settled_z(self) -> float:
+        return float(self._settled[0][2])
+
+    def close(self) -> None:
+        if self._c is not None:
+            pb.disconnect(physicsClientId=self._c)
+            self._c = None
+
+    def __enter__(self) -> GraspTrialCell:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _yaw(yaw: float) -> tuple:
+    return tuple(pb.getQuaternionFromEuler((0.0, 0.0, yaw)))
+
+
+class TrialHead:
+    """A head in a trial: how far down it goes, how it grips, what it does every step."""
+
+    hz: float = 240.0
+
+    def __init__(self, client: int) -> None:
+        self._c = client
+
+    def bottom_z(self, grasp: TopGrasp) -> float:
+        """Head-frame height (m) at the bottom of the approach."""
+        raise NotImplementedError
+
+    def build(self, pose: tuple[tuple, tuple], grasp: TopGrasp) -> None:
+        raise NotImplementedError
+
+    def move_to(self, pose: tuple[tuple, tuple]) -> None:
+        raise NotImplementedError
+
+    def grip(self) -> None:
+        raise NotImplementedError
+
+    def contacts(self, obj: int) -> int:
+        raise NotImplementedError
+
+    def press_n(self) -> float:
+        return 0.0
+
+    def on_step(self, obj: int) -> None:
+        """Per-step actuation (suction); nothing by default."""
+
+    def remove(self) -> None:
+        raise NotImplementedError
+
+    grip_s = 0.5  # time the grip takes to close or jam (s)
+
+    def run(self, cell: GraspTrialCell, grasp: TopGrasp, hold_s: float) -> TrialOutcome:
+        """Approach from 5 cm above, go down at 10 cm/s, grip, lift at 10 cm/s, hold."""
+        hz, orn = cell.config.physics_hz, _yaw(grasp.yaw_rad)
+        z_low = self.bottom_z(grasp)
+        z = z_low + 0.05
+        xy = (grasp.x_m, grasp.y_m)
+        self.build(((*xy, z), orn), grasp)
+        for _ in range(int(0.1 * hz)):
+            cell.step(self)
+        z = self._travel(cell, xy, orn, z, z_low)
+        for _ in range(int(0.2 * hz)):
+            cell.step(self)
+        press, contacts = self.press_n(), self.contacts(cell.object)
+        self.grip()
+        for _ in range(int(self.grip_s * hz)):
+            cell.step(self)
+        self._travel(cell, xy, orn, z, z + cell.config.lift_m)
+        lifted = cell.object_z() > cell.settled_z + 0.5 * cell.config.lift_m
+        held_s = 0.0
+        if lifted:
+            for step in range(int(hold_s * hz)):
+                cell.step(self)
+                if step % 24 == 0 and cell.object_z() < cell.settled_z + 0.5 * cell.config.lift_m:
+                    break
+                held_s = (step + 1) / hz
+        held = lifted and cell.object_z() > cell.settled_z + 0.5 * cell.config.lift_m
+        return TrialOutcome(lifted, held, held_s if held else held_s, press, contacts)
+
+    def _travel(self, cell: GraspTrialCell, xy: tuple, orn: tuple, z0: float, z1: float) -> float:
+        steps = max(1, int(abs(z1 - z0) / 0.1 * cell.config.physics_hz))
+        for i in range(steps):
+            self.move_to(((*xy, z0 + (z1 - z0) * (i + 1) / steps), orn))
+            cell.step(self)
+        return z1
+
+
+class JammingTrialHead(TrialHead):
+    """The pin bed: presses until its pins reach the table beside the object (or their travel ends), then jams."""
+
+    grip_s = 0.3
+
+    def __init__(self, client: int, design: JammingDesign | None = None) -> None:
+        super().__init__(client)
+        self.head = JammingHead(design or JammingDesign(), pb, client)
+
+    press_m = 0.006  # how far the table pushes the pins beside the object (m): every pin then presses
+
+    def bottom_z(self, grasp: TopGrasp) -> float:
+        d = self.head.design
+        return max(d.pin_span_m - self.press_m, grasp.top_z_m - d.travel_m + d.pin_span_m + 0.002)
+
+    def build(self, pose: tuple[tuple, tuple], grasp: TopGrasp) -> None:
+        self.head.build(pose)
+
+    def move_to(self, pose: tuple[tuple, tuple]) -> None:
+        self.head.move_to(pose)
+
+    def grip(self) -> None:
+        self.head.jam()
+
+    def contacts(self, obj: int) -> int:
+        return self.head.contact_pins(obj)
+
+    def press_n(self) -> float:
+        return self.head.press_force_n()
+
+    def on_step(self, obj: int) -> None:
+        self.head.apply_suction(obj)
+
+    def remove(self) -> None:
+        for cid in self.head.constraints:
+            pb.removeConstraint(cid, physicsClientId=self._c)
+        for body in self.head.rows:
+            pb.removeBody(body, physicsClientId=self._c)
+
+
+class ParallelTrialHead(TrialHead):
+    """The two-jaw gripper: opens to the planned span, goes down beside the object, closes under its force limit."""
+
+    grip_s = 0.9
+
+    def __init__(self, client: int, design: ParallelJawDesign | None = None) -> None:
+        super().__init__(client)
+        self.head = ParallelJawHead(design or ParallelJawDesign(), pb, client)
+
+    def bottom_z(self, grasp: TopGrasp) -> float:
+        d = self.head.design
+        edge = max(0.004, grasp.top_z_m - 0.8 * d.jaw_size_m[2])  # the plates' lower edge
+        return edge + d.reach_m + 0.01
+
+    def build(self, pose: tuple[tuple, tuple], grasp: TopGrasp) -> None:
+        self.head.build(pose)
+        self.head.open(grasp.opening_m + 0.01 if grasp.opening_m > 0 else None)
+
+    def move_to(self, pose: tuple[tuple, tuple]) -> None:
+        self.head.move_to(pose)
+
+    def grip(self) -> None:
+        self.head.close()
+
+    def contacts(self, obj: int) -> int:
+        return len(self.head.contact_links(obj))
+
+    def remove(self) -> None:
+        pb.removeConstraint(self.head.constraint, physicsClientId=self._c)
+        pb.removeBody(self.head.body, physicsClientId=self._c)
+
+
+HEADS: dict[str, type[TrialHead]] = {"jamming": JammingTrialHead, "parallel": ParallelTrialHead}
+
+
+class _Bound:
+    """pybullet's module functions bound to one physics client, for object builders."""
+
+    def __init__(self, client: int) -> None:
+        self._client = client
+
+    def __getattr__(self, name: str):  # noqa: ANN204
+        attr = getattr(pb, name)
+        if callable(attr):
+            return lambda *a, **k: attr(*a, physicsClientId=self._client, **k)
+        return attr

@@ -1,0 +1,110 @@
+"""The cell's own shapes for the grasp planner: the seed's hard cases, in train and evaluation sizes.
+
+An L and a T (centroid off the object or on a thin part), a charger with a cable (an articulated
+chain: the centroid lands on the cable), a plate and a pen (flat), V-shaped tongs on a sprung
+hinge (deformable: the legs bend under the jamming gripper's press), and a brick (easy).
+Each family comes in three training sizes and one evaluation size that training never sees.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from sim_cell.objects.catalog import ObjectDef, Shape, _compound
+
+TRAIN_SIZES = (0.85, 1.0, 1.15)  # scale factors of the training variants
+EVAL_SIZE = 1.07  # the evaluation variant: between the training sizes, never trained on
+
+
+def _l_shape(s: float) -> list[Shape]:
+    arm, t, h = 0.07 * s, 0.018 * s, 0.02
+    return [Shape("box", (arm / 2, t / 2, h / 2), (arm / 2 - t / 2, 0, 0)),
+            Shape("box", (t / 2, arm / 2 - t / 2, h / 2), (0, arm / 2, 0))]
+
+
+def _t_shape(s: float) -> list[Shape]:
+    bar, t, h = 0.08 * s, 0.016 * s, 0.022
+    return [Shape("box", (bar / 2, t / 2, h / 2)), Shape("box", (t / 2, bar / 2 - t / 2, h / 2), (0, bar / 2, 0))]
+
+
+def _plate(s: float) -> list[Shape]:
+    return [Shape("box", (0.045 * s, 0.03 * s, 0.003))]
+
+
+def _pen(s: float) -> list[Shape]:
+    return [Shape("box", (0.07 * s, 0.0045, 0.0045))]
+
+
+def _brick(s: float) -> list[Shape]:
+    return [Shape("box", (0.02 * s, 0.015 * s, 0.02 * s))]
+
+
+RIGID: dict[str, tuple[Callable[[float], list[Shape]], float]] = {  # family: shapes at a scale, mass (kg)
+    "L": (_l_shape, 0.08),
+    "T": (_t_shape, 0.08),
+    "plate": (_plate, 0.05),
+    "pen": (_pen, 0.02),
+    "brick": (_brick, 0.08),
+}
+
+
+def _chain(pb: Any, s: float, kind: str) -> int:
+    """An articulated body: 'cable' (a charger with a 6-link cable) or 'tongs' (two legs on a sprung hinge)."""
+    if kind == "cable":
+        base_half, link_half, links, mass = (0.018 * s, 0.014 * s, 0.012), (0.008, 0.0035, 0.0035), 6, 0.01
+        base_mass = 0.07
+    else:
+        base_half, link_half, links, mass = (0.006, 0.006, 0.008), (0.035 * s, 0.006, 0.008), 2, 0.03
+        base_mass = 0.01
+    base_col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=base_half)
+    base_vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=base_half, rgbaColor=(0.2, 0.2, 0.22, 1))
+    col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=link_half, collisionFramePosition=(link_half[0], 0, 0))
+    vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=link_half, visualFramePosition=(link_half[0], 0, 0),
+                               rgbaColor=(0.1, 0.1, 0.1, 1) if kind == "cable" else (0.75, 0.75, 0.8, 1))
+    if kind == "cable":
+        positions = [(base_half[0], 0, -base_half[2] + link_half[2])] + [(2 * link_half[0], 0, 0)] * (links - 1)
+        parents = list(range(links))
+        orns = [(0, 0, 0, 1)] * links
+    else:  # two legs from the hinge, 40 deg apart
+        positions = [(0, 0, 0), (0, 0, 0)]
+        parents = [0, 0]
+        orns = [pb.getQuaternionFromEuler((0, 0, 0.35)), pb.getQuaternionFromEuler((0, 0, -0.35))]
+    body = pb.createMultiBody(
+        baseMass=base_mass, baseCollisionShapeIndex=base_col, baseVisualShapeIndex=base_vis,
+        linkMasses=[mass] * links, linkCollisionShapeIndices=[col] * links, linkVisualShapeIndices=[vis] * links,
+        linkPositions=positions, linkOrientations=orns, linkInertialFramePositions=[(link_half[0], 0, 0)] * links,
+        linkInertialFrameOrientations=[(0, 0, 0, 1)] * links, linkParentIndices=parents,
+        linkJointTypes=[pb.JOINT_REVOLUTE] * links, linkJointAxis=[(0, 0, 1)] * links,
+    )
+    # joint friction as a weak spring-damper: a cable that keeps its curve, tongs that give under a press
+    stiffness = 0.002 if kind == "cable" else 0.05
+    for j in range(links):
+        pb.setJointMotorControl2(body, j, pb.POSITION_CONTROL, targetPosition=0.0, force=stiffness, positionGain=0.1)
+        pb.changeDynamics(body, j, lateralFriction=1.0)
+    return body
+
+
+def _rigid_def(family: str, scale: float, name: str) -> ObjectDef:
+    shapes_at, mass = RIGID[family]
+    shapes = shapes_at(scale)
+    return ObjectDef(name, "shape", lambda pb: _compound(pb, shapes, mass, [0.85, 0.35, 0.1, 1]))
+
+
+def _chain_def(kind: str, scale: float, name: str) -> ObjectDef:
+    return ObjectDef(name, "shape-deformable", lambda pb: _chain(pb, scale, kind))
+
+
+def cell_shapes(split: str) -> dict[str, ObjectDef]:
+    """The planner's own shapes: 'train' (three sizes per family) or 'eval' (one unseen size per family)."""
+    sizes = TRAIN_SIZES if split == "train" else (EVAL_SIZE,)
+    out = {}
+    for k, scale in enumerate(sizes):
+        suffix = f"{k}" if split == "train" else "eval"
+        for family in RIGID:
+            name = f"shape-{family}-{suffix}"
+            out[name] = _rigid_def(family, scale, name)
+        for kind in ("cable", "tongs"):
+            name = f"shape-{kind}-{suffix}"
+            out[name] = _chain_def(kind, scale, name)
+    return out
