@@ -32,7 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scenario")
     run.add_argument("scenario", nargs="?", help="a built-in scenario (pick-and-place, fragile) or a YAML or TOML "
                      "scenario file (default: pick-and-place)")
-    run.add_argument("--gripper", help="origami3 or origami2")
+    run.add_argument("--gripper", help="origami3 or origami2 (the scenario's closed force loop), or jamming, parallel or "
+                     "auto: a top-down pick planned on the overhead image (auto: the planner picks the gripper)")
     run.add_argument("--object", help="object name or URDF path")
     run.add_argument("--background", help="white, green or black")
     run.add_argument("--force-source", help="force source: oracle (the load cell), origripnet (the wrist camera) "
@@ -123,9 +124,15 @@ def _record_path(args: argparse.Namespace, name: str) -> Path:
     return path
 
 
+TOP_GRIPPERS = ("auto", "jamming", "parallel")  # planned top-down picks (app/top_pick.py)
+TOP_DEFAULT_OBJECT = "shape-L-eval"
+
+
 def _run(args: argparse.Namespace) -> int:
     from app.loop import run_scenario
 
+    if args.gripper in TOP_GRIPPERS:
+        return _run_top(args)
     scenario, text = _scenario(args)
     path = _record_path(args, scenario.name)
     result = run_scenario(scenario, text, path)
@@ -139,6 +146,41 @@ def _run(args: argparse.Namespace) -> int:
         if result.slips or result.fault or result.broken:
             broken = f"yes, at {result.broken_at_s:.2f} s" if result.broken else "no"
             print(f"slips answered {result.slips}; sensing fault: {result.fault or 'none'}; broken: {broken}")
+        print(f"recording: {result.recording}")
+    return EXIT_OK if result.outcome == "success" else EXIT_FAILED
+
+
+def _run_top(args: argparse.Namespace) -> int:
+    """`gripcell run --gripper auto|jamming|parallel [--object X]`: a planned top-down pick and place."""
+    from app.top_pick import run_top_pick
+    from perception.grasp.training import PlannerWeightsError
+    from sim_cell.objects import resolve_object
+
+    unused = [f"--{k.replace('_', '-')}" for k in ("background", "force_source", "break_force", "mass", "fault", "scenario")
+              if getattr(args, k, None) is not None]
+    if unused or args.gui:
+        raise BadInput(f"--gripper {args.gripper} runs a planned top-down pick: {', '.join(unused) or '--gui'} "
+                       "does not apply")
+    name = args.object or TOP_DEFAULT_OBJECT
+    try:
+        resolve_object(name)
+    except KeyError as err:
+        raise BadInput(err.args[0]) from None
+    path = _record_path(args, f"pick-{args.gripper}")
+    try:
+        result = run_top_pick(name, args.gripper, args.seed or 0, path)
+    except PlannerWeightsError as err:
+        raise BadInput(str(err)) from None
+    except ValueError as err:
+        raise BadInput(str(err)) from None
+    if args.json:
+        print(json.dumps(result.to_json()))
+    else:
+        conf = ", ".join(f"{g} {p:.2f}" for g, p in result.confidence.items())
+        print(f"{result.outcome}: {result.reason}")
+        print(f"gripper {result.gripper} ({'chosen by the planner' if result.chosen_by == 'auto' else 'as asked'}; "
+              f"P(success) {conf}); planned in {result.plan_s:.2f} s; sim {result.sim_time_s:.1f} s in "
+              f"{result.wall_time_s:.1f} s wall")
         print(f"recording: {result.recording}")
     return EXIT_OK if result.outcome == "success" else EXIT_FAILED
 

@@ -16,9 +16,11 @@ DEFAULT_LABELS = Path("data/planner")
 
 def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, ev: argparse.ArgumentParser) -> None:
     """Options of the `planner` target on the shared collect, train and eval subcommands."""
-    col.add_argument("--urdfs", type=int, default=50, help="planner: objects drawn from random_urdfs 000-499")
+    col.add_argument("--urdfs", type=int, default=80, help="planner: objects drawn from random_urdfs 000-499")
     col.add_argument("--poses", type=int, default=2, help="planner: random poses per cell shape (URDFs get one)")
-    col.add_argument("--trials", type=int, default=8, help="planner: rectangles tried per gripper and image")
+    col.add_argument("--trials", type=int, default=8, help="planner: jamming rectangles tried per image")
+    col.add_argument("--parallel-trials", type=int, default=24, help="planner: parallel rectangles tried per image "
+                     "(a parallel trial costs a tenth of a jamming one)")
     col.add_argument("--hold-s", type=float, default=1.5, help="planner: hold time of a label trial (s)")
     tr.add_argument("--protocol", default="trials", choices=["trials", "seed"],
                     help="planner: every tried rectangle, or the seed's 3 good and 5 bad per image and gripper")
@@ -26,6 +28,7 @@ def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParse
     ev.add_argument("--trials", type=int, default=3, help="planner: random poses per object")
     ev.add_argument("--hold-s", type=float, default=15.0, help="planner: Grasp-and-Hold time (s)")
     ev.add_argument("--workers", type=int, default=2, help="planner: parallel cells")
+    ev.add_argument("--no-shapes", action="store_true", help="planner: leave out the cell's evaluation shapes")
     ev.add_argument("--labels", type=Path, default=DEFAULT_LABELS, help="planner: label folder for the held-out "
                     "rectangle metric")
 
@@ -34,14 +37,14 @@ def collect_planner(args: argparse.Namespace) -> int:
     """`gripcell collect planner --out DIR`: label rectangles by trying them in the cell."""
     from app.planner_data import collect_labels, training_objects
 
-    if min(args.urdfs, args.poses, args.trials, args.workers) < 1 or args.hold_s <= 0:
-        raise BadInput("--urdfs, --poses, --trials and --workers must be at least 1, --hold-s positive")
+    if min(args.urdfs, args.poses, args.trials, args.parallel_trials, args.workers) < 1 or args.hold_s <= 0:
+        raise BadInput("--urdfs, --poses, --trials, --parallel-trials and --workers must be at least 1, --hold-s positive")
+    trials = {"jamming": args.trials, "parallel": args.parallel_trials}
     objects = training_objects(args.urdfs, args.seed)
     shapes = [o for o in objects if o.startswith("shape-")]
     try:
-        report = collect_labels(shapes, args.poses, args.trials, args.hold_s, args.out, args.workers)
-        more = collect_labels([o for o in objects if o not in shapes], 1, args.trials, args.hold_s, args.out,
-                              args.workers)
+        report = collect_labels(shapes, args.poses, trials, args.hold_s, args.out, args.workers)
+        more = collect_labels([o for o in objects if o not in shapes], 1, trials, args.hold_s, args.out, args.workers)
     except KeyboardInterrupt:
         print("gripcell: collection interrupted; finished images are kept, run the same command to resume",
               file=sys.stderr)
@@ -78,6 +81,9 @@ def train_planner(args: argparse.Namespace) -> int:
     commands = [f"gripcell collect planner --out {args.data}",
                 f"gripcell train planner --data {args.data} --protocol {args.protocol}"]
     out = WEIGHTS_DIR if args.protocol == "trials" else Path("reports/planner/seed_protocol")
+    held_out = set(metrics[GRIPPER_NAMES[0]]["val_objects"])
+    quick = [f for f, o in zip(data.files, data.objects) if o in held_out][:QUICK_IMAGES]
+    metrics["quick"] = write_quick_set(quick, models, out / "quick_set.npz")
     save_weights(models, metrics, commands, out)
     Path("reports/planner").mkdir(parents=True, exist_ok=True)
     Path(f"reports/planner/train_{args.protocol}.json").write_text(json.dumps(metrics, indent=1))
@@ -86,6 +92,30 @@ def train_planner(args: argparse.Namespace) -> int:
     else:
         print(f"rankers written to {out}")
     return EXIT_OK
+
+
+QUICK_IMAGES = 8  # held-out label images shipped with the rankers, for the regression test
+
+
+def write_quick_set(files: list[Path], models: dict, path: Path) -> dict:
+    """Pack held-out label images into one file and record the rankers' pairwise accuracy on them."""
+    from app.planner_data import GRIPPER_NAMES, load_labels_files
+    from perception.grasp.ranker import pairwise_accuracy
+
+    keys = ("rgb", "depth", "intrinsics", "pose", "rects", "held", "tried", "gripper")
+    packed: dict[str, list] = {k: [] for k in keys}
+    for f in files:
+        with np.load(f) as d:
+            for k in keys:
+                packed[k].append(d[k])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, count=len(files), **{f"{k}_{i}": v for k in keys for i, v in enumerate(packed[k])})
+    data = load_labels_files(files)
+    out = {}
+    for g, name in enumerate(GRIPPER_NAMES):
+        rows = (data.gripper == g) & (data.tried == 1)
+        out[name] = pairwise_accuracy(models[name], data.features[rows], data.held[rows], data.image[rows])
+    return out
 
 
 def eval_planner(args: argparse.Namespace) -> int:

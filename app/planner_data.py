@@ -49,7 +49,7 @@ class LabelJob:
 
     object: str
     seed: int  # the pose
-    trials: int  # rectangles tried per gripper
+    trials: dict[str, int]  # rectangles tried per gripper
     hold_s: float  # hold time of a label trial (s)
     out: Path
 
@@ -81,7 +81,7 @@ def label_image(job: LabelJob) -> dict:
             cands = planner.candidates(scene.mask, gripper)
             if not cands:
                 continue
-            tried = _sample(rng, cands, scene.mask, job.trials)
+            tried = _sample(rng, cands, scene.mask, job.trials[gripper])
             for rect in tried:
                 out = cell.try_grasp(gripper, planner.to_grasp(scene, rect, gripper), hold_s=job.hold_s)
                 rows.append((g, rect, float(out.held), out.held_s, 1.0))
@@ -125,7 +125,7 @@ CATEGORY_TITLES = {"big": "Big and stable", "small": "Small and stable", "flat":
                    "deformable": "Deformable"}
 
 
-def collect_labels(objects: list[str], poses: int, trials: int, hold_s: float, out: Path, workers: int,
+def collect_labels(objects: list[str], poses: int, trials: dict[str, int], hold_s: float, out: Path, workers: int,
                    log=lambda s: print(s, file=sys.stderr)) -> dict:  # noqa: ANN001
     """Label every object in `poses` random poses on `workers` processes, with progress."""
     out.mkdir(parents=True, exist_ok=True)
@@ -139,8 +139,7 @@ def collect_labels(objects: list[str], poses: int, trials: int, hold_s: float, o
                     good[n] += r["good"][n]
             elapsed = time.perf_counter() - start
             eta = elapsed / i * (len(jobs) - i)
-            state = "had it" if r["skipped"] else f"good {r['good']['jamming']}/{trials} jamming, " \
-                                                   f"{r['good']['parallel']}/{trials} parallel"
+            state = "had it" if r["skipped"] else ", ".join(f"good {r['good'][n]}/{trials[n]} {n}" for n in GRIPPER_NAMES)
             log(f"[{i}/{len(jobs)}] {r['object']} pose {r['seed']}: {state} ({elapsed:.0f} s, ~{eta:.0f} s left)")
     return {"images": done, "good": good, "wall_s": time.perf_counter() - start}
 
@@ -171,12 +170,17 @@ def load_labels(folder: Path) -> LabelSet:
     """Every label file in a folder, with features computed by the current code from the stored images.
 
     ValueError names a corrupt file."""
-    from perception.grasp import planner
-    from perception.grasp.rect import GraspRect
-
     files = sorted(folder.glob("*.npz"))
     if not files:
         raise ValueError(f"{folder}: no label files (run `gripcell collect planner` first)")
+    return load_labels_files(files)
+
+
+def load_labels_files(files: list[Path]) -> LabelSet:
+    """The given label files (see `load_labels`)."""
+    from perception.grasp import planner
+    from perception.grasp.rect import GraspRect
+
     parts: dict[str, list] = {k: [] for k in ("features", "held", "tried", "gripper", "image", "rects")}
     objects = []
     for i, f in enumerate(files):

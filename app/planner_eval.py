@@ -300,7 +300,9 @@ def evaluate_command(args: argparse.Namespace) -> int:
         load_weights(GRIPPER_NAMES)
     except PlannerWeightsError as err:
         raise BadInput(str(err)) from None
-    objects = evaluation_objects(args.objects)
+    objects = [o for o in evaluation_objects(args.objects) if not (args.no_shapes and o.startswith("shape-"))]
+    if not objects:
+        raise BadInput("nothing to evaluate: --objects 0 with --no-shapes")
     start = time.perf_counter()
     poses = run_evaluation(objects, args.trials, args.hold_s, args.workers)
     urdf = [p for p in poses if not p["object"].startswith("shape-")]

@@ -258,3 +258,51 @@ def save_planner_report(path: Path, report_md: str, table: dict, poses: list[dic
                                         f"{p['chosen']}; held: " + ", ".join(f"{m} {v['gh']}" for m, v in p['methods'].items())))
     rec.flush()
     rec.disconnect()
+
+
+class TopPickRecorder:
+    """A top-down pick in Rerun: the plan on the overhead image, the head and the object in 3D, state and grip."""
+
+    def __init__(self, path: Path, title: str, object_half_m: np.ndarray, head_half_m: tuple[float, float, float]) -> None:
+        self.path = path
+        self.rec = rr.RecordingStream("gripcell", recording_id=str(uuid.uuid4()))
+        self.rec.save(str(path), default_blueprint=rrb.Blueprint(rrb.Horizontal(
+            rrb.Vertical(rrb.Spatial2DView(name="plan", origin="plan/overhead"),
+                         rrb.Spatial2DView(name="overhead camera", origin="cameras/overhead")),
+            rrb.Spatial3DView(name="cell", origin="world"),
+            rrb.Vertical(rrb.TimeSeriesView(name="object height (m)", origin="object"),
+                         rrb.TimeSeriesView(name="grip command", origin="grip"),
+                         rrb.TextLogView(name="state", origin="state")))))
+        self.rec.log("run/name", rr.TextDocument("top-pick"), static=True)
+        self.rec.log("run/scenario", rr.TextDocument(title, media_type="text/plain"), static=True)
+        self.rec.log("world/object/box", rr.Boxes3D(half_sizes=[object_half_m], colors=[(230, 120, 40)]), static=True)
+        self.rec.log("world/gripper/box", rr.Boxes3D(half_sizes=[head_half_m], centers=[(0, 0, -head_half_m[2])],
+                                                     colors=[(60, 90, 200)]), static=True)
+
+    def log_plan(self, rgb: np.ndarray, rects: dict[str, list[tuple[Any, float]]], depth: np.ndarray | None,
+                 place_xyz: tuple[float, float, float]) -> None:
+        self.rec.set_time("sim_time", duration=0.0)
+        log_plan(self.rec, "plan/overhead", rgb, rects, depth)
+        self.rec.log("world/place", rr.Points3D([place_xyz], radii=0.01, colors=[(40, 200, 40)]), static=True)
+
+    def log_tick(self, tick: int, stamp_s: float, tcp: Pose, obj: Pose, grip: float,
+                 overhead: np.ndarray | None) -> None:
+        rec = self.rec
+        rec.set_time("tick", sequence=tick)
+        rec.set_time("sim_time", duration=stamp_s)
+        rec.log("world/gripper", rr.Transform3D(translation=tcp.position, quaternion=rr.Quaternion(xyzw=tcp.orientation)))
+        rec.log("world/object", rr.Transform3D(translation=obj.position, quaternion=rr.Quaternion(xyzw=obj.orientation)))
+        rec.log("object/height", rr.Scalars(obj.position[2]))
+        rec.log("grip/command", rr.Scalars(grip))
+        if overhead is not None:
+            rec.log("cameras/overhead", rr.Image(overhead))
+
+    def log_transition(self, t: Transition) -> None:
+        self.rec.set_time("sim_time", duration=t.stamp_s)
+        level = rr.TextLogLevel.ERROR if t.target is GraspState.FAILED else rr.TextLogLevel.INFO
+        self.rec.log("state", rr.TextLog(f"{t.source.value} -> {t.target.value}: {t.reason}", level=level))
+
+    def close(self, summary: dict[str, Any]) -> None:
+        self.rec.log("run/summary", rr.TextDocument(json.dumps(summary, default=str)), static=True)
+        self.rec.flush()
+        self.rec.disconnect()

@@ -27,3 +27,16 @@ def _quiet_import():  # noqa: ANN202
 
 
 pb = _quiet_import()
+
+
+class BoundClient:
+    """pybullet's module functions bound to one physics client, for object builders."""
+
+    def __init__(self, client: int) -> None:
+        self._client = client
+
+    def __getattr__(self, name: str):  # noqa: ANN204
+        attr = getattr(pb, name)
+        if callable(attr):
+            return lambda *a, **k: attr(*a, physicsClientId=self._client, **k)
+        return attr

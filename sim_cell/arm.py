@@ -19,13 +19,34 @@ ARM_DOF = 7
 
 def write_robot_urdf(gripper: Gripper, directory: Path) -> Path:
     """One URDF: the arm's links (meshes by absolute path) and the gripper's links under the flange."""
+    return write_arm_urdf(gripper.spec.name, gripper.urdf(FLANGE_LINK), directory)
+
+
+def write_arm_urdf(name: str, tool_xml: str, directory: Path) -> Path:
+    """The arm's URDF with `tool_xml` (links and joints hung on FLANGE_LINK) under its flange."""
     data = Path(pybullet_data.getDataPath())
     text = (data / ARM_URDF).read_text()
     text = text.replace('filename="meshes/', f'filename="{data / "kuka_iiwa" / "meshes"}/')
-    text = text.replace("</robot>", gripper.urdf(FLANGE_LINK) + "\n</robot>")
-    path = directory / f"gripcell_{gripper.spec.name}.urdf"
+    text = text.replace("</robot>", tool_xml + "\n</robot>")
+    path = directory / f"gripcell_{name}.urdf"
     path.write_text(text)
     return path
+
+
+def mount_xml(palm_offset_m: float = 0.045) -> str:
+    """A tool flange for heads fixed on by constraints: a palm plate and a 'tcp' frame at its lower face."""
+    inertial = ('<inertial><mass value="0.2"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/>'
+                "</inertial>")
+    return (
+        f'<link name="palm">{inertial}<visual><origin xyz="0 0 0.01"/><geometry><box size="0.09 0.09 0.02"/>'
+        '</geometry><material name="palm_grey"><color rgba="0.6 0.6 0.65 1"/></material></visual></link>'
+        f'<joint name="palm_mount" type="fixed"><parent link="{FLANGE_LINK}"/><child link="palm"/>'
+        f'<origin xyz="0 0 {palm_offset_m}" rpy="0 0 0"/></joint>'
+        '<link name="tcp"><inertial><mass value="0.001"/><inertia ixx="1e-7" iyy="1e-7" izz="1e-7" ixy="0" ixz="0" '
+        'iyz="0"/></inertial></link>'
+        '<joint name="tcp_joint" type="fixed"><parent link="palm"/><child link="tcp"/>'
+        '<origin xyz="0 0 0.02" rpy="0 0 0"/></joint>'
+    )
 
 
 def link_indices(pb: Any, body: int, client: int) -> dict[str, int]:

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim_cell import cameras
-from sim_cell._pybullet import pb
+from sim_cell._pybullet import BoundClient, pb
 from sim_cell.cameras import CameraConfig
 from sim_cell.grippers.jamming import JammingDesign, JammingHead
 from sim_cell.grippers.parallel import ParallelJawDesign, ParallelJawHead
@@ -68,10 +68,11 @@ class GraspTrialCell:
         vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half, rgbaColor=TABLE_RGBA, physicsClientId=c)
         self._table = pb.createMultiBody(0, col, vis, basePosition=(0, 0, -half[2]), physicsClientId=c)
         pb.changeDynamics(self._table, -1, lateralFriction=0.6, physicsClientId=c)
-        self.object = self._odef.build(_Bound(c))
-        if self._odef.friction is not None:
-            for link in range(-1, pb.getNumJoints(self.object, physicsClientId=c)):
+        self.object = self._odef.build(BoundClient(c))
+        for link in range(-1, pb.getNumJoints(self.object, physicsClientId=c)):  # as SimCell: anchored friction
+            if self._odef.friction is not None:
                 pb.changeDynamics(self.object, link, lateralFriction=self._odef.friction, physicsClientId=c)
+            pb.changeDynamics(self.object, link, frictionAnchor=True, physicsClientId=c)
         self._settled = self._drop()
 
     def _drop(self) -> tuple[tuple, tuple]:
@@ -202,6 +203,17 @@ class TrialHead:
     def remove(self) -> None:
         raise NotImplementedError
 
+    def mount(self, robot: int, link: int, pose: tuple[tuple, tuple]) -> None:
+        """Fix the head on a robot link at `pose` in that link's frame (the arm-mounted cell)."""
+        raise NotImplementedError
+
+    def prepare(self, grasp: TopGrasp) -> None:
+        """Ready the head for a grasp before it goes down (open the jaws to the planned span)."""
+
+    def release(self) -> None:
+        """Let go: vent the bed or open the jaws."""
+        raise NotImplementedError
+
     grip_s = 0.5  # time the grip takes to close or jam (s)
 
     def run(self, cell: GraspTrialCell, grasp: TopGrasp, hold_s: float) -> TrialOutcome:
@@ -230,7 +242,7 @@ class TrialHead:
                     break
                 held_s = (step + 1) / hz
         held = lifted and cell.object_z() > cell.settled_z + 0.5 * cell.config.lift_m
-        return TrialOutcome(lifted, held, held_s if held else held_s, press, contacts)
+        return TrialOutcome(lifted, held, held_s, press, contacts)
 
     def _travel(self, cell: GraspTrialCell, xy: tuple, orn: tuple, z0: float, z1: float) -> float:
         steps = max(1, int(abs(z1 - z0) / 0.1 * cell.config.physics_hz))
@@ -273,6 +285,12 @@ class JammingTrialHead(TrialHead):
     def on_step(self, obj: int) -> None:
         self.head.apply_suction(obj)
 
+    def mount(self, robot: int, link: int, pose: tuple[tuple, tuple]) -> None:
+        self.head.build(pose, robot, link)
+
+    def release(self) -> None:
+        self.head.soften()
+
     def remove(self) -> None:
         for cid in self.head.constraints:
             pb.removeConstraint(cid, physicsClientId=self._c)
@@ -284,6 +302,8 @@ class ParallelTrialHead(TrialHead):
     """The two-jaw gripper: opens to the planned span, goes down beside the object, closes under its force limit."""
 
     grip_s = 0.9
+    floor_clearance_m = 0.0015  # the plates' lower edge stays this far above the table (m): a 6 mm plate is
+    # gripped over 4.5 mm of its edge
 
     def __init__(self, client: int, design: ParallelJawDesign | None = None) -> None:
         super().__init__(client)
@@ -291,12 +311,21 @@ class ParallelTrialHead(TrialHead):
 
     def bottom_z(self, grasp: TopGrasp) -> float:
         d = self.head.design
-        edge = max(0.004, grasp.top_z_m - 0.8 * d.jaw_size_m[2])  # the plates' lower edge
+        edge = max(self.floor_clearance_m, grasp.top_z_m - 0.8 * d.jaw_size_m[2])  # the plates' lower edge
         return edge + d.reach_m + 0.01
 
     def build(self, pose: tuple[tuple, tuple], grasp: TopGrasp) -> None:
         self.head.build(pose)
+        self.prepare(grasp)
+
+    def mount(self, robot: int, link: int, pose: tuple[tuple, tuple]) -> None:
+        self.head.build(pose, robot, link)
+
+    def prepare(self, grasp: TopGrasp) -> None:
         self.head.open(grasp.opening_m + 0.01 if grasp.opening_m > 0 else None)
+
+    def release(self) -> None:
+        self.head.open()
 
     def move_to(self, pose: tuple[tuple, tuple]) -> None:
         self.head.move_to(pose)
@@ -313,16 +342,3 @@ class ParallelTrialHead(TrialHead):
 
 
 HEADS: dict[str, type[TrialHead]] = {"jamming": JammingTrialHead, "parallel": ParallelTrialHead}
-
-
-class _Bound:
-    """pybullet's module functions bound to one physics client, for object builders."""
-
-    def __init__(self, client: int) -> None:
-        self._client = client
-
-    def __getattr__(self, name: str):  # noqa: ANN204
-        attr = getattr(pb, name)
-        if callable(attr):
-            return lambda *a, **k: attr(*a, physicsClientId=self._client, **k)
-        return attr

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim_cell import cameras
-from sim_cell._pybullet import pb
+from sim_cell._pybullet import BoundClient, pb
 from sim_cell.arm import ARM_DOF, ArmKinematics, joint_indices, link_indices, temp_dir, write_robot_urdf
 from sim_cell.cameras import CameraConfig
 from sim_cell.faults import FaultConfig, FaultInjector
@@ -119,7 +119,7 @@ class SimCell:
 
     def _place_object(self) -> tuple[int, ObjectSpec]:
         c, cfg, odef = self._client, self.config, self._object_def
-        body = odef.build(_Client(c))
+        body = odef.build(BoundClient(c))
         pb.resetBasePositionAndOrientation(body, (0, 0, 1.0), (0, 0, 0, 1), physicsClientId=c)
         lo, hi = (np.array(v) for v in pb.getAABB(body, -1, physicsClientId=c))
         for j in range(pb.getNumJoints(body, physicsClientId=c)):
@@ -394,16 +394,3 @@ def background_rgba(name: str) -> tuple[float, float, float, float]:
     if name not in BACKGROUNDS:
         raise KeyError(f"unknown background {name!r} (known: {', '.join(BACKGROUNDS)})")
     return BACKGROUNDS[name]
-
-
-class _Client:
-    """pybullet's module functions bound to one physics client, for object builders."""
-
-    def __init__(self, client: int) -> None:
-        self._client = client
-
-    def __getattr__(self, name: str):  # noqa: ANN204
-        attr = getattr(pb, name)
-        if callable(attr):
-            return lambda *a, **k: attr(*a, physicsClientId=self._client, **k)
-        return attr

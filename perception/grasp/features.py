@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from perception.force.keypoints import quat_matrix
 from perception.grasp.rect import GraspRect
 from sim_cell.interface import CameraFrame
 
@@ -88,17 +89,7 @@ def point_cloud(frame: CameraFrame) -> np.ndarray:
     k = frame.intrinsics
     u, v = np.meshgrid(np.arange(w) + 0.5, np.arange(h) + 0.5)
     cam = np.stack([(u - k[0, 2]) * depth / k[0, 0], (v - k[1, 2]) * depth / k[1, 1], depth], axis=-1)
-    return cam @ rotation_matrix(frame.pose.orientation).T + np.array(frame.pose.position)
-
-
-def rotation_matrix(q: tuple[float, float, float, float]) -> np.ndarray:
-    """3x3 rotation of an (x, y, z, w) quaternion."""
-    x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
+    return cam @ quat_matrix(frame.pose.orientation).T + np.array(frame.pose.position)
 
 
 def normals_and_curvature(points: np.ndarray, window: int = NORMAL_WINDOW) -> tuple[np.ndarray, np.ndarray]:

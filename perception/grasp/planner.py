@@ -14,7 +14,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from perception.grasp.features import LinearScorer, PixelFeatures, RectangleFeatures, feature_maps, pixel_features, rotation_matrix
+from perception.force.keypoints import quat_matrix
+from perception.grasp.features import LinearScorer, PixelFeatures, RectangleFeatures, feature_maps, pixel_features
 from perception.grasp.ranker import RankModel
 from perception.grasp.rect import GraspRect
 from sim_cell.interface import CameraFrame, TopGrasp
@@ -152,6 +153,6 @@ def to_grasp(scene: Scene, rect: GraspRect, gripper: str, head_width_m: float = 
 
 def _pixel_axes(frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:
     """World directions of one pixel step along the image's columns and rows, per metre of depth."""
-    rot = rotation_matrix(frame.pose.orientation)
+    rot = quat_matrix(frame.pose.orientation)
     f = frame.intrinsics[0, 0]
     return rot[:, 0] / f, rot[:, 1] / f

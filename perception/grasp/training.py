@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -17,8 +18,8 @@ import numpy as np
 from perception.grasp.features import FEATURES
 from perception.grasp.ranker import RankModel, fit_platt, fit_ranker, pairwise_accuracy
 
-WEIGHTS_DIR = Path(__file__).parent / "weights"
-C_GRID = (0.003, 0.01, 0.03, 0.1)  # RankSVM C values tried on the held-out objects
+WEIGHTS_DIR = Path(os.environ.get("GRIPCELL_PLANNER_WEIGHTS", Path(__file__).parent / "weights"))  # tests override
+C_GRID = (3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2)  # RankSVM C values tried on the held-out objects
 
 
 class PlannerWeightsError(ValueError):

@@ -75,7 +75,7 @@ class ParallelJawHead:
         pb.changeConstraint(self.constraint, maxForce=3000.0, physicsClientId=c)
         for link in (-1, 0, 1):
             pb.setCollisionFilterGroupMask(self.body, link, PIN_GROUP, WORLD_GROUP, physicsClientId=c)
-            pb.changeDynamics(self.body, link, lateralFriction=d.friction, physicsClientId=c)
+            pb.changeDynamics(self.body, link, lateralFriction=d.friction, frictionAnchor=True, physicsClientId=c)
         for j in (0, 1):
             pb.changeDynamics(self.body, j, jointLowerLimit=0.0, jointUpperLimit=d.max_opening_m / 2,
                               physicsClientId=c)

@@ -1,0 +1,81 @@
+"""The planner from the command line: plan, run --gripper auto, eval planner, bad input."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from app.inspect_rrd import read_recording, summarise
+from perception.grasp.training import WEIGHTS_DIR
+from tests.app.test_cli import _one_line_exit_2, gripcell
+
+
+def test_plan_draws_the_top_rectangles_of_both_grippers_and_records_them(tmp_path: Path) -> None:
+    png, rrd = tmp_path / "plan.png", tmp_path / "plan.rrd"
+    proc = gripcell("plan", "--object", "shape-T-eval", "--out", str(png), "--record", str(rrd), "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["chosen"] in ("jamming", "parallel")
+    confidence = {g: v["confidence"] for g, v in result["grippers"].items()}
+    assert result["chosen"] == max(confidence, key=confidence.get)  # the choice is the more confident gripper
+    for g in ("jamming", "parallel"):
+        scores = [r["score"] for r in result["grippers"][g]["rects"]]
+        assert len(scores) == 5 and scores == sorted(scores, reverse=True)
+    assert result["plan_s"] < 2.0
+    assert png.stat().st_size > 10_000
+    data = read_recording(rrd)
+    assert {"cameras/overhead/rgb", "cameras/overhead/rgb/jamming", "cameras/overhead/rgb/parallel"} <= set(data)
+
+
+def test_run_auto_picks_a_gripper_then_picks_and_places_with_the_arm(tmp_path: Path) -> None:
+    rrd = tmp_path / "pick.rrd"
+    proc = gripcell("run", "--gripper", "auto", "--object", "shape-brick-eval", "--record", str(rrd), "--json")
+    result = json.loads(proc.stdout)
+    assert result["chosen_by"] == "auto" and result["gripper"] == max(result["confidence"], key=result["confidence"].get)
+    assert proc.returncode == 0 and result["outcome"] == "success", result["reason"]
+    assert result["lifted"] and not result["dropped"] and result["placed_error_m"] < 0.03
+    assert {"hold", "transport", "place", "release"} <= set(result["states"])
+    summary = summarise(rrd)  # `gripcell inspect` reads it
+    assert summary.outcome == "success" and summary.states.get("hold", 0.0) > 0.9
+
+
+def test_planner_bad_input_is_one_line(tmp_path: Path) -> None:
+    _one_line_exit_2(gripcell("plan", "--object", "unicorn"), "unknown object 'unicorn'")
+    _one_line_exit_2(gripcell("plan", "--object", "shape-L-eval", "--gripper", "suction"), "unknown gripper 'suction'")
+    _one_line_exit_2(gripcell("run", "--gripper", "auto", "--fault", "drop-frames"), "--fault does not apply")
+    _one_line_exit_2(gripcell("train", "planner", "--data", str(tmp_path)), "no label files")
+    broken = tmp_path / "weights"
+    shutil.copytree(WEIGHTS_DIR, broken)
+    (broken / "ranker_parallel.npz").write_bytes(b"not a ranker")
+    env = {**os.environ, "GRIPCELL_PLANNER_WEIGHTS": str(broken)}
+    proc = subprocess.run([sys.executable, "-m", "app.cli", "plan", "--object", "shape-L-eval"], capture_output=True,
+                          text=True, env=env, timeout=120)
+    _one_line_exit_2(proc, "checksum does not match")
+    (broken / "ranker_parallel.npz").unlink()
+    proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "--gripper", "auto"], capture_output=True, text=True,
+                          env=env, timeout=120)
+    _one_line_exit_2(proc, "missing")
+
+
+def test_eval_planner_json_has_the_keys_and_writes_the_report(tmp_path: Path) -> None:
+    proc = gripcell("eval", "planner", "--objects", "1", "--trials", "1", "--hold-s", "1", "--no-shapes",
+                    "--workers", "1", "--labels", str(tmp_path / "none"), "--out", str(tmp_path), "--json")
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    keys = ("jamming_learning_gh", "jamming_centroid_gh", "parallel_learning_gh", "auto_gh", "always_jamming_gh",
+            "always_parallel_gh", "rectangle_accuracy", "plan_time_s")
+    assert set(keys) <= set(result)
+    for k in keys[:6]:
+        assert result[k] in (0.0, 100.0)  # one pose: held or not
+    assert result["always_jamming_gh"] == result["jamming_learning_gh"]
+    assert 0 < result["plan_time_s"] < 2.0
+    assert "[1/1] random_urdfs/500/500.urdf" in proc.stderr  # progress per pose
+    for name in ("planner.md", "planner.json", "planner.png", "planner.rrd", "examples.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    assert np.isnan(result["rectangle_accuracy"])  # no labels given: not measured, and said so

@@ -1,0 +1,73 @@
+"""The jamming pin bed and the parallel jaws, in real PyBullet trials."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sim_cell._pybullet import pb
+from sim_cell.grasp_trial import GraspTrialCell, JammingTrialHead, ParallelTrialHead, TrialConfig
+from sim_cell.interface import TopGrasp
+
+BAR_URDF = """<robot name="bar"><link name="bar"><inertial><mass value="0.12"/>
+<inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+<visual><geometry><box size="0.2 0.025 0.025"/></geometry></visual>
+<collision><geometry><box size="0.2 0.025 0.025"/></geometry></collision></link></robot>"""
+
+
+def _centre_grasp(cell: GraspTrialCell, along_m: float = 0.0, turn: float = 0.0) -> TopGrasp:
+    lo, hi = cell.aabb()
+    yaw = pb.getEulerFromQuaternion(cell._settled[1])[2]
+    c = (lo + hi) / 2
+    return TopGrasp(c[0] + along_m * np.cos(yaw), c[1] + along_m * np.sin(yaw), hi[2] - 0.001, yaw + turn)
+
+
+def test_jamming_presses_about_25_n_and_holds_a_small_brick():
+    with GraspTrialCell(TrialConfig(object="shape-brick-1", seed=0)) as cell:
+        out = cell.try_grasp("jamming", _centre_grasp(cell), hold_s=2.0)
+    assert out.held and out.held_s == pytest.approx(2.0, abs=0.01)
+    assert 20.0 <= out.press_n <= 26.0  # the seed's footnote: about 25 N for a cube half the head's size
+
+
+@pytest.fixture
+def bar(tmp_path):
+    path = tmp_path / "bar.urdf"
+    path.write_text(BAR_URDF)
+    return str(path)
+
+
+def test_jamming_holds_a_bar_at_its_centre_and_drops_it_off_centre(bar):
+    with GraspTrialCell(TrialConfig(object=bar, seed=0)) as cell:
+        centred = cell.try_grasp("jamming", _centre_grasp(cell), hold_s=2.0)
+        off = cell.try_grasp("jamming", _centre_grasp(cell, along_m=0.05), hold_s=2.0)
+    assert centred.held
+    assert not off.held  # the weight's torque about the grasp peels the bed off
+
+
+def test_jamming_head_is_split_into_rows_that_do_not_touch_each_other():
+    with GraspTrialCell(TrialConfig(object="shape-brick-1", seed=0)) as cell:
+        head = JammingTrialHead(cell._c)
+        grasp = _centre_grasp(cell)
+        head.build(((grasp.x_m, grasp.y_m, head.bottom_z(grasp)), (0, 0, 0, 1)), grasp)
+        for _ in range(60):
+            cell.step(head)
+        rows = head.head.rows
+        assert len(rows) == 9
+        assert all(pb.getNumJoints(b, physicsClientId=cell._c) == 18 for b in rows)  # <= 128 DOF each
+        touching = [pb.getContactPoints(bodyA=a, bodyB=b, physicsClientId=cell._c) for a in rows for b in rows if a < b]
+        assert not any(touching)
+        assert head.contacts(cell.object) > 0 and head.press_n() > 20.0  # they do meet the object and the table
+        head.remove()
+
+
+def test_parallel_jaws_hold_a_brick_across_and_press_under_their_limit():
+    with GraspTrialCell(TrialConfig(object="shape-brick-1", seed=0)) as cell:
+        head = ParallelTrialHead(cell._c)
+        out = head.run(cell, _centre_grasp(cell), hold_s=1.0)
+        efforts = [abs(s[3]) for s in pb.getJointStates(head.head.body, [0, 1], physicsClientId=cell._c)]
+        head.remove()
+        cell._restore()
+        wrong = cell.try_grasp("parallel", _centre_grasp(cell, along_m=0.06), hold_s=1.0)
+    assert out.held
+    assert max(efforts) <= head.head.design.grip_force_n + 1e-6
+    assert not wrong.held  # beside the brick, the jaws close on air
