@@ -54,14 +54,9 @@ class LabelJob:
     out: Path
 
 
-def _sample(rng: np.random.Generator, cands: list, mask: np.ndarray, n: int) -> list:
-    """n candidates: two thirds centred on the object, the rest anywhere around it."""
-    on = [r for r in cands if mask[int(r.cy), int(r.cx)]]
-    k_on = min(len(on), int(round(n * 2 / 3)))
-    picks = [on[i] for i in rng.choice(len(on), k_on, replace=False)] if k_on else []
-    rest = n - len(picks)
-    picks += [cands[i] for i in rng.choice(len(cands), rest, replace=False)]
-    return picks
+def _sample(rng: np.random.Generator, cands: list, n: int) -> list:
+    """n of the candidates, drawn without replacement (all of them if there are fewer)."""
+    return [cands[i] for i in rng.choice(len(cands), min(n, len(cands)), replace=False)]
 
 
 def label_image(job: LabelJob) -> dict:
@@ -81,12 +76,12 @@ def label_image(job: LabelJob) -> dict:
             cands = planner.candidates(scene.mask, gripper)
             if not cands:
                 continue
-            tried = _sample(rng, cands, scene.mask, job.trials[gripper])
+            tried = _sample(rng, cands, job.trials[gripper])
             for rect in tried:
                 out = cell.try_grasp(gripper, planner.to_grasp(scene, rect, gripper), hold_s=job.hold_s)
                 rows.append((g, rect, float(out.held), out.held_s, 1.0))
             # the seed's protocol also adds random rectangles as bad ones, untried
-            for rect in _sample(rng, cands, np.zeros_like(scene.mask), 5):
+            for rect in _sample(rng, cands, 5):
                 rows.append((g, rect, 0.0, 0.0, 0.0))
         rects = [r[1] for r in rows]
         category = object_category(cell, job.object)

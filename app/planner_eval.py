@@ -8,8 +8,8 @@ always-* rows are the learned rectangles of one gripper everywhere.
 
 Pred is the seed's "prediction correctness" without a human: a jamming rectangle is correct when
 its centre is on the object and it covers the object over at least half of the smaller of the two
-areas; a parallel one when its centre is on the object and both jaw ends (its outer sixths) land
-mostly (75 %) off it. A pose counts as grippable by the parallel gripper when its learned grasp
+areas; a parallel one when its centre is on the object and both plates, where they come down (5 mm
+outside the rectangle's ends), land mostly (75 %) off it. A pose counts as grippable by the parallel gripper when its learned grasp
 or any of 10 random rectangles on the object holds for 2 s.
 """
 
@@ -58,9 +58,10 @@ def _rect_mask(rect, shape: tuple[int, int]) -> np.ndarray:  # noqa: ANN001 - a 
     return mask.astype(bool)
 
 
-def prediction_correct(rect, gripper: str, true_mask: np.ndarray) -> bool:  # noqa: ANN001
+def prediction_correct(rect, gripper: str, true_mask: np.ndarray, metres_per_px: float) -> bool:  # noqa: ANN001
     """The cell's stand-in for the seed's human check of a predicted rectangle (see the module's docstring)."""
     from perception.grasp.rect import GraspRect
+    from sim_cell.grippers.parallel import ParallelJawDesign
 
     h, w = true_mask.shape
     col, row = int(np.clip(round(rect.cx), 0, w - 1)), int(np.clip(round(rect.cy), 0, h - 1))
@@ -69,12 +70,15 @@ def prediction_correct(rect, gripper: str, true_mask: np.ndarray) -> bool:  # no
     if gripper == "jamming":
         area = _rect_mask(rect, true_mask.shape)
         return (area & true_mask).sum() >= 0.5 * min(area.sum(), true_mask.sum())
+    # the plates come down 5 mm outside the rectangle's ends (the jaws open to its width + 1 cm)
+    thick, wide, _ = ParallelJawDesign().jaw_size_m
     c, s = np.cos(rect.angle_rad), np.sin(rect.angle_rad)
     for sign in (-1.0, 1.0):
-        offset = sign * rect.width_px * 5 / 12
-        jaw = GraspRect(rect.cx + offset * c, rect.cy + offset * s, rect.angle_rad, rect.width_px / 6, rect.height_px)
-        jm = _rect_mask(jaw, true_mask.shape)
-        if jm.sum() and (jm & true_mask).sum() > 0.25 * jm.sum():
+        offset = sign * (rect.width_px / 2 + (0.005 + thick / 2) / metres_per_px)
+        plate = GraspRect(rect.cx + offset * c, rect.cy + offset * s, rect.angle_rad, thick / metres_per_px,
+                          wide / metres_per_px)
+        pm = _rect_mask(plate, true_mask.shape)
+        if pm.sum() and (pm & true_mask).sum() > 0.25 * pm.sum():
             return False
     return True
 
@@ -103,7 +107,8 @@ def evaluate_pose(job: EvalJob) -> dict:
                 continue
             out = cell.try_grasp(gripper, planner.to_grasp(scene, rects[0], gripper))
             r = rects[0]
-            rows[method] = {"pred": bool(prediction_correct(r, gripper, true_mask)), "gh": bool(out.held),
+            rows[method] = {"pred": bool(prediction_correct(r, gripper, true_mask, planner.metres_per_px(scene))),
+                            "gh": bool(out.held),
                             "held_s": out.held_s, "rect": [r.cx, r.cy, r.angle_rad, r.width_px, r.height_px]}
         grippable = rows["parallel_learning"]["gh"] or _parallel_grippable(cell, scene, job.trial)
         return {"object": job.object, "trial": job.trial, "category": object_category(cell, job.object),
@@ -122,7 +127,7 @@ def _parallel_grippable(cell, scene, trial: int) -> bool:  # noqa: ANN001
     from perception.grasp import planner
 
     rng = np.random.default_rng(trial + 77)
-    cands = [r for r in planner.candidates(scene.mask, "parallel") if scene.mask[int(r.cy), int(r.cx)]]
+    cands = planner.candidates(scene.mask, "parallel")
     for i in rng.permutation(len(cands))[:10]:
         if cell.try_grasp("parallel", planner.to_grasp(scene, cands[i], "parallel"), hold_s=2.0).held:
             return True

@@ -39,7 +39,8 @@ class TrialConfig:
     """One trial world."""
 
     object: str  # registry name or URDF path
-    object_scale: float = 0.6  # global scale for URDF objects (random_urdfs are about 10 cm at 1)
+    object_scale: float = 1.0  # global scale for URDF objects: random_urdfs at their own size, 4 to 16 cm,
+    # mostly larger than the jamming head (7.65 cm) in some direction, as the seed's objects were
     seed: int = 0  # seeds the random pose
     random_tilt: bool = True  # drop from a random orientation (else upright with a random yaw)
     physics_hz: float = 240.0

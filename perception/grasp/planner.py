@@ -1,7 +1,7 @@
 """Search over oriented rectangles, the centroid baseline, and the choice of gripper.
 
-The planner scores every candidate rectangle of an overhead RGB-D frame (positions on a
-3-pixel grid around the object, 8 orientations, 3 sizes per gripper) with each gripper's
+The planner scores every candidate rectangle of an overhead RGB-D frame (centres on a 3-pixel
+grid over the object's pixels, 8 orientations, 3 sizes per gripper) with each gripper's
 ranker, turns each gripper's best score into a calibrated probability of success (Platt
 scaling on held-out training images), and picks the gripper and grasp with the higher one.
 """
@@ -67,20 +67,14 @@ def object_mask(frame: CameraFrame, points: np.ndarray, table_rgb: tuple[int, in
     return labels == keep
 
 
-def candidates(mask: np.ndarray, gripper: str, stride: int = STRIDE_PX, margin_px: int = 6) -> list[GraspRect]:
-    """Every rectangle to score: centres on a grid over the object's box, each angle, each size of the gripper."""
-    ys, xs = np.nonzero(mask)
-    if len(xs) == 0:
-        return []
-    h, w = mask.shape
-    x0, x1 = max(xs.min() - margin_px, 0), min(xs.max() + margin_px, w - 1)
-    y0, y1 = max(ys.min() - margin_px, 0), min(ys.max() + margin_px, h - 1)
+def candidates(mask: np.ndarray, gripper: str, stride: int = STRIDE_PX) -> list[GraspRect]:
+    """Every rectangle to score: centres on a grid over the object's pixels, each angle, each size of the gripper."""
+    ys, xs = np.nonzero(mask[::stride, ::stride])
     out = []
-    for cy in range(int(y0), int(y1) + 1, stride):
-        for cx in range(int(x0), int(x1) + 1, stride):
-            for a in ANGLES_RAD:
-                for rw, rh in GRIPPER_RECTS[gripper]:
-                    out.append(GraspRect(float(cx), float(cy), a, rw, rh))
+    for cy, cx in zip(ys * stride, xs * stride):
+        for a in ANGLES_RAD:
+            for rw, rh in GRIPPER_RECTS[gripper]:
+                out.append(GraspRect(float(cx), float(cy), a, rw, rh))
     return out
 
 
@@ -140,7 +134,7 @@ def to_grasp(scene: Scene, rect: GraspRect, gripper: str, head_width_m: float = 
     step = _pixel_axes(scene.frame)
     direction = np.cos(rect.angle_rad) * step[0] + np.sin(rect.angle_rad) * step[1]
     yaw = float(np.arctan2(direction[1], direction[0]))
-    metres_per_px = float(np.linalg.norm(step[0]) * (scene.frame.pose.position[2] - centre[2]))
+    metres_per_px = metres_per_px_at(scene, float(centre[2]))
     # the highest point under the gripper: the head's footprint (jamming) or the rectangle (parallel)
     radius_px = head_width_m / 2 / metres_per_px if gripper == "jamming" else max(rect.width_px, rect.height_px) / 2
     ys, xs = np.ogrid[:h, :w]
@@ -149,6 +143,16 @@ def to_grasp(scene: Scene, rect: GraspRect, gripper: str, head_width_m: float = 
     opening = rect.width_px * metres_per_px if gripper == "parallel" else 0.0
     # the pixel's world point sits on the surface: its xy is the grasp's, seen from straight above
     return TopGrasp(float(centre[0]), float(centre[1]), top, yaw, opening)
+
+
+def metres_per_px_at(scene: Scene, height_m: float) -> float:
+    """Size of one pixel (m) on a horizontal plane at height_m (straight-down camera)."""
+    return float(np.linalg.norm(_pixel_axes(scene.frame)[0]) * (scene.frame.pose.position[2] - height_m))
+
+
+def metres_per_px(scene: Scene) -> float:
+    """Size of one pixel (m) on the table."""
+    return metres_per_px_at(scene, 0.0)
 
 
 def _pixel_axes(frame: CameraFrame) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,41 @@
+"""The search space, the centroid baseline and the gripper choice."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from perception.grasp.planner import ANGLES_RAD, GRIPPER_RECTS, Ranked, candidates, centroid_rect, choose
+
+
+def _l_mask() -> np.ndarray:
+    mask = np.zeros((64, 64), bool)
+    mask[10:50, 10:18] = True  # the upright arm
+    mask[42:50, 10:50] = True  # the foot
+    return mask
+
+
+def test_centroid_of_an_l_falls_off_the_object():
+    rect = centroid_rect(_l_mask(), "jamming")
+    assert not _l_mask()[int(round(rect.cy)), int(round(rect.cx))]  # the seed's failure mode
+    assert rect.angle_rad == 0.0  # the baseline predicts no orientation
+
+
+def test_candidates_cover_the_object_at_every_angle_and_size():
+    mask = _l_mask()
+    for gripper in ("jamming", "parallel"):
+        rects = candidates(mask, gripper)
+        assert all(mask[int(r.cy), int(r.cx)] for r in rects)
+        assert {round(r.angle_rad, 6) for r in rects} == {round(a, 6) for a in ANGLES_RAD}
+        assert {(r.width_px, r.height_px) for r in rects} == set(GRIPPER_RECTS[gripper])
+        centres = {(r.cx, r.cy) for r in rects}
+        assert len(rects) == len(centres) * len(ANGLES_RAD) * len(GRIPPER_RECTS[gripper])
+    assert candidates(np.zeros((8, 8), bool), "jamming") == []
+
+
+def test_choice_takes_the_more_confident_gripper_and_refuses_an_empty_view():
+    a = Ranked("jamming", [object()], np.array([1.0]), 0.4, 0.1)
+    b = Ranked("parallel", [object()], np.array([0.2]), 0.7, 0.1)
+    assert choose([a, b]).gripper == "parallel"  # confidence, not raw score: the scales differ per gripper
+    with pytest.raises(ValueError, match="no object"):
+        choose([Ranked("jamming", [], np.zeros(0), 0.0, 0.0)])
