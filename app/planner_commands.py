@@ -176,7 +176,8 @@ def plan_command(args: argparse.Namespace) -> int:
         result = {"object": args.object, "seed": args.seed, "plan_s": plan_s, "chosen": choice.gripper,
                   "grippers": {g: {"confidence": r.confidence, "rects": [
                       {"cx": x.cx, "cy": x.cy, "angle_deg": float(np.degrees(x.angle_rad)), "width_px": x.width_px,
-                       "height_px": x.height_px, "score": float(s)} for x, s in zip(r.rects, r.scores)]}
+                       "height_px": x.height_px, "score": float(s), "ranked_by": float(m)}
+                      for x, s, m in zip(r.rects, r.scores, r.smoothed)]}
                       for g, r in ranked.items()}}
         if args.try_it:
             out = cell.try_grasp(choice.gripper, planner.to_grasp(scene, choice.rects[0], choice.gripper))

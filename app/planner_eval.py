@@ -330,7 +330,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
     (out / "planner.md").write_text(report)
     (out / "planner.json").write_text(json.dumps(
         {**result, "table": urdf_table, "shape_table": shape_table,
-         "poses": [{k: v for k, v in p.items() if k != "rgb"} for p in poses]}, indent=1))
+         "pose_results": [{k: v for k, v in p.items() if k != "rgb"} for p in poses]}, indent=1))
     plot(urdf_table, out / "planner.png", "random_urdfs 500-699")
     plot(shape_table, out / "planner_shapes.png", "the cell's evaluation shapes")
     examples(shapes + urdf, out / "examples.png")

@@ -9,7 +9,7 @@ scaling on held-out training images), and picks the gripper and grasp with the h
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -93,20 +93,26 @@ class Ranked:
 
     gripper: str
     rects: list[GraspRect]  # best first
-    scores: np.ndarray
+    scores: np.ndarray  # each one's score w . phi
     confidence: float  # calibrated P(success) of the best
     plan_s: float  # search time (s)
+    smoothed: np.ndarray = field(default_factory=lambda: np.zeros(0))  # the neighbourhood scores they were ranked by
 
 
 def rank(scene: Scene, gripper: str, model: RankModel, top: int = 5) -> Ranked:
-    """Score every candidate of a gripper and keep the best `top`, spread apart (non-maximum suppression)."""
+    """Score every candidate of a gripper and keep the best `top`, spread apart (non-maximum suppression).
+
+    Candidates are picked on their score averaged over the 3 x 3 neighbouring centres (same angle and
+    size; off the object counts as the lowest score): a grasp whose neighbours also score well
+    survives the arm's and the calibration's few millimetres, and a lone maximum on an edge does not."""
     start = time.perf_counter()
     rects = candidates(scene.mask, gripper)
     if not rects:
         return Ranked(gripper, [], np.zeros(0), 0.0, time.perf_counter() - start)
     scorer = LinearScorer(feature_maps(scene.pixels), model.weights, model.bias)
     scores = scorer.score(rects)
-    order = np.argsort(-scores)
+    ranking = smoothed(rects, scores, scene.mask.shape, len(GRIPPER_RECTS[gripper]))
+    order = np.argsort(-ranking)
     kept: list[int] = []
     for i in order:
         if all(np.hypot(rects[i].cx - rects[k].cx, rects[i].cy - rects[k].cy) > 4.0 for k in kept):
@@ -114,7 +120,21 @@ def rank(scene: Scene, gripper: str, model: RankModel, top: int = 5) -> Ranked:
         if len(kept) == top:
             break
     best = [rects[i] for i in kept]
-    return Ranked(gripper, best, scores[kept], float(model.confidence(scores[kept[0]])), time.perf_counter() - start)
+    return Ranked(gripper, best, scores[kept], float(model.confidence(scores[kept[0]])), time.perf_counter() - start,
+                  ranking[kept])
+
+
+def smoothed(rects: list[GraspRect], scores: np.ndarray, shape: tuple[int, int], sizes: int,
+             stride: int = STRIDE_PX) -> np.ndarray:
+    """Each candidate's score averaged over its 3 x 3 grid neighbours of the same angle and size (see `rank`)."""
+    per_centre = len(ANGLES_RAD) * sizes  # candidates() emits every angle and size per centre, in order
+    rows = np.array([int(r.cy) // stride for r in rects[::per_centre]])
+    cols = np.array([int(r.cx) // stride for r in rects[::per_centre]])
+    grid = np.full((shape[0] // stride + 3, shape[1] // stride + 3, per_centre), float(scores.min()))
+    grid[rows + 1, cols + 1] = scores.reshape(-1, per_centre)
+    box = sum(grid[1 + dy:grid.shape[0] - 1 + dy, 1 + dx:grid.shape[1] - 1 + dx]
+              for dy in (-1, 0, 1) for dx in (-1, 0, 1)) / 9.0
+    return box[rows, cols].reshape(-1)
 
 
 def choose(ranked: list[Ranked]) -> Ranked:

@@ -25,8 +25,8 @@ def test_plan_draws_the_top_rectangles_of_both_grippers_and_records_them(tmp_pat
     confidence = {g: v["confidence"] for g, v in result["grippers"].items()}
     assert result["chosen"] == max(confidence, key=confidence.get)  # the choice is the more confident gripper
     for g in ("jamming", "parallel"):
-        scores = [r["score"] for r in result["grippers"][g]["rects"]]
-        assert len(scores) == 5 and scores == sorted(scores, reverse=True)
+        ranked_by = [r["ranked_by"] for r in result["grippers"][g]["rects"]]  # the neighbourhood-averaged score
+        assert len(ranked_by) == 5 and ranked_by == sorted(ranked_by, reverse=True)
     assert result["plan_s"] < 2.0
     assert png.stat().st_size > 10_000
     data = read_recording(rrd)

@@ -39,3 +39,21 @@ def test_choice_takes_the_more_confident_gripper_and_refuses_an_empty_view():
     assert choose([a, b]).gripper == "parallel"  # confidence, not raw score: the scales differ per gripper
     with pytest.raises(ValueError, match="no object"):
         choose([Ranked("jamming", [], np.zeros(0), 0.0, 0.0)])
+
+
+def test_smoothing_averages_the_nine_neighbours_of_the_same_angle_and_size():
+    from perception.grasp.planner import smoothed
+
+    mask = np.zeros((40, 40), bool)
+    mask[10:30, 12:20] = True
+    rects = candidates(mask, "jamming")
+    scores = np.random.default_rng(0).normal(size=len(rects))
+    out = smoothed(rects, scores, mask.shape, len(GRIPPER_RECTS["jamming"]))
+    i = next(k for k, r in enumerate(rects) if (r.cx, r.cy) == (15, 21))
+    same = [k for k, r in enumerate(rects) if abs(r.cx - 15) <= 3 and abs(r.cy - 21) <= 3
+            and r.angle_rad == rects[i].angle_rad and r.width_px == rects[i].width_px]
+    assert len(same) == 9 and out[i] == pytest.approx(scores[same].mean())
+    corner = next(k for k, r in enumerate(rects) if (r.cx, r.cy) == (12, 12))  # 5 of its 9 cells are off the object
+    near = [k for k, r in enumerate(rects) if abs(r.cx - 12) <= 3 and abs(r.cy - 12) <= 3
+            and r.angle_rad == rects[corner].angle_rad and r.width_px == rects[corner].width_px]
+    assert len(near) == 4 and out[corner] == pytest.approx((scores[near].sum() + 5 * scores.min()) / 9)
