@@ -42,11 +42,12 @@ class RecordingSummary:
             f"scenario   {self.scenario}",
             f"outcome    {self.outcome}: {self.reason}",
             f"sim time   {self.sim_time_s:.2f} s",
-            f"peak force {self.peak_force_true_n:.2f} N (limit {self.force_limit_n:.2f} N, "
-            f"{'within' if self.peak_force_true_n <= self.force_limit_n else 'ABOVE'} the limit)",
-            f"pressure   {self.pressure_range_kpa[0]:.1f} to {self.pressure_range_kpa[1]:.1f} kPa",
-            "states     " + ", ".join(f"{k} {v:.2f} s" for k, v in self.states.items()),
         ]
+        if np.isfinite(self.force_limit_n):  # runs with a load cell and a pressure loop (not the top-down heads)
+            lines += [f"peak force {self.peak_force_true_n:.2f} N (limit {self.force_limit_n:.2f} N, "
+                      f"{'within' if self.peak_force_true_n <= self.force_limit_n else 'ABOVE'} the limit)",
+                      f"pressure   {self.pressure_range_kpa[0]:.1f} to {self.pressure_range_kpa[1]:.1f} kPa"]
+        lines.append("states     " + ", ".join(f"{k} {v:.2f} s" for k, v in self.states.items()))
         if self.force_source:
             over = f", overshoot {self.overshoot_pct:.1f} % over the target" if self.overshoot_pct is not None else ""
             lines.append(f"force      {self.force_source}{over}; object {'BROKE' if self.broken else 'whole'}; "

@@ -117,9 +117,10 @@ def _yaw_of(q: tuple[float, float, float, float]) -> float:
     return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
-def top_down(position: np.ndarray, yaw: float) -> Pose:
+def top_down(position: np.ndarray, yaw: float, wrap: bool = True) -> Pose:
     """TCP pose pointing straight down, squeeze axis at `yaw` (rad) about world z."""
-    yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2  # the gripper is symmetric: keep the wrist near zero
+    if wrap:  # the gripper is symmetric: keep the wrist near zero
+        yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2
     q_yaw = np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
     q_down = np.array([1.0, 0.0, 0.0, 0.0])
     return Pose(tuple(float(v) for v in position), tuple(float(v) for v in _quat_mul(q_yaw, q_down)))

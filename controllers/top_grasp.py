@@ -51,9 +51,24 @@ class TopGraspSequence:
         self._setpoint = Setpoint(start_q.copy(), np.zeros(len(start_q)), np.zeros(len(start_q)))
         self._move: JointMove | None = None
         self._entered_s = now_s
-        self._grasp = top_down(np.array([grasp.x_m, grasp.y_m, grasp_z_m]), grasp.yaw_rad)
-        self._place = top_down(np.array([*config.place_xy_m, grasp_z_m + config.place_above_m]), grasp.yaw_rad)
+        self._grasp, self._place = self._reachable_poses(grasp, grasp_z_m)
         self._enter(GraspState.APPROACH, now_s, "start")
+
+    def _reachable_poses(self, grasp: TopGrasp, z_m: float) -> tuple[Pose, Pose]:
+        """Grasp and place poses at the planned yaw or, both heads being symmetric, turned by 180 deg:
+        the first whose approach, grasp and place the arm reaches (the IK fails near some wrist angles)."""
+        c = self.config
+        wrapped = (grasp.yaw_rad + np.pi / 2) % np.pi - np.pi / 2
+        for yaw in (wrapped, wrapped + np.pi):
+            pick = top_down(np.array([grasp.x_m, grasp.y_m, z_m]), yaw, wrap=False)
+            place = top_down(np.array([*c.place_xy_m, z_m + c.place_above_m]), yaw, wrap=False)
+            try:
+                for pose in (self._above(pick, c.approach_height_m), pick, self._above(place, c.lift_height_m), place):
+                    self._ik(pose, self._setpoint.q)
+            except ValueError:
+                continue
+            return pick, place
+        return pick, place  # neither: the first move fails with its reason
 
     def _above(self, pose: Pose, dz: float) -> Pose:
         return Pose((pose.position[0], pose.position[1], pose.position[2] + dz), pose.orientation)
