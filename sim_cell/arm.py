@@ -49,6 +49,19 @@ def mount_xml(palm_offset_m: float = 0.045) -> str:
     )
 
 
+def drive_arm(pb: Any, client: int, robot: int, q: np.ndarray, qd: np.ndarray, ahead_s: float) -> None:
+    """Drive the arm's position servos to the setpoint (q, qd) extrapolated ahead_s (s) along its velocity.
+
+    The servo interpolates between control ticks: a target that jumps once per control period kicks
+    the arm every tick (measured: 30 m/s^2 rms at the TCP while lifting), which shakes a held object
+    out of a soft grip."""
+    pb.setJointMotorControlArray(
+        robot, list(range(ARM_DOF)), pb.POSITION_CONTROL, targetPositions=(q + qd * ahead_s).tolist(),
+        targetVelocities=qd.tolist(), forces=[320.0] * ARM_DOF, positionGains=[0.4] * ARM_DOF,
+        velocityGains=[1.0] * ARM_DOF, physicsClientId=client,
+    )
+
+
 def link_indices(pb: Any, body: int, client: int) -> dict[str, int]:
     """Link name -> index (the base is -1)."""
     names = {pb.getBodyInfo(body, physicsClientId=client)[0].decode(): -1}

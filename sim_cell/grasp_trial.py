@@ -8,6 +8,7 @@ contact physics, the same solver settings as `SimCell`.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -120,8 +121,8 @@ class GraspTrialCell:
         """The overhead RGB-D frame of the resting object, and (for labels only) its true pixel mask."""
         self._restore()
         cfg = self.config
-        eye = np.array([0.0, 0.0, cfg.camera_height_m])
-        frame = cameras.render(pb, self._c, cfg.camera, eye, np.zeros(3), np.array([-1.0, 0.0, 0.0]), 0.0)
+        eye = np.array([0.0, 0.0, cfg.camera_height_m])  # the mask is rendered from the same eye
+        frame = self._render_overhead(0.0)
         mask = None
         if with_mask:
             view = pb.computeViewMatrix(eye.tolist(), [0, 0, 0], [-1, 0, 0], physicsClientId=self._c)
@@ -131,6 +132,11 @@ class GraspTrialCell:
                                     renderer=pb.ER_TINY_RENDERER, physicsClientId=self._c)[4]
             mask = np.asarray(seg).reshape(cfg.camera.height, cfg.camera.width) == self.object
         return frame, mask
+
+    def _render_overhead(self, stamp_s: float) -> CameraFrame:
+        """The overhead RGB-D camera: straight down from camera_height_m, image top towards world -x."""
+        eye = np.array([0.0, 0.0, self.config.camera_height_m])
+        return cameras.render(pb, self._c, self.config.camera, eye, np.zeros(3), np.array([-1.0, 0.0, 0.0]), stamp_s)
 
     # ----- trials --------------------------------------------------------------------------
     def try_grasp(self, gripper: str, grasp: TopGrasp, hold_s: float | None = None) -> TrialOutcome:
@@ -171,49 +177,55 @@ def _yaw(yaw: float) -> tuple:
     return tuple(pb.getQuaternionFromEuler((0.0, 0.0, yaw)))
 
 
-class TrialHead:
-    """A head in a trial: how far down it goes, how it grips, what it does every step."""
+class TrialHead(ABC):
+    """A head in a trial: how far down it goes, how it grips, what it does every step.
 
-    hz: float = 240.0
+    `head` is the gripper model (a JammingHead or a ParallelJawHead): it builds, moves and removes itself."""
+
+    head: JammingHead | ParallelJawHead
 
     def __init__(self, client: int) -> None:
         self._c = client
 
+    @abstractmethod
     def bottom_z(self, grasp: TopGrasp) -> float:
         """Head-frame height (m) at the bottom of the approach."""
-        raise NotImplementedError
+
+    @abstractmethod
+    def grip(self) -> None:
+        """Jam the bed or close the jaws."""
+
+    @abstractmethod
+    def release(self) -> None:
+        """Let go: vent the bed or open the jaws."""
+
+    @abstractmethod
+    def contacts(self, obj: int) -> int:
+        """How many pins or jaws touch the object."""
 
     def build(self, pose: tuple[tuple, tuple], grasp: TopGrasp) -> None:
-        raise NotImplementedError
+        """A free head at `pose` in the world, ready for `grasp`."""
+        self.head.build(pose)
+        self.prepare(grasp)
+
+    def mount(self, robot: int, link: int, pose: tuple[tuple, tuple]) -> None:
+        """Fix the head on a robot link at `pose` in that link's frame (the arm-mounted cell)."""
+        self.head.build(pose, robot, link)
 
     def move_to(self, pose: tuple[tuple, tuple]) -> None:
-        raise NotImplementedError
+        self.head.move_to(pose)
 
-    def grip(self) -> None:
-        raise NotImplementedError
+    def remove(self) -> None:
+        self.head.remove()
 
-    def contacts(self, obj: int) -> int:
-        raise NotImplementedError
+    def prepare(self, grasp: TopGrasp) -> None:  # noqa: B027 - optional: the bed needs no preparation
+        """Ready the head for a grasp before it goes down (open the jaws to the planned span)."""
 
     def press_n(self) -> float:
         return 0.0
 
-    def on_step(self, obj: int) -> None:
+    def on_step(self, obj: int) -> None:  # noqa: B027 - optional: only the bed sucks
         """Per-step actuation (suction); nothing by default."""
-
-    def remove(self) -> None:
-        raise NotImplementedError
-
-    def mount(self, robot: int, link: int, pose: tuple[tuple, tuple]) -> None:
-        """Fix the head on a robot link at `pose` in that link's frame (the arm-mounted cell)."""
-        raise NotImplementedError
-
-    def prepare(self, grasp: TopGrasp) -> None:
-        """Ready the head for a grasp before it goes down (open the jaws to the planned span)."""
-
-    def release(self) -> None:
-        """Let go: vent the bed or open the jaws."""
-        raise NotImplementedError
 
     grip_s = 0.5  # time the grip takes to close or jam (s)
 
@@ -268,12 +280,6 @@ class JammingTrialHead(TrialHead):
         d = self.head.design
         return max(d.pin_span_m - self.press_m, grasp.top_z_m - d.travel_m + d.pin_span_m + 0.002)
 
-    def build(self, pose: tuple[tuple, tuple], grasp: TopGrasp) -> None:
-        self.head.build(pose)
-
-    def move_to(self, pose: tuple[tuple, tuple]) -> None:
-        self.head.move_to(pose)
-
     def grip(self) -> None:
         self.head.jam()
 
@@ -286,17 +292,8 @@ class JammingTrialHead(TrialHead):
     def on_step(self, obj: int) -> None:
         self.head.apply_suction(obj)
 
-    def mount(self, robot: int, link: int, pose: tuple[tuple, tuple]) -> None:
-        self.head.build(pose, robot, link)
-
     def release(self) -> None:
         self.head.soften()
-
-    def remove(self) -> None:
-        for cid in self.head.constraints:
-            pb.removeConstraint(cid, physicsClientId=self._c)
-        for body in self.head.rows:
-            pb.removeBody(body, physicsClientId=self._c)
 
 
 class ParallelTrialHead(TrialHead):
@@ -315,31 +312,17 @@ class ParallelTrialHead(TrialHead):
         edge = max(self.floor_clearance_m, grasp.top_z_m - 0.8 * d.jaw_size_m[2])  # the plates' lower edge
         return edge + d.reach_m + 0.01
 
-    def build(self, pose: tuple[tuple, tuple], grasp: TopGrasp) -> None:
-        self.head.build(pose)
-        self.prepare(grasp)
-
-    def mount(self, robot: int, link: int, pose: tuple[tuple, tuple]) -> None:
-        self.head.build(pose, robot, link)
-
     def prepare(self, grasp: TopGrasp) -> None:
         self.head.open(grasp.opening_m + 0.01 if grasp.opening_m > 0 else None)
 
     def release(self) -> None:
         self.head.open()
 
-    def move_to(self, pose: tuple[tuple, tuple]) -> None:
-        self.head.move_to(pose)
-
     def grip(self) -> None:
         self.head.close()
 
     def contacts(self, obj: int) -> int:
         return len(self.head.contact_links(obj))
-
-    def remove(self) -> None:
-        pb.removeConstraint(self.head.constraint, physicsClientId=self._c)
-        pb.removeBody(self.head.body, physicsClientId=self._c)
 
 
 HEADS: dict[str, type[TrialHead]] = {"jamming": JammingTrialHead, "parallel": ParallelTrialHead}

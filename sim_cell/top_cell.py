@@ -13,9 +13,9 @@ import shutil
 import numpy as np
 
 from sim_cell._pybullet import pb
-from sim_cell.arm import ARM_DOF, ArmKinematics, link_indices, mount_xml, temp_dir, write_arm_urdf
+from sim_cell.arm import ARM_DOF, ArmKinematics, drive_arm, link_indices, mount_xml, temp_dir, write_arm_urdf
 from sim_cell.grasp_trial import HEADS, GraspTrialCell, TrialConfig, TrialHead
-from sim_cell.interface import ArmSetpoint, CameraFrame, Command, Pose
+from sim_cell.interface import CameraFrame, Command, Pose
 
 ARM_BASE = (-0.55, 0.0, 0.0)  # the arm stands off the table's edge; the object is near the origin
 HOME_TCP = Pose((-0.2, 0.0, 0.35), (1.0, 0.0, 0.0, 0.0))  # pointing down, out of the overhead camera's view
@@ -96,28 +96,15 @@ class TopPickCell(GraspTrialCell):
             self._physics_step()
 
     def _physics_step(self) -> None:
-        q, qd = self._target
-        h = 1.0 / self.config.physics_hz
-        ahead = q + qd * self._since_s  # the servo interpolates between control ticks, as in SimCell
-        pb.setJointMotorControlArray(self.robot, list(range(ARM_DOF)), pb.POSITION_CONTROL,
-                                     targetPositions=ahead.tolist(), targetVelocities=qd.tolist(),
-                                     forces=[320.0] * ARM_DOF, positionGains=[0.4] * ARM_DOF,
-                                     velocityGains=[1.0] * ARM_DOF, physicsClientId=self._c)
-        self._since_s += h
+        drive_arm(pb, self._c, self.robot, *self._target, self._since_s)  # interpolated between ticks, as in SimCell
+        self._since_s += 1.0 / self.config.physics_hz
         self.head.on_step(self.object)
         pb.stepSimulation(physicsClientId=self._c)
-        self.sim_time_s += h
+        self.sim_time_s += 1.0 / self.config.physics_hz
 
     def camera(self) -> CameraFrame:
         """The overhead frame as it is now (the arm and head in view when they are)."""
-        from sim_cell import cameras
-
-        cfg = self.config
-        eye = np.array([0.0, 0.0, cfg.camera_height_m])
-        return cameras.render(pb, self._c, cfg.camera, eye, np.zeros(3), np.array([-1.0, 0.0, 0.0]), self.sim_time_s)
-
-    def setpoint_hold(self) -> ArmSetpoint:
-        return ArmSetpoint(self._target[0].copy(), np.zeros(ARM_DOF))
+        return self._render_overhead(self.sim_time_s)
 
     def close(self) -> None:
         if self._c is not None:

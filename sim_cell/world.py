@@ -9,7 +9,7 @@ import numpy as np
 
 from sim_cell import cameras
 from sim_cell._pybullet import BoundClient, pb
-from sim_cell.arm import ARM_DOF, ArmKinematics, joint_indices, link_indices, temp_dir, write_robot_urdf
+from sim_cell.arm import ARM_DOF, ArmKinematics, drive_arm, joint_indices, link_indices, temp_dir, write_robot_urdf
 from sim_cell.cameras import CameraConfig
 from sim_cell.faults import FaultConfig, FaultInjector
 from sim_cell.grippers import make_gripper
@@ -316,18 +316,8 @@ class SimCell:
         return self.regulator.pressure_pa
 
     def _apply_arm(self, ahead_s: float = 0.0) -> None:
-        """Drive the arm's motors to the setpoint extrapolated ahead_s (s) along its velocity.
-
-        The servo interpolates between control ticks: a target that jumps once per control period
-        kicks the arm every tick (measured: 30 m/s^2 rms at the TCP while lifting), which shakes a held
-        object out of a soft grip."""
-        q, qd = self._arm_target
-        q = q + qd * ahead_s
-        pb.setJointMotorControlArray(
-            self._robot, self._arm_joints, pb.POSITION_CONTROL, targetPositions=q.tolist(),
-            targetVelocities=qd.tolist(), forces=[320.0] * ARM_DOF, positionGains=[0.4] * ARM_DOF,
-            velocityGains=[1.0] * ARM_DOF, physicsClientId=self._client,
-        )
+        """Drive the arm to the setpoint extrapolated ahead_s (s) along its velocity (see `drive_arm`)."""
+        drive_arm(pb, self._client, self._robot, *self._arm_target, ahead_s)
 
     def _finger_state(self) -> tuple[np.ndarray, np.ndarray]:
         states = pb.getJointStates(self._robot, self._finger_flat, physicsClientId=self._client)

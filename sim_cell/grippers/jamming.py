@@ -183,6 +183,14 @@ class JammingHead:
                                   linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
         self.soften()
 
+    def remove(self) -> None:
+        """Take the rows and their constraints out of the world."""
+        for cid in self.constraints:
+            self._pb.removeConstraint(cid, physicsClientId=self._c)
+        for body in self.rows:
+            self._pb.removeBody(body, physicsClientId=self._c)
+        self.rows, self.constraints = [], []
+
     # ----- actuation ----------------------------------------------------------------------
     def _radial(self, body: int) -> list[int]:
         return [j for j in range(0, 2 * self.design.pins, 2)

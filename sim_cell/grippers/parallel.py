@@ -86,6 +86,12 @@ class ParallelJawHead:
         self._pb.changeConstraint(self.constraint, jointChildPivot=pose[0], jointChildFrameOrientation=pose[1],
                                   maxForce=3000.0, physicsClientId=self._c)
 
+    def remove(self) -> None:
+        """Take the gripper and its constraint out of the world."""
+        self._pb.removeConstraint(self.constraint, physicsClientId=self._c)
+        self._pb.removeBody(self.body, physicsClientId=self._c)
+        self.body = self.constraint = -1
+
     def open(self, opening_m: float | None = None) -> None:
         """Open the jaws to `opening_m` (m; None: fully)."""
         d = self.design
