@@ -16,7 +16,7 @@ DEFAULT_LABELS = Path("data/planner")
 
 def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, ev: argparse.ArgumentParser) -> None:
     """Options of the `planner` target on the shared collect, train and eval subcommands."""
-    col.add_argument("--urdfs", type=int, default=80, help="planner: objects drawn from random_urdfs 000-499")
+    col.add_argument("--urdfs", type=int, default=160, help="planner: objects drawn from random_urdfs 000-499")
     col.add_argument("--poses", type=int, default=2, help="planner: random poses per cell shape (URDFs get one)")
     col.add_argument("--trials", type=int, default=8, help="planner: jamming rectangles tried per image")
     col.add_argument("--parallel-trials", type=int, default=24, help="planner: parallel rectangles tried per image "

@@ -26,13 +26,23 @@ def urdf_name(index: int) -> str:
     return f"random_urdfs/{index:03d}/{index:03d}.urdf"
 
 
+URDF_BATCH = 80  # training URDFs are drawn in batches: asking for more keeps the objects already labelled
+
+
 def training_objects(urdfs: int, seed: int = 0) -> list[str]:
-    """The cell's training shapes and `urdfs` objects drawn from random_urdfs 000 to 499."""
+    """The cell's training shapes and `urdfs` objects drawn from random_urdfs 000 to 499.
+
+    Batch k of URDF_BATCH objects is drawn (seed + k) from those not drawn before, so 160 objects are
+    the 80 of the first batch and 80 more."""
     from sim_cell.objects.shapes import cell_shapes
 
-    rng = np.random.default_rng(seed)
-    picks = sorted(rng.choice(np.array(TRAIN_URDFS), size=min(urdfs, len(TRAIN_URDFS)), replace=False))
-    return list(cell_shapes("train")) + [urdf_name(int(i)) for i in picks]
+    pool, picks = np.array(TRAIN_URDFS), []
+    for k in range(int(np.ceil(min(urdfs, len(TRAIN_URDFS)) / URDF_BATCH))):
+        rng = np.random.default_rng(seed + k)
+        take = rng.choice(pool, size=min(URDF_BATCH, urdfs - len(picks), len(pool)), replace=False)
+        picks.extend(int(i) for i in take)
+        pool = np.setdiff1d(pool, take)
+    return list(cell_shapes("train")) + [urdf_name(i) for i in sorted(picks)]
 
 
 def evaluation_objects(count: int) -> list[str]:
@@ -143,7 +153,7 @@ def collect_labels(objects: list[str], poses: int, trials: dict[str, int], hold_
 class LabelSet:
     """All labelled rectangles of a folder, as arrays (one row per rectangle)."""
 
-    features: np.ndarray  # (N, 933)
+    features: np.ndarray  # (N, 938)
     held: np.ndarray  # (N,) 1 held, 0 not (untried random rectangles count as not)
     tried: np.ndarray  # (N,) 1 tried in the cell
     gripper: np.ndarray  # (N,) index into GRIPPER_NAMES

@@ -173,6 +173,25 @@ def summary(urdf_poses: list[dict]) -> dict:
     }
 
 
+def category_margins(table: dict) -> dict:
+    """The seed's way of comparing methods (Table I, "an average increase of 18 %"): the mean over the
+    categories present of each category's Grasp-and-Hold difference, every category weighing the same."""
+    cats = [c for c in CATEGORIES if table[c]["poses"]]
+
+    def margin(a: float | str, b: float | str) -> float:
+        va = [table[c][a]["gh"] if a in METHODS else table[c][a] for c in cats]
+        vb = [table[c][b]["gh"] if b in METHODS else table[c][b] for c in cats]
+        return float(np.mean(np.subtract(va, vb))) if cats else float("nan")
+
+    return {"categories": cats,
+            "jamming_learning_minus_centroid": margin("jamming_learning", "jamming_centroid"),
+            "auto_minus_always_jamming": margin("auto_gh", "jamming_learning"),
+            "auto_minus_always_parallel": margin("auto_gh", "parallel_learning"),
+            "per_category": {c: {m: table[c][m]["gh"] for m in METHODS} | {"auto": table[c]["auto_gh"],
+                                                                             "poses": table[c]["poses"]}
+                             for c in cats}}
+
+
 def rectangle_accuracy(labels_dir: Path) -> dict:
     """The Cornell metric on the held-out training images: the top rectangle against the image's good ones."""
     from perception.grasp import planner
@@ -232,6 +251,15 @@ def table_markdown(table: dict) -> str:
         lines.append(f"| {CATEGORY_TITLES.get(cat, 'All')} | {e['poses']} | {cells} | "
                      f"{grip:.1f} ({e['parallel_grippable_poses']}) | {e['auto_gh']:.1f} |")
     return "\n".join(lines)
+
+
+def margins_markdown(margins: dict) -> str:
+    """The category-averaged margins, as the seed states its 18 %."""
+    return (f"Averaged over the {len(margins['categories'])} categories ({', '.join(margins['categories'])}), each "
+            f"weighing the same as in the seed's Table I: jamming with learning minus the centroid "
+            f"{margins['jamming_learning_minus_centroid']:+.1f} points of Grasp-and-Hold; auto minus always-jamming "
+            f"{margins['auto_minus_always_jamming']:+.1f}, auto minus always-parallel "
+            f"{margins['auto_minus_always_parallel']:+.1f}.")
 
 
 def per_object_markdown(poses: list[dict]) -> str:
@@ -316,6 +344,9 @@ def evaluate_command(args: argparse.Namespace) -> int:
     result["rectangle"] = rectangle_accuracy(args.labels) if args.labels.exists() else {"mean": float("nan")}
     result["rectangle_accuracy"] = result["rectangle"]["mean"]
     result["shapes"] = summary(shapes)
+    combined_table = aggregate(poses)
+    result["combined"] = summary(poses)  # the evaluation set and the cell's shapes together
+    result["by_category"] = category_margins(combined_table)
     result.update({"hold_s": args.hold_s, "trials": args.trials, "wall_s": time.perf_counter() - start,
                    "machine": machine()})
     out.mkdir(parents=True, exist_ok=True)
@@ -324,12 +355,14 @@ def evaluate_command(args: argparse.Namespace) -> int:
               f"{machine()}, {result['wall_s']:.0f} s\n\n## Evaluation set: random_urdfs 500-699 "
               f"({result['objects']} objects, {result['poses']} poses)\n\n{table_markdown(urdf_table)}\n\n"
               f"## The cell's evaluation shapes (sizes never trained on)\n\n{table_markdown(shape_table)}\n\n"
-              f"{per_object_markdown(shapes)}\n\n## Summary\n\n```json\n"
-              f"{json.dumps({k: v for k, v in result.items() if k != 'shapes'}, indent=1)}\n```\n\n"
+              f"{per_object_markdown(shapes)}\n\n## Both together, by category (the seed's comparison)\n\n"
+              f"{table_markdown(combined_table)}\n\n{margins_markdown(result['by_category'])}\n\n"
+              f"## Summary\n\n```json\n"
+              f"{json.dumps({k: v for k, v in result.items() if k not in ('shapes', 'combined')}, indent=1)}\n```\n\n"
               f"## Every evaluation object\n\n{per_object_markdown(urdf)}\n")
     (out / "planner.md").write_text(report)
     (out / "planner.json").write_text(json.dumps(
-        {**result, "table": urdf_table, "shape_table": shape_table,
+        {**result, "table": urdf_table, "shape_table": shape_table, "combined_table": combined_table,
          "pose_results": [{k: v for k, v in p.items() if k != "rgb"} for p in poses]}, indent=1))
     plot(urdf_table, out / "planner.png", "random_urdfs 500-699")
     plot(shape_table, out / "planner_shapes.png", "the cell's evaluation shapes")
@@ -344,4 +377,5 @@ def evaluate_command(args: argparse.Namespace) -> int:
               f"parallel {result['always_parallel_gh']:.1f} %; rectangle metric {result['rectangle_accuracy']:.1f} %; "
               f"plan {result['plan_time_s']:.3f} s per image (max {result['plan_time_max_s']:.3f}); "
               f"{result['wall_s']:.0f} s on {machine()}; report in {out}/planner.{{md,json,png,rrd}}")
+        print(margins_markdown(result["by_category"]))
     return EXIT_OK

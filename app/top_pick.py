@@ -17,6 +17,7 @@ import numpy as np
 from app.planner_data import GRIPPER_NAMES, TABLE_RGB
 from controllers.grasp import GraspState
 from controllers.top_grasp import TopGraspConfig, TopGraspSequence
+from perception.force.keypoints import quat_matrix
 
 PLACE_TOLERANCE_M = 0.03
 MAX_SIM_S = 30.0
@@ -86,6 +87,7 @@ def run_top_pick(object_name: str, gripper: str, seed: int, record: Path | None,
             recorder.log_plan(frame.rgb, {g: list(zip(r.rects, r.scores)) for g, r in ranked.items()}, frame.depth,
                               (*config.place_xy_m, 0.0))
         cell.prepare(grasp)
+        grasped = _in_object_frame(cell.object_pose(), np.array([grasp.x_m, grasp.y_m, grasp.top_z_m]))
         seq = TopGraspSequence(cell.inverse_kinematics, grasp, cell.head.bottom_z(grasp), cell.head.grip_s, config,
                                cell.arm_q(), cell.control_dt_s)
         lifted, dropped, tick, logged = False, False, 0, 0
@@ -107,14 +109,26 @@ def run_top_pick(object_name: str, gripper: str, seed: int, record: Path | None,
                 logged = len(seq.transitions)
         for _ in range(int(0.5 / cell.control_dt_s)):  # let it come to rest
             cell.step()
-        pos = np.array(cell.object_pose().position)
-        placed = float(np.linalg.norm(pos[:2] - np.array(config.place_xy_m)))
-        resting = abs(pos[2] - cell.settled_z) < 0.02
+        end = cell.object_pose()
+        # the head carries the grasped point to the goal: judge where that point of the object ended
+        point = _in_world(end, grasped)
+        placed = float(np.linalg.norm(point[:2] - np.array(config.place_xy_m)))
+        resting = abs(end.position[2] - cell.settled_z) < 0.02
         result = _judge(object_name, gripper, choice, ranked, seq, lifted, dropped, placed, resting, plan_s, cell.sim_time_s,
                         time.perf_counter() - wall, record)
         if recorder is not None:
             recorder.close(result.to_json())
     return result
+
+
+def _in_object_frame(pose, point: np.ndarray) -> np.ndarray:  # noqa: ANN001 - a Pose
+    """A world point in the object's frame."""
+    return quat_matrix(pose.orientation).T @ (point - np.array(pose.position))
+
+
+def _in_world(pose, local: np.ndarray) -> np.ndarray:  # noqa: ANN001 - a Pose
+    """A point of the object's frame in the world."""
+    return np.array(pose.position) + quat_matrix(pose.orientation) @ local
 
 
 def _judge(object_name, gripper, choice, ranked, seq, lifted, dropped, placed, resting, plan_s, sim_s, wall_s,  # noqa: ANN001

@@ -157,6 +157,12 @@ class GraspTrialCell:
         """The object's base height (m)."""
         return float(pb.getBasePositionAndOrientation(self.object, physicsClientId=self._c)[0][2])
 
+    def lifted(self) -> bool:
+        """The object is up: its base (a chain's first link: the charger's plug, the tongs' hinge) rose by
+        half the lift. A cable may hang down to the table; a charger lifted by its cable far from the plug
+        leaves the plug lying, which is not a grasp."""
+        return self.object_z() > self.settled_z + 0.5 * self.config.lift_m
+
     @property
     def settled_z(self) -> float:
         return float(self._settled[0][2])
@@ -246,15 +252,15 @@ class TrialHead(ABC):
         for _ in range(int(self.grip_s * hz)):
             cell.step(self)
         self._travel(cell, xy, orn, z, z + cell.config.lift_m)
-        lifted = cell.object_z() > cell.settled_z + 0.5 * cell.config.lift_m
+        lifted = cell.lifted()
         held_s = 0.0
         if lifted:
             for step in range(int(hold_s * hz)):
                 cell.step(self)
-                if step % 24 == 0 and cell.object_z() < cell.settled_z + 0.5 * cell.config.lift_m:
+                if step % 24 == 0 and not cell.lifted():
                     break
                 held_s = (step + 1) / hz
-        held = lifted and cell.object_z() > cell.settled_z + 0.5 * cell.config.lift_m
+        held = lifted and cell.lifted()
         return TrialOutcome(lifted, held, held_s, press, contacts)
 
     def _travel(self, cell: GraspTrialCell, xy: tuple, orn: tuple, z0: float, z1: float) -> float:

@@ -6,11 +6,18 @@ normal, the curvature from a plane fit over a 7 x 7 neighbourhood: the point and
 each normalised to 0..1; and a 33-bin FPFH. A rectangle is cut into three equal strips along its
 width; each strip gets a normalised fuzzy histogram of 15 bins per channel:
 3 x 15 x 17 = 765 image and 3 x 15 x 3 = 135 depth features. The FPFH of the rectangle is the
-sum over its pixels (33). 933 in all.
+sum over its pixels (33): 933, the seed's features.
+
+The seed's features only see what lies inside the rectangle, so they cannot tell a grasp at the
+middle of a long bar from one at its end, where the bar's weight peels a jamming bed off or turns in
+the jaws. Five context features add where the rectangle sits on the whole object (`ObjectMoments`):
+its distance from the object's centre (height-weighted, as a stand-in for the centre of mass), that
+distance squared, the object's radius of gyration about the rectangle's centre (the torque arm), and
+the offset along and across the rectangle. 938 in all.
 
 Every histogram is linear in the per-pixel fuzzy memberships, so a rectangle's feature is a box
 sum of membership maps turned to the rectangle's angle: integral images give any rectangle in
-O(1). A linear score w . phi folds further into one weighted map per strip (`ScoreMaps`).
+O(1). A linear score w . phi folds further into one weighted map per strip (`LinearScorer`).
 """
 
 from __future__ import annotations
@@ -30,7 +37,12 @@ IMAGE_CHANNELS = 17
 DEPTH_CHANNELS = 3
 FPFH_BINS = 33
 HIST_CHANNELS = IMAGE_CHANNELS + DEPTH_CHANNELS
-FEATURES = STRIPS * BINS * HIST_CHANNELS + FPFH_BINS  # 933
+CONTEXT = 5  # where the rectangle sits on the whole object (see `ObjectMoments`)
+LOCAL_FEATURES = STRIPS * BINS * HIST_CHANNELS + FPFH_BINS  # 933: the seed's
+FEATURES = LOCAL_FEATURES + CONTEXT  # 938
+CONTEXT_SCALE_PX = 30.0  # context distances are in units of this many pixels: the jamming head is 27 px wide,
+# the parallel jaws open to 30 px
+OBJECT_HEIGHT = 0.02  # a pixel whose height channel (0..1 over HEIGHT_RANGE_M) is above this is the object's (3 mm)
 HEIGHT_RANGE_M = 0.15  # heights above the table map 0..1 over this range (m)
 FPFH_SCALE = 100.0  # the FPFH sum is divided by this many pixels, to sit near the histograms' range
 NORMAL_WINDOW = 7  # plane-fit window (px): 49 points
@@ -281,25 +293,61 @@ def features_from_sums(sums: np.ndarray) -> np.ndarray:
     return np.concatenate([hist, sums[:, :, N_HIST:N_HIST + FPFH_BINS].sum(axis=1) / FPFH_SCALE], axis=1)
 
 
+class ObjectMoments:
+    """The height-weighted moments of the object's pixels, for the context features of any rectangle.
+
+    Weights are the pixels' height channel where it is above OBJECT_HEIGHT (the table weighs nothing):
+    the height-weighted centre stands in for the centre of mass seen from above."""
+
+    def __init__(self, pixels: PixelFeatures) -> None:
+        height = pixels.hist[..., IMAGE_CHANNELS].astype(np.float64)
+        v = np.where(height > OBJECT_HEIGHT, height, 0.0)
+        self.total = float(v.sum())
+        ys, xs = np.mgrid[:v.shape[0], :v.shape[1]]
+        t = max(self.total, 1e-12)
+        self.centre = np.array([(v * xs).sum() / t, (v * ys).sum() / t])
+        self.spread = float((v * ((xs - self.centre[0]) ** 2 + (ys - self.centre[1]) ** 2)).sum() / t)
+
+    def of(self, rects: list[GraspRect]) -> np.ndarray:
+        """Context features (N, 5): distance to the centre, its square, radius of gyration about the
+        rectangle's centre, and the offset along and across the rectangle, in CONTEXT_SCALE_PX units."""
+        if not rects or self.total <= 0:
+            return np.zeros((len(rects), CONTEXT))
+        r = np.array([[g.cx, g.cy, g.angle_rad] for g in rects])
+        d = r[:, :2] - self.centre
+        dist = np.hypot(d[:, 0], d[:, 1])
+        gyration = np.sqrt(self.spread + dist**2)  # parallel axis theorem
+        along = np.abs(d[:, 0] * np.cos(r[:, 2]) + d[:, 1] * np.sin(r[:, 2]))
+        across = np.abs(-d[:, 0] * np.sin(r[:, 2]) + d[:, 1] * np.cos(r[:, 2]))
+        u = CONTEXT_SCALE_PX
+        return np.stack([dist / u, (dist / u) ** 2, gyration / u, along / u, across / u], axis=1)
+
+
 class RectangleFeatures:
-    """Feature vectors phi(G) (933,) of any rectangles in one frame."""
+    """Feature vectors phi(G) (938,) of any rectangles in one frame."""
 
     def __init__(self, pixels: PixelFeatures) -> None:
         self.pixels = pixels
         self.sums = StripSums(feature_maps(pixels))
+        self.moments = ObjectMoments(pixels)
 
     def of(self, rects: list[GraspRect]) -> np.ndarray:
-        """Feature matrix (N, 933)."""
-        return features_from_sums(self.sums.of(rects))
+        """Feature matrix (N, 938): the seed's 933, then the 5 context features."""
+        return np.concatenate([features_from_sums(self.sums.of(rects)), self.moments.of(rects)], axis=1)
 
 
 class LinearScorer:
-    """w . phi(G) + b for many rectangles at once: the weights fold into one map per strip and one FPFH map."""
+    """w . phi(G) + b for many rectangles at once: the weights fold into one map per strip and one FPFH map;
+    the context features are a few numbers per rectangle."""
 
-    def __init__(self, maps: np.ndarray, weights: np.ndarray, bias: float) -> None:
+    def __init__(self, pixels: PixelFeatures, weights: np.ndarray, bias: float) -> None:
+        maps = feature_maps(pixels)
         strips = [maps[..., :N_HIST] @ weights[s * N_HIST:(s + 1) * N_HIST].astype(np.float32) for s in range(STRIPS)]
-        fp = maps[..., N_HIST:N_HIST + FPFH_BINS] @ (weights[STRIPS * N_HIST:] / FPFH_SCALE).astype(np.float32)
+        fp = maps[..., N_HIST:N_HIST + FPFH_BINS] @ (weights[STRIPS * N_HIST:LOCAL_FEATURES] /
+                                                     FPFH_SCALE).astype(np.float32)
         self._sums = StripSums(np.stack([*strips, fp, maps[..., -1]], axis=-1))
+        self._moments = ObjectMoments(pixels)
+        self._context = weights[LOCAL_FEATURES:]
         self.bias = bias
 
     def score(self, rects: list[GraspRect]) -> np.ndarray:
@@ -307,10 +355,11 @@ class LinearScorer:
         s = self._sums.of(rects)
         count = np.maximum(s[:, :, 4], 1e-9)
         strip = sum(s[:, k, k] / count[:, k] for k in range(STRIPS))
-        return strip + s[:, :, 3].sum(axis=1) + self.bias
+        return strip + s[:, :, 3].sum(axis=1) + self._moments.of(rects) @ self._context + self.bias
 
 
 def feature_layout() -> list[str]:
-    """Names of the 933 features, in order (strip, channel, bin), then fpfh bins."""
+    """Names of the 938 features, in order (strip, channel, bin), then fpfh bins, then the context."""
     names = [f"s{s}_c{c}_b{b}" for s in range(STRIPS) for c in range(HIST_CHANNELS) for b in range(BINS)]
-    return names + [f"fpfh{k}" for k in range(FPFH_BINS)]
+    context = ["centre_dist", "centre_dist_sq", "gyration", "centre_along", "centre_across"]
+    return names + [f"fpfh{k}" for k in range(FPFH_BINS)] + context

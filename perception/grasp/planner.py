@@ -15,7 +15,7 @@ import cv2
 import numpy as np
 
 from perception.force.keypoints import quat_matrix
-from perception.grasp.features import LinearScorer, PixelFeatures, RectangleFeatures, feature_maps, pixel_features
+from perception.grasp.features import LinearScorer, PixelFeatures, RectangleFeatures, pixel_features
 from perception.grasp.ranker import RankModel
 from perception.grasp.rect import GraspRect
 from sim_cell.interface import CameraFrame, TopGrasp
@@ -55,12 +55,14 @@ def prepare(frame: CameraFrame, table_rgb: tuple[int, int, int], table_z_m: floa
 
 def object_mask(frame: CameraFrame, points: np.ndarray, table_rgb: tuple[int, int, int],
                 table_z_m: float = 0.0) -> np.ndarray:
-    """Background subtraction: pixels above the table or unlike its colour, largest blob only."""
+    """Background subtraction: pixels above the table or unlike its colour, largest blob only.
+
+    No morphological opening: at 2.8 mm per pixel a 7 mm cable or a 9 mm pen is 2 to 3 pixels wide,
+    and a 3 x 3 opening erased them (the cable's pixels went from 368 to 139)."""
     above = points[..., 2] > table_z_m + OBJECT_MIN_HEIGHT_M
     colour = np.abs(frame.rgb.astype(int) - np.array(table_rgb)).max(axis=-1) > OBJECT_COLOUR_DELTA
     mask = (above | colour).astype(np.uint8)
-    mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8))
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n <= 1:
         return np.zeros(mask.shape, bool)
     keep = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
@@ -109,7 +111,7 @@ def rank(scene: Scene, gripper: str, model: RankModel, top: int = 5) -> Ranked:
     rects = candidates(scene.mask, gripper)
     if not rects:
         return Ranked(gripper, [], np.zeros(0), 0.0, time.perf_counter() - start)
-    scorer = LinearScorer(feature_maps(scene.pixels), model.weights, model.bias)
+    scorer = LinearScorer(scene.pixels, model.weights, model.bias)
     scores = scorer.score(rects)
     ranking = smoothed(rects, scores, scene.mask.shape, len(GRIPPER_RECTS[gripper]))
     order = np.argsort(-ranking)

@@ -4,7 +4,8 @@ Within each image (a query), every good rectangle should outscore every bad one 
 minimise 1/2 |w|^2 + C sum over pairs max(0, 1 - w . (phi_good - phi_bad))^2, the primal
 RankSVM with the squared hinge (Chapelle and Keerthi 2010), by L-BFGS. Features are
 standardised first; the scale is folded back into w so that scoring stays one dot product.
-One code path for every gripper: only the labels differ.
+One code path for every gripper: only the labels differ. Training adds a pointwise term across
+images (`fit_ranker`'s `pointwise`), so that scores also mean something from one image to another.
 """
 
 from __future__ import annotations
@@ -57,8 +58,15 @@ def pairs(labels: np.ndarray, groups: np.ndarray) -> np.ndarray:
     return np.array(out, dtype=int).reshape(-1, 2)
 
 
-def fit_ranker(x: np.ndarray, labels: np.ndarray, groups: np.ndarray, c: float = 0.1) -> RankModel:
-    """Train the RankSVM on feature rows x (N, F), labels (N,) (higher is better) and query groups (N,)."""
+def fit_ranker(x: np.ndarray, labels: np.ndarray, groups: np.ndarray, c: float = 0.1,
+               pointwise: float = 0.0) -> RankModel:
+    """Train the RankSVM on feature rows x (N, F), labels (N,) (higher is better) and query groups (N,).
+
+    pointwise > 0 adds, across all images, a squared hinge that puts good rectangles above a common
+    threshold and bad ones below it (combined ranking and regression, Sculley 2010), weighted so that
+    pointwise = 1 weighs it like the pairs. Pairs alone only order rectangles within an image, so their
+    scores mean nothing from one image to the next; the choice of gripper compares best scores across
+    grippers and images, and needs that threshold."""
     mean = x.mean(axis=0)
     std = np.maximum(x.std(axis=0), 1e-3)
     z = (x - mean) / std
@@ -66,14 +74,23 @@ def fit_ranker(x: np.ndarray, labels: np.ndarray, groups: np.ndarray, c: float =
     if len(p) == 0:
         raise ValueError("no pairs to rank: every image needs a good and a bad rectangle")
     diff = z[p[:, 0]] - z[p[:, 1]]
+    sign = np.where(labels > 0, 1.0, -1.0)
+    c_point = c * pointwise * len(p) / len(labels)
 
-    def objective(w: np.ndarray) -> tuple[float, np.ndarray]:
+    def objective(wb: np.ndarray) -> tuple[float, np.ndarray]:
+        w, b = wb[:-1], wb[-1]
         slack = np.maximum(0.0, 1.0 - diff @ w)
-        return 0.5 * w @ w + c * float(slack @ slack), w - 2.0 * c * (slack @ diff)
+        loss = 0.5 * w @ w + c * float(slack @ slack)
+        grad = np.append(w - 2.0 * c * (slack @ diff), 0.0)
+        if c_point > 0:
+            margin = np.maximum(0.0, 1.0 - sign * (z @ w + b))
+            loss += c_point * float(margin @ margin)
+            grad -= 2.0 * c_point * np.append((margin * sign) @ z, (margin * sign).sum())
+        return loss, grad
 
-    result = minimize(objective, np.zeros(x.shape[1]), jac=True, method="L-BFGS-B", options={"maxiter": 500})
-    w = result.x / std
-    return RankModel(w, float(-mean @ w))
+    result = minimize(objective, np.zeros(x.shape[1] + 1), jac=True, method="L-BFGS-B", options={"maxiter": 500})
+    w = result.x[:-1] / std
+    return RankModel(w, float(result.x[-1] - mean @ w))
 
 
 def pairwise_accuracy(model: RankModel, x: np.ndarray, labels: np.ndarray, groups: np.ndarray) -> float:
@@ -83,6 +100,15 @@ def pairwise_accuracy(model: RankModel, x: np.ndarray, labels: np.ndarray, group
         return float("nan")
     s = model.score(x)
     return float(np.mean(s[p[:, 0]] > s[p[:, 1]]))
+
+
+def score_auc(scores: np.ndarray, success: np.ndarray) -> float:
+    """Probability that a random success outscores a random failure, across all images (nan without both)."""
+    s, y = np.asarray(scores, float), np.asarray(success) > 0
+    pos, neg = s[y], s[~y]
+    if not len(pos) or not len(neg):
+        return float("nan")
+    return float(np.mean(pos[:, None] > neg[None, :]) + 0.5 * np.mean(pos[:, None] == neg[None, :]))
 
 
 def fit_platt(scores: np.ndarray, success: np.ndarray) -> tuple[float, float]:

@@ -1,8 +1,10 @@
 """The cell's own shapes for the grasp planner: the seed's hard cases, in train and evaluation sizes.
 
-An L and a T (centroid off the object or on a thin part), a charger with a cable (an articulated
-chain: the centroid lands on the cable), a plate and a pen (flat), V-shaped tongs on a sprung
-hinge (deformable: the legs bend under the jamming gripper's press), and a brick (easy).
+An L and a T with 13 cm arms (centroid off the object or on a thin part; larger than the 7.65 cm
+jamming head, as the seed's big objects are), a charger with a 22 cm cable lying in an arc (an
+articulated chain: the centroid lands on the cable, and lifting the cable leaves the plug on the
+table), a plate and a pen (flat), V-shaped tongs with 11 cm legs on a sprung hinge (deformable:
+the legs bend under the jamming gripper's press), and a brick (small: easy).
 Each family comes in three training sizes and one evaluation size that training never sees.
 """
 
@@ -15,16 +17,17 @@ from sim_cell.objects.catalog import ObjectDef, Shape, _compound
 
 TRAIN_SIZES = (0.85, 1.0, 1.15)  # scale factors of the training variants
 EVAL_SIZE = 1.07  # the evaluation variant: between the training sizes, never trained on
+CABLE_BEND_RAD = 0.15  # the cable lies in an arc (per joint): its pixels' centroid is off the cable
 
 
 def _l_shape(s: float) -> list[Shape]:
-    arm, t, h = 0.07 * s, 0.018 * s, 0.02
+    arm, t, h = 0.13 * s, 0.022 * s, 0.022
     return [Shape("box", (arm / 2, t / 2, h / 2), (arm / 2 - t / 2, 0, 0)),
             Shape("box", (t / 2, arm / 2 - t / 2, h / 2), (0, arm / 2, 0))]
 
 
 def _t_shape(s: float) -> list[Shape]:
-    bar, t, h = 0.08 * s, 0.016 * s, 0.022
+    bar, t, h = 0.13 * s, 0.022 * s, 0.022
     return [Shape("box", (bar / 2, t / 2, h / 2)), Shape("box", (t / 2, bar / 2 - t / 2, h / 2), (0, bar / 2, 0))]
 
 
@@ -41,8 +44,8 @@ def _brick(s: float) -> list[Shape]:
 
 
 RIGID: dict[str, tuple[Callable[[float], list[Shape]], float]] = {  # family: shapes at a scale, mass (kg)
-    "L": (_l_shape, 0.08),
-    "T": (_t_shape, 0.08),
+    "L": (_l_shape, 0.12),
+    "T": (_t_shape, 0.12),
     "plate": (_plate, 0.05),
     "pen": (_pen, 0.02),
     "brick": (_brick, 0.08),
@@ -50,12 +53,12 @@ RIGID: dict[str, tuple[Callable[[float], list[Shape]], float]] = {  # family: sh
 
 
 def _chain(pb: Any, s: float, kind: str) -> int:
-    """An articulated body: 'cable' (a charger with a 6-link cable) or 'tongs' (two legs on a sprung hinge)."""
+    """An articulated body: 'cable' (a charger with a 14-link cable) or 'tongs' (two legs on a sprung hinge)."""
     if kind == "cable":
-        base_half, link_half, links, mass = (0.018 * s, 0.014 * s, 0.012), (0.008, 0.0035, 0.0035), 6, 0.01
+        base_half, link_half, links, mass = (0.018 * s, 0.014 * s, 0.012), (0.008 * s, 0.0035, 0.0035), 14, 0.002
         base_mass = 0.07
     else:
-        base_half, link_half, links, mass = (0.006, 0.006, 0.008), (0.035 * s, 0.006, 0.008), 2, 0.03
+        base_half, link_half, links, mass = (0.006, 0.006, 0.008), (0.11 * s / 2, 0.006, 0.008), 2, 0.03
         base_mass = 0.01
     base_col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=base_half)
     base_vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=base_half, rgbaColor=(0.2, 0.2, 0.22, 1))
@@ -79,8 +82,10 @@ def _chain(pb: Any, s: float, kind: str) -> int:
     )
     # joint friction as a weak spring-damper: a cable that keeps its curve, tongs that give under a press
     stiffness = 0.002 if kind == "cable" else 0.05
+    bend = CABLE_BEND_RAD if kind == "cable" else 0.0
     for j in range(links):
-        pb.setJointMotorControl2(body, j, pb.POSITION_CONTROL, targetPosition=0.0, force=stiffness, positionGain=0.1)
+        pb.resetJointState(body, j, bend)
+        pb.setJointMotorControl2(body, j, pb.POSITION_CONTROL, targetPosition=bend, force=stiffness, positionGain=0.1)
         pb.changeDynamics(body, j, lateralFriction=1.0)
     return body
 

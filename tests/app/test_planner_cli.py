@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from app.inspect_rrd import read_recording, summarise
 from perception.grasp.training import WEIGHTS_DIR
@@ -74,8 +75,25 @@ def test_eval_planner_json_has_the_keys_and_writes_the_report(tmp_path: Path) ->
     for k in keys[:6]:
         assert result[k] in (0.0, 100.0)  # one pose: held or not
     assert result["always_jamming_gh"] == result["jamming_learning_gh"]
+    margins = result["by_category"]  # one pose, one category: the seed's average is that pose's difference
+    assert margins["jamming_learning_minus_centroid"] == result["jamming_learning_gh"] - result["jamming_centroid_gh"]
     assert 0 < result["plan_time_s"] < 2.0
     assert "[1/1] random_urdfs/500/500.urdf" in proc.stderr  # progress per pose
     for name in ("planner.md", "planner.json", "planner.png", "planner.rrd", "examples.png"):
         assert (tmp_path / name).stat().st_size > 0
     assert np.isnan(result["rectangle_accuracy"])  # no labels given: not measured, and said so
+
+
+def test_placement_is_judged_at_the_grasped_point_not_the_object_origin() -> None:
+    """An L's origin is at its corner; gripped 5 cm along an arm and carried with a quarter turn, the
+    grasped point is where the head set it down, and the corner is 5 cm away from it."""
+    from app.top_pick import _in_object_frame, _in_world
+    from sim_cell.interface import Pose
+
+    start = Pose((0.30, 0.0, 0.011), (0.0, 0.0, 0.0, 1.0))
+    grasped = _in_object_frame(start, np.array([0.35, 0.0, 0.022]))  # 5 cm along the arm from the corner
+    turn = np.sin(np.pi / 4)
+    end = Pose((0.0, 0.17, 0.011), (0.0, 0.0, turn, turn))  # turned 90 deg about z on the way
+    point = _in_world(end, grasped)
+    assert np.allclose(point, [0.0, 0.22, 0.022], atol=1e-9)  # the goal (0, 0.22)
+    assert np.linalg.norm(np.array(end.position[:2]) - [0.0, 0.22]) == pytest.approx(0.05)

@@ -7,14 +7,17 @@ import pytest
 
 from perception.grasp.features import (
     BINS,
+    CONTEXT_SCALE_PX,
     EDGE_ANGLES_DEG,
     FEATURES,
     HIST_CHANNELS,
+    IMAGE_CHANNELS,
+    LOCAL_FEATURES,
     N_HIST,
     LinearScorer,
+    ObjectMoments,
     PixelFeatures,
     RectangleFeatures,
-    feature_maps,
     filter_bank,
     fpfh,
     fuzzy_histogram,
@@ -115,7 +118,7 @@ def test_linear_scorer_equals_the_explicit_dot_product():
              for a in np.radians([-90, -45, 0, 22.5, 67.5]) for _ in range(6)]
     w = rng.normal(size=FEATURES)
     explicit = RectangleFeatures(pixels).of(rects) @ w + 0.3
-    fast = LinearScorer(feature_maps(pixels), w, 0.3).score(rects)
+    fast = LinearScorer(pixels, w, 0.3).score(rects)
     assert np.allclose(explicit, fast, atol=1e-3)
 
 
@@ -128,3 +131,27 @@ def test_rectangle_angles_wrap_at_ninety_degrees():
     assert iou(a, a) == pytest.approx(1.0)
     assert not cornell_match(GraspRect(50, 50, np.radians(45), 30, 10), [GraspRect(50, 50, 0.0, 30, 10)])
     assert not cornell_match(GraspRect(90, 90, 0.0, 30, 10), [GraspRect(50, 50, 0.0, 30, 10)])
+
+
+def test_context_features_of_a_bar_against_its_moments():
+    """A uniform 40 x 10 px bar: at its middle the distance is 0 and the radius of gyration is
+    sqrt((40^2 + 10^2) / 12) px; 12 px along it the offset is 12 px along a rectangle at 0 deg and across one at 90."""
+    hist = np.zeros((64, 64, HIST_CHANNELS), np.float32)
+    hist[27:37, 12:52, IMAGE_CHANNELS] = 0.2  # the height channel: 3 cm of a 15 cm range
+    pixels = PixelFeatures(hist, np.zeros((64, 64, 33), np.float32), np.zeros((64, 64, 3)))
+    moments = ObjectMoments(pixels)
+    assert moments.centre == pytest.approx([31.5, 31.5])
+    u = CONTEXT_SCALE_PX
+    mid, off0, off90 = moments.of([GraspRect(31.5, 31.5, 0.0, 20, 8), GraspRect(43.5, 31.5, 0.0, 20, 8),
+                                   GraspRect(43.5, 31.5, np.pi / 2, 20, 8)])
+    # the discrete bar's second moment: (n^2 - 1) / 12 per axis
+    assert mid == pytest.approx([0.0, 0.0, np.sqrt((40**2 - 1 + 10**2 - 1) / 12) / u, 0.0, 0.0], abs=1e-6)
+    assert off0[0] == pytest.approx(12 / u) and off0[1] == pytest.approx((12 / u) ** 2)
+    assert off0[3] == pytest.approx(12 / u) and off0[4] == pytest.approx(0.0, abs=1e-9)
+    assert off90[3] == pytest.approx(0.0, abs=1e-9) and off90[4] == pytest.approx(12 / u)
+    assert off0[2] > mid[2]  # gripped off its middle, the bar's weight has a longer arm
+    phi = RectangleFeatures(pixels).of([GraspRect(43.5, 31.5, 0.0, 20, 8)])[0]
+    assert phi.shape == (FEATURES,) and np.allclose(phi[LOCAL_FEATURES:], off0)
+    empty = PixelFeatures(np.zeros((16, 16, HIST_CHANNELS), np.float32), np.zeros((16, 16, 33), np.float32),
+                          np.zeros((16, 16, 3)))
+    assert np.all(ObjectMoments(empty).of([GraspRect(8, 8, 0.0, 6, 4)]) == 0.0)  # no object: no context

@@ -57,3 +57,23 @@ def test_smoothing_averages_the_nine_neighbours_of_the_same_angle_and_size():
     near = [k for k, r in enumerate(rects) if abs(r.cx - 12) <= 3 and abs(r.cy - 12) <= 3
             and r.angle_rad == rects[corner].angle_rad and r.width_px == rects[corner].width_px]
     assert len(near) == 4 and out[corner] == pytest.approx((scores[near].sum() + 5 * scores.min()) / 9)
+
+
+def test_background_subtraction_keeps_a_cable_two_pixels_wide_and_drops_specks():
+    from perception.grasp.planner import object_mask
+    from sim_cell.interface import CameraFrame, Pose
+
+    table = (237, 237, 237)
+    rgb = np.full((64, 64, 3), table, np.uint8)
+    points = np.zeros((64, 64, 3))
+    rgb[20:30, 10:22] = (40, 40, 45)  # the plug
+    points[20:30, 10:22, 2] = 0.024
+    rgb[24:26, 22:60] = (20, 20, 20)  # its cable: 2 px wide, 7 mm tall
+    points[24:26, 22:60, 2] = 0.007
+    rgb[50, 50] = (0, 0, 0)  # a speck elsewhere
+    frame = CameraFrame(rgb, np.full((64, 64), 0.6, np.float32), 0.0, Pose((0, 0, 0.6), (0, 0, 0, 1)), np.eye(3))
+    mask = object_mask(frame, points, table)
+    assert mask[20:30, 10:22].all() and mask[24:26, 22:60].all()  # the whole charger, cable included
+    assert not mask[50, 50] and mask.sum() == 10 * 12 + 2 * 38
+    ys, xs = np.nonzero(mask)
+    assert xs.mean() > 22  # the pixels' centroid lies out on the cable, not on the plug

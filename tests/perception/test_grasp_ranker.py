@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from perception.grasp.ranker import RankModel, fit_platt, fit_ranker, pairs, pairwise_accuracy
+from perception.grasp.ranker import RankModel, fit_platt, fit_ranker, pairs, pairwise_accuracy, score_auc
 
 
 def _ranking_problem(seed: int, images: int = 40, per_image: int = 8, dims: int = 20):
@@ -57,3 +57,23 @@ def test_saved_model_round_trips_and_rejects_garbage(tmp_path):
     np.savez(tmp_path / "bad.npz", weights=np.array([np.nan, 1.0]), bias=0.0, platt=np.array([1.0, 0.0]))
     with pytest.raises(ValueError, match="finite"):
         RankModel.load(tmp_path / "bad.npz")
+
+
+def test_pointwise_term_learns_what_differs_between_images():
+    """Feature 0 is the same for every rectangle of an image (as the object's size is) and sets how many of
+    the image's rectangles hold; the other features order them within it. Pairs alone cannot see feature 0;
+    the pointwise term weighs it, and scores then compare across images."""
+    rng = np.random.default_rng(4)
+    images, per_image, dims = 60, 8, 6
+    groups = np.repeat(np.arange(images), per_image)
+    x = rng.normal(size=(images * per_image, dims))
+    x[:, 0] = rng.normal(size=images)[groups]
+    utility = 2.0 * x[:, 0] + x[:, 1] + 0.5 * x[:, 2]
+    y = (utility > 0).astype(float)
+    pairs_only = fit_ranker(x, y, groups, c=0.1)
+    both = fit_ranker(x, y, groups, c=0.1, pointwise=1.0)
+    assert abs(pairs_only.weights[0]) < 1e-6  # it cancels in every within-image difference
+    assert both.weights[0] > 0.5 * both.weights[1]
+    assert score_auc(both.score(x), y) > score_auc(pairs_only.score(x), y) + 0.1
+    assert pairwise_accuracy(both, x, y, groups) > 0.9  # and it still orders within images
+    assert np.mean((both.score(x) > 0) == (y > 0)) > 0.85  # the common threshold sits at score 0

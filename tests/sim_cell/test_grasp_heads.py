@@ -71,3 +71,19 @@ def test_parallel_jaws_hold_a_brick_across_and_press_under_their_limit():
     assert out.held
     assert max(efforts) <= head.head.design.grip_force_n + 1e-6
     assert not wrong.held  # beside the brick, the jaws close on air
+
+
+def test_charger_is_held_by_its_plug_and_not_by_its_cable():
+    """The seed's charger: gripped at the plug it comes up with its cable hanging; gripped on the cable
+    far from the plug, the cable comes up and the plug stays on the table: not a grasp."""
+    with GraspTrialCell(TrialConfig(object="shape-cable-1", seed=0)) as cell:
+        c = cell._c
+        plug = np.array(cell._settled[0])
+        yaw = pb.getEulerFromQuaternion(cell._settled[1])[2]
+        links = pb.getNumJoints(cell.object, physicsClientId=c)
+        far = np.array(pb.getLinkState(cell.object, links - 3, physicsClientId=c)[0])
+        assert np.linalg.norm(far[:2] - plug[:2]) > 0.12
+        at_plug = cell.try_grasp("jamming", TopGrasp(plug[0], plug[1], 0.024, yaw), hold_s=1.0)
+        on_cable = cell.try_grasp("jamming", TopGrasp(far[0], far[1], 0.008, yaw), hold_s=1.0)
+    assert at_plug.held
+    assert not on_cable.lifted

@@ -1,0 +1,27 @@
+"""Table I's arithmetic: rates per category, and the seed's category-averaged margins."""
+
+from __future__ import annotations
+
+import pytest
+
+from app.planner_eval import METHODS, aggregate, category_margins
+
+
+def _pose(category: str, jl: bool, jc: bool, pl: bool, chosen: str) -> dict:
+    methods = {m: {"pred": True, "gh": held} for m, held in zip(METHODS, (jl, jc, pl))}
+    auto = methods["jamming_learning" if chosen == "jamming" else "parallel_learning"]["gh"]
+    return {"object": f"{category}-{len(str(methods))}", "category": category, "methods": methods,
+            "parallel_grippable": True, "auto_gh": auto, "chosen": chosen}
+
+
+def test_margins_weigh_every_category_the_same_as_the_seed_does():
+    # 8 big poses where learning and the centroid tie, 2 deformable ones where only learning holds
+    poses = [_pose("big", True, True, False, "jamming") for _ in range(8)]
+    poses += [_pose("deformable", True, False, True, "parallel") for _ in range(2)]
+    table = aggregate(poses)
+    assert table["all"]["jamming_learning"]["gh"] == 100.0 and table["all"]["jamming_centroid"]["gh"] == 80.0
+    margins = category_margins(table)
+    assert margins["categories"] == ["big", "deformable"]  # categories without poses are left out
+    assert margins["jamming_learning_minus_centroid"] == pytest.approx((0.0 + 100.0) / 2)  # not the pooled 20
+    assert margins["auto_minus_always_parallel"] == pytest.approx((100.0 + 0.0) / 2)
+    assert margins["per_category"]["deformable"]["poses"] == 2
