@@ -285,7 +285,7 @@ def plot(table: dict, path: Path, title: str) -> None:
 
     cats = [c for c in (*CATEGORIES, "all") if table[c]["poses"]]
     x = np.arange(len(cats))
-    fig, ax = plt.subplots(figsize=(8, 3.6))
+    fig, ax = plt.subplots(figsize=(8, 4.0))
     for k, m in enumerate(METHODS):
         ax.bar(x + (k - 1.5) * 0.2, [table[c][m]["gh"] for c in cats], 0.2, label=METHOD_TITLES[m])
     ax.bar(x + 1.5 * 0.2, [table[c]["auto_gh"] for c in cats], 0.2, label="auto")
@@ -293,7 +293,7 @@ def plot(table: dict, path: Path, title: str) -> None:
     ax.set_ylabel("Grasp and Hold (%)")
     ax.set_ylim(0, 105)
     ax.set_title(title)
-    ax.legend(fontsize=8, ncol=4, loc="lower center")
+    ax.legend(fontsize=8, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.1), frameon=False)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -366,6 +366,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
          "pose_results": [{k: v for k, v in p.items() if k != "rgb"} for p in poses]}, indent=1))
     plot(urdf_table, out / "planner.png", "random_urdfs 500-699")
     plot(shape_table, out / "planner_shapes.png", "the cell's evaluation shapes")
+    plot(combined_table, out / "planner_categories.png", "both together, by category")
     examples(shapes + urdf, out / "examples.png")
     save_planner_report(out / "planner.rrd", report, urdf_table, poses)
     if args.json:
