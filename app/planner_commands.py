@@ -24,6 +24,8 @@ def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParse
     col.add_argument("--hold-s", type=float, default=1.5, help="planner: hold time of a label trial (s)")
     tr.add_argument("--protocol", default="trials", choices=["trials", "seed"],
                     help="planner: every tried rectangle, or the seed's 3 good and 5 bad per image and gripper")
+    tr.add_argument("--pointwise", type=float, default=None, help="planner: weight of the ranker's term across "
+                    "images (default 1; another value is an ablation, written to reports/planner/pointwise_W/)")
     ev.add_argument("--objects", type=int, default=30, help="planner: objects spread over random_urdfs 500-699")
     ev.add_argument("--trials", type=int, default=3, help="planner: random poses per object")
     ev.add_argument("--hold-s", type=float, default=15.0, help="planner: Grasp-and-Hold time (s)")
@@ -62,8 +64,11 @@ def collect_planner(args: argparse.Namespace) -> int:
 def train_planner(args: argparse.Namespace) -> int:
     """`gripcell train planner --data DIR`: one ranker per gripper, calibrated, written with the package."""
     from app.planner_data import GRIPPER_NAMES, load_labels
-    from perception.grasp.training import WEIGHTS_DIR, Labels, save_weights, train_gripper
+    from perception.grasp.training import POINTWISE, WEIGHTS_DIR, Labels, save_weights, train_gripper
 
+    pointwise = POINTWISE if args.pointwise is None else args.pointwise
+    if not np.isfinite(pointwise) or pointwise < 0:
+        raise BadInput("--pointwise must be 0 or more")
     try:
         data = load_labels(args.data)
     except ValueError as err:
@@ -74,19 +79,26 @@ def train_planner(args: argparse.Namespace) -> int:
         labels = Labels(data.features[rows], data.held[rows], data.tried[rows], data.image[rows], data.objects)
         print(f"training the {name} ranker on {int(rows.sum())} rectangles of {len(set(data.image[rows]))} images",
               file=sys.stderr)
-        models[name], metrics[name] = train_gripper(labels, args.protocol, args.seed)
+        models[name], metrics[name] = train_gripper(labels, args.protocol, args.seed, pointwise)
         m = metrics[name]
         print(f"  {name}: C {m['c']}, pairwise accuracy train {m['train_pairwise_accuracy']:.3f}, "
-              f"held-out objects {m['val_pairwise_accuracy']:.3f}", file=sys.stderr)
+              f"held-out objects {m['val_pairwise_accuracy']:.3f}, AUC across held-out images {m['val_auc']:.3f}",
+              file=sys.stderr)
+    ablation = pointwise != POINTWISE
     commands = [f"gripcell collect planner --out {args.data}",
-                f"gripcell train planner --data {args.data} --protocol {args.protocol}"]
-    out = WEIGHTS_DIR if args.protocol == "trials" else Path("reports/planner/seed_protocol")
+                f"gripcell train planner --data {args.data} --protocol {args.protocol}"
+                + (f" --pointwise {pointwise:g}" if ablation else "")]
+    if ablation:
+        out = Path(f"reports/planner/pointwise_{pointwise:g}")
+    else:
+        out = WEIGHTS_DIR if args.protocol == "trials" else Path("reports/planner/seed_protocol")
     held_out = set(metrics[GRIPPER_NAMES[0]]["val_objects"])
     quick = [f for f, o in zip(data.files, data.objects) if o in held_out][:QUICK_IMAGES]
     metrics["quick"] = write_quick_set(quick, models, out / "quick_set.npz")
     save_weights(models, metrics, commands, out)
     Path("reports/planner").mkdir(parents=True, exist_ok=True)
-    Path(f"reports/planner/train_{args.protocol}.json").write_text(json.dumps(metrics, indent=1))
+    suffix = f"_pointwise_{pointwise:g}" if ablation else ""
+    Path(f"reports/planner/train_{args.protocol}{suffix}.json").write_text(json.dumps(metrics, indent=1))
     if args.json:
         print(json.dumps(metrics))
     else:

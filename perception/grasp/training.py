@@ -20,9 +20,10 @@ from perception.grasp.ranker import RankModel, fit_platt, fit_ranker, pairwise_a
 
 WEIGHTS_DIR = Path(os.environ.get("GRIPCELL_PLANNER_WEIGHTS", Path(__file__).parent / "weights"))  # tests override
 C_GRID = (3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2)  # RankSVM C values tried on the held-out objects
-POINTWISE = 1.0  # weight of the across-image term (ranker.fit_ranker): on the held-out training objects it raised
-# the AUC of scores across images from 0.62 to 0.78 (jamming) and 0.60 to 0.70 (parallel) for about 0.01 of
-# within-image pairwise accuracy; the choice of gripper compares scores across images
+POINTWISE = 1.0  # weight of the across-image term (ranker.fit_ranker): on the held-out training objects it raises
+# the AUC of scores across images from 0.644 to 0.784 (jamming) and 0.622 to 0.698 (parallel) for 0.018 and 0.009
+# of within-image pairwise accuracy (`gripcell train planner --data data/planner --pointwise 0` gives the former);
+# the choice of gripper compares scores across images
 
 
 class PlannerWeightsError(ValueError):
@@ -61,8 +62,8 @@ def split_by_object(objects: list[str], holdout: float = 0.2, seed: int = 0) -> 
     return set(rng.choice(names, size=max(1, int(round(holdout * len(names)))), replace=False))
 
 
-def train_gripper(labels: Labels, protocol: str, seed: int = 0) -> tuple[RankModel, dict]:
-    """A calibrated ranker for one gripper and its held-out metrics."""
+def train_gripper(labels: Labels, protocol: str, seed: int = 0, pointwise: float = POINTWISE) -> tuple[RankModel, dict]:
+    """A calibrated ranker for one gripper and its held-out metrics (pointwise: see `fit_ranker`)."""
     rng = np.random.default_rng(seed)
     rows = protocol_rows(labels, protocol, rng)
     held_out = split_by_object(labels.objects, seed=seed)
@@ -71,7 +72,7 @@ def train_gripper(labels: Labels, protocol: str, seed: int = 0) -> tuple[RankMod
     x, y, g = labels.features, labels.held, labels.image
     best = None
     for c in C_GRID:
-        model = fit_ranker(x[train], y[train], g[train], c, pointwise=POINTWISE)
+        model = fit_ranker(x[train], y[train], g[train], c, pointwise=pointwise)
         acc = pairwise_accuracy(model, x[val], y[val], g[val])
         if best is None or acc > best[1]:
             best = (c, acc, model)
@@ -80,7 +81,7 @@ def train_gripper(labels: Labels, protocol: str, seed: int = 0) -> tuple[RankMod
     platt = fit_platt(scores, y[val])
     model = RankModel(model.weights, model.bias, platt)
     metrics = {
-        "protocol": protocol, "c": c, "train_rows": int(len(train)), "val_rows": int(len(val)),
+        "protocol": protocol, "pointwise": pointwise, "c": c, "train_rows": int(len(train)), "val_rows": int(len(val)),
         "train_images": int(len(np.unique(g[train]))), "val_images": int(len(np.unique(g[val]))),
         "val_objects": sorted(held_out),
         "train_pairwise_accuracy": pairwise_accuracy(model, x[train], y[train], g[train]),

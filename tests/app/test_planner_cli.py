@@ -51,6 +51,8 @@ def test_planner_bad_input_is_one_line(tmp_path: Path) -> None:
     _one_line_exit_2(gripcell("plan", "--object", "shape-L-eval", "--gripper", "suction"), "unknown gripper 'suction'")
     _one_line_exit_2(gripcell("run", "--gripper", "auto", "--fault", "drop-frames"), "--fault does not apply")
     _one_line_exit_2(gripcell("train", "planner", "--data", str(tmp_path)), "no label files")
+    _one_line_exit_2(gripcell("train", "planner", "--data", str(tmp_path), "--pointwise", "-1"),
+                     "--pointwise must be 0 or more")
     broken = tmp_path / "weights"
     shutil.copytree(WEIGHTS_DIR, broken)
     (broken / "ranker_parallel.npz").write_bytes(b"not a ranker")
