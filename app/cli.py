@@ -153,7 +153,6 @@ def _run(args: argparse.Namespace) -> int:
 def _run_top(args: argparse.Namespace) -> int:
     """`gripcell run --gripper auto|jamming|parallel [--object X]`: a planned top-down pick and place."""
     from app.top_pick import run_top_pick
-    from perception.grasp.training import PlannerWeightsError
     from sim_cell.objects import resolve_object
 
     unused = [f"--{k.replace('_', '-')}" for k in ("background", "force_source", "break_force", "mass", "fault", "scenario")
@@ -169,9 +168,7 @@ def _run_top(args: argparse.Namespace) -> int:
     path = _record_path(args, f"pick-{args.gripper}")
     try:
         result = run_top_pick(name, args.gripper, args.seed or 0, path)
-    except PlannerWeightsError as err:
-        raise BadInput(str(err)) from None
-    except ValueError as err:
+    except ValueError as err:  # bad weights (PlannerWeightsError) or nothing in view
         raise BadInput(str(err)) from None
     if args.json:
         print(json.dumps(result.to_json()))

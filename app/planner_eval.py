@@ -177,19 +177,16 @@ def category_margins(table: dict) -> dict:
     """The seed's way of comparing methods (Table I, "an average increase of 18 %"): the mean over the
     categories present of each category's Grasp-and-Hold difference, every category weighing the same."""
     cats = [c for c in CATEGORIES if table[c]["poses"]]
+    gh = {c: {m: table[c][m]["gh"] for m in METHODS} | {"auto": table[c]["auto_gh"]} for c in cats}
 
-    def margin(a: float | str, b: float | str) -> float:
-        va = [table[c][a]["gh"] if a in METHODS else table[c][a] for c in cats]
-        vb = [table[c][b]["gh"] if b in METHODS else table[c][b] for c in cats]
-        return float(np.mean(np.subtract(va, vb))) if cats else float("nan")
+    def margin(a: str, b: str) -> float:
+        return float(np.mean([gh[c][a] - gh[c][b] for c in cats])) if cats else float("nan")
 
     return {"categories": cats,
             "jamming_learning_minus_centroid": margin("jamming_learning", "jamming_centroid"),
-            "auto_minus_always_jamming": margin("auto_gh", "jamming_learning"),
-            "auto_minus_always_parallel": margin("auto_gh", "parallel_learning"),
-            "per_category": {c: {m: table[c][m]["gh"] for m in METHODS} | {"auto": table[c]["auto_gh"],
-                                                                             "poses": table[c]["poses"]}
-                             for c in cats}}
+            "auto_minus_always_jamming": margin("auto", "jamming_learning"),
+            "auto_minus_always_parallel": margin("auto", "parallel_learning"),
+            "per_category": {c: gh[c] | {"poses": table[c]["poses"]} for c in cats}}
 
 
 def rectangle_accuracy(labels_dir: Path) -> dict:

@@ -81,9 +81,8 @@ def run_top_pick(object_name: str, gripper: str, seed: int, record: Path | None,
         lo, hi = cell.aabb()
         recorder = None
         if record is not None:
-            half = (0.04, 0.04, 0.026) if choice.gripper == "jamming" else (0.055, 0.016, 0.028)
             recorder = TopPickRecorder(record, f"{object_name}: {choice.gripper} ({'auto' if gripper == 'auto' else 'user'})",
-                                       (hi - lo) / 2, half)
+                                       (hi - lo) / 2, cell.head.half_extents_m)
             recorder.log_plan(frame.rgb, {g: list(zip(r.rects, r.scores)) for g, r in ranked.items()}, frame.depth,
                               (*config.place_xy_m, 0.0))
         cell.prepare(grasp)

@@ -117,10 +117,15 @@ def _yaw_of(q: tuple[float, float, float, float]) -> float:
     return float(np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z)))
 
 
+def symmetric_yaw(yaw: float) -> float:
+    """The same squeeze axis as `yaw` (rad), in [-pi/2, pi/2): a symmetric gripper keeps its wrist near zero."""
+    return (yaw + np.pi / 2) % np.pi - np.pi / 2
+
+
 def top_down(position: np.ndarray, yaw: float, wrap: bool = True) -> Pose:
-    """TCP pose pointing straight down, squeeze axis at `yaw` (rad) about world z."""
-    if wrap:  # the gripper is symmetric: keep the wrist near zero
-        yaw = (yaw + np.pi / 2) % np.pi - np.pi / 2
+    """TCP pose pointing straight down, squeeze axis at `yaw` (rad) about world z (wrapped: `symmetric_yaw`)."""
+    if wrap:
+        yaw = symmetric_yaw(yaw)
     q_yaw = np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
     q_down = np.array([1.0, 0.0, 0.0, 0.0])
     return Pose(tuple(float(v) for v in position), tuple(float(v) for v in _quat_mul(q_yaw, q_down)))

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from controllers.grasp import GraspState, Transition, top_down
+from controllers.grasp import GraspState, Transition, symmetric_yaw, top_down
 from controllers.motion import JointMove, MotionError, MotionLimits, Setpoint
 from sim_cell.interface import ArmSetpoint, Command, Pose, TopGrasp
 
@@ -58,7 +58,7 @@ class TopGraspSequence:
         """Grasp and place poses at the planned yaw or, both heads being symmetric, turned by 180 deg:
         the first whose approach, grasp and place the arm reaches (the IK fails near some wrist angles)."""
         c = self.config
-        wrapped = (grasp.yaw_rad + np.pi / 2) % np.pi - np.pi / 2
+        wrapped = symmetric_yaw(grasp.yaw_rad)
         for yaw in (wrapped, wrapped + np.pi):
             pick = top_down(np.array([grasp.x_m, grasp.y_m, z_m]), yaw, wrap=False)
             place = top_down(np.array([*c.place_xy_m, z_m + c.place_above_m]), yaw, wrap=False)

@@ -33,10 +33,7 @@ def render(
     pb: Any, client: int, config: CameraConfig, eye: np.ndarray, target: np.ndarray, up: np.ndarray, stamp_s: float
 ) -> CameraFrame:
     """Render one frame from eye looking at target (world, m)."""
-    view = pb.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist(), physicsClientId=client)
-    proj = pb.computeProjectionMatrixFOV(
-        config.fov_deg, config.width / config.height, config.near_m, config.far_m, physicsClientId=client
-    )
+    view, proj = _matrices(pb, client, config, eye, target, up)
     _, _, rgba, depth_buf, _ = pb.getCameraImage(
         config.width,
         config.height,
@@ -54,6 +51,26 @@ def render(
         n, f = config.near_m, config.far_m
         depth = (f * n / (f - (f - n) * z)).astype(np.float32)
     return CameraFrame(rgb=rgb, depth=depth, stamp_s=stamp_s, pose=_camera_pose(eye, target, up), intrinsics=intrinsics(config))
+
+
+def segmentation(
+    pb: Any, client: int, config: CameraConfig, eye: np.ndarray, target: np.ndarray, up: np.ndarray
+) -> np.ndarray:
+    """The body id seen at each pixel (H, W) of the same view as `render` (-1 where nothing is)."""
+    view, proj = _matrices(pb, client, config, eye, target, up)
+    seg = pb.getCameraImage(config.width, config.height, view, proj, shadow=0, renderer=pb.ER_TINY_RENDERER,
+                            physicsClientId=client)[4]
+    return np.asarray(seg).reshape(config.height, config.width)
+
+
+def _matrices(pb: Any, client: int, config: CameraConfig, eye: np.ndarray, target: np.ndarray,
+              up: np.ndarray) -> tuple[tuple, tuple]:
+    """pybullet's view and projection matrices of a camera at eye looking at target."""
+    view = pb.computeViewMatrix(eye.tolist(), target.tolist(), up.tolist(), physicsClientId=client)
+    proj = pb.computeProjectionMatrixFOV(
+        config.fov_deg, config.width / config.height, config.near_m, config.far_m, physicsClientId=client
+    )
+    return view, proj
 
 
 def _camera_pose(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> Pose:

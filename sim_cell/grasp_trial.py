@@ -120,23 +120,19 @@ class GraspTrialCell:
     def overhead(self, with_mask: bool = False) -> tuple[CameraFrame, np.ndarray | None]:
         """The overhead RGB-D frame of the resting object, and (for labels only) its true pixel mask."""
         self._restore()
-        cfg = self.config
-        eye = np.array([0.0, 0.0, cfg.camera_height_m])  # the mask is rendered from the same eye
         frame = self._render_overhead(0.0)
         mask = None
         if with_mask:
-            view = pb.computeViewMatrix(eye.tolist(), [0, 0, 0], [-1, 0, 0], physicsClientId=self._c)
-            proj = pb.computeProjectionMatrixFOV(cfg.camera.fov_deg, 1.0, cfg.camera.near_m, cfg.camera.far_m,
-                                                 physicsClientId=self._c)
-            seg = pb.getCameraImage(cfg.camera.width, cfg.camera.height, view, proj, shadow=0,
-                                    renderer=pb.ER_TINY_RENDERER, physicsClientId=self._c)[4]
-            mask = np.asarray(seg).reshape(cfg.camera.height, cfg.camera.width) == self.object
+            mask = cameras.segmentation(pb, self._c, self.config.camera, *self._overhead_view()) == self.object
         return frame, mask
 
+    def _overhead_view(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eye, target and up of the overhead camera: straight down from camera_height_m, image top towards -x."""
+        return np.array([0.0, 0.0, self.config.camera_height_m]), np.zeros(3), np.array([-1.0, 0.0, 0.0])
+
     def _render_overhead(self, stamp_s: float) -> CameraFrame:
-        """The overhead RGB-D camera: straight down from camera_height_m, image top towards world -x."""
-        eye = np.array([0.0, 0.0, self.config.camera_height_m])
-        return cameras.render(pb, self._c, self.config.camera, eye, np.zeros(3), np.array([-1.0, 0.0, 0.0]), stamp_s)
+        """The overhead RGB-D frame."""
+        return cameras.render(pb, self._c, self.config.camera, *self._overhead_view(), stamp_s)
 
     # ----- trials --------------------------------------------------------------------------
     def try_grasp(self, gripper: str, grasp: TopGrasp, hold_s: float | None = None) -> TrialOutcome:
@@ -190,9 +186,6 @@ class TrialHead(ABC):
 
     head: JammingHead | ParallelJawHead
 
-    def __init__(self, client: int) -> None:
-        self._c = client
-
     @abstractmethod
     def bottom_z(self, grasp: TopGrasp) -> float:
         """Head-frame height (m) at the bottom of the approach."""
@@ -208,6 +201,11 @@ class TrialHead(ABC):
     @abstractmethod
     def contacts(self, obj: int) -> int:
         """How many pins or jaws touch the object."""
+
+    @property
+    @abstractmethod
+    def half_extents_m(self) -> tuple[float, float, float]:
+        """Half the head's size (m) in its frame, hanging below the frame's origin (for drawing it)."""
 
     def build(self, pose: tuple[tuple, tuple], grasp: TopGrasp) -> None:
         """A free head at `pose` in the world, ready for `grasp`."""
@@ -277,7 +275,6 @@ class JammingTrialHead(TrialHead):
     grip_s = 0.3
 
     def __init__(self, client: int, design: JammingDesign | None = None) -> None:
-        super().__init__(client)
         self.head = JammingHead(design or JammingDesign(), pb, client)
 
     press_m = 0.006  # how far the table pushes the pins beside the object (m): every pin then presses
@@ -291,6 +288,11 @@ class JammingTrialHead(TrialHead):
 
     def contacts(self, obj: int) -> int:
         return self.head.contact_pins(obj)
+
+    @property
+    def half_extents_m(self) -> tuple[float, float, float]:
+        d = self.head.design
+        return (d.head_width_m / 2, d.head_width_m / 2, d.pin_span_m / 2)
 
     def press_n(self) -> float:
         return self.head.press_force_n()
@@ -310,7 +312,6 @@ class ParallelTrialHead(TrialHead):
     # gripped over 4.5 mm of its edge
 
     def __init__(self, client: int, design: ParallelJawDesign | None = None) -> None:
-        super().__init__(client)
         self.head = ParallelJawHead(design or ParallelJawDesign(), pb, client)
 
     def bottom_z(self, grasp: TopGrasp) -> float:
@@ -329,6 +330,12 @@ class ParallelTrialHead(TrialHead):
 
     def contacts(self, obj: int) -> int:
         return len(self.head.contact_links(obj))
+
+    @property
+    def half_extents_m(self) -> tuple[float, float, float]:
+        d = self.head.design
+        thick, wide, _ = d.jaw_size_m
+        return (d.max_opening_m / 2 + thick, wide / 2, d.reach_m / 2)
 
 
 HEADS: dict[str, type[TrialHead]] = {"jamming": JammingTrialHead, "parallel": ParallelTrialHead}

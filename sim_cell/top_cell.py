@@ -20,7 +20,6 @@ from sim_cell.interface import CameraFrame, Command, Pose
 ARM_BASE = (-0.55, 0.0, 0.0)  # the arm stands off the table's edge; the object is near the origin
 HOME_TCP = Pose((-0.2, 0.0, 0.35), (1.0, 0.0, 0.0, 0.0))  # pointing down, out of the overhead camera's view
 FLIP = (1.0, 0.0, 0.0, 0.0)  # the head frame is z up; the palm's z points down
-GRIP_PRESSURE_PA = 1.0  # a command above zero grips (vacuum on, jaws closing); zero lets go
 
 
 class TopPickCell(GraspTrialCell):

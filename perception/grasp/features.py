@@ -42,8 +42,8 @@ LOCAL_FEATURES = STRIPS * BINS * HIST_CHANNELS + FPFH_BINS  # 933: the seed's
 FEATURES = LOCAL_FEATURES + CONTEXT  # 938
 CONTEXT_SCALE_PX = 30.0  # context distances are in units of this many pixels: the jamming head is 27 px wide,
 # the parallel jaws open to 30 px
-OBJECT_HEIGHT = 0.02  # a pixel whose height channel (0..1 over HEIGHT_RANGE_M) is above this is the object's (3 mm)
 HEIGHT_RANGE_M = 0.15  # heights above the table map 0..1 over this range (m)
+OBJECT_MIN_HEIGHT_M = 0.003  # a pixel this far above the table is the object's (m): background subtraction, moments
 FPFH_SCALE = 100.0  # the FPFH sum is divided by this many pixels, to sit near the histograms' range
 NORMAL_WINDOW = 7  # plane-fit window (px): 49 points
 FPFH_WINDOW = 5  # FPFH neighbourhood (px): 24 neighbours
@@ -296,12 +296,12 @@ def features_from_sums(sums: np.ndarray) -> np.ndarray:
 class ObjectMoments:
     """The height-weighted moments of the object's pixels, for the context features of any rectangle.
 
-    Weights are the pixels' height channel where it is above OBJECT_HEIGHT (the table weighs nothing):
+    Weights are the pixels' height channel where it is above OBJECT_MIN_HEIGHT_M (the table weighs nothing):
     the height-weighted centre stands in for the centre of mass seen from above."""
 
     def __init__(self, pixels: PixelFeatures) -> None:
         height = pixels.hist[..., IMAGE_CHANNELS].astype(np.float64)
-        v = np.where(height > OBJECT_HEIGHT, height, 0.0)
+        v = np.where(height > OBJECT_MIN_HEIGHT_M / HEIGHT_RANGE_M, height, 0.0)
         self.total = float(v.sum())
         ys, xs = np.mgrid[:v.shape[0], :v.shape[1]]
         t = max(self.total, 1e-12)
@@ -338,15 +338,16 @@ class RectangleFeatures:
 
 class LinearScorer:
     """w . phi(G) + b for many rectangles at once: the weights fold into one map per strip and one FPFH map;
-    the context features are a few numbers per rectangle."""
+    the context features are a few numbers per rectangle. Built on a frame's RectangleFeatures, whose
+    membership maps and object moments it reuses."""
 
-    def __init__(self, pixels: PixelFeatures, weights: np.ndarray, bias: float) -> None:
-        maps = feature_maps(pixels)
+    def __init__(self, features: RectangleFeatures, weights: np.ndarray, bias: float) -> None:
+        maps = features.sums.maps
         strips = [maps[..., :N_HIST] @ weights[s * N_HIST:(s + 1) * N_HIST].astype(np.float32) for s in range(STRIPS)]
         fp = maps[..., N_HIST:N_HIST + FPFH_BINS] @ (weights[STRIPS * N_HIST:LOCAL_FEATURES] /
                                                      FPFH_SCALE).astype(np.float32)
         self._sums = StripSums(np.stack([*strips, fp, maps[..., -1]], axis=-1))
-        self._moments = ObjectMoments(pixels)
+        self._moments = features.moments
         self._context = weights[LOCAL_FEATURES:]
         self.bias = bias
 

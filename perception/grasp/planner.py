@@ -15,7 +15,13 @@ import cv2
 import numpy as np
 
 from perception.force.keypoints import quat_matrix
-from perception.grasp.features import LinearScorer, PixelFeatures, RectangleFeatures, pixel_features
+from perception.grasp.features import (
+    OBJECT_MIN_HEIGHT_M,
+    LinearScorer,
+    PixelFeatures,
+    RectangleFeatures,
+    pixel_features,
+)
 from perception.grasp.ranker import RankModel
 from perception.grasp.rect import GraspRect
 from sim_cell.interface import CameraFrame, TopGrasp
@@ -28,8 +34,8 @@ GRIPPER_RECTS: dict[str, tuple[tuple[float, float], ...]] = {
     "jamming": ((14.0, 14.0), (20.0, 14.0), (26.0, 26.0)),
     "parallel": ((16.0, 8.0), (22.0, 8.0), (28.0, 8.0)),
 }
-OBJECT_MIN_HEIGHT_M = 0.003  # background subtraction: a pixel this far above the table is the object (m)
-OBJECT_COLOUR_DELTA = 40  # ... or this far from the empty table's colour (0..255 per channel)
+OBJECT_COLOUR_DELTA = 40  # background subtraction: a pixel this far from the empty table's colour (0..255 per
+# channel) is the object, as is one OBJECT_MIN_HEIGHT_M above the table
 
 
 @dataclass(frozen=True)
@@ -111,7 +117,7 @@ def rank(scene: Scene, gripper: str, model: RankModel, top: int = 5) -> Ranked:
     rects = candidates(scene.mask, gripper)
     if not rects:
         return Ranked(gripper, [], np.zeros(0), 0.0, time.perf_counter() - start)
-    scorer = LinearScorer(scene.pixels, model.weights, model.bias)
+    scorer = LinearScorer(scene.features, model.weights, model.bias)
     scores = scorer.score(rects)
     ranking = smoothed(rects, scores, scene.mask.shape, len(GRIPPER_RECTS[gripper]))
     order = np.argsort(-ranking)

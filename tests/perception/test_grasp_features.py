@@ -118,7 +118,7 @@ def test_linear_scorer_equals_the_explicit_dot_product():
              for a in np.radians([-90, -45, 0, 22.5, 67.5]) for _ in range(6)]
     w = rng.normal(size=FEATURES)
     explicit = RectangleFeatures(pixels).of(rects) @ w + 0.3
-    fast = LinearScorer(pixels, w, 0.3).score(rects)
+    fast = LinearScorer(RectangleFeatures(pixels), w, 0.3).score(rects)
     assert np.allclose(explicit, fast, atol=1e-3)
 
 
