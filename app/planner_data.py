@@ -135,18 +135,33 @@ def collect_labels(objects: list[str], poses: int, trials: dict[str, int], hold_
     """Label every object in `poses` random poses on `workers` processes, with progress."""
     out.mkdir(parents=True, exist_ok=True)
     jobs = [LabelJob(o, seed, trials, hold_s, out) for o in objects for seed in range(poses)]
-    start, done, good = time.perf_counter(), 0, {n: 0 for n in GRIPPER_NAMES}
-    with mp.get_context("spawn").Pool(workers) as pool:
-        for i, r in enumerate(pool.imap_unordered(label_image, jobs), 1):
-            if not r["skipped"]:
-                done += 1
-                for n in GRIPPER_NAMES:
-                    good[n] += r["good"][n]
-            elapsed = time.perf_counter() - start
-            eta = elapsed / i * (len(jobs) - i)
-            state = "had it" if r["skipped"] else ", ".join(f"good {r['good'][n]}/{trials[n]} {n}" for n in GRIPPER_NAMES)
-            log(f"[{i}/{len(jobs)}] {r['object']} pose {r['seed']}: {state} ({elapsed:.0f} s, ~{eta:.0f} s left)")
+    start = time.perf_counter()
+
+    def describe(r: dict) -> str:
+        state = "had it" if r["skipped"] else ", ".join(f"good {r['good'][n]}/{trials[n]} {n}" for n in GRIPPER_NAMES)
+        return f"{r['object']} pose {r['seed']}: {state}"
+
+    new = [r for r in run_pool(label_image, jobs, workers, describe, log) if not r["skipped"]]
+    done, good = len(new), {n: sum(r["good"][n] for r in new) for n in GRIPPER_NAMES}
     return {"images": done, "good": good, "wall_s": time.perf_counter() - start}
+
+
+def _indexed(task: tuple) -> tuple[int, object]:  # noqa: ANN001 - (function, index, job)
+    fn, i, job = task
+    return i, fn(job)
+
+
+def run_pool(fn, jobs: list, workers: int, describe, log=lambda s: print(s, file=sys.stderr)) -> list:  # noqa: ANN001
+    """fn over jobs on `workers` spawned processes, a progress line per finished job (describe(result)),
+    the results in the jobs' order."""
+    results: list = [None] * len(jobs)
+    start = time.perf_counter()
+    with mp.get_context("spawn").Pool(workers) as pool:
+        for n, (i, r) in enumerate(pool.imap_unordered(_indexed, [(fn, i, j) for i, j in enumerate(jobs)]), 1):
+            results[i] = r
+            elapsed = time.perf_counter() - start
+            log(f"[{n}/{len(jobs)}] {describe(r)} ({elapsed:.0f} s, ~{elapsed / n * (len(jobs) - n):.0f} s left)")
+    return results
 
 
 @dataclass(frozen=True)

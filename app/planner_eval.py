@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import multiprocessing as mp
 import sys
 import time
 from dataclasses import dataclass
@@ -37,6 +36,7 @@ from app.planner_data import (
     label_frame,
     load_labels,
     object_category,
+    run_pool,
 )
 
 METHODS = ("jamming_learning", "jamming_centroid", "parallel_learning")
@@ -221,18 +221,14 @@ def rectangle_accuracy(labels_dir: Path) -> dict:
 def run_evaluation(objects: list[str], trials: int, hold_s: float, workers: int,
                    log=lambda s: print(s, file=sys.stderr)) -> list[dict]:  # noqa: ANN001
     """Every pose of every object on `workers` processes, with progress."""
-    jobs = [EvalJob(o, t, hold_s) for o in objects for t in range(trials)]
-    poses, start = [], time.perf_counter()
-    with mp.get_context("spawn").Pool(workers) as pool:
-        for i, p in enumerate(pool.imap_unordered(evaluate_pose, jobs), 1):
-            poses.append(p)
-            marks = " ".join(f"{m.split('_')[0][0]}{m.split('_')[1][0]}:{'ok' if p['methods'][m]['gh'] else '--'}"
-                             for m in METHODS)
-            elapsed = time.perf_counter() - start
-            log(f"[{i}/{len(jobs)}] {p['object']} pose {p['trial']} ({p['category']}): {marks} auto={p['chosen']} "
-                f"plan {p['plan_s']:.2f} s ({elapsed:.0f} s, ~{elapsed / i * (len(jobs) - i):.0f} s left)")
-    order = {(j.object, j.trial): n for n, j in enumerate(jobs)}
-    return sorted(poses, key=lambda p: order[(p["object"], p["trial"])])
+    return run_pool(evaluate_pose, [EvalJob(o, t, hold_s) for o in objects for t in range(trials)], workers,
+                    _describe, log)
+
+
+def _describe(p: dict) -> str:
+    marks = " ".join(f"{m.split('_')[0][0]}{m.split('_')[1][0]}:{'ok' if p['methods'][m]['gh'] else '--'}"
+                     for m in METHODS)
+    return f"{p['object']} pose {p['trial']} ({p['category']}): {marks} auto={p['chosen']} plan {p['plan_s']:.2f} s"
 
 
 def table_markdown(table: dict) -> str:

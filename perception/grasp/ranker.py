@@ -112,7 +112,7 @@ def score_auc(scores: np.ndarray, success: np.ndarray) -> float:
 
 
 def fit_platt(scores: np.ndarray, success: np.ndarray) -> tuple[float, float]:
-    """Platt scaling: (a, b) of sigmoid(a s + b) fitted to outcomes by maximum likelihood (lightly regularised)."""
+    """Platt scaling: (a, b) of sigmoid(a s + b), a >= 0, fitted to outcomes by maximum likelihood (lightly regularised)."""
     s = np.asarray(scores, float)
     y = np.asarray(success, float)
     scale = max(float(s.std()), 1e-6)
@@ -125,5 +125,6 @@ def fit_platt(scores: np.ndarray, success: np.ndarray) -> tuple[float, float]:
         grad_t = p - y
         return float(loss), np.array([grad_t @ (s / scale), grad_t.sum()]) + 0.02 * ab
 
-    ab = minimize(nll, np.zeros(2), jac=True, method="L-BFGS-B").x
+    # a >= 0: a higher score never means a less likely grasp (small calibration sets can say otherwise)
+    ab = minimize(nll, np.zeros(2), jac=True, method="L-BFGS-B", bounds=[(0.0, None), (None, None)]).x
     return float(ab[0] / scale), float(ab[1])

@@ -1,0 +1,198 @@
+"""`gripcell calibrate planner`: each gripper's confidence fitted to what its top pick does in the cell.
+
+`train planner` fits the Platt calibration on every tried rectangle of the held-out images, but the
+gripper choice reads it at one point only: the best score of a frame. That point is the extreme of
+hundreds of candidates, where a fit over all rectangles extrapolates (the jamming head's top pick
+read about 0.86 where it held about 0.78 of the time). Here the held-out training objects (the
+manifest's `val_objects`, never the evaluation set) are put in fresh random poses, each gripper's
+top pick is tried and held as in `eval planner`, and sigmoid(a s + b) is refitted to those
+(top score, held) pairs. The rankers' weights do not change; the manifest records the fit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from app.errors import EXIT_OK, BadInput
+from app.machine import machine
+from app.planner_data import GRIPPER_NAMES, TABLE_RGB, run_pool
+
+CALIBRATION_SEED_BASE = 20_000  # calibration poses: apart from the label poses (0, 1) and the evaluation's (10 000+)
+FOLDS = 5  # cross-validation folds for the refit's reported log loss
+
+
+@dataclass(frozen=True)
+class CalibrationJob:
+    object: str
+    trial: int
+    hold_s: float
+
+
+def calibration_pose(job: CalibrationJob) -> dict:
+    """Plan one pose and try each gripper's top pick: its raw score and whether it held."""
+    from perception.grasp import planner
+    from perception.grasp.training import load_weights
+    from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
+
+    models = load_weights(GRIPPER_NAMES)
+    out: dict = {"object": job.object, "trial": job.trial}
+    with GraspTrialCell(TrialConfig(object=job.object, seed=CALIBRATION_SEED_BASE + job.trial,
+                                    hold_s=job.hold_s)) as cell:
+        frame, _ = cell.overhead()
+        scene = planner.prepare(frame, TABLE_RGB)
+        for g in GRIPPER_NAMES:
+            ranked = planner.rank(scene, g, models[g], top=1)
+            if not ranked.rects:
+                out[g] = None
+                continue
+            held = cell.try_grasp(g, planner.to_grasp(scene, ranked.rects[0], g)).held
+            out[g] = {"score": float(ranked.scores[0]), "confidence": ranked.confidence, "held": bool(held)}
+    return out
+
+
+def _describe(p: dict) -> str:
+    marks = ", ".join(f"{g} {'held' if p[g] and p[g]['held'] else 'lost'}" for g in GRIPPER_NAMES)
+    return f"{p['object']} pose {p['trial']}: {marks}"
+
+
+def log_loss(p: np.ndarray, y: np.ndarray) -> float:
+    """Mean negative log-likelihood (nats) of outcomes y under probabilities p."""
+    p = np.clip(np.asarray(p, float), 1e-6, 1 - 1e-6)
+    return float(-np.mean(y * np.log(p) + (1 - y) * np.log(1 - p)))
+
+
+def cross_validated(scores: np.ndarray, held: np.ndarray, folds: int = FOLDS, seed: int = 0) -> np.ndarray:
+    """Each pick's probability from a Platt fit on the other folds (an honest figure for the refit)."""
+    from perception.grasp.ranker import fit_platt
+
+    rng = np.random.default_rng(seed)
+    fold = rng.permutation(len(scores)) % folds
+    p = np.empty(len(scores))
+    for k in range(folds):
+        a, b = fit_platt(scores[fold != k], held[fold != k])
+        p[fold == k] = 1.0 / (1.0 + np.exp(-(a * scores[fold == k] + b)))
+    return p
+
+
+def gripper_fit(picks: list[dict]) -> tuple[tuple[float, float], dict]:
+    """The refitted (a, b) of one gripper, and before/after figures on its picks."""
+    from perception.grasp.ranker import fit_platt
+
+    s = np.array([p["score"] for p in picks])
+    y = np.array([float(p["held"]) for p in picks])
+    before = np.array([p["confidence"] for p in picks])
+    platt = fit_platt(s, y)
+    after = cross_validated(s, y)
+    metrics = {"picks": len(picks), "held_rate": float(y.mean()), "platt": list(platt),
+               "mean_confidence_before": float(before.mean()), "mean_confidence_after_cv": float(after.mean()),
+               "log_loss_before": log_loss(before, y), "log_loss_after_cv": log_loss(after, y),
+               "brier_before": float(np.mean((before - y) ** 2)), "brier_after_cv": float(np.mean((after - y) ** 2))}
+    return platt, metrics
+
+
+def reliability_plot(poses: list[dict], platts: dict, path: Path) -> None:
+    """Per gripper: the held rate in score bins against the old and the refitted confidence curves."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(GRIPPER_NAMES), figsize=(9, 3.6))
+    for ax, g in zip(axes, GRIPPER_NAMES):
+        picks = [p[g] for p in poses if p[g]]
+        s = np.array([q["score"] for q in picks])
+        y = np.array([q["held"] for q in picks], float)
+        edges = np.quantile(s, np.linspace(0, 1, 6))
+        bins = np.clip(np.searchsorted(edges, s, side="right") - 1, 0, 4)
+        centres = [s[bins == k].mean() for k in range(5) if (bins == k).any()]
+        rates = [y[bins == k].mean() for k in range(5) if (bins == k).any()]
+        grid = np.linspace(s.min(), s.max(), 100)
+        order = np.argsort(s)
+        ax.plot(s[order], [q["confidence"] for q in np.array(picks)[order]], label="before (all rectangles)")
+        a, b = platts[g]
+        ax.plot(grid, 1 / (1 + np.exp(-(a * grid + b))), label="refitted (top picks)")
+        ax.plot(centres, rates, "ko", label="held rate (quintiles)")
+        ax.set_title(f"{g}: {len(picks)} top picks")
+        ax.set_xlabel("top score")
+        ax.set_ylim(-0.02, 1.02)
+    axes[0].set_ylabel("P(held)")
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write_calibration(platts: dict, metrics: dict, command: str, folder: Path) -> None:
+    """Replace each ranker's Platt pair and record the fit and its command in the manifest."""
+    from perception.grasp.ranker import RankModel
+    from perception.grasp.training import load_weights, save_weights
+
+    manifest = json.loads((folder / "manifest.json").read_text())
+    models = load_weights(GRIPPER_NAMES, folder)
+    models = {g: RankModel(m.weights, m.bias, platts[g]) for g, m in models.items()}
+    commands = [c for c in manifest["commands"] if not c.startswith("gripcell calibrate planner")] + [command]
+    save_weights(models, manifest["metrics"] | {"calibration": metrics}, commands, folder)
+
+
+def calibrate_command(args: argparse.Namespace) -> int:
+    """`gripcell calibrate planner`: refit each gripper's confidence on its top picks of held-out training objects."""
+    from perception.grasp.training import WEIGHTS_DIR, PlannerWeightsError, load_weights
+
+    if args.poses < 1 or args.workers < 1 or not args.hold_s > 0:
+        raise BadInput("--poses and --workers must be at least 1, --hold-s positive")
+    try:
+        load_weights(GRIPPER_NAMES)
+        manifest = json.loads((WEIGHTS_DIR / "manifest.json").read_text())
+        objects = sorted(set().union(*(manifest["metrics"][g]["val_objects"] for g in GRIPPER_NAMES)))
+    except (PlannerWeightsError, KeyError) as err:
+        raise BadInput(f"the planner's weights: {err}") from None
+    objects = objects[:args.objects] if args.objects else objects
+    start = time.perf_counter()
+    jobs = [CalibrationJob(o, t, args.hold_s) for o in objects for t in range(args.poses)]
+    poses = run_pool(calibration_pose, jobs, args.workers, _describe)
+    platts, metrics = {}, {}
+    for g in GRIPPER_NAMES:
+        picks = [p[g] for p in poses if p[g]]
+        if len(picks) < 2 * FOLDS or len({q["held"] for q in picks}) < 2:
+            raise BadInput(f"{g}: {len(picks)} top picks, not enough (or all one outcome) to calibrate")
+        platts[g], metrics[g] = gripper_fit(picks)
+    metrics.update({"objects": len(objects), "poses_per_object": args.poses, "hold_s": args.hold_s,
+                    "wall_s": time.perf_counter() - start, "machine": machine()})
+    command = f"gripcell calibrate planner --poses {args.poses} --hold-s {args.hold_s:g}" + \
+              (f" --objects {args.objects}" if args.objects else "")
+    if args.write:
+        write_calibration(platts, metrics, command, WEIGHTS_DIR)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "calibration.json").write_text(json.dumps({**metrics, "poses": poses}, indent=1))
+    reliability_plot(poses, platts, args.out / "calibration.png")
+    if args.json:
+        print(json.dumps(metrics))
+    else:
+        for g in GRIPPER_NAMES:
+            m = metrics[g]
+            print(f"{g:<9} {m['picks']} top picks, held {100 * m['held_rate']:.1f} %: mean confidence "
+                  f"{m['mean_confidence_before']:.3f} -> {m['mean_confidence_after_cv']:.3f} (cross-validated), log "
+                  f"loss {m['log_loss_before']:.3f} -> {m['log_loss_after_cv']:.3f}, Brier {m['brier_before']:.3f} -> "
+                  f"{m['brier_after_cv']:.3f}")
+        where = f"written to {WEIGHTS_DIR}" if args.write else "not written (--dry-run)"
+        print(f"{metrics['wall_s']:.0f} s on {machine()}; calibration {where}; report in {args.out}/calibration.{{json,png}}")
+    return EXIT_OK
+
+
+def add_calibrate_command(sub: argparse._SubParsersAction) -> None:
+    """`gripcell calibrate planner [--poses N] [--hold-s S] [--workers W] [--dry-run]`."""
+    cal = sub.add_parser("calibrate", help="refit the planner's per-gripper confidence on held-out training objects")
+    cal.add_argument("what", choices=["planner"])
+    cal.add_argument("--poses", type=int, default=5, help="fresh random poses per held-out training object")
+    cal.add_argument("--objects", type=int, default=0, help="only the first N held-out objects (0: all)")
+    cal.add_argument("--hold-s", type=float, default=15.0, help="hold time of each top pick (s), as in eval")
+    cal.add_argument("--workers", type=int, default=2, help="parallel cells")
+    cal.add_argument("--dry-run", dest="write", action="store_false", help="report the fit, leave the weights")
+    cal.add_argument("--out", type=Path, default=Path("reports/planner"), help="where calibration.{json,png} go")
+    cal.add_argument("--json", action="store_true")
