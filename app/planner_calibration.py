@@ -114,7 +114,8 @@ def reliability_plot(poses: list[dict], platts: dict, path: Path) -> None:
         rates = [y[bins == k].mean() for k in range(5) if (bins == k).any()]
         grid = np.linspace(s.min(), s.max(), 100)
         order = np.argsort(s)
-        ax.plot(s[order], [q["confidence"] for q in np.array(picks)[order]], label="before (all rectangles)")
+        before = np.array([q["confidence"] for q in picks])
+        ax.plot(s[order], before[order], label="before (all rectangles)")
         a, b = platts[g]
         ax.plot(grid, 1 / (1 + np.exp(-(a * grid + b))), label="refitted (top picks)")
         ax.plot(centres, rates, "ko", label="held rate (quintiles)")
@@ -144,8 +145,8 @@ def calibrate_command(args: argparse.Namespace) -> int:
     """`gripcell calibrate planner`: refit each gripper's confidence on its top picks of held-out training objects."""
     from perception.grasp.training import WEIGHTS_DIR, PlannerWeightsError, load_weights
 
-    if args.poses < 1 or args.workers < 1 or not args.hold_s > 0:
-        raise BadInput("--poses and --workers must be at least 1, --hold-s positive")
+    if args.poses < 1 or args.workers < 1 or args.objects < 0 or not args.hold_s > 0:
+        raise BadInput("--poses and --workers must be at least 1, --objects at least 0, --hold-s positive")
     try:
         load_weights(GRIPPER_NAMES)
         manifest = json.loads((WEIGHTS_DIR / "manifest.json").read_text())

@@ -329,6 +329,9 @@ def evaluate_command(args: argparse.Namespace) -> int:
     objects = [o for o in evaluation_objects(args.objects) if not (args.no_shapes and o.startswith("shape-"))]
     if not objects:
         raise BadInput("nothing to evaluate: --objects 0 with --no-shapes")
+    if not args.labels.exists():  # said before the long part, not after
+        print(f"gripcell: no label folder {args.labels}: the rectangle metric is left out (it needs "
+              f"`gripcell collect planner --out {args.labels}`)", file=sys.stderr)
     start = time.perf_counter()
     poses = run_evaluation(objects, args.trials, args.hold_s, args.workers)
     urdf = [p for p in poses if not p["object"].startswith("shape-")]

@@ -88,3 +88,4 @@ def test_calibrate_tries_top_picks_of_held_out_training_objects_in_the_cell(tmp_
 def test_calibrate_bad_input_is_one_line() -> None:
     _one_line_exit_2(gripcell("calibrate", "planner", "--poses", "0"), "--poses and --workers must be at least 1")
     _one_line_exit_2(gripcell("calibrate", "planner", "--hold-s", "nan"), "--hold-s positive")
+    _one_line_exit_2(gripcell("calibrate", "planner", "--objects", "-1"), "--objects at least 0")
