@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import multiprocessing as mp
 import sys
 import time
 from pathlib import Path
@@ -19,6 +18,7 @@ import numpy as np
 
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
+from app.pool import run_pool
 
 
 def _scenario(obj: str, source: str, seed: int = 0):  # noqa: ANN202 - an app.scenario.Scenario
@@ -68,19 +68,18 @@ def aggregate(runs: list[dict]) -> dict:
     return out
 
 
+def _describe(r: dict) -> str:
+    mark = "ok" if r["outcome"] == "success" else ("BROKE" if r["broken"] else "failed")
+    return (f"{r['source']:<10} {r['object']:<11} seed {r['seed']}: {mark:<6} "
+            f"peak {r['peak_force_true_n']:.2f} N of {r['force_limit_n']:.2f}")
+
+
 def bench_fragile(objects: list[str], sources: list[str], seeds: int, workers: int,
                   log=lambda s: print(s, file=sys.stderr)) -> dict:  # noqa: ANN001
     """Run the suite with every source and seed on `workers` processes; the report as a dict."""
     jobs = [(o, s, seed) for s in sources for o in objects for seed in range(seeds)]
-    runs, start = [], time.perf_counter()
-    with mp.get_context("spawn").Pool(workers) as pool:
-        for i, r in enumerate(pool.imap_unordered(_one, jobs), 1):
-            runs.append(r)
-            mark = "ok" if r["outcome"] == "success" else ("BROKE" if r["broken"] else "failed")
-            log(f"[{i}/{len(jobs)}] {r['source']:<10} {r['object']:<11} seed {r['seed']}: {mark:<6} "
-                f"peak {r['peak_force_true_n']:.2f} N of {r['force_limit_n']:.2f} ({time.perf_counter() - start:.0f} s)")
-    order = {(o, s, k): n for n, (o, s, k) in enumerate(jobs)}
-    runs.sort(key=lambda r: order[(r["object"], r["source"], r["seed"])])
+    start = time.perf_counter()
+    runs = run_pool(_one, jobs, workers, _describe, log)  # in the jobs' order
     return {"sources": aggregate(runs), "objects": objects, "seeds": seeds, "runs": runs,
             "wall_s": time.perf_counter() - start, "machine": machine()}
 

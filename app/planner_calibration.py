@@ -21,7 +21,8 @@ import numpy as np
 
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
-from app.planner_data import GRIPPER_NAMES, TABLE_RGB, run_pool
+from app.planner_data import GRIPPER_NAMES, TABLE_RGB
+from app.pool import run_pool
 
 CALIBRATION_SEED_BASE = 20_000  # calibration poses: apart from the label poses (0, 1) and the evaluation's (10 000+)
 FOLDS = 5  # cross-validation folds for the refit's reported log loss
@@ -69,14 +70,14 @@ def log_loss(p: np.ndarray, y: np.ndarray) -> float:
 
 def cross_validated(scores: np.ndarray, held: np.ndarray, folds: int = FOLDS, seed: int = 0) -> np.ndarray:
     """Each pick's probability from a Platt fit on the other folds (an honest figure for the refit)."""
-    from perception.grasp.ranker import fit_platt
+    from perception.grasp.ranker import fit_platt, platt_probability
 
     rng = np.random.default_rng(seed)
     fold = rng.permutation(len(scores)) % folds
     p = np.empty(len(scores))
     for k in range(folds):
         a, b = fit_platt(scores[fold != k], held[fold != k])
-        p[fold == k] = 1.0 / (1.0 + np.exp(-(a * scores[fold == k] + b)))
+        p[fold == k] = platt_probability((a, b), scores[fold == k])
     return p
 
 
@@ -103,6 +104,8 @@ def reliability_plot(poses: list[dict], platts: dict, path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from perception.grasp.ranker import platt_probability
+
     fig, axes = plt.subplots(1, len(GRIPPER_NAMES), figsize=(9, 3.6))
     for ax, g in zip(axes, GRIPPER_NAMES):
         picks = [p[g] for p in poses if p[g]]
@@ -116,8 +119,7 @@ def reliability_plot(poses: list[dict], platts: dict, path: Path) -> None:
         order = np.argsort(s)
         before = np.array([q["confidence"] for q in picks])
         ax.plot(s[order], before[order], label="before (all rectangles)")
-        a, b = platts[g]
-        ax.plot(grid, 1 / (1 + np.exp(-(a * grid + b))), label="refitted (top picks)")
+        ax.plot(grid, platt_probability(platts[g], grid), label="refitted (top picks)")
         ax.plot(centres, rates, "ko", label="held rate (quintiles)")
         ax.set_title(f"{g}: {len(picks)} top picks")
         ax.set_xlabel("top score")
@@ -132,9 +134,9 @@ def reliability_plot(poses: list[dict], platts: dict, path: Path) -> None:
 def write_calibration(platts: dict, metrics: dict, command: str, folder: Path) -> None:
     """Replace each ranker's Platt pair and record the fit and its command in the manifest."""
     from perception.grasp.ranker import RankModel
-    from perception.grasp.training import load_weights, save_weights
+    from perception.grasp.training import load_manifest, load_weights, save_weights
 
-    manifest = json.loads((folder / "manifest.json").read_text())
+    manifest = load_manifest(folder)
     models = load_weights(GRIPPER_NAMES, folder)
     models = {g: RankModel(m.weights, m.bias, platts[g]) for g, m in models.items()}
     commands = [c for c in manifest["commands"] if not c.startswith("gripcell calibrate planner")] + [command]
@@ -143,13 +145,13 @@ def write_calibration(platts: dict, metrics: dict, command: str, folder: Path) -
 
 def calibrate_command(args: argparse.Namespace) -> int:
     """`gripcell calibrate planner`: refit each gripper's confidence on its top picks of held-out training objects."""
-    from perception.grasp.training import WEIGHTS_DIR, PlannerWeightsError, load_weights
+    from perception.grasp.training import WEIGHTS_DIR, PlannerWeightsError, load_manifest, load_weights
 
     if args.poses < 1 or args.workers < 1 or args.objects < 0 or not args.hold_s > 0:
         raise BadInput("--poses and --workers must be at least 1, --objects at least 0, --hold-s positive")
     try:
         load_weights(GRIPPER_NAMES)
-        manifest = json.loads((WEIGHTS_DIR / "manifest.json").read_text())
+        manifest = load_manifest()
         objects = sorted(set().union(*(manifest["metrics"][g]["val_objects"] for g in GRIPPER_NAMES)))
     except (PlannerWeightsError, KeyError) as err:
         raise BadInput(f"the planner's weights: {err}") from None

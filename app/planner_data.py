@@ -8,13 +8,14 @@ Each image is one `.npz` in the output folder, so an interrupted collection resu
 
 from __future__ import annotations
 
-import multiprocessing as mp
 import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from app.pool import run_pool
 
 GRIPPER_NAMES = ("jamming", "parallel")
 TRAIN_URDFS = range(0, 500)
@@ -144,24 +145,6 @@ def collect_labels(objects: list[str], poses: int, trials: dict[str, int], hold_
     new = [r for r in run_pool(label_image, jobs, workers, describe, log) if not r["skipped"]]
     done, good = len(new), {n: sum(r["good"][n] for r in new) for n in GRIPPER_NAMES}
     return {"images": done, "good": good, "wall_s": time.perf_counter() - start}
-
-
-def _indexed(task: tuple) -> tuple[int, object]:  # noqa: ANN001 - (function, index, job)
-    fn, i, job = task
-    return i, fn(job)
-
-
-def run_pool(fn, jobs: list, workers: int, describe, log=lambda s: print(s, file=sys.stderr)) -> list:  # noqa: ANN001
-    """fn over jobs on `workers` spawned processes, a progress line per finished job (describe(result)),
-    the results in the jobs' order."""
-    results: list = [None] * len(jobs)
-    start = time.perf_counter()
-    with mp.get_context("spawn").Pool(workers) as pool:
-        for n, (i, r) in enumerate(pool.imap_unordered(_indexed, [(fn, i, j) for i, j in enumerate(jobs)]), 1):
-            results[i] = r
-            elapsed = time.perf_counter() - start
-            log(f"[{n}/{len(jobs)}] {describe(r)} ({elapsed:.0f} s, ~{elapsed / n * (len(jobs) - n):.0f} s left)")
-    return results
 
 
 @dataclass(frozen=True)

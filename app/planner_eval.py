@@ -36,8 +36,8 @@ from app.planner_data import (
     label_frame,
     load_labels,
     object_category,
-    run_pool,
 )
+from app.pool import run_pool
 
 METHODS = ("jamming_learning", "jamming_centroid", "parallel_learning")
 METHOD_TITLES = {"jamming_learning": "Jamming, learning", "jamming_centroid": "Jamming, centroid",
@@ -193,8 +193,8 @@ def rectangle_accuracy(labels_dir: Path) -> dict:
     """The Cornell metric on the held-out training images: the top rectangle against the image's good ones."""
     from perception.grasp import planner
     from perception.grasp.rect import GraspRect, cornell_match
-    from perception.grasp.training import WEIGHTS_DIR, load_weights
-    manifest = json.loads((WEIGHTS_DIR / "manifest.json").read_text())
+    from perception.grasp.training import load_manifest, load_weights
+    manifest = load_manifest()
     models = load_weights(GRIPPER_NAMES)
     data = load_labels(labels_dir)
     out = {}

@@ -17,6 +17,12 @@ import numpy as np
 from scipy.optimize import minimize
 
 
+def platt_probability(platt: tuple[float, float], score: float | np.ndarray) -> np.ndarray:
+    """sigmoid(a s + b): the probability of success that a Platt pair (a, b) gives a score."""
+    a, b = platt
+    return 1.0 / (1.0 + np.exp(-(a * np.asarray(score) + b)))
+
+
 @dataclass(frozen=True)
 class RankModel:
     """A trained ranker: score = x . weights + bias (the bias only shifts scores for calibration)."""
@@ -31,8 +37,7 @@ class RankModel:
 
     def confidence(self, score: float | np.ndarray) -> np.ndarray:
         """Calibrated probability that a grasp with this score succeeds."""
-        a, b = self.platt
-        return 1.0 / (1.0 + np.exp(-(a * np.asarray(score) + b)))
+        return platt_probability(self.platt, score)
 
     def save(self, path: Path, meta: dict | None = None) -> None:
         np.savez_compressed(path, weights=self.weights, bias=self.bias, platt=np.array(self.platt),

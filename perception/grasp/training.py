@@ -104,14 +104,24 @@ def save_weights(models: dict[str, RankModel], metrics: dict, commands: list[str
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
 
 
+def load_manifest(folder: Path = WEIGHTS_DIR) -> dict:
+    """The rankers' manifest (checksums, commands, metrics); PlannerWeightsError if it cannot be read."""
+    path = folder / "manifest.json"
+    try:
+        manifest = json.loads(path.read_text())
+    except (OSError, ValueError) as err:
+        raise PlannerWeightsError(f"{path}: cannot read the planner's manifest ({err})") from None
+    if not isinstance(manifest, dict):
+        raise PlannerWeightsError(f"{path}: cannot read the planner's manifest (not an object)")
+    return manifest
+
+
 def load_weights(grippers: tuple[str, ...], folder: Path = WEIGHTS_DIR) -> dict[str, RankModel]:
     """The shipped rankers, checked against the manifest; PlannerWeightsError names what is wrong."""
     manifest_path = folder / "manifest.json"
-    try:
-        manifest = json.loads(manifest_path.read_text())
-        files = manifest["files"]
-    except (OSError, ValueError, KeyError) as err:
-        raise PlannerWeightsError(f"{manifest_path}: cannot read the planner's manifest ({err})") from None
+    files = load_manifest(folder).get("files")
+    if not isinstance(files, dict):
+        raise PlannerWeightsError(f"{manifest_path}: cannot read the planner's manifest (no 'files')")
     models = {}
     for name in grippers:
         path = folder / f"ranker_{name}.npz"
