@@ -145,15 +145,14 @@ def write_calibration(platts: dict, metrics: dict, command: str, folder: Path) -
 
 def calibrate_command(args: argparse.Namespace) -> int:
     """`gripcell calibrate planner`: refit each gripper's confidence on its top picks of held-out training objects."""
-    from perception.grasp.training import WEIGHTS_DIR, PlannerWeightsError, load_manifest, load_weights
+    from perception.grasp.training import WEIGHTS_DIR, PlannerWeightsError, held_out_objects, load_weights
 
     if args.poses < 1 or args.workers < 1 or args.objects < 0 or not args.hold_s > 0:
         raise BadInput("--poses and --workers must be at least 1, --objects at least 0, --hold-s positive")
     try:
         load_weights(GRIPPER_NAMES)
-        manifest = load_manifest()
-        objects = sorted(set().union(*(manifest["metrics"][g]["val_objects"] for g in GRIPPER_NAMES)))
-    except (PlannerWeightsError, KeyError) as err:
+        objects = held_out_objects()
+    except PlannerWeightsError as err:
         raise BadInput(f"the planner's weights: {err}") from None
     objects = objects[:args.objects] if args.objects else objects
     start = time.perf_counter()

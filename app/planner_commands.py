@@ -11,8 +11,6 @@ import numpy as np
 
 from app.errors import EXIT_INTERRUPTED, EXIT_OK, BadInput
 
-DEFAULT_LABELS = Path("data/planner")
-
 
 def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, ev: argparse.ArgumentParser) -> None:
     """Options of the `planner` target on the shared collect, train and eval subcommands."""
@@ -22,6 +20,8 @@ def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParse
     col.add_argument("--parallel-trials", type=int, default=24, help="planner: parallel rectangles tried per image "
                      "(a parallel trial costs a tenth of a jamming one)")
     col.add_argument("--hold-s", type=float, default=1.5, help="planner: hold time of a label trial (s)")
+    col.add_argument("--held-out", action="store_true", help="planner: only the shipped rankers' held-out objects, "
+                     "then pack their images with the rankers (the regression set and the rectangle metric's images)")
     tr.add_argument("--protocol", default="trials", choices=["trials", "seed"],
                     help="planner: every tried rectangle, or the seed's 3 good and 5 bad per image and gripper")
     tr.add_argument("--pointwise", type=float, default=None, help="planner: weight of the ranker's term across "
@@ -31,18 +31,22 @@ def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParse
     ev.add_argument("--hold-s", type=float, default=15.0, help="planner: Grasp-and-Hold time (s)")
     ev.add_argument("--workers", type=int, default=2, help="planner: parallel cells")
     ev.add_argument("--no-shapes", action="store_true", help="planner: leave out the cell's evaluation shapes")
-    ev.add_argument("--labels", type=Path, default=DEFAULT_LABELS, help="planner: label folder for the held-out "
-                    "rectangle metric")
+    ev.add_argument("--labels", type=Path, default=None, help="planner: the rectangle metric on this label folder's "
+                    "held-out images (default: the set shipped with the rankers)")
 
 
 def collect_planner(args: argparse.Namespace) -> int:
     """`gripcell collect planner --out DIR`: label rectangles by trying them in the cell."""
     from app.planner_data import collect_labels, training_objects
+    from perception.grasp.training import PlannerWeightsError, held_out_objects
 
     if min(args.urdfs, args.poses, args.trials, args.parallel_trials, args.workers) < 1 or args.hold_s <= 0:
         raise BadInput("--urdfs, --poses, --trials, --parallel-trials and --workers must be at least 1, --hold-s positive")
     trials = {"jamming": args.trials, "parallel": args.parallel_trials}
-    objects = training_objects(args.urdfs, args.seed)
+    try:
+        objects = held_out_objects() if args.held_out else training_objects(args.urdfs, args.seed)
+    except PlannerWeightsError as err:
+        raise BadInput(str(err)) from None
     shapes = [o for o in objects if o.startswith("shape-")]
     try:
         report = collect_labels(shapes, args.poses, trials, args.hold_s, args.out, args.workers)
@@ -53,6 +57,8 @@ def collect_planner(args: argparse.Namespace) -> int:
         return EXIT_INTERRUPTED
     total = {"images": report["images"] + more["images"], "wall_s": report["wall_s"] + more["wall_s"],
              "good": {k: report["good"][k] + more["good"][k] for k in report["good"]}, "out": str(args.out)}
+    if args.held_out:
+        total["held_out"] = pack_held_out(args)
     if args.json:
         print(json.dumps(total))
     else:
@@ -63,8 +69,8 @@ def collect_planner(args: argparse.Namespace) -> int:
 
 def train_planner(args: argparse.Namespace) -> int:
     """`gripcell train planner --data DIR`: one ranker per gripper, calibrated, written with the package."""
-    from app.planner_data import GRIPPER_NAMES, load_labels
-    from perception.grasp.training import POINTWISE, WEIGHTS_DIR, Labels, save_weights, train_gripper
+    from app.planner_data import GRIPPER_NAMES, load_labels, read_label_image
+    from perception.grasp.training import HELD_OUT_FILE, POINTWISE, WEIGHTS_DIR, Labels, save_weights, train_gripper
 
     pointwise = POINTWISE if args.pointwise is None else args.pointwise
     if not np.isfinite(pointwise) or pointwise < 0:
@@ -93,8 +99,8 @@ def train_planner(args: argparse.Namespace) -> int:
     else:
         out = WEIGHTS_DIR if args.protocol == "trials" else Path("reports/planner/seed_protocol")
     held_out = set(metrics[GRIPPER_NAMES[0]]["val_objects"])
-    quick = [f for f, o in zip(data.files, data.objects) if o in held_out][:QUICK_IMAGES]
-    metrics["quick"] = write_quick_set(quick, models, out / "quick_set.npz")
+    images = [read_label_image(f) for f, o in zip(data.files, data.objects) if o in held_out]
+    metrics["held_out"] = write_held_out(images, models, out / HELD_OUT_FILE)
     save_weights(models, metrics, commands, out)
     Path("reports/planner").mkdir(parents=True, exist_ok=True)
     suffix = f"_pointwise_{pointwise:g}" if ablation else ""
@@ -106,28 +112,35 @@ def train_planner(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-QUICK_IMAGES = 8  # held-out label images shipped with the rankers, for the regression test
-
-
-def write_quick_set(files: list[Path], models: dict, path: Path) -> dict:
-    """Pack held-out label images into one file and record the rankers' pairwise accuracy on them."""
-    from app.planner_data import GRIPPER_NAMES, load_labels_files
+def write_held_out(images: list[dict], models: dict, path: Path) -> dict:
+    """Pack held-out label images with the rankers; their pairwise accuracy and rectangle metric on them."""
+    from app.planner_data import GRIPPER_NAMES, label_set, pack_images
+    from app.planner_eval import rectangle_accuracy
     from perception.grasp.ranker import pairwise_accuracy
 
-    keys = ("rgb", "depth", "intrinsics", "pose", "rects", "held", "tried", "gripper")
-    packed: dict[str, list] = {k: [] for k in keys}
-    for f in files:
-        with np.load(f) as d:
-            for k in keys:
-                packed[k].append(d[k])
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez_compressed(path, count=len(files), **{f"{k}_{i}": v for k in keys for i, v in enumerate(packed[k])})
-    data = load_labels_files(files)
-    out = {}
+    pack_images(images, path)
+    data = label_set(images)
+    out: dict = {"images": len(images), "objects": len({str(d["object"]) for d in images})}
     for g, name in enumerate(GRIPPER_NAMES):
         rows = (data.gripper == g) & (data.tried == 1)
         out[name] = pairwise_accuracy(models[name], data.features[rows], data.held[rows], data.image[rows])
+    out["rectangle"] = rectangle_accuracy(images, models)
     return out
+
+
+def pack_held_out(args: argparse.Namespace) -> dict:
+    """`collect planner --held-out`: the shipped rankers' held-out images of --out, packed with the rankers."""
+    from app.planner_data import GRIPPER_NAMES
+    from app.planner_eval import held_out_images
+    from perception.grasp.training import HELD_OUT_FILE, WEIGHTS_DIR, load_weights, record_in_manifest
+
+    metrics = write_held_out(held_out_images(args.out), load_weights(GRIPPER_NAMES), WEIGHTS_DIR / HELD_OUT_FILE)
+    command = f"gripcell collect planner --held-out --out {args.out}"
+    record_in_manifest("held_out", metrics, command, "gripcell collect planner --held-out")
+    print(f"{metrics['images']} held-out images packed in {WEIGHTS_DIR / HELD_OUT_FILE}; pairwise accuracy "
+          f"{metrics['jamming']:.3f} jamming, {metrics['parallel']:.3f} parallel; rectangle metric "
+          f"{metrics['rectangle']['mean']:.1f} %", file=sys.stderr)
+    return metrics
 
 
 def eval_planner(args: argparse.Namespace) -> int:

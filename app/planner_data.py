@@ -169,34 +169,66 @@ def label_frame(data: dict) -> object:
     return CameraFrame(data["rgb"], data["depth"], 0.0, Pose(tuple(pose[:3]), tuple(pose[3:])), data["intrinsics"])
 
 
+def load_label_files(folder: Path) -> list[Path]:
+    """The label files of a folder; ValueError if there are none."""
+    files = sorted(folder.glob("*.npz"))
+    if not files:
+        raise ValueError(f"{folder}: no label files (run `gripcell collect planner` first)")
+    return files
+
+
 def load_labels(folder: Path) -> LabelSet:
     """Every label file in a folder, with features computed by the current code from the stored images.
 
     ValueError names a corrupt file."""
-    files = sorted(folder.glob("*.npz"))
-    if not files:
-        raise ValueError(f"{folder}: no label files (run `gripcell collect planner` first)")
-    return load_labels_files(files)
+    return load_labels_files(load_label_files(folder))
 
 
 def load_labels_files(files: list[Path]) -> LabelSet:
     """The given label files (see `load_labels`)."""
+    return label_set([read_label_image(f) for f in files], files)
+
+
+def label_set(images: list[dict], files: list[Path] | None = None) -> LabelSet:
+    """Label images (read_label_image) as one LabelSet, with features computed by the current code."""
     from perception.grasp import planner
     from perception.grasp.rect import GraspRect
 
     parts: dict[str, list] = {k: [] for k in ("features", "held", "tried", "gripper", "image", "rects")}
-    objects = []
-    for i, f in enumerate(files):
-        try:
-            with np.load(f, allow_pickle=False) as d:
-                for k in ("held", "tried", "gripper", "rects"):
-                    parts[k].append(d[k])
-                scene = planner.prepare(label_frame(d), TABLE_RGB)
-                parts["features"].append(scene.features.of([GraspRect(*r) for r in d["rects"]]))
-                parts["image"].append(np.full(len(d["held"]), i))
-                objects.append(str(d["object"]))
-        except (OSError, ValueError, KeyError, EOFError) as err:
-            raise ValueError(f"{f}: corrupt label file ({err})") from None
+    for i, d in enumerate(images):
+        for k in ("held", "tried", "gripper", "rects"):
+            parts[k].append(d[k])
+        scene = planner.prepare(label_frame(d), TABLE_RGB)
+        parts["features"].append(scene.features.of([GraspRect(*r) for r in d["rects"]]))
+        parts["image"].append(np.full(len(d["held"]), i))
     cat = {k: np.concatenate(v) for k, v in parts.items()}
     return LabelSet(cat["features"].astype(np.float64), cat["held"], cat["tried"], cat["gripper"], cat["image"],
-                    cat["rects"], objects, files)
+                    cat["rects"], [str(d["object"]) for d in images], list(files or []))
+
+
+HELD_OUT_KEYS = ("rgb", "depth", "intrinsics", "pose", "rects", "held", "tried", "gripper", "object", "seed")
+
+
+def read_label_image(path: Path) -> dict:
+    """One label file's image, rectangles and outcomes (HELD_OUT_KEYS); ValueError names a corrupt file."""
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            return {k: d[k] for k in HELD_OUT_KEYS}
+    except (OSError, ValueError, KeyError, EOFError) as err:
+        raise ValueError(f"{path}: corrupt label file ({err})") from None
+
+
+def pack_images(images: list[dict], path: Path) -> None:
+    """Label images (read_label_image) in one compressed file, shipped with the rankers."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez_compressed(path, count=len(images), **{f"{k}_{i}": img[k] for i, img in enumerate(images)
+                                                    for k in HELD_OUT_KEYS})
+
+
+def unpack_images(path: Path) -> list[dict]:
+    """The label images of a pack_images file; ValueError names a missing or corrupt file."""
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            return [{k: d[f"{k}_{i}"] for k in HELD_OUT_KEYS} for i in range(int(d["count"]))]
+    except (OSError, ValueError, KeyError, EOFError) as err:
+        raise ValueError(f"{path}: missing or corrupt held-out label set ({err})") from None

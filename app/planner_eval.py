@@ -9,8 +9,12 @@ always-* rows are the learned rectangles of one gripper everywhere.
 Pred is the seed's "prediction correctness" without a human: a jamming rectangle is correct when
 its centre is on the object and it covers the object over at least half of the smaller of the two
 areas; a parallel one when its centre is on the object and both plates, where they come down (5 mm
-outside the rectangle's ends), land mostly (75 %) off it. A pose counts as grippable by the parallel gripper when its learned grasp
-or any of 10 random rectangles on the object holds for 2 s.
+outside the rectangle's ends), land mostly (75 %) off it.
+
+The seed's Table I leaves out (its dashes) the objects a gripper cannot grasp at all. Here a pose is
+grippable by a gripper when one of its tried grasps (the learned one; for the bed also the centroid)
+held, or else one of 10 random rectangles on the object holds for 2 s. The G/H on the grippable poses
+is reported beside the G/H over all of them, and the grippable share is the ceiling of any planner.
 """
 
 from __future__ import annotations
@@ -34,8 +38,10 @@ from app.planner_data import (
     TABLE_RGB,
     evaluation_objects,
     label_frame,
-    load_labels,
+    load_label_files,
     object_category,
+    read_label_image,
+    unpack_images,
 )
 from app.pool import run_pool
 
@@ -110,10 +116,12 @@ def evaluate_pose(job: EvalJob) -> dict:
             rows[method] = {"pred": bool(prediction_correct(r, gripper, true_mask, planner.metres_per_px(scene))),
                             "gh": bool(out.held),
                             "held_s": out.held_s, "rect": [r.cx, r.cy, r.angle_rad, r.width_px, r.height_px]}
-        grippable = rows["parallel_learning"]["gh"] or _parallel_grippable(cell, scene, job.trial)
+        grippable = {g: any(rows[m]["gh"] for m in METHODS if method_gripper(m) == g)
+                     or _grippable(cell, scene, g, job.trial) for g in GRIPPER_NAMES}
         return {"object": job.object, "trial": job.trial, "category": object_category(cell, job.object),
                 "plan_s": plan_s, "chosen": chosen, "auto_gh": rows[f"{chosen}_learning"]["gh"],
-                "confidence": {g: ranked[g].confidence for g in GRIPPER_NAMES}, "parallel_grippable": bool(grippable),
+                "confidence": {g: ranked[g].confidence for g in GRIPPER_NAMES},
+                **{f"{g}_grippable": bool(grippable[g]) for g in GRIPPER_NAMES},
                 "centroid_on_object": bool(_centroid_on(scene.mask, true_mask)), "methods": rows,
                 "rgb": frame.rgb}
 
@@ -123,15 +131,21 @@ def _centroid_on(mask: np.ndarray, true_mask: np.ndarray) -> bool:
     return bool(len(xs)) and bool(true_mask[int(round(ys.mean())), int(round(xs.mean()))])
 
 
-def _parallel_grippable(cell, scene, trial: int) -> bool:  # noqa: ANN001
+def _grippable(cell, scene, gripper: str, trial: int) -> bool:  # noqa: ANN001
+    """One of 10 random rectangles on the object holds for 2 s."""
     from perception.grasp import planner
 
     rng = np.random.default_rng(trial + 77)
-    cands = planner.candidates(scene.mask, "parallel")
+    cands = planner.candidates(scene.mask, gripper)
     for i in rng.permutation(len(cands))[:10]:
-        if cell.try_grasp("parallel", planner.to_grasp(scene, cands[i], "parallel"), hold_s=2.0).held:
+        if cell.try_grasp(gripper, planner.to_grasp(scene, cands[i], gripper), hold_s=2.0).held:
             return True
     return False
+
+
+def method_gripper(method: str) -> str:
+    """The gripper a method grasps with ("jamming_centroid" -> "jamming")."""
+    return method.split("_")[0]
 
 
 def _rate(rows: list[dict], key) -> float:  # noqa: ANN001
@@ -144,12 +158,13 @@ def aggregate(poses: list[dict]) -> dict:
     for cat in (*CATEGORIES, "all"):
         rows = [p for p in poses if cat == "all" or p["category"] == cat]
         entry = {"poses": len(rows), "objects": len({p["object"] for p in rows})}
+        for g in GRIPPER_NAMES:
+            entry[f"{g}_grippable_poses"] = sum(r[f"{g}_grippable"] for r in rows)
         for m in METHODS:
+            grip = [r for r in rows if r[f"{method_gripper(m)}_grippable"]]
             entry[m] = {"pred": _rate(rows, lambda r, m=m: r["methods"][m]["pred"]),
-                        "gh": _rate(rows, lambda r, m=m: r["methods"][m]["gh"])}
-        grip = [r for r in rows if r["parallel_grippable"]]
-        entry["parallel_learning"]["gh_grippable"] = _rate(grip, lambda r: r["methods"]["parallel_learning"]["gh"])
-        entry["parallel_grippable_poses"] = len(grip)
+                        "gh": _rate(rows, lambda r, m=m: r["methods"][m]["gh"]),
+                        "gh_grippable": _rate(grip, lambda r, m=m: r["methods"][m]["gh"])}
         entry["auto_gh"] = _rate(rows, lambda r: r["auto_gh"])
         table[cat] = entry
     return table
@@ -163,6 +178,9 @@ def summary(urdf_poses: list[dict]) -> dict:
         "jamming_learning_gh": t["jamming_learning"]["gh"], "jamming_centroid_gh": t["jamming_centroid"]["gh"],
         "parallel_learning_gh": t["parallel_learning"]["gh"],
         "parallel_learning_gh_grippable": t["parallel_learning"]["gh_grippable"],
+        "jamming_learning_gh_grippable": t["jamming_learning"]["gh_grippable"],
+        "jamming_centroid_gh_grippable": t["jamming_centroid"]["gh_grippable"],
+        **{f"{g}_grippable": _rate(urdf_poses, lambda r, g=g: r[f"{g}_grippable"]) for g in GRIPPER_NAMES},
         "auto_gh": t["auto_gh"], "always_jamming_gh": t["jamming_learning"]["gh"],
         "always_parallel_gh": t["parallel_learning"]["gh"],
         "jamming_learning_pred": t["jamming_learning"]["pred"], "jamming_centroid_pred": t["jamming_centroid"]["pred"],
@@ -175,47 +193,71 @@ def summary(urdf_poses: list[dict]) -> dict:
 
 def category_margins(table: dict) -> dict:
     """The seed's way of comparing methods (Table I, "an average increase of 18 %"): the mean over the
-    categories present of each category's Grasp-and-Hold difference, every category weighing the same."""
+    categories present of each category's Grasp-and-Hold difference, every category weighing the same.
+
+    `*_grippable` keys: the same on the poses the bed can grip, a category left out where it grips none
+    (the seed's dashes)."""
     cats = [c for c in CATEGORIES if table[c]["poses"]]
     gh = {c: {m: table[c][m]["gh"] for m in METHODS} | {"auto": table[c]["auto_gh"]} for c in cats}
+    grip_cats = [c for c in cats if table[c]["jamming_grippable_poses"]]
 
     def margin(a: str, b: str) -> float:
         return float(np.mean([gh[c][a] - gh[c][b] for c in cats])) if cats else float("nan")
+
+    def grip_margin(a: str, b: str) -> float:
+        diffs = [table[c][a]["gh_grippable"] - table[c][b]["gh_grippable"] for c in grip_cats]
+        return float(np.mean(diffs)) if diffs else float("nan")
 
     return {"categories": cats,
             "jamming_learning_minus_centroid": margin("jamming_learning", "jamming_centroid"),
             "auto_minus_always_jamming": margin("auto", "jamming_learning"),
             "auto_minus_always_parallel": margin("auto", "parallel_learning"),
-            "per_category": {c: gh[c] | {"poses": table[c]["poses"]} for c in cats}}
+            "grippable_categories": grip_cats,
+            "jamming_learning_minus_centroid_grippable": grip_margin("jamming_learning", "jamming_centroid"),
+            "per_category": {c: gh[c] | {"poses": table[c]["poses"],
+                                         "jamming_grippable_poses": table[c]["jamming_grippable_poses"]}
+                             for c in cats}}
 
 
-def rectangle_accuracy(labels_dir: Path) -> dict:
-    """The Cornell metric on the held-out training images: the top rectangle against the image's good ones."""
+def rectangle_accuracy(images: list[dict], models: dict) -> dict:
+    """The Cornell metric on held-out label images: each gripper's top rectangle against the image's held ones.
+
+    Per gripper the accuracy (%) over the images that have a held rectangle for it; `mean` over the grippers."""
     from perception.grasp import planner
     from perception.grasp.rect import GraspRect, cornell_match
-    from perception.grasp.training import load_manifest, load_weights
-    manifest = load_manifest()
-    models = load_weights(GRIPPER_NAMES)
-    data = load_labels(labels_dir)
-    out = {}
-    for g, name in enumerate(GRIPPER_NAMES):
-        held_out = set(manifest["metrics"][name]["val_objects"])
-        hits = []
-        for i, f in enumerate(data.files):
-            if data.objects[i] not in held_out:
-                continue
-            rows = (data.image == i) & (data.gripper == g) & (data.tried == 1) & (data.held == 1)
-            if not rows.any():
-                continue
-            with np.load(f) as d:
-                frame = label_frame(d)
-            top = planner.rank(planner.prepare(frame, TABLE_RGB), name, models[name], top=1).rects
-            truth = [GraspRect(*r) for r in data.rects[rows]]
-            hits.append(bool(top) and cornell_match(top[0], truth))
-        out[name] = {"accuracy": 100.0 * float(np.mean(hits)) if hits else float("nan"), "images": len(hits)}
+
+    hits: dict[str, list[bool]] = {name: [] for name in GRIPPER_NAMES}
+    for d in images:
+        scene = planner.prepare(label_frame(d), TABLE_RGB)
+        for g, name in enumerate(GRIPPER_NAMES):
+            rows = (d["gripper"] == g) & (d["tried"] == 1) & (d["held"] == 1)
+            if rows.any():
+                top = planner.rank(scene, name, models[name], top=1).rects
+                hits[name].append(bool(top) and cornell_match(top[0], [GraspRect(*r) for r in d["rects"][rows]]))
+    out = {name: {"accuracy": 100.0 * float(np.mean(h)) if h else float("nan"), "images": len(h)}
+           for name, h in hits.items()}
     valid = [v["accuracy"] for v in out.values() if np.isfinite(v["accuracy"])]
     out["mean"] = float(np.mean(valid)) if valid else float("nan")
     return out
+
+
+def held_out_images(labels: Path | None) -> list[dict]:
+    """The rankers' held-out label images: shipped with them (labels None), or those of a label folder.
+
+    BadInput names a missing or corrupt set or folder."""
+    from perception.grasp.training import HELD_OUT_FILE, WEIGHTS_DIR, PlannerWeightsError, held_out_objects
+
+    try:
+        if labels is None:
+            return unpack_images(WEIGHTS_DIR / HELD_OUT_FILE)
+        held_out = set(held_out_objects())
+        images = [read_label_image(f) for f in load_label_files(labels)]
+    except (ValueError, PlannerWeightsError) as err:
+        raise BadInput(str(err)) from None
+    images = [d for d in images if str(d["object"]) in held_out]
+    if not images:
+        raise BadInput(f"{labels}: no label images of the rankers' held-out objects")
+    return images
 
 
 def run_evaluation(objects: list[str], trials: int, hold_s: float, workers: int,
@@ -232,17 +274,16 @@ def _describe(p: dict) -> str:
 
 
 def table_markdown(table: dict) -> str:
-    """Table I: Pred and G/H per category and method."""
-    head = "| category | poses | " + " | ".join(f"{METHOD_TITLES[m]} Pred % | G/H %" for m in METHODS) + \
-           " | parallel G/H on grippable % | auto G/H % |"
-    lines = [head, "|---" * (4 + 2 * len(METHODS)) + "|"]
+    """Table I: Pred and G/H per category and method; G/H on the poses the method's gripper can grip."""
+    head = "| category | poses | " + " | ".join(f"{METHOD_TITLES[m]} Pred % | G/H % | on grippable %" for m in METHODS) + \
+           " | grippable poses (jamming, parallel) | auto G/H % |"
+    lines = [head, "|---" * (4 + 3 * len(METHODS)) + "|"]
     for cat, e in table.items():
         if not e["poses"]:
             continue
-        cells = " | ".join(f"{e[m]['pred']:.1f} | {e[m]['gh']:.1f}" for m in METHODS)
-        grip = e["parallel_learning"]["gh_grippable"]
-        lines.append(f"| {CATEGORY_TITLES.get(cat, 'All')} | {e['poses']} | {cells} | "
-                     f"{grip:.1f} ({e['parallel_grippable_poses']}) | {e['auto_gh']:.1f} |")
+        cells = " | ".join(f"{e[m]['pred']:.1f} | {e[m]['gh']:.1f} | {e[m]['gh_grippable']:.1f}" for m in METHODS)
+        grip = ", ".join(str(e[f"{g}_grippable_poses"]) for g in GRIPPER_NAMES)
+        lines.append(f"| {CATEGORY_TITLES.get(cat, 'All')} | {e['poses']} | {cells} | {grip} | {e['auto_gh']:.1f} |")
     return "\n".join(lines)
 
 
@@ -250,7 +291,9 @@ def margins_markdown(margins: dict) -> str:
     """The category-averaged margins, as the seed states its 18 %."""
     return (f"Averaged over the {len(margins['categories'])} categories ({', '.join(margins['categories'])}), each "
             f"weighing the same as in the seed's Table I: jamming with learning minus the centroid "
-            f"{margins['jamming_learning_minus_centroid']:+.1f} points of Grasp-and-Hold; auto minus always-jamming "
+            f"{margins['jamming_learning_minus_centroid']:+.1f} points of Grasp-and-Hold "
+            f"({margins['jamming_learning_minus_centroid_grippable']:+.1f} on the poses the bed can grip, over "
+            f"{len(margins['grippable_categories'])} categories); auto minus always-jamming "
             f"{margins['auto_minus_always_jamming']:+.1f}, auto minus always-parallel "
             f"{margins['auto_minus_always_parallel']:+.1f}.")
 
@@ -329,15 +372,14 @@ def evaluate_command(args: argparse.Namespace) -> int:
     objects = [o for o in evaluation_objects(args.objects) if not (args.no_shapes and o.startswith("shape-"))]
     if not objects:
         raise BadInput("nothing to evaluate: --objects 0 with --no-shapes")
-    if not args.labels.exists():  # said before the long part, not after
-        print(f"gripcell: no label folder {args.labels}: the rectangle metric is left out (it needs "
-              f"`gripcell collect planner --out {args.labels}`)", file=sys.stderr)
+    held_out = held_out_images(args.labels)  # a bad set fails before the long part, not after
     start = time.perf_counter()
     poses = run_evaluation(objects, args.trials, args.hold_s, args.workers)
     urdf = [p for p in poses if not p["object"].startswith("shape-")]
     shapes = [p for p in poses if p["object"].startswith("shape-")]
     result = summary(urdf)
-    result["rectangle"] = rectangle_accuracy(args.labels) if args.labels.exists() else {"mean": float("nan")}
+    result["rectangle"] = rectangle_accuracy(held_out, load_weights(GRIPPER_NAMES)) | {"source": str(
+        args.labels or "the rankers' shipped held-out set")}
     result["rectangle_accuracy"] = result["rectangle"]["mean"]
     result["shapes"] = summary(shapes)
     combined_table = aggregate(poses)

@@ -19,6 +19,7 @@ from perception.grasp.features import FEATURES
 from perception.grasp.ranker import RankModel, fit_platt, fit_ranker, pairwise_accuracy, score_auc
 
 WEIGHTS_DIR = Path(os.environ.get("GRIPCELL_PLANNER_WEIGHTS", Path(__file__).parent / "weights"))  # tests override
+HELD_OUT_FILE = "held_out.npz"  # the held-out label images, shipped with the rankers (regression set, rectangle metric)
 C_GRID = (3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2)  # RankSVM C values tried on the held-out objects
 POINTWISE = 1.0  # weight of the across-image term (ranker.fit_ranker): on the held-out training objects it raises
 # the AUC of scores across images from 0.644 to 0.784 (jamming) and 0.622 to 0.698 (parallel) for 0.018 and 0.009
@@ -102,6 +103,26 @@ def save_weights(models: dict[str, RankModel], metrics: dict, commands: list[str
         files[path.name] = hashlib.sha256(path.read_bytes()).hexdigest()
     manifest = {"commands": commands, "features": FEATURES, "files": files, "metrics": metrics}
     (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
+
+
+def record_in_manifest(key: str, metrics: dict, command: str, replaces: str, folder: Path = WEIGHTS_DIR) -> None:
+    """Put `metrics` under the manifest's metrics[key] and `command` among its commands, in place of those that
+    start with `replaces`; the rankers and their checksums stay as they are."""
+    manifest = load_manifest(folder)
+    manifest["commands"] = [c for c in manifest["commands"] if not c.startswith(replaces)] + [command]
+    manifest["metrics"][key] = metrics
+    (folder / "manifest.json").write_text(json.dumps(manifest, indent=1))
+
+
+def held_out_objects(folder: Path = WEIGHTS_DIR) -> list[str]:
+    """The objects the rankers were not trained on (their training's held-out split), sorted.
+
+    PlannerWeightsError if the manifest does not name them."""
+    try:
+        metrics = load_manifest(folder)["metrics"]
+        return sorted(set().union(*(metrics[g]["val_objects"] for g in metrics if "val_objects" in metrics[g])))
+    except (KeyError, TypeError) as err:
+        raise PlannerWeightsError(f"{folder / 'manifest.json'}: no held-out objects ({err})") from None
 
 
 def load_manifest(folder: Path = WEIGHTS_DIR) -> dict:

@@ -68,7 +68,7 @@ def test_planner_bad_input_is_one_line(tmp_path: Path) -> None:
 
 def test_eval_planner_json_has_the_keys_and_writes_the_report(tmp_path: Path) -> None:
     proc = gripcell("eval", "planner", "--objects", "1", "--trials", "1", "--hold-s", "1", "--no-shapes",
-                    "--workers", "1", "--labels", str(tmp_path / "none"), "--out", str(tmp_path), "--json")
+                    "--workers", "1", "--out", str(tmp_path), "--json")
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
     keys = ("jamming_learning_gh", "jamming_centroid_gh", "parallel_learning_gh", "auto_gh", "always_jamming_gh",
@@ -83,7 +83,20 @@ def test_eval_planner_json_has_the_keys_and_writes_the_report(tmp_path: Path) ->
     assert "[1/1] random_urdfs/500/500.urdf" in proc.stderr  # progress per pose
     for name in ("planner.md", "planner.json", "planner.png", "planner.rrd", "examples.png"):
         assert (tmp_path / name).stat().st_size > 0
-    assert np.isnan(result["rectangle_accuracy"])  # no labels given: not measured, and said so
+    # the rectangle metric on the held-out images shipped with the rankers, as recorded when they were packed
+    recorded = json.loads((WEIGHTS_DIR / "manifest.json").read_text())["metrics"]["held_out"]["rectangle"]
+    assert result["rectangle_accuracy"] == pytest.approx(recorded["mean"], abs=1e-9)
+    assert result["rectangle"]["jamming"]["images"] >= 10 and result["rectangle"]["parallel"]["images"] >= 10
+
+
+def test_eval_planner_names_a_label_folder_it_cannot_use_before_the_long_part(tmp_path: Path) -> None:
+    proc = gripcell("eval", "planner", "--objects", "200", "--labels", str(tmp_path / "none"), "--out", str(tmp_path))
+    _one_line_exit_2(proc, "no label files")
+    (tmp_path / "labels").mkdir()
+    (tmp_path / "labels" / "x_p0.npz").write_bytes(b"garbage")
+    proc = gripcell("eval", "planner", "--objects", "200", "--labels", str(tmp_path / "labels"), "--out",
+                    str(tmp_path))
+    _one_line_exit_2(proc, "corrupt label file")
 
 
 def test_placement_is_judged_at_the_grasped_point_not_the_object_origin() -> None:

@@ -7,11 +7,11 @@ import pytest
 from app.planner_eval import METHODS, aggregate, category_margins
 
 
-def _pose(category: str, jl: bool, jc: bool, pl: bool, chosen: str) -> dict:
+def _pose(category: str, jl: bool, jc: bool, pl: bool, chosen: str, jamming_grippable: bool = True) -> dict:
     methods = {m: {"pred": True, "gh": held} for m, held in zip(METHODS, (jl, jc, pl))}
     auto = methods["jamming_learning" if chosen == "jamming" else "parallel_learning"]["gh"]
     return {"object": f"{category}-{len(str(methods))}", "category": category, "methods": methods,
-            "parallel_grippable": True, "auto_gh": auto, "chosen": chosen}
+            "parallel_grippable": True, "jamming_grippable": jamming_grippable, "auto_gh": auto, "chosen": chosen}
 
 
 def test_margins_weigh_every_category_the_same_as_the_seed_does():
@@ -25,3 +25,20 @@ def test_margins_weigh_every_category_the_same_as_the_seed_does():
     assert margins["jamming_learning_minus_centroid"] == pytest.approx((0.0 + 100.0) / 2)  # not the pooled 20
     assert margins["auto_minus_always_parallel"] == pytest.approx((100.0 + 0.0) / 2)
     assert margins["per_category"]["deformable"]["poses"] == 2
+
+
+def test_poses_the_bed_cannot_grip_are_left_out_like_the_seeds_dashes():
+    # big: 2 poses where learning holds and the centroid not, 2 the bed cannot grip at all;
+    # unstable: the bed grips none of its 3 poses, so that category drops out of the grippable average
+    poses = [_pose("big", True, False, True, "jamming") for _ in range(2)]
+    poses += [_pose("big", False, False, True, "parallel", jamming_grippable=False) for _ in range(2)]
+    poses += [_pose("unstable", False, False, True, "parallel", jamming_grippable=False) for _ in range(3)]
+    table = aggregate(poses)
+    assert table["big"]["jamming_learning"]["gh"] == 50.0
+    assert table["big"]["jamming_learning"]["gh_grippable"] == 100.0
+    assert table["big"]["jamming_centroid"]["gh_grippable"] == 0.0
+    assert table["big"]["jamming_grippable_poses"] == 2 and table["unstable"]["jamming_grippable_poses"] == 0
+    margins = category_margins(table)
+    assert margins["jamming_learning_minus_centroid"] == pytest.approx((50.0 + 0.0) / 2)
+    assert margins["grippable_categories"] == ["big"]
+    assert margins["jamming_learning_minus_centroid_grippable"] == pytest.approx(100.0)

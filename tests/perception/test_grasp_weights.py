@@ -1,4 +1,4 @@
-"""The shipped rankers on their held-out quick set, and the bad-weights errors."""
+"""The shipped rankers on their held-out label images, and the bad-weights errors."""
 
 from __future__ import annotations
 
@@ -8,41 +8,30 @@ import shutil
 import numpy as np
 import pytest
 
-from app.planner_data import GRIPPER_NAMES, TABLE_RGB
-from perception.grasp import planner
+from app.planner_data import GRIPPER_NAMES, label_set, unpack_images
 from perception.grasp.ranker import pairwise_accuracy
-from perception.grasp.rect import GraspRect
-from perception.grasp.training import WEIGHTS_DIR, PlannerWeightsError, load_weights
-from sim_cell.interface import CameraFrame, Pose
-
-
-def _quick_set() -> list[dict]:
-    with np.load(WEIGHTS_DIR / "quick_set.npz") as d:
-        keys = {k.rsplit("_", 1)[0] for k in d.files if k != "count"}
-        return [{k: d[f"{k}_{i}"] for k in keys} for i in range(int(d["count"]))]
+from perception.grasp.training import HELD_OUT_FILE, WEIGHTS_DIR, PlannerWeightsError, load_weights
 
 
 def test_shipped_rankers_order_held_out_rectangles_as_recorded():
     manifest = json.loads((WEIGHTS_DIR / "manifest.json").read_text())
+    images = unpack_images(WEIGHTS_DIR / HELD_OUT_FILE)
+    assert len(images) == manifest["metrics"]["held_out"]["images"] >= 30
+    assert {str(d["object"]) for d in images} <= set(manifest["metrics"]["jamming"]["val_objects"])  # never trained on
     models = load_weights(GRIPPER_NAMES)
-    images = _quick_set()
-    assert len(images) >= 6
-    feats, held, gripper, image = [], [], [], []
-    for i, img in enumerate(images):
-        p = img["pose"]
-        frame = CameraFrame(img["rgb"], img["depth"], 0.0, Pose(tuple(p[:3]), tuple(p[3:])), img["intrinsics"])
-        scene = planner.prepare(frame, TABLE_RGB)
-        tried = img["tried"] == 1
-        feats.append(scene.features.of([GraspRect(*r) for r in img["rects"][tried]]))
-        held.append(img["held"][tried])
-        gripper.append(img["gripper"][tried])
-        image.append(np.full(int(tried.sum()), i))
-    x, y, g, im = (np.concatenate(v) for v in (feats, held, gripper, image))
+    data = label_set(images)
     for k, name in enumerate(GRIPPER_NAMES):
-        rows = g == k
-        acc = pairwise_accuracy(models[name], x[rows], y[rows], im[rows])
-        assert acc == pytest.approx(manifest["metrics"]["quick"][name], abs=1e-6)  # no silent regression
+        rows = (data.gripper == k) & (data.tried == 1)
+        acc = pairwise_accuracy(models[name], data.features[rows], data.held[rows], data.image[rows])
+        assert acc == pytest.approx(manifest["metrics"]["held_out"][name], abs=1e-6)  # no silent regression
         assert acc > 0.6  # and well above chance (0.5) on objects it never trained on
+
+
+def test_a_corrupt_held_out_set_is_named(tmp_path):
+    path = tmp_path / HELD_OUT_FILE
+    path.write_bytes(b"garbage")
+    with pytest.raises(ValueError, match="corrupt held-out label set"):
+        unpack_images(path)
 
 
 def test_missing_or_corrupt_weights_are_named(tmp_path):
@@ -57,3 +46,18 @@ def test_missing_or_corrupt_weights_are_named(tmp_path):
     (folder / "manifest.json").write_text("{")
     with pytest.raises(PlannerWeightsError, match="manifest"):
         load_weights(GRIPPER_NAMES, folder)
+
+
+def test_packed_held_out_images_round_trip_with_their_metrics(tmp_path):
+    from app.planner_commands import write_held_out
+
+    images = unpack_images(WEIGHTS_DIR / HELD_OUT_FILE)[:3]
+    path = tmp_path / HELD_OUT_FILE
+    metrics = write_held_out(images, load_weights(GRIPPER_NAMES), path)
+    again = unpack_images(path)
+    assert len(again) == 3 and metrics["images"] == 3
+    for a, b in zip(images, again):
+        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+    for name in GRIPPER_NAMES:
+        assert 0.0 <= metrics[name] <= 1.0
+        assert metrics["rectangle"][name]["images"] <= 3
