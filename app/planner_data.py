@@ -82,6 +82,7 @@ def label_image(job: LabelJob) -> dict:
     rows = []
     with GraspTrialCell(TrialConfig(object=job.object, seed=job.seed)) as cell:
         frame, true_mask = cell.overhead(with_mask=True)
+        category = object_category(cell, job.object)  # at rest, before any trial moves it
         scene = planner.prepare(frame, TABLE_RGB)
         for g, gripper in enumerate(GRIPPER_NAMES):
             cands = planner.candidates(scene.mask, gripper)
@@ -95,7 +96,6 @@ def label_image(job: LabelJob) -> dict:
             for rect in _sample(rng, cands, 5):
                 rows.append((g, rect, 0.0, 0.0, 0.0))
         rects = [r[1] for r in rows]
-        category = object_category(cell, job.object)
     np.savez_compressed(
         path, rgb=frame.rgb, depth=frame.depth, intrinsics=frame.intrinsics,
         pose=np.array([*frame.pose.position, *frame.pose.orientation]), true_mask=true_mask, mask=scene.mask,

@@ -98,6 +98,7 @@ def evaluate_pose(job: EvalJob) -> dict:
     models = load_weights(GRIPPER_NAMES)
     with GraspTrialCell(TrialConfig(object=job.object, seed=POSE_SEED_BASE + job.trial, hold_s=job.hold_s)) as cell:
         frame, true_mask = cell.overhead(with_mask=True)
+        category, extent = object_category(cell, job.object), np.subtract(*cell.aabb()[::-1])  # at rest, before any trial
         start = time.perf_counter()
         scene = planner.prepare(frame, TABLE_RGB)
         ranked = {g: planner.rank(scene, g, models[g]) for g in GRIPPER_NAMES}
@@ -118,9 +119,11 @@ def evaluate_pose(job: EvalJob) -> dict:
                             "held_s": out.held_s, "rect": [r.cx, r.cy, r.angle_rad, r.width_px, r.height_px]}
         grippable = {g: any(rows[m]["gh"] for m in METHODS if method_gripper(m) == g)
                      or _grippable(cell, scene, g, job.trial) for g in GRIPPER_NAMES}
-        return {"object": job.object, "trial": job.trial, "category": object_category(cell, job.object),
+        return {"object": job.object, "trial": job.trial, "category": category,
                 "plan_s": plan_s, "chosen": chosen, "auto_gh": rows[f"{chosen}_learning"]["gh"],
                 "confidence": {g: ranked[g].confidence for g in GRIPPER_NAMES},
+                "top_score": {g: float(ranked[g].scores[0]) if ranked[g].rects else None for g in GRIPPER_NAMES},
+                "extent_m": [float(v) for v in extent],
                 **{f"{g}_grippable": bool(grippable[g]) for g in GRIPPER_NAMES},
                 "centroid_on_object": bool(_centroid_on(scene.mask, true_mask)), "methods": rows,
                 "rgb": frame.rgb}
