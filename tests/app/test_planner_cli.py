@@ -112,3 +112,29 @@ def test_placement_is_judged_at_the_grasped_point_not_the_object_origin() -> Non
     point = _in_world(end, grasped)
     assert np.allclose(point, [0.0, 0.22, 0.022], atol=1e-9)  # the goal (0, 0.22)
     assert np.linalg.norm(np.array(end.position[:2]) - [0.0, 0.22]) == pytest.approx(0.05)
+
+
+def test_collect_held_out_labels_the_held_out_objects_and_packs_them_with_the_rankers(tmp_path: Path) -> None:
+    from app.planner_data import unpack_images
+
+    weights = tmp_path / "weights"
+    shutil.copytree(WEIGHTS_DIR, weights)
+    manifest = json.loads((weights / "manifest.json").read_text())
+    for g in ("jamming", "parallel"):  # one held-out object keeps the test short
+        manifest["metrics"][g]["val_objects"] = ["shape-T-2"]
+    (weights / "manifest.json").write_text(json.dumps(manifest))
+    rankers = {p.name: p.read_bytes() for p in weights.glob("ranker_*.npz")}
+    env = {**os.environ, "GRIPCELL_PLANNER_WEIGHTS": str(weights)}
+    proc = subprocess.run([sys.executable, "-m", "app.cli", "collect", "planner", "--held-out", "--poses", "1",
+                           "--trials", "2", "--parallel-trials", "2", "--hold-s", "0.5", "--workers", "1",
+                           "--out", str(tmp_path / "labels"), "--json"], capture_output=True, text=True, env=env,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    images = unpack_images(weights / "held_out.npz")
+    assert [str(d["object"]) for d in images] == ["shape-T-2"]  # only the held-out object, in its label pose
+    assert int(images[0]["seed"]) == 0 and int(images[0]["tried"].sum()) == 4
+    recorded = json.loads((weights / "manifest.json").read_text())
+    assert recorded["metrics"]["held_out"]["images"] == 1 == json.loads(proc.stdout)["held_out"]["images"]
+    assert recorded["commands"][-1] == f"gripcell collect planner --held-out --out {tmp_path / 'labels'}"
+    assert recorded["files"] == manifest["files"]  # the rankers are untouched
+    assert {p.name: p.read_bytes() for p in weights.glob("ranker_*.npz")} == rankers
