@@ -134,13 +134,13 @@ def reliability_plot(poses: list[dict], platts: dict, path: Path) -> None:
 def write_calibration(platts: dict, metrics: dict, command: str, folder: Path) -> None:
     """Replace each ranker's Platt pair and record the fit and its command in the manifest."""
     from perception.grasp.ranker import RankModel
-    from perception.grasp.training import load_manifest, load_weights, save_weights
+    from perception.grasp.training import load_manifest, load_weights, record_in_manifest, save_weights
 
     manifest = load_manifest(folder)
     models = load_weights(GRIPPER_NAMES, folder)
     models = {g: RankModel(m.weights, m.bias, platts[g]) for g, m in models.items()}
-    commands = [c for c in manifest["commands"] if not c.startswith("gripcell calibrate planner")] + [command]
-    save_weights(models, manifest["metrics"] | {"calibration": metrics}, commands, folder)
+    save_weights(models, manifest["metrics"], manifest["commands"], folder)  # new checksums
+    record_in_manifest("calibration", metrics, command, "gripcell calibrate planner", folder)
 
 
 def calibrate_command(args: argparse.Namespace) -> int:

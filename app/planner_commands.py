@@ -130,8 +130,7 @@ def write_held_out(images: list[dict], models: dict, path: Path) -> dict:
 
 def pack_held_out(args: argparse.Namespace) -> dict:
     """`collect planner --held-out`: the shipped rankers' held-out images of --out, packed with the rankers."""
-    from app.planner_data import GRIPPER_NAMES
-    from app.planner_eval import held_out_images
+    from app.planner_data import GRIPPER_NAMES, held_out_images
     from perception.grasp.training import HELD_OUT_FILE, WEIGHTS_DIR, load_weights, record_in_manifest
 
     metrics = write_held_out(held_out_images(args.out), load_weights(GRIPPER_NAMES), WEIGHTS_DIR / HELD_OUT_FILE)

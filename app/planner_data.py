@@ -169,7 +169,7 @@ def label_frame(data: dict) -> object:
     return CameraFrame(data["rgb"], data["depth"], 0.0, Pose(tuple(pose[:3]), tuple(pose[3:])), data["intrinsics"])
 
 
-def load_label_files(folder: Path) -> list[Path]:
+def label_files(folder: Path) -> list[Path]:
     """The label files of a folder; ValueError if there are none."""
     files = sorted(folder.glob("*.npz"))
     if not files:
@@ -181,11 +181,7 @@ def load_labels(folder: Path) -> LabelSet:
     """Every label file in a folder, with features computed by the current code from the stored images.
 
     ValueError names a corrupt file."""
-    return load_labels_files(load_label_files(folder))
-
-
-def load_labels_files(files: list[Path]) -> LabelSet:
-    """The given label files (see `load_labels`)."""
+    files = label_files(folder)
     return label_set([read_label_image(f) for f in files], files)
 
 
@@ -206,14 +202,14 @@ def label_set(images: list[dict], files: list[Path] | None = None) -> LabelSet:
                     cat["rects"], [str(d["object"]) for d in images], list(files or []))
 
 
-HELD_OUT_KEYS = ("rgb", "depth", "intrinsics", "pose", "rects", "held", "tried", "gripper", "object", "seed")
+LABEL_IMAGE_KEYS = ("rgb", "depth", "intrinsics", "pose", "rects", "held", "tried", "gripper", "object", "seed")
 
 
 def read_label_image(path: Path) -> dict:
-    """One label file's image, rectangles and outcomes (HELD_OUT_KEYS); ValueError names a corrupt file."""
+    """One label file's image, rectangles and outcomes (LABEL_IMAGE_KEYS); ValueError names a corrupt file."""
     try:
         with np.load(path, allow_pickle=False) as d:
-            return {k: d[k] for k in HELD_OUT_KEYS}
+            return {k: d[k] for k in LABEL_IMAGE_KEYS}
     except (OSError, ValueError, KeyError, EOFError) as err:
         raise ValueError(f"{path}: corrupt label file ({err})") from None
 
@@ -222,13 +218,33 @@ def pack_images(images: list[dict], path: Path) -> None:
     """Label images (read_label_image) in one compressed file, shipped with the rankers."""
     path.parent.mkdir(parents=True, exist_ok=True)
     np.savez_compressed(path, count=len(images), **{f"{k}_{i}": img[k] for i, img in enumerate(images)
-                                                    for k in HELD_OUT_KEYS})
+                                                    for k in LABEL_IMAGE_KEYS})
 
 
 def unpack_images(path: Path) -> list[dict]:
     """The label images of a pack_images file; ValueError names a missing or corrupt file."""
     try:
         with np.load(path, allow_pickle=False) as d:
-            return [{k: d[f"{k}_{i}"] for k in HELD_OUT_KEYS} for i in range(int(d["count"]))]
+            return [{k: d[f"{k}_{i}"] for k in LABEL_IMAGE_KEYS} for i in range(int(d["count"]))]
     except (OSError, ValueError, KeyError, EOFError) as err:
         raise ValueError(f"{path}: missing or corrupt held-out label set ({err})") from None
+
+
+def held_out_images(labels: Path | None) -> list[dict]:
+    """The rankers' held-out label images: shipped with them (labels None), or those of a label folder.
+
+    BadInput names a missing or corrupt set or folder."""
+    from app.errors import BadInput
+    from perception.grasp.training import HELD_OUT_FILE, WEIGHTS_DIR, PlannerWeightsError, held_out_objects
+
+    try:
+        if labels is None:
+            return unpack_images(WEIGHTS_DIR / HELD_OUT_FILE)
+        held_out = set(held_out_objects())
+        images = [read_label_image(f) for f in label_files(labels)]
+    except (ValueError, PlannerWeightsError) as err:
+        raise BadInput(str(err)) from None
+    images = [d for d in images if str(d["object"]) in held_out]
+    if not images:
+        raise BadInput(f"{labels}: no label images of the rankers' held-out objects")
+    return images

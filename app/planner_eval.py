@@ -14,7 +14,8 @@ outside the rectangle's ends), land mostly (75 %) off it.
 The seed's Table I leaves out (its dashes) the objects a gripper cannot grasp at all. Here a pose is
 grippable by a gripper when one of its tried grasps (the learned one; for the bed also the centroid)
 held, or else one of 10 random rectangles on the object holds for 2 s. The G/H on the grippable poses
-is reported beside the G/H over all of them, and the grippable share is the ceiling of any planner.
+is reported beside the G/H over all of them; the grippable share estimates, from below, what any
+planner could reach with that gripper.
 """
 
 from __future__ import annotations
@@ -37,15 +38,14 @@ from app.planner_data import (
     GRIPPER_NAMES,
     TABLE_RGB,
     evaluation_objects,
+    held_out_images,
     label_frame,
-    load_label_files,
     object_category,
-    read_label_image,
-    unpack_images,
 )
 from app.pool import run_pool
 
 METHODS = ("jamming_learning", "jamming_centroid", "parallel_learning")
+METHOD_GRIPPER = {"jamming_learning": "jamming", "jamming_centroid": "jamming", "parallel_learning": "parallel"}
 METHOD_TITLES = {"jamming_learning": "Jamming, learning", "jamming_centroid": "Jamming, centroid",
                  "parallel_learning": "Parallel, learning"}
 POSE_SEED_BASE = 10_000  # evaluation poses never coincide with the label poses (seeds 0, 1)
@@ -104,11 +104,12 @@ def evaluate_pose(job: EvalJob) -> dict:
         ranked = {g: planner.rank(scene, g, models[g]) for g in GRIPPER_NAMES}
         plan_s = time.perf_counter() - start
         chosen = planner.choose(list(ranked.values())).gripper if scene.mask.any() else "jamming"
-        picks = {"jamming_learning": ("jamming", ranked["jamming"].rects[:1]),
-                 "jamming_centroid": ("jamming", [r for r in [planner.centroid_rect(scene.mask, "jamming")] if r]),
-                 "parallel_learning": ("parallel", ranked["parallel"].rects[:1])}
+        picks = {"jamming_learning": ranked["jamming"].rects[:1],
+                 "jamming_centroid": [r for r in [planner.centroid_rect(scene.mask, "jamming")] if r],
+                 "parallel_learning": ranked["parallel"].rects[:1]}
         rows = {}
-        for method, (gripper, rects) in picks.items():
+        for method, rects in picks.items():
+            gripper = METHOD_GRIPPER[method]
             if not rects:
                 rows[method] = {"pred": False, "gh": False, "held_s": 0.0, "rect": None}
                 continue
@@ -117,7 +118,7 @@ def evaluate_pose(job: EvalJob) -> dict:
             rows[method] = {"pred": bool(prediction_correct(r, gripper, true_mask, planner.metres_per_px(scene))),
                             "gh": bool(out.held),
                             "held_s": out.held_s, "rect": [r.cx, r.cy, r.angle_rad, r.width_px, r.height_px]}
-        grippable = {g: any(rows[m]["gh"] for m in METHODS if method_gripper(m) == g)
+        grippable = {g: any(rows[m]["gh"] for m in METHODS if METHOD_GRIPPER[m] == g)
                      or _grippable(cell, scene, g, job.trial) for g in GRIPPER_NAMES}
         return {"object": job.object, "trial": job.trial, "category": category,
                 "plan_s": plan_s, "chosen": chosen, "auto_gh": rows[f"{chosen}_learning"]["gh"],
@@ -146,11 +147,6 @@ def _grippable(cell, scene, gripper: str, trial: int) -> bool:  # noqa: ANN001
     return False
 
 
-def method_gripper(method: str) -> str:
-    """The gripper a method grasps with ("jamming_centroid" -> "jamming")."""
-    return method.split("_")[0]
-
-
 def _rate(rows: list[dict], key) -> float:  # noqa: ANN001
     return 100.0 * float(np.mean([key(r) for r in rows])) if rows else float("nan")
 
@@ -164,7 +160,7 @@ def aggregate(poses: list[dict]) -> dict:
         for g in GRIPPER_NAMES:
             entry[f"{g}_grippable_poses"] = sum(r[f"{g}_grippable"] for r in rows)
         for m in METHODS:
-            grip = [r for r in rows if r[f"{method_gripper(m)}_grippable"]]
+            grip = [r for r in rows if r[f"{METHOD_GRIPPER[m]}_grippable"]]
             entry[m] = {"pred": _rate(rows, lambda r, m=m: r["methods"][m]["pred"]),
                         "gh": _rate(rows, lambda r, m=m: r["methods"][m]["gh"]),
                         "gh_grippable": _rate(grip, lambda r, m=m: r["methods"][m]["gh"])}
@@ -242,25 +238,6 @@ def rectangle_accuracy(images: list[dict], models: dict) -> dict:
     valid = [v["accuracy"] for v in out.values() if np.isfinite(v["accuracy"])]
     out["mean"] = float(np.mean(valid)) if valid else float("nan")
     return out
-
-
-def held_out_images(labels: Path | None) -> list[dict]:
-    """The rankers' held-out label images: shipped with them (labels None), or those of a label folder.
-
-    BadInput names a missing or corrupt set or folder."""
-    from perception.grasp.training import HELD_OUT_FILE, WEIGHTS_DIR, PlannerWeightsError, held_out_objects
-
-    try:
-        if labels is None:
-            return unpack_images(WEIGHTS_DIR / HELD_OUT_FILE)
-        held_out = set(held_out_objects())
-        images = [read_label_image(f) for f in load_label_files(labels)]
-    except (ValueError, PlannerWeightsError) as err:
-        raise BadInput(str(err)) from None
-    images = [d for d in images if str(d["object"]) in held_out]
-    if not images:
-        raise BadInput(f"{labels}: no label images of the rankers' held-out objects")
-    return images
 
 
 def run_evaluation(objects: list[str], trials: int, hold_s: float, workers: int,
