@@ -12,7 +12,9 @@ top pick is tried and held as in `eval planner`, and sigmoid(a s + b) is refitte
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,6 +57,34 @@ def calibration_pose(job: CalibrationJob) -> dict:
             held = cell.try_grasp(g, planner.to_grasp(scene, ranked.rects[0], g)).held
             out[g] = {"score": float(ranked.scores[0]), "confidence": ranked.confidence, "held": bool(held)}
     return out
+
+
+def rankers_digest(models: dict) -> str:
+    """A digest of the rankers' weights and biases, not their Platt pairs: what a tried pose's score depends on."""
+    h = hashlib.sha256()
+    for g in sorted(models):
+        h.update(g.encode())
+        h.update(np.ascontiguousarray(models[g].weights, dtype=np.float64).tobytes())
+        h.update(np.float64(models[g].bias).tobytes())
+    return h.hexdigest()
+
+
+def reused_poses(path: Path, digest: str, hold_s: float) -> dict[tuple[str, int], dict]:
+    """The tried poses of an earlier calibration report by (object, trial), if the same rankers made it.
+
+    Scores and outcomes depend only on the rankers' weights and the cell, which is deterministic, so
+    those poses need not be tried again; BadInput if the report cannot be read or came from other rankers."""
+    try:
+        report = json.loads(path.read_text())
+        poses, made_with, held_for = report["poses"], report["rankers_digest"], float(report["hold_s"])
+        keyed = {(p["object"], int(p["trial"])): p for p in poses}
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise BadInput(f"--reuse {path}: not a calibration report with its rankers' digest ({err})") from None
+    if made_with != digest:
+        raise BadInput(f"--reuse {path}: made with other rankers than the shipped ones; its poses cannot be reused")
+    if held_for != hold_s:
+        raise BadInput(f"--reuse {path}: its picks were held {held_for:g} s, not {hold_s:g} s")
+    return keyed
 
 
 def _describe(p: dict) -> str:
@@ -150,14 +180,24 @@ def calibrate_command(args: argparse.Namespace) -> int:
     if args.poses < 1 or args.workers < 1 or args.objects < 0 or not args.hold_s > 0:
         raise BadInput("--poses and --workers must be at least 1, --objects at least 0, --hold-s positive")
     try:
-        load_weights(GRIPPER_NAMES)
+        models = load_weights(GRIPPER_NAMES)
+        digest = rankers_digest(models)
         objects = held_out_objects()
     except PlannerWeightsError as err:
         raise BadInput(f"the planner's weights: {err}") from None
     objects = objects[:args.objects] if args.objects else objects
+    earlier = reused_poses(args.reuse, digest, args.hold_s) if args.reuse else {}
     start = time.perf_counter()
     jobs = [CalibrationJob(o, t, args.hold_s) for o in objects for t in range(args.poses)]
-    poses = run_pool(calibration_pose, jobs, args.workers, _describe)
+    todo = [j for j in jobs if (j.object, j.trial) not in earlier]
+    if len(todo) < len(jobs):
+        print(f"{len(jobs) - len(todo)} of {len(jobs)} poses reused from {args.reuse}", file=sys.stderr)
+    tried = iter(run_pool(calibration_pose, todo, args.workers, _describe) if todo else [])
+    poses = [earlier.get((j.object, j.trial)) or next(tried) for j in jobs]
+    for p in poses:  # "before" is the shipped calibration, also for poses tried under an earlier one
+        for g in GRIPPER_NAMES:
+            if p[g]:
+                p[g]["confidence"] = float(models[g].confidence(p[g]["score"]))
     platts, metrics = {}, {}
     for g in GRIPPER_NAMES:
         picks = [p[g] for p in poses if p[g]]
@@ -165,13 +205,13 @@ def calibrate_command(args: argparse.Namespace) -> int:
             raise BadInput(f"{g}: {len(picks)} top picks, not enough (or all one outcome) to calibrate")
         platts[g], metrics[g] = gripper_fit(picks)
     metrics.update({"objects": len(objects), "poses_per_object": args.poses, "hold_s": args.hold_s,
-                    "wall_s": time.perf_counter() - start, "machine": machine()})
+                    "wall_s": time.perf_counter() - start, "reused_poses": len(jobs) - len(todo), "machine": machine()})
     command = f"gripcell calibrate planner --poses {args.poses} --hold-s {args.hold_s:g}" + \
               (f" --objects {args.objects}" if args.objects else "")
     if args.write:
         write_calibration(platts, metrics, command, WEIGHTS_DIR)
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "calibration.json").write_text(json.dumps({**metrics, "poses": poses}, indent=1))
+    (args.out / "calibration.json").write_text(json.dumps({**metrics, "rankers_digest": digest, "poses": poses}, indent=1))
     reliability_plot(poses, platts, args.out / "calibration.png")
     if args.json:
         print(json.dumps(metrics))
@@ -197,4 +237,6 @@ def add_calibrate_command(sub: argparse._SubParsersAction) -> None:
     cal.add_argument("--workers", type=int, default=2, help="parallel cells")
     cal.add_argument("--dry-run", dest="write", action="store_false", help="report the fit, leave the weights")
     cal.add_argument("--out", type=Path, default=Path("reports/planner"), help="where calibration.{json,png} go")
+    cal.add_argument("--reuse", type=Path, default=None,
+                     help="an earlier calibration.json of the same rankers: its tried poses are kept, not tried again")
     cal.add_argument("--json", action="store_true")

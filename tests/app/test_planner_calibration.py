@@ -84,6 +84,28 @@ def test_calibrate_tries_top_picks_of_held_out_training_objects_in_the_cell(tmp_
         assert load_weights((g,), folder)[g].platt == tuple(metrics[g]["platt"])
     assert (tmp_path / "calibration.png").stat().st_size > 10_000
 
+    # a third pose per object: the first two come from the report, only the new ones are tried
+    again = subprocess.run([sys.executable, "-m", "app.cli", "calibrate", "planner", "--objects", "6", "--poses", "3",
+                            "--hold-s", "2", "--reuse", str(tmp_path / "calibration.json"), "--out", str(tmp_path / "b"),
+                            "--dry-run", "--json"], capture_output=True, text=True, env=env, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert "12 of 18 poses reused" in again.stderr and "[6/6]" in again.stderr and "[7/" not in again.stderr
+    extended = json.loads((tmp_path / "b" / "calibration.json").read_text())
+    assert json.loads(again.stdout)["jamming"]["picks"] == 18
+    before = {(p["object"], p["trial"]): p for p in report["poses"]}
+    for p in extended["poses"]:
+        if p["trial"] < 2:
+            assert all(p[g]["score"] == before[p["object"], p["trial"]][g]["score"] for g in ("jamming", "parallel"))
+    assert {p["trial"] for p in extended["poses"]} == {0, 1, 2}
+
+
+def test_calibrate_refuses_to_reuse_poses_of_other_rankers(tmp_path: Path) -> None:
+    other = tmp_path / "calibration.json"
+    other.write_text(json.dumps({"rankers_digest": "0" * 64, "hold_s": 15.0, "poses": []}))
+    _one_line_exit_2(gripcell("calibrate", "planner", "--reuse", str(other)), "made with other rankers")
+    other.write_text("{not json")
+    _one_line_exit_2(gripcell("calibrate", "planner", "--reuse", str(other)), "not a calibration report")
+
 
 def test_calibrate_bad_input_is_one_line() -> None:
     _one_line_exit_2(gripcell("calibrate", "planner", "--poses", "0"), "--poses and --workers must be at least 1")
