@@ -113,7 +113,7 @@ def cross_validated(scores: np.ndarray, held: np.ndarray, folds: int = FOLDS, se
 
 def gripper_fit(picks: list[dict]) -> tuple[tuple[float, float], dict]:
     """The refitted (a, b) of one gripper, and before/after figures on its picks."""
-    from perception.grasp.ranker import fit_platt
+    from perception.grasp.ranker import fit_platt, score_auc
 
     s = np.array([p["score"] for p in picks])
     y = np.array([float(p["held"]) for p in picks])
@@ -121,6 +121,7 @@ def gripper_fit(picks: list[dict]) -> tuple[tuple[float, float], dict]:
     platt = fit_platt(s, y)
     after = cross_validated(s, y)
     metrics = {"picks": len(picks), "held_rate": float(y.mean()), "platt": list(platt),
+               "top_score_auc": score_auc(s, y),  # does a higher top score hold more often? 0.5: it says nothing
                "mean_confidence_before": float(before.mean()), "mean_confidence_after_cv": float(after.mean()),
                "log_loss_before": log_loss(before, y), "log_loss_after_cv": log_loss(after, y),
                "brier_before": float(np.mean((before - y) ** 2)), "brier_after_cv": float(np.mean((after - y) ** 2))}
@@ -221,7 +222,7 @@ def calibrate_command(args: argparse.Namespace) -> int:
             print(f"{g:<9} {m['picks']} top picks, held {100 * m['held_rate']:.1f} %: mean confidence "
                   f"{m['mean_confidence_before']:.3f} -> {m['mean_confidence_after_cv']:.3f} (cross-validated), log "
                   f"loss {m['log_loss_before']:.3f} -> {m['log_loss_after_cv']:.3f}, Brier {m['brier_before']:.3f} -> "
-                  f"{m['brier_after_cv']:.3f}")
+                  f"{m['brier_after_cv']:.3f}; top score AUC {m['top_score_auc']:.3f}")
         where = f"written to {WEIGHTS_DIR}" if args.write else "not written (--dry-run)"
         print(f"{metrics['wall_s']:.0f} s on {machine()}; calibration {where}; report in {args.out}/calibration.{{json,png}}")
     return EXIT_OK

@@ -169,6 +169,20 @@ def aggregate(poses: list[dict]) -> dict:
     return table
 
 
+def _outcome(pose: dict, method: str) -> bool:
+    return bool(pose["auto_gh"]) if method == "auto" else bool(pose["methods"][method]["gh"])
+
+
+def paired(poses: list[dict], a: str, b: str) -> dict:
+    """Method a against b pose by pose (both were tried in every pose): the poses a held and b lost (won),
+    the other way (lost), and the two-sided sign test's p on those (a margin the poses could give by chance)."""
+    from scipy.stats import binomtest
+
+    won = sum(_outcome(p, a) and not _outcome(p, b) for p in poses)
+    lost = sum(_outcome(p, b) and not _outcome(p, a) for p in poses)
+    return {"won": won, "lost": lost, "sign_test_p": float(binomtest(won, won + lost).pvalue) if won + lost else 1.0}
+
+
 def summary(urdf_poses: list[dict]) -> dict:
     """The keys the issue asks for, over the evaluation set (random_urdfs 500 to 699)."""
     t = aggregate(urdf_poses)["all"]
@@ -187,6 +201,9 @@ def summary(urdf_poses: list[dict]) -> dict:
         "plan_time_s": float(np.median(plan)) if plan else float("nan"),
         "plan_time_max_s": float(np.max(plan)) if plan else float("nan"),
         "poses": len(urdf_poses), "objects": len({p["object"] for p in urdf_poses}),
+        "paired": {"auto_vs_always_parallel": paired(urdf_poses, "auto", "parallel_learning"),
+                   "auto_vs_always_jamming": paired(urdf_poses, "auto", "jamming_learning"),
+                   "learning_vs_centroid": paired(urdf_poses, "jamming_learning", "jamming_centroid")},
     }
 
 
@@ -276,6 +293,15 @@ def margins_markdown(margins: dict) -> str:
             f"{len(margins['grippable_categories'])} categories); auto minus always-jamming "
             f"{margins['auto_minus_always_jamming']:+.1f}, auto minus always-parallel "
             f"{margins['auto_minus_always_parallel']:+.1f}.")
+
+
+def paired_markdown(pairs: dict) -> str:
+    """The pose-by-pose comparisons of `paired`, one sentence."""
+    names = {"auto_vs_always_parallel": "auto against always-parallel", "auto_vs_always_jamming":
+             "auto against always-jamming", "learning_vs_centroid": "jamming with learning against the centroid"}
+    return "Pose by pose on the evaluation set: " + "; ".join(
+        f"{names[k]} held {v['won']} poses the other lost and lost {v['lost']} it held (sign test p = "
+        f"{v['sign_test_p']:.2g})" for k, v in pairs.items()) + "."
 
 
 def per_object_markdown(poses: list[dict]) -> str:
@@ -375,6 +401,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
               f"## The cell's evaluation shapes (sizes never trained on)\n\n{table_markdown(shape_table)}\n\n"
               f"{per_object_markdown(shapes)}\n\n## Both together, by category (the seed's comparison)\n\n"
               f"{table_markdown(combined_table)}\n\n{margins_markdown(result['by_category'])}\n\n"
+              f"{paired_markdown(result['paired'])}\n\n"
               f"## Summary\n\n```json\n"
               f"{json.dumps({k: v for k, v in result.items() if k not in ('shapes', 'combined')}, indent=1)}\n```\n\n"
               f"## Every evaluation object\n\n{per_object_markdown(urdf)}\n")
@@ -397,4 +424,5 @@ def evaluate_command(args: argparse.Namespace) -> int:
               f"plan {result['plan_time_s']:.3f} s per image (max {result['plan_time_max_s']:.3f}); "
               f"{result['wall_s']:.0f} s on {machine()}; report in {out}/planner.{{md,json,png,rrd}}")
         print(margins_markdown(result["by_category"]))
+        print(paired_markdown(result["paired"]))
     return EXIT_OK

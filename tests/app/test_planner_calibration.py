@@ -30,6 +30,7 @@ def test_the_refit_matches_the_held_rate_of_top_picks_where_the_old_fit_overstat
     assert abs(a - 3.0) < 1.0 and abs(b + 2.0) < 1.0  # sigmoid(3 s - 2)
     assert abs(m["mean_confidence_after_cv"] - held.mean()) < 0.03
     assert m["log_loss_after_cv"] < m["log_loss_before"] and m["brier_after_cv"] < m["brier_before"]
+    assert 0.6 < m["top_score_auc"] < 0.9  # higher scores held more often, not perfectly
 
 
 def test_a_score_that_falls_with_success_is_not_read_backwards() -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from app.planner_eval import METHODS, aggregate, category_margins
+from app.planner_eval import METHODS, aggregate, category_margins, paired
 
 
 def _pose(category: str, jl: bool, jc: bool, pl: bool, chosen: str, jamming_grippable: bool = True) -> dict:
@@ -42,3 +42,16 @@ def test_poses_the_bed_cannot_grip_are_left_out_like_the_seeds_dashes():
     assert margins["jamming_learning_minus_centroid"] == pytest.approx((50.0 + 0.0) / 2)
     assert margins["grippable_categories"] == ["big"]
     assert margins["jamming_learning_minus_centroid_grippable"] == pytest.approx(100.0)
+
+
+def test_paired_counts_only_the_poses_where_the_two_differ():
+    # auto takes the bed in 3 poses where only the bed holds, and the jaws in 1 where only the bed holds
+    poses = [_pose("big", True, False, False, "jamming") for _ in range(3)]
+    poses += [_pose("big", True, False, False, "parallel")]
+    poses += [_pose("big", True, True, True, "parallel") for _ in range(20)]  # agree: not evidence either way
+    p = paired(poses, "auto", "parallel_learning")
+    assert (p["won"], p["lost"]) == (3, 0)
+    assert p["sign_test_p"] == pytest.approx(0.25)  # 3 of 3 heads, two-sided: 2 / 2**3
+    q = paired(poses, "auto", "jamming_learning")
+    assert (q["won"], q["lost"]) == (0, 1) and q["sign_test_p"] == pytest.approx(1.0)
+    assert paired(poses[4:], "auto", "parallel_learning") == {"won": 0, "lost": 0, "sign_test_p": 1.0}
