@@ -232,7 +232,7 @@ def add_calibrate_command(sub: argparse._SubParsersAction) -> None:
     """`gripcell calibrate planner [--poses N] [--hold-s S] [--workers W] [--dry-run]`."""
     cal = sub.add_parser("calibrate", help="refit the planner's per-gripper confidence on held-out training objects")
     cal.add_argument("what", choices=["planner"])
-    cal.add_argument("--poses", type=int, default=5, help="fresh random poses per held-out training object")
+    cal.add_argument("--poses", type=int, default=15, help="fresh random poses per held-out training object")
     cal.add_argument("--objects", type=int, default=0, help="only the first N held-out objects (0: all)")
     cal.add_argument("--hold-s", type=float, default=15.0, help="hold time of each top pick (s), as in eval")
     cal.add_argument("--workers", type=int, default=2, help="parallel cells")

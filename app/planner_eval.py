@@ -195,6 +195,8 @@ def summary(urdf_poses: list[dict]) -> dict:
         "jamming_centroid_gh_grippable": t["jamming_centroid"]["gh_grippable"],
         **{f"{g}_grippable": _rate(urdf_poses, lambda r, g=g: r[f"{g}_grippable"]) for g in GRIPPER_NAMES},
         "auto_gh": t["auto_gh"], "always_jamming_gh": t["jamming_learning"]["gh"],
+        # the choice's ceiling: the poses where either gripper's learned pick held
+        "either_gh": _rate(urdf_poses, lambda r: r["methods"]["jamming_learning"]["gh"] or r["methods"]["parallel_learning"]["gh"]),
         "always_parallel_gh": t["parallel_learning"]["gh"],
         "jamming_learning_pred": t["jamming_learning"]["pred"], "jamming_centroid_pred": t["jamming_centroid"]["pred"],
         "parallel_learning_pred": t["parallel_learning"]["pred"],

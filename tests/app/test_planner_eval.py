@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from app.planner_eval import METHODS, aggregate, category_margins, paired
+from app.planner_eval import METHODS, aggregate, category_margins, paired, summary
 
 
 def _pose(category: str, jl: bool, jc: bool, pl: bool, chosen: str, jamming_grippable: bool = True) -> dict:
@@ -55,3 +55,13 @@ def test_paired_counts_only_the_poses_where_the_two_differ():
     q = paired(poses, "auto", "jamming_learning")
     assert (q["won"], q["lost"]) == (0, 1) and q["sign_test_p"] == pytest.approx(1.0)
     assert paired(poses[4:], "auto", "parallel_learning") == {"won": 0, "lost": 0, "sign_test_p": 1.0}
+
+
+def test_the_choices_ceiling_counts_poses_where_either_learned_pick_held():
+    poses = [_pose("big", True, False, False, "parallel"), _pose("big", False, False, True, "jamming"),
+             _pose("big", False, True, False, "jamming"), _pose("big", True, True, True, "jamming")]
+    for p in poses:
+        p["plan_s"] = 0.2
+    s = summary(poses)
+    assert s["either_gh"] == 75.0  # the centroid's hold in the third pose is not a pick the choice could make
+    assert s["auto_gh"] == 25.0 and s["paired"]["auto_vs_always_parallel"] == {"won": 0, "lost": 1, "sign_test_p": 1.0}
