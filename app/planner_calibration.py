@@ -55,7 +55,7 @@ def calibration_pose(job: CalibrationJob) -> dict:
                 out[g] = None
                 continue
             held = cell.try_grasp(g, planner.to_grasp(scene, ranked.rects[0], g)).held
-            out[g] = {"score": float(ranked.scores[0]), "confidence": ranked.confidence, "held": bool(held)}
+            out[g] = {"score": float(ranked.scores[0]), "held": bool(held)}  # its confidence: calibrate_command
     return out
 
 
@@ -195,7 +195,7 @@ def calibrate_command(args: argparse.Namespace) -> int:
         print(f"{len(jobs) - len(todo)} of {len(jobs)} poses reused from {args.reuse}", file=sys.stderr)
     tried = iter(run_pool(calibration_pose, todo, args.workers, _describe) if todo else [])
     poses = [earlier.get((j.object, j.trial)) or next(tried) for j in jobs]
-    for p in poses:  # "before" is the shipped calibration, also for poses tried under an earlier one
+    for p in poses:  # "before": the shipped calibration, for new poses and those tried under an earlier one
         for g in GRIPPER_NAMES:
             if p[g]:
                 p[g]["confidence"] = float(models[g].confidence(p[g]["score"]))

@@ -173,6 +173,12 @@ def _outcome(pose: dict, method: str) -> bool:
     return bool(pose["auto_gh"]) if method == "auto" else bool(pose["methods"][method]["gh"])
 
 
+# the pose-by-pose comparisons the summary reports: key -> (method a, method b, what the report calls it)
+PAIRS = {"auto_vs_always_parallel": ("auto", "parallel_learning", "auto against always-parallel"),
+         "auto_vs_always_jamming": ("auto", "jamming_learning", "auto against always-jamming"),
+         "learning_vs_centroid": ("jamming_learning", "jamming_centroid", "jamming with learning against the centroid")}
+
+
 def paired(poses: list[dict], a: str, b: str) -> dict:
     """Method a against b pose by pose (both were tried in every pose): the poses a held and b lost (won),
     the other way (lost), and the two-sided sign test's p on those (a margin the poses could give by chance)."""
@@ -196,16 +202,14 @@ def summary(urdf_poses: list[dict]) -> dict:
         **{f"{g}_grippable": _rate(urdf_poses, lambda r, g=g: r[f"{g}_grippable"]) for g in GRIPPER_NAMES},
         "auto_gh": t["auto_gh"], "always_jamming_gh": t["jamming_learning"]["gh"],
         # the choice's ceiling: the poses where either gripper's learned pick held
-        "either_gh": _rate(urdf_poses, lambda r: r["methods"]["jamming_learning"]["gh"] or r["methods"]["parallel_learning"]["gh"]),
+        "either_gh": _rate(urdf_poses, lambda r: _outcome(r, "jamming_learning") or _outcome(r, "parallel_learning")),
         "always_parallel_gh": t["parallel_learning"]["gh"],
         "jamming_learning_pred": t["jamming_learning"]["pred"], "jamming_centroid_pred": t["jamming_centroid"]["pred"],
         "parallel_learning_pred": t["parallel_learning"]["pred"],
         "plan_time_s": float(np.median(plan)) if plan else float("nan"),
         "plan_time_max_s": float(np.max(plan)) if plan else float("nan"),
         "poses": len(urdf_poses), "objects": len({p["object"] for p in urdf_poses}),
-        "paired": {"auto_vs_always_parallel": paired(urdf_poses, "auto", "parallel_learning"),
-                   "auto_vs_always_jamming": paired(urdf_poses, "auto", "jamming_learning"),
-                   "learning_vs_centroid": paired(urdf_poses, "jamming_learning", "jamming_centroid")},
+        "paired": {key: paired(urdf_poses, a, b) for key, (a, b, _) in PAIRS.items()},
     }
 
 
@@ -299,10 +303,8 @@ def margins_markdown(margins: dict) -> str:
 
 def paired_markdown(pairs: dict) -> str:
     """The pose-by-pose comparisons of `paired`, one sentence."""
-    names = {"auto_vs_always_parallel": "auto against always-parallel", "auto_vs_always_jamming":
-             "auto against always-jamming", "learning_vs_centroid": "jamming with learning against the centroid"}
     return "Pose by pose on the evaluation set: " + "; ".join(
-        f"{names[k]} held {v['won']} poses the other lost and lost {v['lost']} it held (sign test p = "
+        f"{PAIRS[k][2]} held {v['won']} poses the other lost and lost {v['lost']} it held (sign test p = "
         f"{v['sign_test_p']:.2g})" for k, v in pairs.items()) + "."
 
 
