@@ -16,6 +16,7 @@ os.environ.setdefault("RERUN_ANALYTICS", "false")
 from app.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput
 from app.force_commands import FORCE_HANDLERS, add_force_commands, bench_force
 from app.planner_calibration import add_calibrate_command, calibrate_command
+from app.planner_ceiling import add_probe_command, probe_command
 from app.planner_commands import add_plan_command, plan_command
 from sim_cell.errors import ObjectDataError
 from sim_cell.faults import FAULTS
@@ -66,6 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_force_commands(sub)
     add_plan_command(sub)
     add_calibrate_command(sub)
+    add_probe_command(sub)
     return parser
 
 
@@ -73,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         handlers = {"run": _run, "inspect": _inspect, "view": _view, "bench": _bench, "plan": plan_command,
-                    "calibrate": calibrate_command,
+                    "calibrate": calibrate_command, "probe": probe_command,
                     **FORCE_HANDLERS}
         handler = handlers[args.command]
         return handler(args)

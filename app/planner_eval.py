@@ -135,14 +135,19 @@ def _centroid_on(mask: np.ndarray, true_mask: np.ndarray) -> bool:
     return bool(len(xs)) and bool(true_mask[int(round(ys.mean())), int(round(xs.mean()))])
 
 
-def _grippable(cell, scene, gripper: str, trial: int) -> bool:  # noqa: ANN001
-    """One of 10 random rectangles on the object holds for 2 s."""
+GRIPPABLE_RECTS = 10  # random rectangles the evaluation tries on a pose where no planned grasp held
+GRIPPABLE_HOLD_S = 2.0  # (s)
+
+
+def _grippable(cell, scene, gripper: str, trial: int, first: int = 0, count: int = GRIPPABLE_RECTS) -> bool:  # noqa: ANN001
+    """One of `count` random rectangles on the object holds for 2 s: the pose's rectangles in a fixed random
+    order (by its trial), from the `first`; `gripcell probe planner` goes on where the evaluation stopped."""
     from perception.grasp import planner
 
     rng = np.random.default_rng(trial + 77)
     cands = planner.candidates(scene.mask, gripper)
-    for i in rng.permutation(len(cands))[:10]:
-        if cell.try_grasp(gripper, planner.to_grasp(scene, cands[i], gripper), hold_s=2.0).held:
+    for i in rng.permutation(len(cands))[first:first + count]:
+        if cell.try_grasp(gripper, planner.to_grasp(scene, cands[i], gripper), hold_s=GRIPPABLE_HOLD_S).held:
             return True
     return False
 
@@ -230,8 +235,13 @@ def category_margins(table: dict) -> dict:
         diffs = [table[c][a]["gh_grippable"] - table[c][b]["gh_grippable"] for c in grip_cats]
         return float(np.mean(diffs)) if diffs else float("nan")
 
+    def ceiling() -> float:  # the bed's grippable share, where any planner's G/H could reach, minus the centroid's
+        diffs = [100.0 * table[c]["jamming_grippable_poses"] / table[c]["poses"] - gh[c]["jamming_centroid"] for c in cats]
+        return float(np.mean(diffs)) if diffs else float("nan")
+
     return {"categories": cats,
             "jamming_learning_minus_centroid": margin("jamming_learning", "jamming_centroid"),
+            "jamming_ceiling_minus_centroid": ceiling(),
             "auto_minus_always_jamming": margin("auto", "jamming_learning"),
             "auto_minus_always_parallel": margin("auto", "parallel_learning"),
             "grippable_categories": grip_cats,
@@ -296,7 +306,8 @@ def margins_markdown(margins: dict) -> str:
             f"weighing the same as in the seed's Table I: jamming with learning minus the centroid "
             f"{margins['jamming_learning_minus_centroid']:+.1f} points of Grasp-and-Hold "
             f"({margins['jamming_learning_minus_centroid_grippable']:+.1f} on the poses the bed can grip, over "
-            f"{len(margins['grippable_categories'])} categories); auto minus always-jamming "
+            f"{len(margins['grippable_categories'])} categories; a planner that held every pose the bed can grip "
+            f"would reach {margins['jamming_ceiling_minus_centroid']:+.1f}); auto minus always-jamming "
             f"{margins['auto_minus_always_jamming']:+.1f}, auto minus always-parallel "
             f"{margins['auto_minus_always_parallel']:+.1f}.")
 

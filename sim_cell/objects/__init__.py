@@ -8,7 +8,7 @@ from pathlib import Path
 import pybullet_data
 
 from sim_cell.objects.catalog import OBJECTS, TEST_ENDS, TEST_LENGTHS_MM, ObjectDef, urdf_builder
-from sim_cell.objects.shapes import cell_shapes
+from sim_cell.objects.shapes import cell_shapes, flat_plate
 
 __all__ = ["FRAGILE_SUITE", "OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "made_fragile", "resolve_object"]
 
@@ -18,20 +18,26 @@ FRAGILE_SUITE: tuple[str, ...] = tuple(n for n, o in OBJECTS.items() if o.catego
 
 
 def resolve_object(name_or_path: str, urdf_scale: float = 1.0) -> ObjectDef:
-    """A registered object by name, or any URDF by path (absolute, relative, or in pybullet_data)
-    loaded at `urdf_scale`.
+    """A registered object by name, a plate `flat-LxWxT[-MATERIAL]` (mm), or any URDF by path (absolute, relative, or
+    in pybullet_data) loaded at `urdf_scale`.
 
     Raises KeyError with a one-line message for anything else.
     """
     if name_or_path in OBJECTS:
         return OBJECTS[name_or_path]
+    try:
+        plate = flat_plate(name_or_path)
+    except ValueError as err:
+        raise KeyError(str(err)) from None
+    if plate is not None:
+        return plate
     if name_or_path.endswith(".urdf"):
         for candidate in (Path(name_or_path), Path(pybullet_data.getDataPath()) / name_or_path):
             if candidate.is_file():
                 return ObjectDef(name_or_path, "urdf", urdf_builder(candidate.resolve(), urdf_scale), friction=None)
         raise KeyError(f"object URDF not found: {name_or_path} (looked here and in pybullet_data)")
     known = ", ".join(sorted(OBJECTS))
-    raise KeyError(f"unknown object {name_or_path!r}: give a URDF path or one of {known}")
+    raise KeyError(f"unknown object {name_or_path!r}: give a URDF path, a plate flat-LxWxT[-MATERIAL] (mm) or one of {known}")
 
 
 def made_fragile(odef: ObjectDef, break_force_n: float | None) -> ObjectDef:

@@ -10,6 +10,7 @@ Each family comes in three training sizes and one evaluation size that training 
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from typing import Any
 
@@ -98,6 +99,30 @@ def _rigid_def(family: str, scale: float, name: str) -> ObjectDef:
 
 def _chain_def(kind: str, scale: float, name: str) -> ObjectDef:
     return ObjectDef(name, "shape-deformable", lambda pb: _chain(pb, scale, kind))
+
+
+FLAT_MATERIALS = {"plastic": 1200.0, "aluminium": 2700.0, "steel": 7850.0}  # density (kg/m^3)
+FLAT_NAME = re.compile(r"flat-(\d+(?:\.\d+)?)x(\d+(?:\.\d+)?)x(\d+(?:\.\d+)?)(?:-([a-z]+))?")
+FLAT_MAX_MM = 300.0
+
+
+def flat_plate(name: str) -> ObjectDef | None:
+    """`flat-LxWxT[-MATERIAL]` (mm): a plate of that length, width and thickness, plastic unless it names
+    aluminium or steel: the flat objects' sweep. None for other names; ValueError for a size that is not
+    between 1 and 300 mm or an unknown material."""
+    match = FLAT_NAME.fullmatch(name)
+    if not match:
+        return None
+    dims = [float(v) for v in match.groups()[:3]]
+    material = match.group(4) or "plastic"
+    if not all(1.0 <= v <= FLAT_MAX_MM for v in dims):
+        raise ValueError(f"{name}: plate sizes must be 1 to {FLAT_MAX_MM:g} mm")
+    if material not in FLAT_MATERIALS:
+        raise ValueError(f"{name}: unknown material {material!r}, one of {', '.join(FLAT_MATERIALS)}")
+    half = tuple(v / 2000.0 for v in dims)
+    mass = FLAT_MATERIALS[material] * 8 * half[0] * half[1] * half[2]
+    rgba = [0.85, 0.35, 0.1, 1] if material == "plastic" else [0.55, 0.57, 0.6, 1]
+    return ObjectDef(name, "shape", lambda pb: _compound(pb, [Shape("box", half)], mass, rgba))
 
 
 def cell_shapes(split: str) -> dict[str, ObjectDef]:

@@ -42,6 +42,8 @@ def test_poses_the_bed_cannot_grip_are_left_out_like_the_seeds_dashes():
     assert margins["jamming_learning_minus_centroid"] == pytest.approx((50.0 + 0.0) / 2)
     assert margins["grippable_categories"] == ["big"]
     assert margins["jamming_learning_minus_centroid_grippable"] == pytest.approx(100.0)
+    # a planner holding every grippable pose: big 50 % against the centroid's 0, unstable 0 against 0
+    assert margins["jamming_ceiling_minus_centroid"] == pytest.approx((50.0 + 0.0) / 2)
 
 
 def test_paired_counts_only_the_poses_where_the_two_differ():
