@@ -22,7 +22,7 @@ import numpy as np
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.planner_data import GRIPPER_NAMES
-from app.planner_eval import METHOD_TITLES, METHODS, EvalJob, _describe, evaluate_pose
+from app.planner_eval import METHOD_TITLES, METHODS, EvalJob, _describe, aggregate, evaluate_pose
 from app.pool import run_pool
 
 LENGTHS_MM = (30.0, 50.0, 75.0, 100.0)
@@ -134,7 +134,8 @@ def sweep_plot(tables: dict, lengths: tuple[float, ...], thicknesses: tuple[floa
 
 
 def flat_command(args: argparse.Namespace) -> int:
-    """`gripcell probe flat`: the flat-plate sweep, a table and a plot."""
+    """`gripcell probe flat`: the flat-plate sweep: a table, a plot, and a recording of every pose's plan."""
+    from app.recorder import save_planner_report
     from perception.grasp.training import PlannerWeightsError, load_weights
     from sim_cell.grippers.jamming import JammingDesign
     from sim_cell.objects.shapes import FLAT_MATERIALS
@@ -171,6 +172,7 @@ def flat_command(args: argparse.Namespace) -> int:
         {"command": command, "machine": machine(), "wall_s": wall, "table": by_material, "pooled": pools,
          "pose_results": [{k: v for k, v in p.items() if k != "rgb"} for p in poses]}, indent=1))
     sweep_plot(tables, lengths, thicknesses, args.out / "flat.png")
+    save_planner_report(args.out / "flat.rrd", text, aggregate(poses), poses)
     print(json.dumps({"table": by_material, "pooled": pools, "wall_s": wall}) if args.json else text)
     return EXIT_OK
 

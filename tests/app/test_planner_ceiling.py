@@ -107,5 +107,10 @@ def test_the_flat_sweep_tries_each_plate_in_the_cell_and_writes_its_table_and_pl
     report = json.loads((tmp_path / "flat.json").read_text())
     assert report["pose_results"][0]["object"] == "flat-50x30x8" and report["pose_results"][0]["category"] == "flat"
     assert (tmp_path / "flat.png").stat().st_size > 0 and "| plastic | 8 | 1 |" in (tmp_path / "flat.md").read_text()
+    from app.inspect_rrd import read_recording
+
+    logged = read_recording(tmp_path / "flat.rrd")
+    assert "| plastic | 8 | 1 |" in logged["eval/report"][0][1][0]  # the table, beside each pose's plan
+    assert "flat-50x30x8 pose 0 (flat)" in logged["eval/pose"][0][1][0]
     _one_line_exit_2(gripcell("probe", "flat", "--materials", "gold"), "--materials")
     _one_line_exit_2(gripcell("probe", "flat", "--thicknesses-mm", "2,x"), "--thicknesses-mm")
