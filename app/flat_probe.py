@@ -4,8 +4,8 @@ The seed finds flat objects hard for the jamming gripper (its Table I: the plier
 pedal and the wiper held 2 of 3). The pin bed holds by squeezing sides and by suction on a sealed
 top: a plate thinner than the pins' capsule radius offers no side to squeeze, and a plate smaller
 than the head leaves few sealed pins to carry the plate's weight. Here plates `flat-LxWxT[-steel]`
-(plastic, 1200 kg/m^3, and steel, 7850: the seed's pliers, which its jamming gripper could not lift,
-are steel) over a grid of lengths and thicknesses (width 0.6 L) are planned and tried as in `eval planner`:
+(plastic, 1200 kg/m^3, and steel, 7850: the seed's jamming gripper could not grasp its pliers at
+all, a metal tool) over a grid of lengths and thicknesses (width 0.6 L) are planned and tried as in `eval planner`:
 the bed at its learned rectangle and at the centroid, the jaws at theirs, each held 15 s, 3 random
 yaws per plate. None of these plates is in training or in the evaluation set.
 """
@@ -30,7 +30,7 @@ THICKNESSES_MM = (2.0, 3.0, 5.0, 8.0, 11.0)  # under the 12 mm of the flat categ
 WIDTH_RATIO = 0.6
 
 
-MATERIALS = ("plastic", "steel")  # the seed's pliers, the flat object its jamming gripper could not lift, are steel
+MATERIALS = ("plastic", "steel")  # the seed's bed could not grasp its pliers, a metal flat object
 
 
 def plate_name(length_mm: float, thickness_mm: float, material: str = "plastic") -> str:
