@@ -14,9 +14,10 @@ from pathlib import Path
 os.environ.setdefault("RERUN_ANALYTICS", "false")
 
 from app.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput
+from app.flat_probe import flat_command
 from app.force_commands import FORCE_HANDLERS, add_force_commands, bench_force
 from app.planner_calibration import add_calibrate_command, calibrate_command
-from app.planner_ceiling import add_probe_command, probe_command
+from app.planner_ceiling import add_probe_command, ceiling_command
 from app.planner_commands import add_plan_command, plan_command
 from sim_cell.errors import ObjectDataError
 from sim_cell.faults import FAULTS
@@ -75,7 +76,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         handlers = {"run": _run, "inspect": _inspect, "view": _view, "bench": _bench, "plan": plan_command,
-                    "calibrate": calibrate_command, "probe": probe_command,
+                    "calibrate": calibrate_command,
+                    "probe": lambda a: flat_command(a) if a.what == "flat" else ceiling_command(a),
                     **FORCE_HANDLERS}
         handler = handlers[args.command]
         return handler(args)

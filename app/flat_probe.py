@@ -22,8 +22,7 @@ import numpy as np
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.planner_data import GRIPPER_NAMES
-from app.planner_eval import METHOD_TITLES, METHODS, EvalJob, _describe, aggregate, evaluate_pose
-from app.pool import run_pool
+from app.planner_eval import METHOD_TITLES, METHODS, aggregate, pose_records, run_evaluation
 
 LENGTHS_MM = (30.0, 50.0, 75.0, 100.0)
 THICKNESSES_MM = (2.0, 3.0, 5.0, 8.0, 11.0)  # under the 12 mm of the flat category
@@ -34,17 +33,21 @@ MATERIALS = ("plastic", "steel")  # the seed's bed could not grasp its pliers, a
 
 
 def plate_name(length_mm: float, thickness_mm: float, material: str = "plastic") -> str:
-    suffix = "" if material == "plastic" else f"-{material}"
-    return f"flat-{length_mm:g}x{WIDTH_RATIO * length_mm:g}x{thickness_mm:g}{suffix}"
+    """The sweep's plate of that length and thickness (its width WIDTH_RATIO of the length)."""
+    from sim_cell.objects.shapes import flat_name  # the catalog reads its data file on import: not at CLI start
+
+    return flat_name(length_mm, WIDTH_RATIO * length_mm, thickness_mm, material)
 
 
 def _mm_list(text: str, flag: str) -> tuple[float, ...]:
+    from sim_cell.objects.shapes import FLAT_MAX_MM, FLAT_MIN_MM
+
     try:
         values = tuple(float(v) for v in text.split(","))
     except ValueError:
         raise BadInput(f"{flag}: comma-separated millimetres, got {text!r}") from None
-    if not values or not all(1.0 <= v <= 300.0 for v in values):
-        raise BadInput(f"{flag}: sizes must be 1 to 300 mm, got {text!r}")
+    if not values or not all(FLAT_MIN_MM <= v <= FLAT_MAX_MM for v in values):
+        raise BadInput(f"{flag}: sizes must be {FLAT_MIN_MM:g} to {FLAT_MAX_MM:g} mm, got {text!r}")
     return values
 
 
@@ -151,9 +154,8 @@ def flat_command(args: argparse.Namespace) -> int:
     except PlannerWeightsError as err:
         raise BadInput(str(err)) from None
     start = time.perf_counter()
-    jobs = [EvalJob(plate_name(length, t, mat), k, args.hold_s) for mat in materials for t in thicknesses
-            for length in lengths for k in range(args.poses)]
-    poses = run_pool(evaluate_pose, jobs, args.workers, _describe)
+    plates = [plate_name(length, t, mat) for mat in materials for t in thicknesses for length in lengths]
+    poses = run_evaluation(plates, args.poses, args.hold_s, args.workers)
     by_material = {mat: sweep_table(poses, lengths, thicknesses, mat) for mat in materials}
     tables = {(mat, m): by_material[mat][m] for mat in materials for m in METHODS}
     wall = time.perf_counter() - start
@@ -170,7 +172,7 @@ def flat_command(args: argparse.Namespace) -> int:
     (args.out / "flat.md").write_text(text)
     (args.out / "flat.json").write_text(json.dumps(
         {"command": command, "machine": machine(), "wall_s": wall, "table": by_material, "pooled": pools,
-         "pose_results": [{k: v for k, v in p.items() if k != "rgb"} for p in poses]}, indent=1))
+         "pose_results": pose_records(poses)}, indent=1))
     sweep_plot(tables, lengths, thicknesses, args.out / "flat.png")
     save_planner_report(args.out / "flat.rrd", text, aggregate(poses), poses)
     print(json.dumps({"table": by_material, "pooled": pools, "wall_s": wall}) if args.json else text)

@@ -23,7 +23,14 @@ from pathlib import Path
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.planner_data import CATEGORY_TITLES, GRIPPER_NAMES, TABLE_RGB
-from app.planner_eval import GRIPPABLE_RECTS, POSE_SEED_BASE, _grippable, aggregate, category_margins
+from app.planner_eval import (
+    GRIPPABLE_RECTS,
+    POSE_SEED_BASE,
+    aggregate,
+    category_margins,
+    grippable_probe,
+    grippable_share,
+)
 from app.pool import run_pool
 
 
@@ -43,7 +50,8 @@ def probe_pose(job: ProbeJob) -> dict:
     with GraspTrialCell(TrialConfig(object=job.object, seed=POSE_SEED_BASE + job.trial)) as cell:
         frame, _ = cell.overhead()
         scene = planner.prepare(frame, TABLE_RGB)
-        held = bool(scene.mask.any()) and _grippable(cell, scene, job.gripper, job.trial, GRIPPABLE_RECTS, job.rects)
+        held = bool(scene.mask.any()) and grippable_probe(cell, scene, job.gripper, job.trial, GRIPPABLE_RECTS,
+                                                          job.rects)
     return {"object": job.object, "trial": job.trial, "gripper": job.gripper, "grippable": held}
 
 
@@ -85,7 +93,7 @@ def ceiling_summary(before: list[dict], after: list[dict]) -> dict:
         "per_category": {c: {"poses": tables["after"][c]["poses"],
                              "jamming_centroid_gh": tables["after"][c]["jamming_centroid"]["gh"],
                              "jamming_learning_gh": tables["after"][c]["jamming_learning"]["gh"],
-                             **{f"{g}_grippable_{k}": 100.0 * tables[k][c][f"{g}_grippable_poses"] / tables[k][c]["poses"]
+                             **{f"{g}_grippable_{k}": grippable_share(tables[k][c], g)
                                 for g in GRIPPER_NAMES for k in tables}} for c in cats},
         "categories": cats,
         "jamming_learning_minus_centroid": margins["after"]["jamming_learning_minus_centroid"],
@@ -112,13 +120,8 @@ def ceiling_markdown(s: dict, command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def probe_command(args: argparse.Namespace) -> int:
-    """`gripcell probe planner --report planner.json [--rects N]`: the grippable shares with more tries;
-    `gripcell probe flat`: the flat-plate sweep."""
-    if args.what == "flat":
-        from app.flat_probe import flat_command
-
-        return flat_command(args)
+def ceiling_command(args: argparse.Namespace) -> int:
+    """`gripcell probe planner --report planner.json [--rects N]`: the grippable shares with more tries."""
     if args.rects < 1 or args.workers < 1:
         raise BadInput("--rects and --workers must be at least 1")
     poses = load_poses(args.report)

@@ -119,7 +119,7 @@ def evaluate_pose(job: EvalJob) -> dict:
                             "gh": bool(out.held),
                             "held_s": out.held_s, "rect": [r.cx, r.cy, r.angle_rad, r.width_px, r.height_px]}
         grippable = {g: any(rows[m]["gh"] for m in METHODS if METHOD_GRIPPER[m] == g)
-                     or _grippable(cell, scene, g, job.trial) for g in GRIPPER_NAMES}
+                     or grippable_probe(cell, scene, g, job.trial) for g in GRIPPER_NAMES}
         return {"object": job.object, "trial": job.trial, "category": category,
                 "plan_s": plan_s, "chosen": chosen, "auto_gh": rows[f"{chosen}_learning"]["gh"],
                 "confidence": {g: ranked[g].confidence for g in GRIPPER_NAMES},
@@ -139,7 +139,7 @@ GRIPPABLE_RECTS = 10  # random rectangles the evaluation tries on a pose where n
 GRIPPABLE_HOLD_S = 2.0  # (s)
 
 
-def _grippable(cell, scene, gripper: str, trial: int, first: int = 0, count: int = GRIPPABLE_RECTS) -> bool:  # noqa: ANN001
+def grippable_probe(cell, scene, gripper: str, trial: int, first: int = 0, count: int = GRIPPABLE_RECTS) -> bool:  # noqa: ANN001
     """One of `count` random rectangles on the object holds for 2 s: the pose's rectangles in a fixed random
     order (by its trial), from the `first`; `gripcell probe planner` goes on where the evaluation stopped."""
     from perception.grasp import planner
@@ -150,6 +150,16 @@ def _grippable(cell, scene, gripper: str, trial: int, first: int = 0, count: int
         if cell.try_grasp(gripper, planner.to_grasp(scene, cands[i], gripper), hold_s=GRIPPABLE_HOLD_S).held:
             return True
     return False
+
+
+def grippable_share(entry: dict, gripper: str) -> float:
+    """The share (%) of a Table I entry's poses that `gripper` can grip."""
+    return 100.0 * entry[f"{gripper}_grippable_poses"] / entry["poses"]
+
+
+def pose_records(poses: list[dict]) -> list[dict]:
+    """Pose results as a report keeps them: everything but the overhead image."""
+    return [{k: v for k, v in p.items() if k != "rgb"} for p in poses]
 
 
 def _rate(rows: list[dict], key) -> float:  # noqa: ANN001
@@ -236,7 +246,7 @@ def category_margins(table: dict) -> dict:
         return float(np.mean(diffs)) if diffs else float("nan")
 
     def ceiling() -> float:  # the bed's grippable share, where any planner's G/H could reach, minus the centroid's
-        diffs = [100.0 * table[c]["jamming_grippable_poses"] / table[c]["poses"] - gh[c]["jamming_centroid"] for c in cats]
+        diffs = [grippable_share(table[c], "jamming") - gh[c]["jamming_centroid"] for c in cats]
         return float(np.mean(diffs)) if diffs else float("nan")
 
     return {"categories": cats,
@@ -277,10 +287,10 @@ def run_evaluation(objects: list[str], trials: int, hold_s: float, workers: int,
                    log=lambda s: print(s, file=sys.stderr)) -> list[dict]:  # noqa: ANN001
     """Every pose of every object on `workers` processes, with progress."""
     return run_pool(evaluate_pose, [EvalJob(o, t, hold_s) for o in objects for t in range(trials)], workers,
-                    _describe, log)
+                    describe_pose, log)
 
 
-def _describe(p: dict) -> str:
+def describe_pose(p: dict) -> str:
     marks = " ".join(f"{m.split('_')[0][0]}{m.split('_')[1][0]}:{'ok' if p['methods'][m]['gh'] else '--'}"
                      for m in METHODS)
     return f"{p['object']} pose {p['trial']} ({p['category']}): {marks} auto={p['chosen']} plan {p['plan_s']:.2f} s"
@@ -423,7 +433,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
     (out / "planner.md").write_text(report)
     (out / "planner.json").write_text(json.dumps(
         {**result, "table": urdf_table, "shape_table": shape_table, "combined_table": combined_table,
-         "pose_results": [{k: v for k, v in p.items() if k != "rgb"} for p in poses]}, indent=1))
+         "pose_results": pose_records(poses)}, indent=1))
     plot(urdf_table, out / "planner.png", "random_urdfs 500-699")
     plot(shape_table, out / "planner_shapes.png", "the cell's evaluation shapes")
     plot(combined_table, out / "planner_categories.png", "both together, by category")

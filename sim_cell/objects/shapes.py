@@ -18,6 +18,8 @@ from sim_cell.objects.catalog import ObjectDef, Shape, _compound
 
 TRAIN_SIZES = (0.85, 1.0, 1.15)  # scale factors of the training variants
 EVAL_SIZE = 1.07  # the evaluation variant: between the training sizes, never trained on
+SHAPE_RGBA = [0.85, 0.35, 0.1, 1]  # the cell's rigid shapes and plastic plates
+METAL_RGBA = [0.55, 0.57, 0.6, 1]  # aluminium and steel plates
 CABLE_BEND_RAD = 0.15  # the cable lies in an arc (per joint): its pixels' centroid is off the cable
 
 
@@ -94,7 +96,7 @@ def _chain(pb: Any, s: float, kind: str) -> int:
 def _rigid_def(family: str, scale: float, name: str) -> ObjectDef:
     shapes_at, mass = RIGID[family]
     shapes = shapes_at(scale)
-    return ObjectDef(name, "shape", lambda pb: _compound(pb, shapes, mass, [0.85, 0.35, 0.1, 1]))
+    return ObjectDef(name, "shape", lambda pb: _compound(pb, shapes, mass, SHAPE_RGBA))
 
 
 def _chain_def(kind: str, scale: float, name: str) -> ObjectDef:
@@ -103,7 +105,13 @@ def _chain_def(kind: str, scale: float, name: str) -> ObjectDef:
 
 FLAT_MATERIALS = {"plastic": 1200.0, "aluminium": 2700.0, "steel": 7850.0}  # density (kg/m^3)
 FLAT_NAME = re.compile(r"flat-(\d+(?:\.\d+)?)x(\d+(?:\.\d+)?)x(\d+(?:\.\d+)?)(?:-([a-z]+))?")
-FLAT_MAX_MM = 300.0
+FLAT_MIN_MM, FLAT_MAX_MM = 1.0, 300.0
+
+
+def flat_name(length_mm: float, width_mm: float, thickness_mm: float, material: str = "plastic") -> str:
+    """The object name of a plate (the inverse of `flat_plate`)."""
+    suffix = "" if material == "plastic" else f"-{material}"
+    return f"flat-{length_mm:g}x{width_mm:g}x{thickness_mm:g}{suffix}"
 
 
 def flat_plate(name: str) -> ObjectDef | None:
@@ -115,13 +123,13 @@ def flat_plate(name: str) -> ObjectDef | None:
         return None
     dims = [float(v) for v in match.groups()[:3]]
     material = match.group(4) or "plastic"
-    if not all(1.0 <= v <= FLAT_MAX_MM for v in dims):
-        raise ValueError(f"{name}: plate sizes must be 1 to {FLAT_MAX_MM:g} mm")
+    if not all(FLAT_MIN_MM <= v <= FLAT_MAX_MM for v in dims):
+        raise ValueError(f"{name}: plate sizes must be {FLAT_MIN_MM:g} to {FLAT_MAX_MM:g} mm")
     if material not in FLAT_MATERIALS:
         raise ValueError(f"{name}: unknown material {material!r}, one of {', '.join(FLAT_MATERIALS)}")
     half = tuple(v / 2000.0 for v in dims)
     mass = FLAT_MATERIALS[material] * 8 * half[0] * half[1] * half[2]
-    rgba = [0.85, 0.35, 0.1, 1] if material == "plastic" else [0.55, 0.57, 0.6, 1]
+    rgba = SHAPE_RGBA if material == "plastic" else METAL_RGBA
     return ObjectDef(name, "shape", lambda pb: _compound(pb, [Shape("box", half)], mass, rgba))
 
 
