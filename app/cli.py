@@ -11,6 +11,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 os.environ.setdefault("RERUN_ANALYTICS", "false")
 
 from app.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput
@@ -21,6 +23,7 @@ from app.planner_ceiling import add_probe_command, ceiling_command
 from app.planner_commands import add_plan_command, plan_command
 from sim_cell.errors import ObjectDataError
 from sim_cell.faults import FAULTS
+from sim_cell.grippers import GRIPPERS
 
 
 class _Parser(argparse.ArgumentParser):
@@ -35,13 +38,14 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run a scenario")
     run.add_argument("scenario", nargs="?", help="a built-in scenario (pick-and-place, fragile) or a YAML or TOML "
                      "scenario file (default: pick-and-place)")
-    run.add_argument("--gripper", help="origami3 or origami2 (the scenario's closed force loop), or jamming, parallel or "
-                     "auto: a top-down pick planned on the overhead image (auto: the planner picks the gripper)")
+    run.add_argument("--gripper", help=f"{', '.join(GRIPPERS)} or auto (the planner chooses on the overhead image)")
     run.add_argument("--object", help="object name or URDF path")
     run.add_argument("--background", help="white, green or black")
     run.add_argument("--force-source", help="force source: oracle (the load cell), origripnet (the wrist camera) "
                      "or open-loop (a fixed pressure per object class)")
-    run.add_argument("--break-force", type=float, help="make the object fragile: it breaks above this true force (N)")
+    run.add_argument("--break-force", type=float, help="make the object fragile: it breaks above this true force (N), "
+                     "which also caps the force limit")
+    run.add_argument("--force-limit", type=float, help="the grip force never to exceed (N)")
     run.add_argument("--mass", type=float, help="the object's mass (kg)")
     run.add_argument("--fault", help="inject a sensing fault: " + ", ".join(FAULTS))
     run.add_argument("--seed", type=int)
@@ -98,19 +102,26 @@ def _scenario(args: argparse.Namespace):  # noqa: ANN202
         scenario = load_scenario(path)
     except ScenarioError as err:
         raise BadInput(str(err)) from None
-    overrides = {k: getattr(args, k, None) for k in ("gripper", "object", "background", "seed", "gui")}
+    overrides = {k: getattr(args, k, None) for k in ("gripper", "object", "background", "seed")}
+    overrides["gui"] = True if getattr(args, "gui", False) else None  # a flag only switches on
     overrides["break_force_n"] = getattr(args, "break_force", None)
     overrides["object_mass_kg"] = getattr(args, "mass", None)
-    for name in ("break_force_n", "object_mass_kg"):
-        if overrides[name] is not None and not overrides[name] > 0:
-            raise BadInput(f"--{'break-force' if name == 'break_force_n' else 'mass'} must be positive, got {overrides[name]}")
+    limit = getattr(args, "force_limit", None)
+    for flag, value in (("--break-force", overrides["break_force_n"]), ("--mass", overrides["object_mass_kg"]),
+                        ("--force-limit", limit)):
+        if value is not None and not (np.isfinite(value) and value > 0):
+            raise BadInput(f"{flag} must be a positive number, got {value}")
+    if overrides["seed"] is not None and overrides["seed"] < 0:
+        raise BadInput(f"--seed must be 0 or more, got {overrides['seed']}")
     if getattr(args, "fault", None):
         try:
             overrides["fault"] = FaultConfig(args.fault)
         except KeyError as err:
             raise BadInput(err.args[0]) from None
-    cell = dataclasses.replace(scenario.cell, **{k: v for k, v in overrides.items() if v not in (None, False)})
+    cell = dataclasses.replace(scenario.cell, **{k: v for k, v in overrides.items() if v is not None})
     scenario = dataclasses.replace(scenario, cell=cell)
+    if limit is not None:
+        scenario = dataclasses.replace(scenario, grasp=dataclasses.replace(scenario.grasp, force_limit_n=limit))
     if getattr(args, "force_source", None):
         scenario = dataclasses.replace(scenario, force_source=args.force_source)
     try:
@@ -131,60 +142,29 @@ def _record_path(args: argparse.Namespace, name: str) -> Path:
     return path
 
 
-TOP_GRIPPERS = ("auto", "jamming", "parallel")  # planned top-down picks (app/top_pick.py)
-TOP_DEFAULT_OBJECT = "shape-L-eval"
-
-
 def _run(args: argparse.Namespace) -> int:
     from app.loop import run_scenario
 
-    if args.gripper in TOP_GRIPPERS:
-        return _run_top(args)
     scenario, text = _scenario(args)
     path = _record_path(args, scenario.name)
-    result = run_scenario(scenario, text, path)
+    try:
+        result = run_scenario(scenario, text, path)
+    except ValueError as err:  # nothing to grasp in the overhead frame, or unusable planner weights
+        path.unlink(missing_ok=True)
+        raise BadInput(str(err)) from None
     if args.json:
         print(json.dumps(result.to_json()))
     else:
         print(f"{result.outcome}: {result.reason}")
+        conf = ", ".join(f"{g} {p:.2f}" for g, p in result.confidence.items())
+        print(f"gripper {result.gripper} ({'chosen by the planner' if result.chosen_by == 'planner' else 'as asked'}; "
+              f"P(success) {conf}; planned in {result.plan_s:.2f} s); force from {result.force_source}")
         print(f"peak grip force {result.peak_force_true_n:.2f} N (limit {result.force_limit_n:.2f} N), "
               f"sim {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall "
               f"(real-time factor {result.real_time_factor:.2f})")
         if result.slips or result.fault or result.broken:
             broken = f"yes, at {result.broken_at_s:.2f} s" if result.broken else "no"
             print(f"slips answered {result.slips}; sensing fault: {result.fault or 'none'}; broken: {broken}")
-        print(f"recording: {result.recording}")
-    return EXIT_OK if result.outcome == "success" else EXIT_FAILED
-
-
-def _run_top(args: argparse.Namespace) -> int:
-    """`gripcell run --gripper auto|jamming|parallel [--object X]`: a planned top-down pick and place."""
-    from app.top_pick import run_top_pick
-    from sim_cell.objects import resolve_object
-
-    unused = [f"--{k.replace('_', '-')}" for k in ("background", "force_source", "break_force", "mass", "fault", "scenario")
-              if getattr(args, k, None) is not None]
-    if unused or args.gui:
-        raise BadInput(f"--gripper {args.gripper} runs a planned top-down pick: {', '.join(unused) or '--gui'} "
-                       "does not apply")
-    name = args.object or TOP_DEFAULT_OBJECT
-    try:
-        resolve_object(name)
-    except KeyError as err:
-        raise BadInput(err.args[0]) from None
-    path = _record_path(args, f"pick-{args.gripper}")
-    try:
-        result = run_top_pick(name, args.gripper, args.seed or 0, path)
-    except ValueError as err:  # bad weights (PlannerWeightsError) or nothing in view
-        raise BadInput(str(err)) from None
-    if args.json:
-        print(json.dumps(result.to_json()))
-    else:
-        conf = ", ".join(f"{g} {p:.2f}" for g, p in result.confidence.items())
-        print(f"{result.outcome}: {result.reason}")
-        print(f"gripper {result.gripper} ({'chosen by the planner' if result.chosen_by == 'auto' else 'as asked'}; "
-              f"P(success) {conf}); planned in {result.plan_s:.2f} s; sim {result.sim_time_s:.1f} s in "
-              f"{result.wall_time_s:.1f} s wall")
         print(f"recording: {result.recording}")
     return EXIT_OK if result.outcome == "success" else EXIT_FAILED
 

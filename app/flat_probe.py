@@ -139,7 +139,7 @@ def sweep_plot(tables: dict, lengths: tuple[float, ...], thicknesses: tuple[floa
 def flat_command(args: argparse.Namespace) -> int:
     """`gripcell probe flat`: the flat-plate sweep: a table, a plot, and a recording of every pose's plan."""
     from app.recorder import save_planner_report
-    from perception.grasp.training import PlannerWeightsError, load_weights
+    from perception.grasp.weights import PlannerWeightsError, load_weights
     from sim_cell.grippers.jamming import JammingDesign
     from sim_cell.objects.shapes import FLAT_MATERIALS
 

@@ -614,7 +614,7 @@ def evaluate_quick(weights_dir: Path) -> dict:
     from app.collect import FRAME_HZ
     from perception.force.errors import WeightsError
     from perception.force.origripnet import load_shipped
-    from perception.force.train import CAMERA_PX, PRESSURE_SCALE_PA, prepare_image
+    from perception.force.preprocess import CAMERA_PX, PRESSURE_SCALE_PA, prepare_image
 
     path = weights_dir / "quick_set.npz"
     if not path.exists():

@@ -27,7 +27,7 @@ class RecordingSummary:
     states: dict[str, float]  # sim seconds in each state
     peak_force_true_n: float
     force_limit_n: float
-    pressure_range_kpa: tuple[float, float]
+    grip_range: tuple[float, float]  # the actuator's command and reading, in grip_unit
     sim_time_s: float
     entities: list[str] = field(default_factory=list)
     force_source: str = ""
@@ -36,6 +36,9 @@ class RecordingSummary:
     slips: int = 0
     fault: str | None = None
     events: list[str] = field(default_factory=list)  # slips and faults, as the state log has them
+    gripper: str = ""
+    chosen_by: str = ""
+    grip_unit: str = "kPa"
 
     def text(self) -> str:
         lines = [
@@ -43,10 +46,12 @@ class RecordingSummary:
             f"outcome    {self.outcome}: {self.reason}",
             f"sim time   {self.sim_time_s:.2f} s",
         ]
-        if np.isfinite(self.force_limit_n):  # runs with a load cell and a pressure loop (not the top-down heads)
+        if self.gripper:
+            lines.append(f"gripper    {self.gripper} ({'chosen by the planner' if self.chosen_by == 'planner' else 'as asked'})")
+        if np.isfinite(self.force_limit_n):
             lines += [f"peak force {self.peak_force_true_n:.2f} N (limit {self.force_limit_n:.2f} N, "
                       f"{'within' if self.peak_force_true_n <= self.force_limit_n else 'ABOVE'} the limit)",
-                      f"pressure   {self.pressure_range_kpa[0]:.1f} to {self.pressure_range_kpa[1]:.1f} kPa"]
+                      f"actuator   {self.grip_range[0]:.2f} to {self.grip_range[1]:.2f} {self.grip_unit}"]
         lines.append("states     " + ", ".join(f"{k} {v:.2f} s" for k, v in self.states.items()))
         if self.force_source:
             over = f", overshoot {self.overshoot_pct:.1f} % over the target" if self.overshoot_pct is not None else ""
@@ -96,7 +101,7 @@ def summarise(path: Path) -> RecordingSummary:
     result = json.loads(summary) if summary else {}
     force = _series(data, "force/true")
     limit = _series(data, "force/limit")
-    pressure = np.concatenate([_series(data, "pressure/measured"), _series(data, "pressure/command")])
+    pressure = np.concatenate([_series(data, "grip/measured"), _series(data, "grip/command")])
     end = max((t for rows in data.values() for t, _ in rows if t is not None), default=0.0)
     return RecordingSummary(
         scenario=_static_text(data, "run/name") or "?",
@@ -105,7 +110,10 @@ def summarise(path: Path) -> RecordingSummary:
         states=_state_times(data.get("state", []), end),
         peak_force_true_n=float(force.max()) if force.size else 0.0,
         force_limit_n=float(limit.max()) if limit.size else float("nan"),
-        pressure_range_kpa=(float(pressure.min()), float(pressure.max())) if pressure.size else (0.0, 0.0),
+        grip_range=(float(pressure.min()), float(pressure.max())) if pressure.size else (0.0, 0.0),
+        gripper=result.get("gripper", ""),
+        chosen_by=result.get("chosen_by", ""),
+        grip_unit=result.get("grip_unit", "kPa"),
         sim_time_s=end,
         entities=sorted(data),
         force_source=result.get("force_source", ""),

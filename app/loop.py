@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import defaultdict
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -12,14 +13,18 @@ from pathlib import Path
 import numpy as np
 
 from app.recorder import Recorder
-from app.scenario import Scenario
+from app.scenario import Scenario, declared
 from controllers.grasp import TERMINAL, GraspState, GraspStateMachine
-from perception.force import make_force_source
+from perception.force import make_pipeline, source_for
 from perception.force.dataset import CONTACT_FORCE_N
-from perception.force.observer import ForcePipeline
+from perception.force.keypoints import quat_matrix
 from perception.force.sources import ForceEstimate
-from sim_cell.interface import Observation
+from perception.grasp.choice import Choice, PlanOptions, plan
+from sim_cell.grippers import GRIPPERS, gripper_specs
+from sim_cell.interface import ACTUATOR_UNITS, Approach, Cell, Observation, actuator_measured
 from sim_cell.world import SimCell
+
+AUTO = "auto"  # the gripper the planner chooses
 
 SECTIONS = ("physics", "rendering", "estimation", "control", "recording")
 TOUCH_FORCE_N = 0.01  # the fingers touch the object when the true force exceeds this (N): contact detection's truth.
@@ -48,6 +53,10 @@ class RunResult:
     scenario: str
     outcome: str  # "success" or "failure"
     reason: str
+    gripper: str  # the gripper that ran the grasp
+    chosen_by: str  # "planner" (the scenario asked for auto) or "user"
+    confidence: dict[str, float]  # each candidate gripper's P(success) for its best grasp
+    candidates: dict[str, str]  # why each gripper was ruled in or out
     states: dict[str, float]  # sim seconds in each state
     peak_force_true_n: float
     force_limit_n: float
@@ -55,7 +64,8 @@ class RunResult:
     broken: bool
     dropped: bool
     placed_error_m: float | None  # object centre distance from the place goal at the end (m)
-    pressure_range_kpa: tuple[float, float]
+    grip_range: tuple[float, float]  # the actuator's command and reading, lowest to highest, in `grip_unit`
+    grip_unit: str  # kPa (pressure, vacuum) or N (jaw force)
     sim_time_s: float
     wall_time_s: float
     recording: str | None
@@ -63,10 +73,11 @@ class RunResult:
     peak_finger_speed_rad_s: float  # fastest finger joint speed seen in any physics step (rad/s)
     sections: dict[str, float] = field(default_factory=dict)  # wall seconds per loop section
     real_time_factor: float = 0.0
-    force_source: str = ""
+    force_source: str = ""  # the force source that ran (a rigid head runs on its own sensors)
+    plan_s: float = 0.0  # wall time of the planning on the overhead frame (s)
     overshoot_pct: float = 0.0  # peak true force over the target in force from contact to release (% of the target)
     time_to_hold_s: float | None = None  # from the start of the grip to a settled hold (s)
-    hold_pressure_kpa: float | None = None  # the pressure held when the grip settled (kPa)
+    hold_pressure_kpa: float | None = None  # the actuator held when the grip settled (kPa, or N for the jaws)
     slips: int = 0  # slip events the controller answered
     fault: str | None = None  # the first sensing fault the controller saw, and what it did is in `reason`
     injected_fault: str | None = None  # the fault the cell was told to inject
@@ -92,31 +103,46 @@ class _Tracker:
     p_max: float = -np.inf
     carry_offset_m: float | None = None
     dropped: bool = False
+    grasped_local_m: np.ndarray | None = None  # the gripped point in the object's frame (judge only)
 
-    def update(self, obs: Observation, state: GraspState, command_pa: float, est: ForceEstimate, target_n: float) -> None:
+    def update(self, obs: Observation, state: GraspState, command: float, measured: float, est: ForceEstimate,
+               target_n: float) -> None:
         self.peak_force_n = max(self.peak_force_n, obs.load_cell_force_n)
         if state in (GraspState.HOLD, GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE) and target_n > 0:
             self.overshoot = max(self.overshoot, obs.load_cell_force_n / target_n - 1.0)
         for counts, threshold in ((self.contact, TOUCH_FORCE_N), (self.contact_data_set, CONTACT_FORCE_N)):
             truth = obs.load_cell_force_n > threshold
             counts[("t" if truth == est.contact else "f") + ("p" if est.contact else "n")] += 1
-        self.p_min = min(self.p_min, obs.pressure_measured_pa, command_pa)
-        self.p_max = max(self.p_max, obs.pressure_measured_pa, command_pa)
-        gap = obs.tcp_pose.position[2] - obs.object_pose.position[2]
+        self.p_min = min(self.p_min, measured, command)
+        self.p_max = max(self.p_max, measured, command)
+        gap = obs.tcp_pose.position[2] - obs.object_pose.position[2]  # truth: judging a drop
         if state is GraspState.LIFT and self.carry_offset_m is None:
             self.carry_offset_m = gap
+            rot = quat_matrix(obs.object_pose.orientation)  # truth: the gripped point, to judge where it ends
+            self.grasped_local_m = rot.T @ (np.array(obs.tcp_pose.position) - np.array(obs.object_pose.position))
         if state in (GraspState.LIFT, GraspState.TRANSPORT) and self.carry_offset_m is not None:
             self.dropped |= abs(gap - self.carry_offset_m) > 0.03
 
 
-def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | None) -> RunResult:
-    """Run one grasp as a closed loop in a fresh cell; records to record_path when given."""
+def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | None,
+                 before_plan: Callable[[SimCell], None] | None = None) -> RunResult:
+    """Run one grasp as a closed loop in a fresh cell; records to record_path when given.
+
+    before_plan: called with the cell once it is built, before the first overhead frame (tests move the object)."""
     timer = SectionTimer()
     wall_start = time.perf_counter()
-    with SimCell(scenario.cell) as cell:
+    given = declared(scenario)
+    scenario = dataclasses.replace(scenario, grasp=dataclasses.replace(scenario.grasp, force_limit_n=given.force_limit_n))
+    wanted = scenario.cell.gripper
+    first = next(iter(GRIPPERS)) if wanted == AUTO else wanted
+    with SimCell(dataclasses.replace(scenario.cell, gripper=first)) as cell:
+        if before_plan is not None:
+            before_plan(cell)
         recorder = Recorder(record_path, scenario.name, scenario_text) if record_path else None
         try:
-            result = _loop(cell, scenario, recorder, timer)
+            choice = _choose(cell, scenario, wanted, given.squeeze_long_side)
+            cell.change_gripper(choice.plan.gripper)  # the tool changer: the object stays where the camera saw it
+            result = _loop(cell, scenario, choice, wanted, recorder, timer)
             result.wall_time_s = time.perf_counter() - wall_start
             result.real_time_factor = result.sim_time_s / max(sum(timer.seconds.values()), 1e-9)
             result.sections = {name: timer.seconds.get(name, 0.0) for name in SECTIONS}
@@ -128,28 +154,43 @@ def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | Non
     return result
 
 
-def _loop(cell: SimCell, scenario: Scenario, recorder: Recorder | None, timer: SectionTimer) -> RunResult:
-    cfg = scenario.cell
+def _choose(cell: Cell, scenario: Scenario, wanted: str, squeeze_long_side: bool) -> Choice:
+    """Plan on the cell's own overhead frame: every gripper for auto, else the one asked for."""
+    from perception.grasp.weights import load_weights
+
+    specs = gripper_specs() if wanted == AUTO else {wanted: cell.gripper}
+    tops = tuple(n for n, s in specs.items() if s.approach is Approach.TOP)
+    models = load_weights(tops) if tops else {}
+    frame = cell.observe(wrist=False, overhead=True).overhead
+    options = PlanOptions(force_limit_n=scenario.grasp.force_limit_n, squeeze_long_side=squeeze_long_side)
+    return plan(frame, specs, models, options)
+
+
+def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, recorder: Recorder | None,
+          timer: SectionTimer) -> RunResult:
+    cfg, spec = scenario.cell, cell.gripper
     wrist_every = max(1, round(cfg.control_hz / cfg.wrist.rate_hz))
     overhead_every = max(1, round(cfg.control_hz / cfg.overhead.rate_hz))
-    source = ForcePipeline(make_force_source(scenario.force_source, cfg.seed, cfg.gripper, cell.object),
-                           cell.gripper, cell.control_dt_s, scenario.perception)
+    source = make_pipeline(scenario.force_source, cfg.seed, spec, cell.control_dt_s, scenario.perception,
+                           scenario.grasp.force_limit_n)
     obs = cell.observe(wrist=True, overhead=True, frames=True)
-    fsm = GraspStateMachine(cell, scenario.grasp, obs)
+    fsm = GraspStateMachine(cell, scenario.grasp, obs, choice.plan)
     if recorder:
-        recorder.log_setup(cell.visual_shapes(), fsm.force_limit_n, fsm.target_force_n)
+        recorder.log_setup(cell.visual_shapes(), fsm.force_limit_n, fsm.target_force_n, spec.actuator)
+        recorder.log_plan(choice, obs.overhead)
     tracker, logged, events, tick, break_logged = _Tracker(), 0, 0, 0, False
-    end_at = None
+    end_at, command = None, 0.0
     while obs.stamp_s < scenario.max_sim_time_s and (end_at is None or obs.stamp_s < end_at):
         with timer.section("estimation"):
-            estimate = source.update(obs)
+            estimate = source.update(obs, command)
         with timer.section("control"):
-            command = fsm.tick(obs, estimate)
-            source.command_pa = command.pressure_pa
-        tracker.update(obs, fsm.state, command.pressure_pa, estimate, fsm.pressure.effective_target_n)
+            cmd = fsm.tick(obs, estimate)
+            command = cmd.grip
+        tracker.update(obs, fsm.state, command, actuator_measured(obs, spec.actuator), estimate,
+                       fsm.grip.effective_target_n)
         with timer.section("recording"):
             if recorder:
-                recorder.log_tick(tick, obs, estimate, command, fsm.state, fsm.pressure.effective_target_n)
+                recorder.log_tick(tick, obs, estimate, cmd, fsm.state, fsm.grip.effective_target_n)
                 for t in fsm.transitions[logged:]:
                     recorder.log_transition(t)
                 for event in fsm.events[events:]:
@@ -161,7 +202,7 @@ def _loop(cell: SimCell, scenario: Scenario, recorder: Recorder | None, timer: S
         if fsm.state in TERMINAL and end_at is None:
             end_at = obs.stamp_s + scenario.settle_after_s
         with timer.section("physics"):
-            cell.act(command)
+            cell.act(cmd)
             cell.step()
         tick += 1
         with timer.section("rendering"):
@@ -171,18 +212,65 @@ def _loop(cell: SimCell, scenario: Scenario, recorder: Recorder | None, timer: S
         fsm.fail(obs.stamp_s, f"run stopped at {scenario.max_sim_time_s:.0f} s of sim time in {fsm.state.value}")
         if recorder:
             recorder.log_transition(fsm.transitions[-1])
-    return _result(scenario, cell, fsm, tracker, obs, tick, recorder)
+    return _result(scenario, cell, choice, wanted, fsm, tracker, obs, tick, recorder)
 
 
-def _result(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker: _Tracker, obs: Observation,
-            ticks: int, recorder: Recorder | None) -> RunResult:
+def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm: GraspStateMachine, tracker: _Tracker,
+            obs: Observation, ticks: int, recorder: Recorder | None) -> RunResult:
     states: dict[str, float] = defaultdict(float)
     for a, b in zip(fsm.transitions, fsm.transitions[1:] + [None]):
         end = b.stamp_s if b is not None else obs.stamp_s
         states[a.target.value] += end - a.stamp_s
     goal = np.array(scenario.grasp.place_xy_m)
-    placed_error = float(np.linalg.norm(np.array(obs.object_pose.position[:2]) - goal))
-    resting = abs(obs.object_pose.position[2] - cell.object.start_pose.position[2]) < 0.01
+    end_pose = obs.object_pose  # truth: the judge's
+    point = np.array(end_pose.position)
+    if tracker.grasped_local_m is not None:  # the gripper carries the gripped point to the goal
+        point = point + quat_matrix(end_pose.orientation) @ tracker.grasped_local_m
+    placed_error = float(np.linalg.norm(point[:2] - goal))
+    resting = abs(end_pose.position[2] - cell.object.start_pose.position[2]) < 0.01
+    reasons = _failures(scenario, cell, fsm, tracker, placed_error, resting)
+    unit, scale = ACTUATOR_UNITS[cell.gripper.actuator]
+    return RunResult(
+        scenario=scenario.name,
+        outcome="failure" if reasons else "success",
+        reason="; ".join(reasons) if reasons else "placed within tolerance, force within the limit"
+        + (f"; sensing fault ({fsm.fault}): carried on the last safe pressure" if fsm.fault else ""),
+        gripper=cell.config.gripper,
+        chosen_by="planner" if wanted == AUTO else "user",
+        confidence={n: c.confidence for n, c in choice.candidates.items()},
+        candidates={n: c.why for n, c in choice.candidates.items()},
+        states=dict(states),
+        peak_force_true_n=tracker.peak_force_n,
+        force_limit_n=fsm.force_limit_n,
+        target_force_n=fsm.target_force_n,
+        broken=cell.broken,
+        dropped=tracker.dropped,
+        placed_error_m=placed_error,
+        grip_range=(float(tracker.p_min) * scale, float(tracker.p_max) * scale),
+        grip_unit=unit,
+        sim_time_s=obs.stamp_s,
+        wall_time_s=0.0,
+        recording=str(recorder.path) if recorder else None,
+        ticks=ticks,
+        peak_finger_speed_rad_s=cell.peak_finger_speed,
+        force_source=source_for(scenario.force_source, cell.gripper),
+        plan_s=choice.plan_s,
+        overshoot_pct=100.0 * max(tracker.overshoot, 0.0),
+        time_to_hold_s=_time_to_hold(fsm),
+        hold_pressure_kpa=fsm.hold_pressure_pa * scale if fsm.hold_pressure_pa is not None else None,
+        slips=fsm.grip.slips,
+        fault=fsm.fault,
+        injected_fault=scenario.cell.fault.name if scenario.cell.fault is not None else None,
+        broken_at_s=cell.broken_at_s,
+        contact_frames=dict(tracker.contact),
+        contact_frames_data_set=dict(tracker.contact_data_set),
+        events=list(fsm.events),
+    )
+
+
+def _failures(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker: _Tracker, placed_error: float,
+              resting: bool) -> list[str]:
+    """Why the run failed, judged on the truth (empty: it succeeded)."""
     reasons = []
     if fsm.state is GraspState.FAILED:
         reasons.append(fsm.failure_reason)
@@ -195,36 +283,7 @@ def _result(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker: 
     if fsm.state is GraspState.DONE and not (placed_error <= scenario.place_tolerance_m and resting):
         reasons.append(f"object ended {placed_error * 100:.1f} cm from the goal"
                        f"{'' if resting else ', not resting on the table'}")
-    return RunResult(
-        scenario=scenario.name,
-        outcome="failure" if reasons else "success",
-        reason="; ".join(reasons) if reasons else "placed within tolerance, force within the limit"
-        + (f"; sensing fault ({fsm.fault}): carried on the last safe pressure" if fsm.fault else ""),
-        states=dict(states),
-        peak_force_true_n=tracker.peak_force_n,
-        force_limit_n=fsm.force_limit_n,
-        target_force_n=fsm.target_force_n,
-        broken=cell.broken,
-        dropped=tracker.dropped,
-        placed_error_m=placed_error,
-        pressure_range_kpa=(float(tracker.p_min) / 1000.0, float(tracker.p_max) / 1000.0),
-        sim_time_s=obs.stamp_s,
-        wall_time_s=0.0,
-        recording=str(recorder.path) if recorder else None,
-        ticks=ticks,
-        peak_finger_speed_rad_s=cell.peak_finger_speed,
-        force_source=scenario.force_source,
-        overshoot_pct=100.0 * max(tracker.overshoot, 0.0),
-        time_to_hold_s=_time_to_hold(fsm),
-        hold_pressure_kpa=fsm.hold_pressure_pa / 1000.0 if fsm.hold_pressure_pa is not None else None,
-        slips=fsm.pressure.slips,
-        fault=fsm.fault,
-        injected_fault=scenario.cell.fault.name if scenario.cell.fault is not None else None,
-        broken_at_s=cell.broken_at_s,
-        contact_frames=dict(tracker.contact),
-        contact_frames_data_set=dict(tracker.contact_data_set),
-        events=list(fsm.events),
-    )
+    return reasons
 
 
 def _time_to_hold(fsm: GraspStateMachine) -> float | None:

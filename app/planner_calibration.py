@@ -40,7 +40,7 @@ class CalibrationJob:
 def calibration_pose(job: CalibrationJob) -> dict:
     """Plan one pose and try each gripper's top pick: its raw score and whether it held."""
     from perception.grasp import planner
-    from perception.grasp.training import load_weights
+    from perception.grasp.weights import load_weights
     from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
 
     models = load_weights(GRIPPER_NAMES)
@@ -165,7 +165,7 @@ def reliability_plot(poses: list[dict], platts: dict, path: Path) -> None:
 def write_calibration(platts: dict, metrics: dict, command: str, folder: Path) -> None:
     """Replace each ranker's Platt pair and record the fit and its command in the manifest."""
     from perception.grasp.ranker import RankModel
-    from perception.grasp.training import load_manifest, load_weights, record_in_manifest, save_weights
+    from perception.grasp.weights import load_manifest, load_weights, record_in_manifest, save_weights
 
     manifest = load_manifest(folder)
     models = load_weights(GRIPPER_NAMES, folder)
@@ -176,7 +176,7 @@ def write_calibration(platts: dict, metrics: dict, command: str, folder: Path) -
 
 def calibrate_command(args: argparse.Namespace) -> int:
     """`gripcell calibrate planner`: refit each gripper's confidence on its top picks of held-out training objects."""
-    from perception.grasp.training import WEIGHTS_DIR, PlannerWeightsError, held_out_objects, load_weights
+    from perception.grasp.weights import WEIGHTS_DIR, PlannerWeightsError, held_out_objects, load_weights
 
     if args.poses < 1 or args.workers < 1 or args.objects < 0 or not args.hold_s > 0:
         raise BadInput("--poses and --workers must be at least 1, --objects at least 0, --hold-s positive")

@@ -38,7 +38,7 @@ def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParse
 def collect_planner(args: argparse.Namespace) -> int:
     """`gripcell collect planner --out DIR`: label rectangles by trying them in the cell."""
     from app.planner_data import collect_labels, training_objects
-    from perception.grasp.training import PlannerWeightsError, held_out_objects
+    from perception.grasp.weights import PlannerWeightsError, held_out_objects
 
     if min(args.urdfs, args.poses, args.trials, args.parallel_trials, args.workers) < 1 or args.hold_s <= 0:
         raise BadInput("--urdfs, --poses, --trials, --parallel-trials and --workers must be at least 1, --hold-s positive")
@@ -70,7 +70,8 @@ def collect_planner(args: argparse.Namespace) -> int:
 def train_planner(args: argparse.Namespace) -> int:
     """`gripcell train planner --data DIR`: one ranker per gripper, calibrated, written with the package."""
     from app.planner_data import GRIPPER_NAMES, load_labels, read_label_image
-    from perception.grasp.training import HELD_OUT_FILE, POINTWISE, WEIGHTS_DIR, Labels, save_weights, train_gripper
+    from perception.grasp.training import POINTWISE, Labels, train_gripper
+    from perception.grasp.weights import HELD_OUT_FILE, WEIGHTS_DIR, save_weights
 
     pointwise = POINTWISE if args.pointwise is None else args.pointwise
     if not np.isfinite(pointwise) or pointwise < 0:
@@ -131,7 +132,7 @@ def write_held_out(images: list[dict], models: dict, path: Path) -> dict:
 def pack_held_out(args: argparse.Namespace) -> dict:
     """`collect planner --held-out`: the shipped rankers' held-out images of --out, packed with the rankers."""
     from app.planner_data import GRIPPER_NAMES, held_out_images
-    from perception.grasp.training import HELD_OUT_FILE, WEIGHTS_DIR, load_weights, record_in_manifest
+    from perception.grasp.weights import HELD_OUT_FILE, WEIGHTS_DIR, load_weights, record_in_manifest
 
     metrics = write_held_out(held_out_images(args.out), load_weights(GRIPPER_NAMES), WEIGHTS_DIR / HELD_OUT_FILE)
     command = f"gripcell collect planner --held-out --out {args.out}"
@@ -172,7 +173,7 @@ def plan_command(args: argparse.Namespace) -> int:
     from app.planner_data import GRIPPER_NAMES, TABLE_RGB
     from app.recorder import log_plan
     from perception.grasp import planner
-    from perception.grasp.training import PlannerWeightsError, load_weights
+    from perception.grasp.weights import PlannerWeightsError, load_weights
     from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
     from sim_cell.objects import resolve_object
 

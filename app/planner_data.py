@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from app.pool import run_pool
+from perception.grasp.planner import TABLE_RGB
 
 GRIPPER_NAMES = ("jamming", "parallel")
 TRAIN_URDFS = range(0, 500)
 EVAL_URDFS = range(500, 700)
-TABLE_RGB = (237, 237, 237)  # the trial table's colour, as the camera sees it: the background model
 
 
 def urdf_name(index: int) -> str:
@@ -235,7 +235,7 @@ def held_out_images(labels: Path | None) -> list[dict]:
 
     BadInput names a missing or corrupt set or folder."""
     from app.errors import BadInput
-    from perception.grasp.training import HELD_OUT_FILE, WEIGHTS_DIR, PlannerWeightsError, held_out_objects
+    from perception.grasp.weights import HELD_OUT_FILE, WEIGHTS_DIR, PlannerWeightsError, held_out_objects
 
     try:
         if labels is None:

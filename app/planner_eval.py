@@ -92,7 +92,7 @@ def prediction_correct(rect, gripper: str, true_mask: np.ndarray, metres_per_px:
 def evaluate_pose(job: EvalJob) -> dict:
     """Plan one random pose for both grippers and try the three methods in the cell."""
     from perception.grasp import planner
-    from perception.grasp.training import load_weights
+    from perception.grasp.weights import load_weights
     from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
 
     models = load_weights(GRIPPER_NAMES)
@@ -391,7 +391,7 @@ def examples(poses: list[dict], path: Path) -> None:
 def evaluate_command(args: argparse.Namespace) -> int:
     """Run the evaluation; print the table (or JSON) and write report, plots and recording to --out."""
     from app.recorder import save_planner_report
-    from perception.grasp.training import PlannerWeightsError, load_weights
+    from perception.grasp.weights import PlannerWeightsError, load_weights
 
     out = args.out if args.out != Path("reports/force") else Path("reports/planner")
     if args.objects < 0 or args.trials < 1 or args.hold_s <= 0 or args.workers < 1:

@@ -18,7 +18,7 @@ import rerun.blueprint as rrb
 
 from controllers.grasp import GraspState, Transition
 from perception.force.sources import ForceEstimate
-from sim_cell.interface import Command, Observation, Pose, VisualShape
+from sim_cell.interface import ACTUATOR_UNITS, Actuator, CameraFrame, Command, Observation, Pose, VisualShape, actuator_measured
 
 STATES = [s.value for s in GraspState]
 
@@ -29,14 +29,14 @@ def blueprint() -> rrb.Blueprint:
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial2DView(name="wrist camera", origin="cameras/wrist/rgb"),
-                rrb.Spatial2DView(name="overhead camera", origin="cameras/overhead/rgb"),
+                rrb.Spatial2DView(name="overhead camera and the plan", origin="cameras/overhead/rgb"),
                 rrb.Spatial2DView(name="overhead depth", origin="cameras/overhead/depth"),
                 row_shares=[2, 1, 1],
             ),
             rrb.Spatial3DView(name="cell", origin="world"),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="grip force (N): raw, filtered ±2σ, true, limit, contact, slips", origin="force"),
-                rrb.TimeSeriesView(name="pressure (kPa)", origin="pressure"),
+                rrb.TimeSeriesView(name="grip actuator: command, measured (kPa, or N for the jaws)", origin="grip"),
                 rrb.TextLogView(name="state", origin="state"),
             ),
             column_shares=[1, 2, 1.4],
@@ -56,7 +56,7 @@ class Recorder:
         self.rec.log("run/name", rr.TextDocument(scenario_name), static=True)
         self._signals = _SignalBuffer(self.rec)
 
-    def log_setup(self, shapes: list[VisualShape], force_limit_n: float, target_n: float) -> None:
+    def log_setup(self, shapes: list[VisualShape], force_limit_n: float, target_n: float, actuator: Actuator) -> None:
         """Static scene: world axes, the geometry of every frame, series names."""
         log = self.rec.log
         log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -76,9 +76,10 @@ class Recorder:
         log("force/estimate_band", rr.SeriesLines(names=["filtered -2 sigma", "filtered +2 sigma"],
                                                   colors=[[150, 190, 240]] * 2), static=True)
         log("force/contact", rr.SeriesLines(names="contact (0/1)", colors=[250, 160, 0]), static=True)
-        log("pressure/command", rr.SeriesLines(names="command", colors=[120, 60, 200]), static=True)
-        log("pressure/measured", rr.SeriesLines(names="measured", colors=[230, 120, 30]), static=True)
-        self._limit, self._target = force_limit_n, target_n
+        unit, self._grip_scale = ACTUATOR_UNITS[actuator]
+        log("grip/command", rr.SeriesLines(names=f"{actuator.value} command ({unit})", colors=[120, 60, 200]), static=True)
+        log("grip/measured", rr.SeriesLines(names=f"{actuator.value} measured ({unit})", colors=[230, 120, 30]), static=True)
+        self._limit, self._target, self._actuator = force_limit_n, target_n, actuator
 
     def log_tick(self, tick: int, obs: Observation, est: ForceEstimate, cmd: Command, state: GraspState,
                  target_n: float) -> None:
@@ -92,12 +93,11 @@ class Recorder:
             "force/limit": self._limit,
             "force/target": target_n if target_n > 0 else self._target,
             "force/contact": 1.0 if est.contact else 0.0,
-            "pressure/command": cmd.pressure_pa / 1000.0,
-            "pressure/measured": obs.pressure_measured_pa / 1000.0,
+            "grip/command": cmd.grip * self._grip_scale,
+            "grip/measured": actuator_measured(obs, self._actuator) * self._grip_scale,
             "state/index": float(STATES.index(state.value)),
             "arm/joints/measured": obs.arm_q,
             "arm/joints/setpoint": cmd.arm.q if cmd.arm is not None else np.full(len(obs.arm_q), np.nan),
-            "gripper/joints/measured": obs.finger_q.ravel(),
         })
         rec = self.rec
         if np.isfinite(est.raw_n) and est.stamp_s == obs.stamp_s:  # a fresh raw estimate, at camera rate
@@ -120,6 +120,23 @@ class Recorder:
             rec.log("cameras/overhead/rgb", rr.Image(obs.overhead.rgb))  # raw: the web viewer decodes JPEG lazily
             if obs.overhead.depth is not None:
                 rec.log("cameras/overhead/depth", rr.DepthImage(obs.overhead.depth, meter=1.0))
+
+    def log_plan(self, choice: Any, overhead: CameraFrame | None) -> None:
+        """The plan on the overhead frame it was made on: each gripper's top rectangles with their scores, the side
+        grasp as its squeeze line, and each gripper's verdict (a `perception.grasp.choice.Choice`)."""
+        if overhead is None:
+            return
+        self.rec.set_time("tick", sequence=0)
+        self.rec.set_time("sim_time", duration=overhead.stamp_s)
+        rects = {name: c.rects for name, c in choice.candidates.items() if c.rects}
+        log_plan(self.rec, "cameras/overhead/plan", overhead.rgb, rects)
+        lines = [f"chosen: {choice.plan.gripper} (P {choice.plan.confidence:.2f}), planned in {choice.plan_s:.2f} s"]
+        lines += [f"- {name}: {c.why}" for name, c in choice.candidates.items()]
+        self.rec.log("plan/choice", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
+        p = choice.plan
+        self.rec.log("world/plan", rr.Arrows3D(origins=[[p.x_m, p.y_m, p.top_z_m + 0.01]],
+                                               vectors=[[0.05 * np.cos(p.yaw_rad), 0.05 * np.sin(p.yaw_rad), 0.0]],
+                                               colors=[[40, 200, 40]], labels=[f"{p.gripper} grasp"]), static=True)
 
     def log_event(self, stamp_s: float, kind: str, text: str, force_n: float) -> None:
         """A slip (marked on the force plot) or a sensing fault (a warning in the state log)."""
@@ -258,51 +275,3 @@ def save_planner_report(path: Path, report_md: str, table: dict, poses: list[dic
                                         f"{p['chosen']}; held: " + ", ".join(f"{m} {v['gh']}" for m, v in p['methods'].items())))
     rec.flush()
     rec.disconnect()
-
-
-class TopPickRecorder:
-    """A top-down pick in Rerun: the plan on the overhead image, the head and the object in 3D, state and grip."""
-
-    def __init__(self, path: Path, title: str, object_half_m: np.ndarray, head_half_m: tuple[float, float, float]) -> None:
-        self.path = path
-        self.rec = rr.RecordingStream("gripcell", recording_id=str(uuid.uuid4()))
-        self.rec.save(str(path), default_blueprint=rrb.Blueprint(rrb.Horizontal(
-            rrb.Vertical(rrb.Spatial2DView(name="plan", origin="plan/overhead"),
-                         rrb.Spatial2DView(name="overhead camera", origin="cameras/overhead")),
-            rrb.Spatial3DView(name="cell", origin="world"),
-            rrb.Vertical(rrb.TimeSeriesView(name="object height (m)", origin="object"),
-                         rrb.TimeSeriesView(name="grip command", origin="grip"),
-                         rrb.TextLogView(name="state", origin="state")))))
-        self.rec.log("run/name", rr.TextDocument("top-pick"), static=True)
-        self.rec.log("run/scenario", rr.TextDocument(title, media_type="text/plain"), static=True)
-        self.rec.log("world/object/box", rr.Boxes3D(half_sizes=[object_half_m], colors=[(230, 120, 40)]), static=True)
-        self.rec.log("world/gripper/box", rr.Boxes3D(half_sizes=[head_half_m], centers=[(0, 0, -head_half_m[2])],
-                                                     colors=[(60, 90, 200)]), static=True)
-
-    def log_plan(self, rgb: np.ndarray, rects: dict[str, list[tuple[Any, float]]], depth: np.ndarray | None,
-                 place_xyz: tuple[float, float, float]) -> None:
-        self.rec.set_time("sim_time", duration=0.0)
-        log_plan(self.rec, "plan/overhead", rgb, rects, depth)
-        self.rec.log("world/place", rr.Points3D([place_xyz], radii=0.01, colors=[(40, 200, 40)]), static=True)
-
-    def log_tick(self, tick: int, stamp_s: float, tcp: Pose, obj: Pose, grip: float,
-                 overhead: np.ndarray | None) -> None:
-        rec = self.rec
-        rec.set_time("tick", sequence=tick)
-        rec.set_time("sim_time", duration=stamp_s)
-        rec.log("world/gripper", rr.Transform3D(translation=tcp.position, quaternion=rr.Quaternion(xyzw=tcp.orientation)))
-        rec.log("world/object", rr.Transform3D(translation=obj.position, quaternion=rr.Quaternion(xyzw=obj.orientation)))
-        rec.log("object/height", rr.Scalars(obj.position[2]))
-        rec.log("grip/command", rr.Scalars(grip))
-        if overhead is not None:
-            rec.log("cameras/overhead", rr.Image(overhead))
-
-    def log_transition(self, t: Transition) -> None:
-        self.rec.set_time("sim_time", duration=t.stamp_s)
-        level = rr.TextLogLevel.ERROR if t.target is GraspState.FAILED else rr.TextLogLevel.INFO
-        self.rec.log("state", rr.TextLog(f"{t.source.value} -> {t.target.value}: {t.reason}", level=level))
-
-    def close(self, summary: dict[str, Any]) -> None:
-        self.rec.log("run/summary", rr.TextDocument(json.dumps(summary, default=str)), static=True)
-        self.rec.flush()
-        self.rec.disconnect()

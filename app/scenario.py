@@ -106,21 +106,45 @@ def _convert(hint: Any, value: Any, where: str, dotted: str) -> Any:
 def check_names(scenario: Scenario) -> None:
     """Every registry name is looked up before a cell is built, and a learned force source checks its
     weights: ScenarioError with one line for the first that is off."""
-    from perception.force import check_force_source
+    from perception.force import FORCE_SOURCES, check_force_source
     from perception.force.errors import WeightsError
-    from sim_cell.grippers import make_gripper
+    from sim_cell.grippers import GRIPPERS, make_gripper
     from sim_cell.objects import resolve_object
     from sim_cell.world import background_rgba
 
     c = scenario.cell
     try:
-        make_gripper(c.gripper)
+        if c.gripper != "auto":
+            make_gripper(c.gripper)
         background_rgba(c.background)
         check_force_source(scenario.force_source)
         resolve_object(c.object, c.object_scale)
     except KeyError as err:
         raise ScenarioError(err.args[0]) from None
     try:
-        check_force_source(scenario.force_source, c.gripper)  # a learned source checks its weights here
+        for gripper in GRIPPERS if c.gripper == "auto" else (c.gripper,):
+            if FORCE_SOURCES[scenario.force_source].serves is make_gripper(gripper).spec.actuator:
+                check_force_source(scenario.force_source, gripper)  # a learned source checks its weights here
     except WeightsError as err:
         raise ScenarioError(str(err)) from None
+
+
+@dataclass(frozen=True)
+class Declared:
+    """What the object's entry declares, as a user would write it on the fixture's sheet: never measured truth."""
+
+    force_limit_n: float  # the force limit: the scenario's, capped by the object's declared break force (N)
+    squeeze_long_side: bool  # squeeze it along its long side (a test object's load-cell axis)
+
+
+def declared(scenario: Scenario) -> Declared:
+    """The scenario's force limit capped by the declared break force (`--break-force`, or the fragile suite's file),
+    and the squeeze side a test object declares."""
+    from sim_cell.objects import made_fragile, resolve_object
+
+    c = scenario.cell
+    entry = made_fragile(resolve_object(c.object, c.object_scale), c.break_force_n)
+    limit = scenario.grasp.force_limit_n
+    if entry.break_force_n is not None:
+        limit = min(limit, entry.force_limit_n)
+    return Declared(limit, entry.squeeze_along_x)

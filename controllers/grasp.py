@@ -1,7 +1,10 @@
 """The grasp state machine: what to do next, from observation and force estimate.
 
 The loop decides *when* (it calls `tick` once per control period); this decides *what*.
-Every state has a guard that leads on and a timeout that fails with a reason.
+Every state has a guard that leads on and a timeout that fails with a reason. One machine for
+every gripper: where they differ (how far down, whether the grip is a press, what the hold waits
+for) it asks the gripper's grip phase (`controllers/grip.py`). It plans from a `GraspPlan` made on
+the overhead camera, never from the simulator's truth.
 """
 
 from __future__ import annotations
@@ -11,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from controllers.grip import GripConfigs, GripControl, above, make_grip
 from controllers.motion import JointMove, MotionError, MotionLimits, Setpoint
-from controllers.pressure import PressureConfig, PressureController
 from perception.force.sources import ForceEstimate
-from sim_cell.interface import ArmSetpoint, Cell, Command, Observation, Pose
+from sim_cell.interface import Approach, ArmSetpoint, Cell, Command, GraspPlan, Observation, Pose
 
 
 class GraspState(enum.Enum):
@@ -61,20 +64,16 @@ class GraspConfig:
     place_xy_m: tuple[float, float] = (0.55, 0.22)  # where the object goes (m, world)
     approach_height_m: float = 0.12  # TCP above the grasp point before descending (m)
     lift_height_m: float = 0.15  # how far the object is lifted (m)
-    min_tcp_height_m: float = 0.02  # the TCP never goes lower: fingertips clear the table (m)
-    grasp_above_centre: float = 0.25  # grasp this fraction of the object's half height above its centre: compliant
-    # fingers let a held object swing about the squeeze axis, and below the contacts its weight hangs (stable)
     target_force_n: float = 1.5  # grip force to hold (N)
     target_fraction_of_limit: float = 0.9  # ... at most this fraction of the force limit; slips raise it from there
     min_target_fraction: float = 0.5  # the target may come down this far to keep the estimate's margin under the
     # limit; an estimate too uncertain for even that aborts the grip (vents) instead of risking the object
     uncertain_s: float = 0.3  # ... once it has been too uncertain for this long (s)
     ceiling_gap: float = 0.05  # the capped target sits this fraction of the limit below where the margin backs off
-    force_limit_n: float = 4.0  # grip force never to exceed (N); the object's own may be lower
+    force_limit_n: float = 4.0  # grip force never to exceed (N): the user's, or the object's declared break force
     force_tolerance: float = 0.15  # a grip is settled within this fraction of the target
     settle_s: float = 0.4  # ... for this long (s)
     contact_lost_s: float = 0.2  # no contact for this long while carrying is a drop (s)
-    release_force_n: float = 0.05  # released below this force (N)
     touchdown_rise_n: float = 0.4  # while placing, grip force this far above the carried force is touchdown (N) ...
     touchdown_rise_of_limit: float = 0.2  # ... or this fraction of the force limit, if less: a wedge must not crush it
     slip_place_raise_m: float = 0.02  # after a slip the object sits lower in the fingers: set it down from this higher (m)
@@ -88,7 +87,15 @@ class GraspConfig:
     carry_motion: MotionLimits = field(  # gentler moves with the object in the fingers
         default_factory=lambda: MotionLimits(velocity_rad_s=0.8, acceleration_rad_s2=1.5, jerk_rad_s3=8.0)
     )
-    pressure: PressureConfig = field(default_factory=PressureConfig)
+    descend_motion: MotionLimits = field(  # a top-down head goes down and presses slowly
+        default_factory=lambda: MotionLimits(velocity_rad_s=0.25, acceleration_rad_s2=1.0, jerk_rad_s3=6.0)
+    )
+    press_motion: MotionLimits = field(  # the bed's guarded press onto the object: slow, so that it stops within
+        # a millimetre or two once the wrist sensor reads the target
+        default_factory=lambda: MotionLimits(velocity_rad_s=0.03, acceleration_rad_s2=0.6, jerk_rad_s3=6.0)
+    )
+    place_above_m: float = 0.004  # set down this far above the height it was gripped at (m)
+    grip: GripConfigs = field(default_factory=GripConfigs)
 
 
 @dataclass(frozen=True)
@@ -134,13 +141,13 @@ def top_down(position: np.ndarray, yaw: float, wrap: bool = True) -> Pose:
 class GraspStateMachine:
     """Pick the cell's object, carry it to the place pose, release and retreat."""
 
-    def __init__(self, cell: Cell, config: GraspConfig, start: Observation) -> None:
+    def __init__(self, cell: Cell, config: GraspConfig, start: Observation, plan: GraspPlan) -> None:
         self.cell = cell
         self.config = config
-        obj = cell.object
-        self.force_limit_n = min(config.force_limit_n, obj.force_limit_n)
-        self.pressure = PressureController(config.pressure, cell.gripper.pressure_max_pa, self.force_limit_n)
-        self.target_force_n = self.pressure.reachable_target(  # what GRIP regulates to
+        self.plan = plan
+        self.force_limit_n = config.force_limit_n
+        self.grip: GripControl = make_grip(cell.gripper, config.grip, self.force_limit_n)
+        self.target_force_n = self.grip.reachable_target(  # what GRIP regulates to
             min(config.target_force_n, config.target_fraction_of_limit * self.force_limit_n))
         self.state = GraspState.APPROACH
         self.transitions: list[Transition] = []
@@ -156,26 +163,35 @@ class GraspStateMachine:
         self._no_contact_since: float | None = None
         self._uncertain_since: float | None = None
         self._setting_down = False  # PLACE is in its slow, guarded last stretch
+        self._pressing = False  # GRIP is in a guarded press (the bed)
+        self._braking = False  # ... and the arm is stopping before the bed jams
         self._carried_n = 0.0
-        self._grasp_pose, self._place_pose = self._plan_poses()
+        self.grip_width_m = plan.width_m
+        self._grasp_pose, self._place_pose = self._plan_poses(start.arm_q)
         self._enter(GraspState.APPROACH, start.stamp_s, "start")
 
     # ----- geometry ------------------------------------------------------------------------
-    def _plan_poses(self) -> tuple[Pose, Pose]:
-        obj, c = self.cell.object, self.config
-        yaw = obj.grip_yaw_rad
-        hx, hy, hz = obj.half_extents_m
-        along_x = abs(np.cos(yaw - _yaw_of(obj.start_pose.orientation))) > 0.5
-        self.grip_width_m = 2 * (hx if along_x else hy)
-        centre = np.array(obj.start_pose.position)
-        z = max(centre[2] + c.grasp_above_centre * hz, c.min_tcp_height_m)
-        grasp = top_down(np.array([centre[0], centre[1], z]), yaw)
-        place = top_down(np.array([c.place_xy_m[0], c.place_xy_m[1], z + 0.004]), yaw)
-        return grasp, place
+    def _plan_poses(self, seed_q: np.ndarray) -> tuple[Pose, Pose]:
+        """Grasp and place poses at the planned yaw or, every gripper being symmetric, turned by 180 degrees:
+        the first whose approach, grasp and place the arm reaches (the IK fails near some wrist angles)."""
+        plan, c = self.plan, self.config
+        z = self.grip.descend_height(plan)
+        press = self.grip.press_height(plan)
+        wrapped = symmetric_yaw(plan.yaw_rad)
+        for yaw in (wrapped, wrapped + np.pi):
+            grasp = top_down(np.array([plan.x_m, plan.y_m, z]), yaw, wrap=False)
+            place = top_down(np.array([c.place_xy_m[0], c.place_xy_m[1], (press or z) + c.place_above_m]), yaw, wrap=False)
+            try:
+                for pose in (self._above(grasp, c.approach_height_m), grasp, self._above(place, c.lift_height_m), place):
+                    self.cell.inverse_kinematics(pose, seed_q)
+            except ValueError:
+                continue
+            return grasp, place
+        return top_down(np.array([plan.x_m, plan.y_m, z]), wrapped, wrap=False), \
+            top_down(np.array([c.place_xy_m[0], c.place_xy_m[1], (press or z) + c.place_above_m]), wrapped, wrap=False)
 
     def _above(self, pose: Pose, dz: float) -> Pose:
-        p = np.array(pose.position) + np.array([0.0, 0.0, dz])
-        return Pose(tuple(float(v) for v in p), pose.orientation)
+        return above(pose, dz)
 
     # ----- transitions ---------------------------------------------------------------------
     def _enter(self, state: GraspState, now: float, reason: str) -> None:
@@ -194,11 +210,26 @@ class GraspStateMachine:
         }
         self._move = None
         if state in targets:
-            self._start_move(targets[state], now)
+            limits = self.config.descend_motion if state is GraspState.DESCEND and self._top_down else None
+            self._start_move(targets[state], now, limits)
         if state is GraspState.GRIP:
-            self.pressure.ramp(self.target_force_n)
+            self.grip.ramp(self.target_force_n)
+            press = self.grip.press_height(self.plan)
+            if press is not None:  # the bed: a slow guarded press down onto the object
+                self._pressing = True
+                pose = Pose((self._grasp_pose.position[0], self._grasp_pose.position[1], press), self._grasp_pose.orientation)
+                self._start_move(pose, now, self.config.press_motion)
         elif state in (GraspState.RELEASE, GraspState.FAILED):
-            self.pressure.vent()
+            self.grip.vent()
+
+    @property
+    def _top_down(self) -> bool:
+        return self.cell.gripper.approach is Approach.TOP
+
+    def _brake(self, now: float) -> None:  # noqa: ARG002
+        """Stop the arm where it is, jerk-limited (a Ruckig move to rest, never a velocity zeroed in one tick)."""
+        self._move = JointMove.brake(self._setpoint, self.config.motion, self.cell.control_dt_s)
+        self.moves.append(self._move)
 
     def _start_move(self, target: Pose, now: float, limits: MotionLimits | None = None) -> None:
         try:
@@ -224,11 +255,11 @@ class GraspStateMachine:
         if self.state not in TERMINAL:
             self._guard(obs, estimate, now)
             if self.state not in TERMINAL and now - self._entered_s > self.config.timeouts.of(self.state):
-                held = self.pressure.margin_held_s
+                held = self.grip.margin_held_s
                 why = f" (the estimate's margin under the limit held the pressure back for {held:.1f} s)" if held > 0.1 else ""
                 self.fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s{why}")
-        pressure = self.pressure.update(estimate, self.cell.control_dt_s, obs.pressure_measured_pa)
-        return Command(arm=arm, pressure_pa=pressure)
+        grip = self.grip.update(estimate, self.cell.control_dt_s, obs)
+        return Command(arm=arm, grip=grip)
 
     def _advance_motion(self, now: float) -> ArmSetpoint | None:
         if self._move is None:
@@ -244,13 +275,13 @@ class GraspStateMachine:
         return self._move is not None and self._move.finished
 
     def _guard(self, obs: Observation, est: ForceEstimate, now: float) -> None:
-        s, c = self.state, self.config
+        s = self.state
         if est.fault is not None and self._on_fault(est.fault, now):
             return
         if est.slip and s in (GraspState.HOLD, GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE):
-            raised = self.pressure.on_slip()
+            raised = self.grip.on_slip()
             self.events.append((now, "slip", f"slip in {s.value}: target {'raised to' if raised else 'already at'} "
-                                             f"{self.pressure.target_n:.2f} N"))
+                                             f"{self.grip.target_n:.2f} N"))
         if s is GraspState.APPROACH:
             if self.grip_width_m > self.cell.gripper.opening_m:
                 self.fail(now, f"object {self.grip_width_m * 100:.1f} cm wide does not fit the "
@@ -260,17 +291,13 @@ class GraspStateMachine:
         elif s is GraspState.DESCEND and self._move_done():
             self._enter(GraspState.GRIP, now, "at grasp height")
         elif s is GraspState.GRIP:
-            if est.contact:
-                self._enter(GraspState.HOLD, now, f"contact at {est.value_n:.2f} N")
-            elif self.pressure.command_pa >= self.cell.gripper.pressure_max_pa:
-                self.fail(now, "no contact at full pressure")
+            self._guard_grip(obs, est, now)
         elif s is GraspState.HOLD:
             self._guard_hold(est, now)
         elif s in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE):
             self._guard_carry(est, now)
         elif s is GraspState.RELEASE:
-            vented = obs.pressure_measured_pa < 0.05 * self.cell.gripper.pressure_max_pa
-            if est.value_n < c.release_force_n and not est.contact and vented and now - self._entered_s > 0.3:
+            if self.grip.released(est, obs) and now - self._entered_s > 0.3:
                 self._enter(GraspState.RETREAT, now, "released")
         elif s is GraspState.RETREAT and self._move_done():
             self._enter(GraspState.DONE, now, "retreated")
@@ -294,11 +321,11 @@ class GraspStateMachine:
     def _margin_allows(self, est: ForceEstimate, now: float) -> bool:
         """Keep the target under the limit less the estimate's margin; fail safe if that leaves too little."""
         c = self.config
-        margin = self.pressure.margin_n(est)
+        margin = self.grip.margin_n(est)
         room = self.force_limit_n - margin
         if room >= c.min_target_fraction * self.target_force_n:
             self._uncertain_since = None
-            self.pressure.ceiling_n = max(room - c.ceiling_gap * self.force_limit_n, 0.0)
+            self.grip.ceiling_n = max(room - c.ceiling_gap * self.force_limit_n, 0.0)
             return True
         self._uncertain_since = self._uncertain_since if self._uncertain_since is not None else now
         if now - self._uncertain_since >= c.uncertain_s:
@@ -307,22 +334,54 @@ class GraspStateMachine:
             return False
         return True
 
+    def _guard_grip(self, obs: Observation, est: ForceEstimate, now: float) -> None:
+        if self._pressing:
+            if self.grip.pressed(est) or self._move_done():
+                how = f"press read {est.value_n:.1f} N" if self.grip.pressed(est) else "press reached its lowest height"
+                self._pressing = False
+                self._braking = True
+                self._brake(now)
+                self.events.append((now, "press", how))
+            return
+        if self._braking:  # jam only once the arm is at rest: a locked bed pressed further crushes what it holds
+            if self._move_done():
+                self._braking = False
+                self.grip.press_done()
+            return
+        why = self.grip.gripped(est, obs)
+        if why is not None:
+            self._gripped_at(obs.tcp_pose.position[2])
+            self._enter(GraspState.HOLD, now, why)
+        elif self.grip.command >= self.cell.gripper.pressure_max_pa and self.grip.regulates():
+            self.fail(now, "no contact at the gripper's full actuation")
+
+    def _gripped_at(self, z_m: float) -> None:
+        """Lift from, and set down at, the height the grip was made (the bed's press stops where its force says)."""
+        g, p = self._grasp_pose, self._place_pose
+        self._grasp_pose = Pose((g.position[0], g.position[1], z_m), g.orientation)
+        self._place_pose = Pose((p.position[0], p.position[1], z_m + self.config.place_above_m), p.orientation)
+
     def _guard_hold(self, est: ForceEstimate, now: float) -> None:
         c = self.config
+        if not self.grip.regulates():  # the bed: nothing to regulate once jammed
+            self._settled_since = self._settled_since if self._settled_since is not None else now
+            if now - self._settled_since >= c.settle_s:
+                self._enter(GraspState.LIFT, now, f"jammed for {c.settle_s:.1f} s")
+            return
         if est.pressure_pa is not None:  # open loop: nothing to settle on but time
             self._settled_since = self._settled_since if self._settled_since is not None else now
             if now - self._settled_since >= c.settle_s:
-                self.hold_pressure_pa = self.pressure.command_pa
+                self.hold_pressure_pa = self.grip.command
                 self._enter(GraspState.LIFT, now, f"open loop: held {est.pressure_pa / 1000:.1f} kPa for {c.settle_s:.1f} s")
             return
         if not self._margin_allows(est, now):
             return
-        target = self.pressure.effective_target_n
+        target = self.grip.effective_target_n
         if abs(est.value_n - target) <= c.force_tolerance * target:
             self._settled_since = self._settled_since if self._settled_since is not None else now
             if now - self._settled_since >= c.settle_s:
-                self.pressure.hold()
-                self.hold_pressure_pa = self.pressure.command_pa
+                self.grip.hold()
+                self.hold_pressure_pa = self.grip.command
                 self._enter(GraspState.LIFT, now, f"grip settled at {est.value_n:.2f} N")
         else:
             self._settled_since = None
@@ -342,9 +401,9 @@ class GraspStateMachine:
             self._carried_n = est.value_n
         rise = min(self.config.touchdown_rise_n, self.config.touchdown_rise_of_limit * self.force_limit_n)
         if self.state is GraspState.PLACE and est.value_n > self._carried_n + rise:
-            # The object met the table before the move ended (it slipped in the fingers): stop and let go.
-            self._setpoint = Setpoint(self._setpoint.q.copy(), np.zeros(self.cell.arm_dof), np.zeros(self.cell.arm_dof))
-            self._enter(GraspState.RELEASE, now, f"touchdown: grip force rose to {est.value_n:.2f} N")
+            # The object met the table before the move ended (it slipped in the fingers): brake and let go.
+            self._enter(GraspState.RELEASE, now, f"touchdown: force rose to {est.value_n:.2f} N")
+            self._brake(now)
             return
         if self._move_done():
             self._advance_carry(now)
@@ -353,7 +412,7 @@ class GraspStateMachine:
         """A carrying move is done: on to the next state, except that PLACE first sets down, slowly."""
         if self.state is GraspState.PLACE and not self._setting_down:
             self._setting_down = True  # the guarded last stretch
-            lower = self.config.slip_place_raise_m if self.pressure.slips else 0.0
+            lower = self.config.slip_place_raise_m if self.grip.slips else 0.0
             self._start_move(self._above(self._place_pose, lower), now, self.config.set_down_motion)
         else:
             self._enter(CARRY_NEXT[self.state], now, f"{self.state.value} done{note}")

@@ -4,13 +4,15 @@ from __future__ import annotations
 
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pybullet_data
 
-from sim_cell.grippers.base import Gripper
 from sim_cell.interface import Pose
+
+if TYPE_CHECKING:
+    from sim_cell.grippers.base import Gripper
 
 ARM_URDF = "kuka_iiwa/model.urdf"
 FLANGE_LINK = "lbr_iiwa_link_7"

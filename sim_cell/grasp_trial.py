@@ -101,7 +101,20 @@ class GraspTrialCell:
             lo, _ = self.aabb()
             pos = (0.0, 0.0, pos[2])
             pb.resetBasePositionAndOrientation(self.object, pos, orn, physicsClientId=c)
+        self._settled_joints = self._joint_states()
         return pos, orn
+
+    def _joint_states(self) -> list[tuple[int, tuple, tuple]]:
+        """Every moving joint's index, position (rad or m; a quaternion for a ball joint) and a zero velocity:
+        an articulated object's links (the cable, the tongs' legs) rest where they settled, not where the
+        last trial left them. Fixed joints have no state."""
+        c, states = self._c, []
+        for j in range(pb.getNumJoints(self.object, physicsClientId=c)):
+            if pb.getJointInfo(self.object, j, physicsClientId=c)[3] < 0:  # fixed: no position index
+                continue
+            q, qd = pb.getJointStateMultiDof(self.object, j, physicsClientId=c)[:2]
+            states.append((j, tuple(q), (0.0,) * len(qd)))
+        return states
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """The object's world bounding box (m) over all its links."""
@@ -113,8 +126,12 @@ class GraspTrialCell:
         return lo, hi
 
     def _restore(self) -> None:
-        pb.resetBasePositionAndOrientation(self.object, *self._settled, physicsClientId=self._c)
-        pb.resetBaseVelocity(self.object, (0, 0, 0), (0, 0, 0), physicsClientId=self._c)
+        """Put the object back as it settled, at rest: its base pose and every joint, all velocities zero."""
+        c = self._c
+        pb.resetBasePositionAndOrientation(self.object, *self._settled, physicsClientId=c)
+        pb.resetBaseVelocity(self.object, (0, 0, 0), (0, 0, 0), physicsClientId=c)
+        for j, q, qd in self._settled_joints:
+            pb.resetJointStateMultiDof(self.object, j, targetValue=list(q), targetVelocity=list(qd), physicsClientId=c)
 
     # ----- camera --------------------------------------------------------------------------
     def overhead(self, with_mask: bool = False) -> tuple[CameraFrame, np.ndarray | None]:

@@ -6,6 +6,7 @@ cell only through `Cell` and the frozen dataclasses below.
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -41,7 +42,7 @@ class Observation:
     tcp_pose: Pose  # tool centre point: between the fingertips at rest
     finger_q: np.ndarray  # gripper joint positions (rad or m), shape (fingers, joints)
     finger_qd: np.ndarray  # gripper joint velocities, same shape
-    pressure_measured_pa: float  # regulator's sensor reading, with noise (Pa)
+    pressure_measured_pa: float  # the actuator's pressure sensor, with noise: inflation (origami), vacuum (jamming) (Pa)
     wrist: CameraFrame | None  # None when this tick had no wrist frame
     overhead: CameraFrame | None  # None when this tick had no overhead frame
     frames: dict[str, Pose] | None  # world pose of every named frame ("arm/link3", ...), when asked for
@@ -49,6 +50,18 @@ class Observation:
     load_cell_force_n: float  # true grip force along the squeeze axis (N)
     object_pose: Pose  # true object pose
     markers_m: np.ndarray | None = None  # true world positions of the gripper's joint markers, (fingers, markers, 3) (m)
+    head: HeadReading | None = None  # a rigid head's own sensors (jaw drive, wrist force-torque); None for the origami
+
+
+@dataclass(frozen=True)
+class HeadReading:
+    """What a rigid head's own sensors report on one tick (with their noise and resolution)."""
+
+    effort_n: float = 0.0  # jaw drive force from the motor current (N); 0 for the jamming bed
+    opening_m: float = 0.0  # span between the jaws from their encoders (m); 0 for the jamming bed
+    speed_m_s: float = 0.0  # jaws' closing speed (m/s)
+    wrist_force_n: float = 0.0  # wrist force-torque sensor: push up on the head, tared (N); the load hanging on
+    # the head reads negative
 
 
 @dataclass(frozen=True)
@@ -76,7 +89,51 @@ class Command:
     """What a controller sends to the cell on one control tick."""
 
     arm: ArmSetpoint | None  # None holds the last setpoint
-    pressure_pa: float  # pressure setpoint for the regulator (Pa)
+    grip: float  # the gripper's actuator setpoint in its own unit (see `Actuator`): Pa or N
+
+
+class Approach(enum.Enum):
+    """How a gripper takes an object."""
+
+    SIDE = "side"  # fingers close on the object's sides at a height planned from the depth image (origami)
+    TOP = "top"  # the head goes down onto the object from above, on a planned rectangle (jamming bed, jaws)
+
+
+class Actuator(enum.Enum):
+    """What a gripper's grip command drives, and its unit."""
+
+    PRESSURE = "pressure"  # inflation of the finger pouches (Pa)
+    VACUUM = "vacuum"  # vacuum in the jamming membrane, below ambient (Pa)
+    JAW_FORCE = "jaw force"  # drive force of each jaw, a current-limited motor (N)
+
+
+@dataclass(frozen=True)
+class FingerChain:
+    """The fingers' kinematics by design (not measured): forward kinematics from joint angles to markers.
+
+    Finger f is a serial chain of revolute joints. Its joint 0 frame sits at `base[f]` in the palm frame;
+    joint n turns link n about `axes[f][n]` (a unit vector in link n's frame, which at zero angle coincides
+    with its parent's frame); joint n + 1, or for the last link the tip, sits `link_lengths_m[f][n]` along
+    link n's +z. Marker m of finger f is at `markers[f][m]` = (link index, offset in that link's frame (m)),
+    in the order of the joint network's keypoints (finger-major). The TCP sits at `tcp_m` in the palm frame.
+    """
+
+    base: tuple[Pose, ...]  # joint 0 of each finger in the palm frame (m, quaternion x, y, z, w)
+    axes: tuple[tuple[tuple[float, float, float], ...], ...]  # each joint's rotation axis in its link's frame
+    link_lengths_m: tuple[tuple[float, ...], ...]  # each link, from its joint to the next joint along +z (m)
+    markers: tuple[tuple[tuple[int, tuple[float, float, float]], ...], ...]  # per finger: (link, offset (m))
+    tcp_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the tool centre point in the palm frame (m)
+
+
+ACTUATOR_UNITS: dict[Actuator, tuple[str, float]] = {  # how each actuator is shown: unit, scale from SI
+    Actuator.PRESSURE: ("kPa", 1e-3), Actuator.VACUUM: ("kPa", 1e-3), Actuator.JAW_FORCE: ("N", 1.0)}
+
+
+def actuator_measured(obs: Observation, actuator: Actuator) -> float:
+    """The mounted actuator's own sensor reading, in its unit: the pressure sensor, or the jaws' drive force."""
+    if actuator is Actuator.JAW_FORCE:
+        return obs.head.effort_n if obs.head is not None else 0.0
+    return obs.pressure_measured_pa
 
 
 @dataclass(frozen=True)
@@ -84,12 +141,21 @@ class GripperSpec:
     """What a controller may know about the mounted gripper."""
 
     name: str
-    pressure_max_pa: float  # the gripper's pressure limit (Pa)
+    pressure_max_pa: float  # the actuator's limit in its unit (see `actuator`): Pa of pressure or vacuum, N of jaw force
     fingers: int
     joints_per_finger: int
-    opening_m: float  # free span between fingertips at zero pressure (m)
+    opening_m: float  # free span between fingertips at zero pressure, or between the open jaws, or the bed's width (m)
     rest_pa: tuple[float, ...] = ()  # pressures (Pa) at which the free rest angles are tabulated
     rest_rad: tuple[tuple[float, ...], ...] = ()  # free rest angle phi(P) of every finger joint (flat) at each
+    approach: Approach = Approach.SIDE
+    actuator: Actuator = Actuator.PRESSURE
+    force_source: str = "oracle"  # the force source its own sensors feed (registry name in perception.force)
+    force_floor_n: float = 0.0  # the lowest grip-force limit its force control can honour (N): a limit below this
+    # rules the gripper out of the choice
+    head_depth_m: float = 0.0  # a top-down head: from the tool frame down to its lowest point at rest (m)
+    press_travel_m: float = 0.0  # the jamming bed: how far its pins can be pushed up (m)
+    chain: FingerChain | None = None  # the fingers' kinematics by design, for joint angles from keypoints; None:
+    # no markers to fit (a rigid head)
 
 
 @dataclass(frozen=True)
@@ -113,6 +179,20 @@ class TopGrasp:
     top_z_m: float  # highest surface under the head's footprint (m), from the depth image
     yaw_rad: float  # head yaw about world z; the jaws close along the head's x axis (rad)
     opening_m: float = 0.0  # jaw span to open to before descending (m); 0: fully open
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """Where and how one gripper takes the object, planned on the overhead frame (world frame, m, rad)."""
+
+    gripper: str  # registry name of the gripper that takes it
+    x_m: float
+    y_m: float
+    yaw_rad: float  # the squeeze axis (side grasp, jaws) or the bed's yaw about world z (rad)
+    grasp_z_m: float  # tool-frame height at the grasp: the side grasp's height, a head's lowest descent (m)
+    top_z_m: float  # the highest surface under the gripper (m)
+    width_m: float  # the object's width along the squeeze axis (m); 0 for the bed
+    confidence: float  # P(success) the planner gave it
 
 
 class Cell(Protocol):

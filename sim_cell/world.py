@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from dataclasses import dataclass, field
 
@@ -13,7 +14,7 @@ from sim_cell.arm import ARM_DOF, ArmKinematics, drive_arm, joint_indices, link_
 from sim_cell.cameras import CameraConfig
 from sim_cell.faults import FaultConfig, FaultInjector
 from sim_cell.grippers import make_gripper
-from sim_cell.interface import CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, VisualShape
+from sim_cell.interface import Actuator, CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, VisualShape
 from sim_cell.load_cell import squeeze_force
 from sim_cell.objects import made_fragile, resolve_object
 from sim_cell.regulator import PressureRegulator, RegulatorConfig
@@ -24,6 +25,8 @@ URDF_FLAGS = pb.URDF_USE_INERTIA_FROM_FILE  # the padded finger inertias must be
 HOME_TCP = Pose((0.45, 0.0, 0.35), (1.0, 0.0, 0.0, 0.0))  # gripper pointing down
 WRIST_EYE_PALM = np.array([0.0, -0.12, -0.05])  # wrist camera in the palm frame (m)
 WRIST_TARGET_PALM = np.array([0.0, 0.0, 0.075])  # what it looks at: the fingers' middle (m)
+OVERHEAD_CENTRE_XY = (0.55, 0.0)  # the overhead camera looks straight down on the pick area (m)
+OVERHEAD_HEIGHT_M = 0.62  # ... from this high: the planner's training images were taken so (m)
 
 
 @dataclass(frozen=True)
@@ -43,7 +46,8 @@ class CellConfig:
     physics_hz: float = 240.0  # physics steps per second of sim time
     control_hz: float = 60.0  # control ticks per second of sim time
     wrist: CameraConfig = field(default_factory=CameraConfig)
-    overhead: CameraConfig = field(default_factory=lambda: CameraConfig(rate_hz=5.0, fov_deg=45.0, depth=True))
+    overhead: CameraConfig = field(default_factory=lambda: CameraConfig(
+        width=128, height=128, rate_hz=5.0, fov_deg=32.0, depth=True, near_m=0.3, far_m=1.0))  # as the planner's
     regulator: RegulatorConfig = field(default_factory=RegulatorConfig)
     fault: FaultConfig | None = None  # a sensing fault to inject (see sim_cell/faults.py); None: a good day
     gui: bool = False  # open PyBullet's GUI instead of DIRECT
@@ -75,6 +79,15 @@ class SimCell:
         pb.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=c)
         self._rng = np.random.default_rng(self.config.seed)
         self._table = self._make_table()
+        self._load_robot()
+        fault = self.config.fault
+        self.faults = FaultInjector(fault, np.random.default_rng(self.config.seed + 104729)) if fault else None
+        self._object, self.object = self._place_object()
+        self._reset_state()
+
+    def _load_robot(self) -> None:
+        """The arm with the configured gripper on its flange (a head hung on it by constraints)."""
+        c = self._client
         self._robot = pb.loadURDF(str(self._urdf), useFixedBase=True, flags=URDF_FLAGS, physicsClientId=c)
         self._links = link_indices(pb, self._robot, c)
         joints = joint_indices(pb, self._robot, c)
@@ -87,11 +100,30 @@ class SimCell:
         self._frame_names = self._name_frames()
         self._arm_rgba = {v[1]: v[7] for v in pb.getVisualShapeData(self._robot, physicsClientId=c) if v[1] < ARM_DOF}
         self._setup_fingers()
-        self.regulator = PressureRegulator(self.config.regulator, self._gripper.spec.pressure_max_pa, self._rng)
-        fault = self.config.fault
-        self.faults = FaultInjector(fault, np.random.default_rng(self.config.seed + 104729)) if fault else None
-        self._object, self.object = self._place_object()
-        self._reset_state()
+        self._home_robot()  # the head is hung on the flange where it will work from, not swung there
+        self._gripper.mount(pb, c, self._robot, self._tcp, np.random.default_rng(self.config.seed + 31337))
+        pressure_driven = self._gripper.spec.actuator is Actuator.PRESSURE
+        self.regulator = PressureRegulator(self.config.regulator, self._gripper.spec.pressure_max_pa, self._rng) \
+            if pressure_driven else None
+
+    def change_gripper(self, name: str) -> None:
+        """The tool changer: another registered gripper on the flange, the arm at home; the object stays as it lies."""
+        if name == self.config.gripper:
+            return
+        gripper = make_gripper(name)  # KeyError names the known ones, before anything is taken apart
+        for body in self._gripper.bodies():
+            pb.removeBody(body, physicsClientId=self._client)
+        pb.removeBody(self._robot, physicsClientId=self._client)
+        self.kinematics.close()
+        self.config = dataclasses.replace(self.config, gripper=name)
+        self._gripper = gripper
+        self._urdf = write_robot_urdf(self._gripper, self._tmp)
+        self.kinematics = ArmKinematics(pb, self._urdf, self._gripper.tcp_link, URDF_FLAGS)
+        self._load_robot()
+        self._home_robot()
+        for _ in range(int(0.1 * self.config.physics_hz)):  # let a constrained head settle on the flange
+            self._physics_step()
+        self._gripper.tare()
 
     def _make_table(self) -> int:
         c = self._client
@@ -106,6 +138,8 @@ class SimCell:
 
     def _setup_fingers(self) -> None:
         c, g = self._client, self._gripper
+        if not self._finger_flat:
+            return
         # Free the finger joints from PyBullet's default velocity motors: they are torque driven.
         pb.setJointMotorControlArray(
             self._robot, self._finger_flat, pb.VELOCITY_CONTROL, forces=[0.0] * len(self._finger_flat),
@@ -156,6 +190,18 @@ class SimCell:
         return body, spec
 
     def _reset_state(self) -> None:
+        self._home_robot()
+        self._sim_time = 0.0
+        self._force_n = 0.0
+        self.broken_at_s: float | None = None  # when the object broke (s); None: whole
+        self.peak_finger_speed = 0.0
+        for _ in range(int(0.25 * self.config.physics_hz)):  # let the object and a constrained head settle
+            self._physics_step()
+        self._gripper.tare()
+        self._sim_time = 0.0
+
+    def _home_robot(self) -> None:
+        """The arm at home, the fingers at their rest angles, the arm's setpoint there."""
         q, _ = self.kinematics.solve(HOME_TCP, np.array([0.0, 0.5, 0.0, -1.4, 0.0, 1.2, 0.0]))
         for j, v in zip(self._arm_joints, q):
             pb.resetJointState(self._robot, j, v, physicsClientId=self._client)
@@ -165,14 +211,7 @@ class SimCell:
                 pb.resetJointState(self._robot, j, v, physicsClientId=self._client)
         self._arm_target = (q.copy(), np.zeros(ARM_DOF))
         self._since_command_s = 0.0  # time since the arm setpoint was set (s)
-        self._sim_time = 0.0
-        self._force_n = 0.0
-        self.broken_at_s: float | None = None  # when the object broke (s); None: whole
-        self.peak_finger_speed = 0.0
         self._apply_arm()
-        for _ in range(int(0.25 * self.config.physics_hz)):  # let the object settle
-            self._physics_step()
-        self._sim_time = 0.0
 
     # ----- the Cell protocol ---------------------------------------------------------------
     @property
@@ -198,7 +237,10 @@ class SimCell:
         if command.arm is not None:
             self._arm_target = (np.asarray(command.arm.q, float), np.asarray(command.arm.qd, float))
             self._since_command_s = 0.0
-        self.regulator.command(command.pressure_pa)
+        if self.regulator is not None:
+            self.regulator.command(command.grip)
+        else:
+            self._gripper.command(command.grip)
 
     def step(self) -> None:
         """Advance physics by one control period."""
@@ -225,13 +267,14 @@ class SimCell:
             tcp_pose=Pose(tuple(tcp[4]), tuple(tcp[5])),
             finger_q=fq,
             finger_qd=fqd,
-            pressure_measured_pa=self.regulator.measure(),
+            pressure_measured_pa=self.regulator.measure() if self.regulator is not None else self._gripper.measured_pressure_pa(),
             wrist=self._render_wrist() if wrist else None,
             overhead=self._render_overhead() if overhead else None,
             frames=self._frames() if frames else None,
             load_cell_force_n=self._force_n,
             object_pose=Pose(tuple(obj_pos), tuple(obj_orn)),
             markers_m=self._markers() if wrist else None,
+            head=self._gripper.reading(),
         )
         return self.faults.apply(obs) if self.faults is not None else obs
 
@@ -268,13 +311,14 @@ class SimCell:
                 rgba = tuple(self._arm_rgba.get(link, v[7])) if body == self._robot else tuple(v[7])
                 mesh_path = mesh.decode() if geom == pb.GEOM_MESH else None
                 shapes.append(VisualShape(names[link], kinds[geom], tuple(dims), mesh_path, rgba, Pose(tuple(v[5]), tuple(v[6]))))
-        return shapes
+        return shapes + self._gripper.visuals()
 
     def _name_frames(self) -> dict[int, str]:
         """Link index -> frame name on the tree the recorder mirrors."""
         names = {-1: "arm/link0"}
         names.update({j: f"arm/link{j + 1}" for j in self._arm_joints})
         names[self._palm] = "gripper/palm"
+        names[self._tcp] = "gripper/tcp"
         for f, finger in enumerate(self._finger_joints):
             names.update({j: f"gripper/finger{f}/joint{n}" for n, j in enumerate(finger)})
         return names
@@ -313,13 +357,15 @@ class SimCell:
     @property
     def pressure_pa(self) -> float:
         """Delivered (true) pressure (Pa): ground truth for tests and labels."""
-        return self.regulator.pressure_pa
+        return self.regulator.pressure_pa if self.regulator is not None else 0.0
 
     def _apply_arm(self, ahead_s: float = 0.0) -> None:
         """Drive the arm to the setpoint extrapolated ahead_s (s) along its velocity (see `drive_arm`)."""
         drive_arm(pb, self._client, self._robot, *self._arm_target, ahead_s)
 
     def _finger_state(self) -> tuple[np.ndarray, np.ndarray]:
+        if not self._finger_flat:
+            return np.zeros((0, 0)), np.zeros((0, 0))
         states = pb.getJointStates(self._robot, self._finger_flat, physicsClientId=self._client)
         shape = (len(self._finger_joints), len(self._finger_joints[0]))
         return np.array([s[0] for s in states]).reshape(shape), np.array([s[1] for s in states]).reshape(shape)
@@ -327,15 +373,17 @@ class SimCell:
     def _physics_step(self) -> float:
         """One physics step with the PRBM finger torques; returns the load-cell force (N)."""
         c, h = self._client, 1.0 / self.config.physics_hz
-        pressure = self.regulator.step(h)
         self._apply_arm(self._since_command_s)
         self._since_command_s += h
-        q, qd = self._finger_state()
-        self.peak_finger_speed = max(self.peak_finger_speed, float(np.abs(qd).max()))
-        tau = self._gripper.joint_torques(pressure, q, qd).ravel()
-        pb.setJointMotorControlArray(
-            self._robot, self._finger_flat, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
-        )
+        if self.regulator is not None:  # the finger chain: PRBM torques from the delivered pressure
+            pressure = self.regulator.step(h)
+            q, qd = self._finger_state()
+            self.peak_finger_speed = max(self.peak_finger_speed, float(np.abs(qd).max()))
+            tau = self._gripper.joint_torques(pressure, q, qd).ravel()
+            pb.setJointMotorControlArray(
+                self._robot, self._finger_flat, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
+            )
+        self._gripper.on_step(h, self._object)
         pb.stepSimulation(physicsClientId=c)
         self._sim_time += h
         return self._load_cell()
@@ -348,6 +396,9 @@ class SimCell:
 
     def _load_cell(self) -> float:
         c = self._client
+        own = self._gripper.true_force_n(pb, c, self._object)  # a head that knows its own contacts
+        if own is not None:
+            return own
         contacts = pb.getContactPoints(bodyA=self._object, bodyB=self._robot, physicsClientId=c)
         if not contacts:
             return 0.0
@@ -368,8 +419,8 @@ class SimCell:
         return frame
 
     def _render_overhead(self) -> CameraFrame:
-        eye = np.array([0.55, 0.0, 0.9])
-        target = np.array([0.55, 0.0, 0.0])
+        eye = np.array([*OVERHEAD_CENTRE_XY, OVERHEAD_HEIGHT_M])
+        target = np.array([*OVERHEAD_CENTRE_XY, 0.0])
         return cameras.render(pb, self._client, self.config.overhead, eye, target, np.array([-1.0, 0, 0]), self._sim_time)
 
     def _show_arm(self, visible: bool) -> None:

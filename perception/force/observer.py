@@ -3,11 +3,16 @@
 One `ForcePipeline` per run turns each observation into a `ForceEstimate`:
 
     raw estimate (camera rate) -> sensor checks -> Kalman filter (control rate) -> contact -> slip
+         `-> keypoints -> joint angles (fitted, camera rate) -> deflection from phi(P) -'
 
 The filter's state is the grip force and its rate. Between camera frames, and when a frame is
 missing, it only predicts; in contact the prediction follows the measured pressure through the
 grip's force-per-pressure gain. A measurement far outside the filter's innovation (a gate in
 sigmas) or a NaN is not used; several in a row re-initialise the filter on the measurement.
+
+The fingers have no joint encoders: their angles are fitted to the joint network's keypoints
+(`JointAngleEstimator`), once per wrist frame, and held between frames. A source that gives no
+keypoints (the load cell) leaves the angles unknown, and contact is then judged on the force alone.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import numpy as np
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
+from perception.force.joint_angles import JointAngleEstimator, measured_palm
 from perception.force.sources import ForceEstimate, ForceSource
 from sim_cell.interface import GripperSpec, Observation
 
@@ -39,7 +45,13 @@ class ObserverConfig:
 
 @dataclass(frozen=True)
 class ContactConfig:
-    """Contact from the filtered force and the joints' deflection from their free rest angles."""
+    """Contact from the filtered force and the joints' deflection from their free rest angles.
+
+    With the joint angles unknown (a source without keypoints: the load cell) contact is on above
+    `force_on_n` and off below `force_off_n`: the deflection test is there to stop a learned estimate's
+    false contacts, and a force measured directly has none to stop (the load cell's noise, 0.01 N, is an
+    eighth of `force_on_n`). Waiting for `force_strong_n` instead would let the ramp run up to 0.3 N first,
+    which is the weakest fragile object's break force."""
 
     force_on_n: float = 0.08  # filtered force above this ... (N)
     deflection_on_rad: float = 0.012  # ... with the joints held this far from phi(P) on average: contact (rad)
@@ -154,6 +166,11 @@ class RestAngles:
         self._pa = np.asarray(gripper.rest_pa, float)
         self._rad = np.asarray(gripper.rest_rad, float)  # (pressures, joints)
 
+    @property
+    def tabulated(self) -> bool:
+        """The gripper has rest angles to be deflected from (a rigid head has none)."""
+        return bool(len(self._pa))
+
     def deflection(self, finger_q: np.ndarray, pressure_pa: float) -> float:
         """Mean deflection (rad) of the finger joints from phi(P): > 0 when held open."""
         if not len(self._pa):
@@ -176,9 +193,12 @@ class ContactDetector:
         self.config = config
         self.contact = False
 
-    def update(self, force_n: float, deflection_rad: float) -> bool:
+    def update(self, force_n: float, deflection_rad: float | None) -> bool:
+        """Contact now, from the filtered force (N) and the mean deflection (rad); None: joint angles unknown."""
         c = self.config
-        if self.contact:
+        if deflection_rad is None:
+            self.contact = force_n > (c.force_off_n if self.contact else c.force_on_n)
+        elif self.contact:
             self.contact = force_n > c.force_off_n or deflection_rad > c.deflection_off_rad
         else:
             self.contact = ((force_n > c.force_on_n and deflection_rad > c.deflection_on_rad)
@@ -299,11 +319,17 @@ class ForcePipeline:
         self.contact = ContactDetector(self.config.contact)
         self.slip = SlipDetector(self.config.slip)
         self.monitor = SensorMonitor(self.config.monitor, dt_s)
+        self.joints = JointAngleEstimator(gripper) if gripper.chain is not None else None
+        self.finger_q: np.ndarray | None = None  # joint angles last fitted to a wrist frame's keypoints (rad)
+        self.fit_residual_px = float("nan")  # that fit's RMS reprojection residual (px)
+        self._fit_stamp: float | None = None  # the stamp of the keypoints behind finger_q (s)
         self._last_stamp: float | None = None
         self._last_pressure: float | None = None
         self.command_pa = 0.0  # the pressure command last sent, for the sensor checks (Pa)
 
-    def update(self, obs: Observation) -> ForceEstimate:
+    def update(self, obs: Observation, command_pa: float) -> ForceEstimate:
+        """This tick's estimate; command_pa: the pressure command last sent (Pa), for the sensor checks."""
+        self.command_pa = command_pa
         raw = self.source.update(obs)
         if raw.pressure_pa is not None:  # an open-loop source: nothing to filter
             return raw
@@ -323,9 +349,27 @@ class ForcePipeline:
         value, variance = self.observer.value_n, self.observer.variance_n2
         if self.config.observer.floor_at_measurement and np.isfinite(raw.variance_n2):
             variance = max(variance, raw.variance_n2)
-        contact = self.contact.update(value, self.rest.deflection(obs.finger_q, pressure))
+        contact = self.contact.update(value, self._deflection(raw, obs, pressure))
         if contact and raw.contact_variance_n2 is not None:
             variance = max(variance, raw.contact_variance_n2)
         slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and fault is None else None, contact, obs.stamp_s)
         return replace(raw, value_n=value, variance_n2=variance, contact=contact, raw_n=raw.value_n, slip=slip,
                        fault=fault)
+
+    def _deflection(self, raw: ForceEstimate, obs: Observation, pressure_pa: float) -> float | None:
+        """Mean deflection (rad) of the fitted joint angles from phi(P); None while they are unknown."""
+        if not self.rest.tabulated:
+            return 0.0  # a rigid head: nothing to deflect from
+        q = self._finger_angles(raw, obs)
+        return None if q is None else self.rest.deflection(q, pressure_pa)
+
+    def _finger_angles(self, raw: ForceEstimate, obs: Observation) -> np.ndarray | None:
+        """The joint angles (fingers, joints) (rad) fitted to the source's keypoints once per wrist frame, held
+        between frames; None before any frame with keypoints. Never the cell's own joint readings: the
+        fluidic fingers have no encoders."""
+        fresh = raw.keypoints_uv is not None and raw.stamp_s != self._fit_stamp
+        if self.joints is not None and fresh and obs.wrist is not None and obs.wrist.stamp_s == raw.stamp_s:
+            palm = measured_palm(obs, self.joints.chain)  # the arm's encoders through its kinematics
+            self.finger_q, self.fit_residual_px = self.joints.estimate(raw.keypoints_uv, obs.wrist, palm, self.finger_q)
+            self._fit_stamp = raw.stamp_s
+        return self.finger_q

@@ -17,8 +17,8 @@ import torch
 
 from perception.force.dataset import sha256_file
 from perception.force.nets import ForceNet, JointNet
+from perception.force.preprocess import PRESSURE_SCALE_PA, prepare_image
 from perception.force.sources import ContactHysteresis, ForceEstimate
-from perception.force.train import PRESSURE_SCALE_PA, prepare_image
 from perception.force.weights import WeightsError, load
 from sim_cell.interface import Observation
 

@@ -15,16 +15,14 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
 import numpy as np
 import torch
 from torch import nn
 
 from perception.force.dataset import Episode, ForceDataset
 from perception.force.nets import ForceNet, JointNet
+from perception.force.preprocess import CAMERA_PX, PRESSURE_SCALE_PA, prepare_image
 
-PRESSURE_SCALE_PA = 100e3  # P is fed to the networks as P / 100 kPa
-CAMERA_PX = 128  # the wrist camera's side (px): keypoints are fed as pixels / CAMERA_PX
 Log = Callable[[str], None]
 
 
@@ -81,13 +79,6 @@ class Frames:
         idx = np.flatnonzero(mask)
         return Frames(self.image[idx], self.pressure[idx], self.joints[idx], self.force[idx], self.contact[idx],
                       self.episode[idx], self.episodes)
-
-
-def prepare_image(rgb: np.ndarray, image_px: int) -> np.ndarray:
-    """A wrist image (H, W, 3) uint8 resized (area filter) to the networks' (image_px, image_px, 3)."""
-    if rgb.shape[0] == image_px and rgb.shape[1] == image_px:
-        return np.ascontiguousarray(rgb)
-    return cv2.resize(rgb, (image_px, image_px), interpolation=cv2.INTER_AREA)
 
 
 def load_frames(dataset: ForceDataset, episodes: list[Episode], image_px: int, stride: int = 1,

@@ -34,6 +34,7 @@ GRIPPER_RECTS: dict[str, tuple[tuple[float, float], ...]] = {
     "jamming": ((14.0, 14.0), (20.0, 14.0), (26.0, 26.0)),
     "parallel": ((16.0, 8.0), (22.0, 8.0), (28.0, 8.0)),
 }
+TABLE_RGB = (237, 237, 237)  # the white table as the overhead camera sees it: the background model
 OBJECT_COLOUR_DELTA = 40  # background subtraction: a pixel this far from the empty table's colour (0..255 per
 # channel) is the object, as is one OBJECT_MIN_HEIGHT_M above the table
 
@@ -48,26 +49,29 @@ class Scene:
     features: RectangleFeatures
 
 
-def prepare(frame: CameraFrame, table_rgb: tuple[int, int, int], table_z_m: float = 0.0) -> Scene:
-    """Per-pixel features and the object mask of an RGB-D frame of the table."""
+def prepare(frame: CameraFrame, table_rgb: tuple[int, int, int], table_z_m: float = 0.0,
+            max_height_m: float = np.inf) -> Scene:
+    """Per-pixel features and the object mask of an RGB-D frame of the table; nothing higher than max_height_m
+    above the table is the object (the arm passing over the cell is not)."""
     if frame.depth is None:
         raise ValueError("the planner needs a depth image")
     if not np.all(np.isfinite(frame.depth)):
         raise ValueError("the depth image has NaN or infinite values")
     pixels = pixel_features(frame, table_z_m)
-    mask = object_mask(frame, pixels.points, table_rgb, table_z_m)
+    mask = object_mask(frame, pixels.points, table_rgb, table_z_m, max_height_m)
     return Scene(frame, pixels, mask, RectangleFeatures(pixels))
 
 
 def object_mask(frame: CameraFrame, points: np.ndarray, table_rgb: tuple[int, int, int],
-                table_z_m: float = 0.0) -> np.ndarray:
+                table_z_m: float = 0.0, max_height_m: float = np.inf) -> np.ndarray:
     """Background subtraction: pixels above the table or unlike its colour, largest blob only.
 
     No morphological opening: at 2.8 mm per pixel a 7 mm cable or a 9 mm pen is 2 to 3 pixels wide,
     and a 3 x 3 opening erased them (the cable's pixels went from 368 to 139)."""
     above = points[..., 2] > table_z_m + OBJECT_MIN_HEIGHT_M
     colour = np.abs(frame.rgb.astype(int) - np.array(table_rgb)).max(axis=-1) > OBJECT_COLOUR_DELTA
-    mask = (above | colour).astype(np.uint8)
+    below = points[..., 2] < table_z_m + max_height_m
+    mask = ((above | colour) & below).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if n <= 1:
         return np.zeros(mask.shape, bool)

@@ -1,4 +1,4 @@
-"""Training the per-gripper rankers, their calibration, and the shipped weights.
+"""Training the per-gripper rankers and their calibration (the weights' files: `perception.grasp.weights`).
 
 Images are split by object: a fifth of the training objects is held out to choose the SVM's C,
 to fit the Platt calibration of the gripper choice, and to measure the rectangle metric. The
@@ -7,28 +7,17 @@ evaluation objects (random_urdfs 500 to 699) never reach this module.
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from perception.grasp.features import FEATURES
 from perception.grasp.ranker import RankModel, fit_platt, fit_ranker, pairwise_accuracy, score_auc
 
-WEIGHTS_DIR = Path(os.environ.get("GRIPCELL_PLANNER_WEIGHTS", Path(__file__).parent / "weights"))  # tests override
-HELD_OUT_FILE = "held_out.npz"  # the held-out label images, shipped with the rankers (regression set, rectangle metric)
 C_GRID = (3e-6, 1e-5, 3e-5, 1e-4, 3e-4, 1e-3, 3e-3, 1e-2)  # RankSVM C values tried on the held-out objects
 POINTWISE = 1.0  # weight of the across-image term (ranker.fit_ranker): on the held-out training objects it raises
 # the AUC of scores across images from 0.644 to 0.784 (jamming) and 0.622 to 0.698 (parallel) for 0.018 and 0.009
 # of within-image pairwise accuracy (`gripcell train planner --data data/planner --pointwise 0` gives the former);
 # the choice of gripper compares scores across images
-
-
-class PlannerWeightsError(ValueError):
-    """The shipped ranker weights are missing, corrupt or do not match the manifest."""
 
 
 @dataclass(frozen=True)
@@ -91,74 +80,3 @@ def train_gripper(labels: Labels, protocol: str, seed: int = 0, pointwise: float
         "val_success_rate": float(y[val].mean()) if len(val) else float("nan"),
     }
     return model, metrics
-
-
-def save_weights(models: dict[str, RankModel], metrics: dict, commands: list[str], out: Path = WEIGHTS_DIR) -> None:
-    """Write each gripper's ranker and a manifest with checksums, the commands and the metrics."""
-    out.mkdir(parents=True, exist_ok=True)
-    files = {}
-    for name, model in models.items():
-        path = out / f"ranker_{name}.npz"
-        model.save(path)
-        files[path.name] = hashlib.sha256(path.read_bytes()).hexdigest()
-    manifest = {"commands": commands, "features": FEATURES, "files": files, "metrics": metrics}
-    (out / "manifest.json").write_text(json.dumps(manifest, indent=1))
-
-
-def record_in_manifest(key: str, metrics: dict, command: str, replaces: str, folder: Path = WEIGHTS_DIR) -> None:
-    """Put `metrics` under the manifest's metrics[key] and `command` among its commands, in place of those that
-    start with `replaces`; the rankers and their checksums stay as they are."""
-    manifest = load_manifest(folder)
-    manifest["commands"] = [c for c in manifest["commands"] if not c.startswith(replaces)] + [command]
-    manifest["metrics"][key] = metrics
-    (folder / "manifest.json").write_text(json.dumps(manifest, indent=1))
-
-
-def held_out_objects(folder: Path = WEIGHTS_DIR) -> list[str]:
-    """The objects the rankers were not trained on (their training's held-out split), sorted.
-
-    PlannerWeightsError if the manifest does not name them."""
-    try:
-        metrics = load_manifest(folder)["metrics"]
-        return sorted(set().union(*(metrics[g]["val_objects"] for g in metrics if "val_objects" in metrics[g])))
-    except (KeyError, TypeError) as err:
-        raise PlannerWeightsError(f"{folder / 'manifest.json'}: no held-out objects ({err})") from None
-
-
-def load_manifest(folder: Path = WEIGHTS_DIR) -> dict:
-    """The rankers' manifest (checksums, commands, metrics); PlannerWeightsError if it cannot be read."""
-    path = folder / "manifest.json"
-    try:
-        manifest = json.loads(path.read_text())
-    except (OSError, ValueError) as err:
-        raise PlannerWeightsError(f"{path}: cannot read the planner's manifest ({err})") from None
-    if not isinstance(manifest, dict):
-        raise PlannerWeightsError(f"{path}: cannot read the planner's manifest (not an object)")
-    return manifest
-
-
-def load_weights(grippers: tuple[str, ...], folder: Path = WEIGHTS_DIR) -> dict[str, RankModel]:
-    """The shipped rankers, checked against the manifest; PlannerWeightsError names what is wrong."""
-    manifest_path = folder / "manifest.json"
-    files = load_manifest(folder).get("files")
-    if not isinstance(files, dict):
-        raise PlannerWeightsError(f"{manifest_path}: cannot read the planner's manifest (no 'files')")
-    models = {}
-    for name in grippers:
-        path = folder / f"ranker_{name}.npz"
-        if path.name not in files:
-            raise PlannerWeightsError(f"{manifest_path}: no ranker for gripper {name!r}")
-        try:
-            digest = hashlib.sha256(path.read_bytes()).hexdigest()
-        except OSError:
-            raise PlannerWeightsError(f"{path}: missing (run `gripcell train planner --data data/planner`)") from None
-        if digest != files[path.name]:
-            raise PlannerWeightsError(f"{path}: checksum does not match the manifest (corrupt or replaced)")
-        try:
-            model = RankModel.load(path)
-        except (OSError, ValueError, KeyError) as err:
-            raise PlannerWeightsError(f"{path}: corrupt ranker ({err})") from None
-        if model.weights.shape != (FEATURES,):
-            raise PlannerWeightsError(f"{path}: {model.weights.shape[0]} weights, expected {FEATURES}")
-        models[name] = model
-    return models

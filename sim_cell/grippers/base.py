@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import Any
 
 import numpy as np
 
-from sim_cell.interface import GripperSpec
+from sim_cell.interface import GripperSpec, HeadReading, VisualShape
 
 
 class Gripper(ABC):
@@ -47,3 +48,36 @@ class Gripper(ABC):
     tcp_link = "tcp"
     palm_link = "palm"
     pad_friction = 2.5  # fingertip lateral friction coefficient
+
+    # ----- what a head mounted by constraints does (the finger chains live in the robot's URDF) -----
+    def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:  # noqa: B027
+        """Build what hangs under the tool frame by constraints; nothing for a chain in the URDF."""
+
+    def tare(self) -> None:  # noqa: B027
+        """Zero the head's own force sensors on the head hanging free; nothing without them."""
+
+    def command(self, grip: float) -> None:  # noqa: B027
+        """Take a grip command in the actuator's unit; a pressure-driven gripper leaves it to the regulator."""
+
+    def on_step(self, h: float, obj: int) -> None:  # noqa: B027
+        """Per physics step actuation of a head (suction, the pump); nothing by default."""
+
+    def reading(self) -> HeadReading | None:
+        """The head's own sensors this tick; None for a finger chain (it has the pressure sensor only)."""
+        return None
+
+    def bodies(self) -> list[int]:
+        """PyBullet bodies of a head mounted by constraints (not part of the robot)."""
+        return []
+
+    def measured_pressure_pa(self) -> float:
+        """A head's own pressure sensor (the bed's vacuum) (Pa); a finger chain's is the cell's regulator."""
+        return 0.0
+
+    def true_force_n(self, pb: Any, client: int, obj: int) -> float | None:  # noqa: ARG002
+        """The true grip force on the object (N), for a head mounted by constraints; None: the finger chain's squeeze."""
+        return None
+
+    def visuals(self) -> list[VisualShape]:
+        """Visuals of a head mounted by constraints, hung on the named frames; the URDF's links give the rest."""
+        return []

@@ -11,7 +11,13 @@ anything on this machine. This model keeps what the seed says a jamming grasp de
   pulls every pin inwards on a radial slider under a force limit (`squeeze_force_n`). Pins that
   went down beside the object squeeze its sides; pins over it cannot.
 - Suction: a pin pressed on an upward-facing surface and surrounded by pins that touch it too
-  (a sealed patch of membrane) pulls that surface up with `suction_force_n`.
+  (a sealed patch of membrane) pulls that surface up with the head's vacuum over the patch it
+  covers, `vacuum_pa * pitch_m**2`. The vacuum follows its setpoint with a first-order lag while
+  jammed (none by default: the trial cell's instant vacuum) and vents at once when softened.
+
+Sensors for a closed loop: `read_vacuum_pa` (the vacuum gauge), `sealed_pins` (how many pins
+sucked in the last step) and `wrist_force_n` (a wrist force-torque sensor on the carrier, along the
+head's vertical).
 
 So holding grows with contact area and conformity: a small object is enveloped, a tall one is
 squeezed over its height, a flat one offers no side to squeeze and only its sealed top to suck
@@ -24,6 +30,7 @@ that is also 3 to 5 times faster than one body. Pins do not collide with each ot
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,13 +56,26 @@ class JammingDesign:
     soft_force_n: float = 0.3  # spring push of one pin in the fluid state (N): 81 pins ~ 25 N
     lock_force_n: float = 60.0  # what a jammed pin resists along its slider (N)
     squeeze_force_n: float = 0.45  # inward pull of the membrane per pin when jammed (N)
-    suction_force_n: float = 0.12  # pull of one sealed pin on an upward-facing surface (N)
+    # Settled vacuum under the sealed membrane (Pa below ambient) when jammed: the effective pressure
+    # difference over a sealed pin's patch (pitch x pitch), not the pump's line vacuum (tens of kPa).
+    # It is this low because the membrane seals only part of each patch and the grains, not the object,
+    # carry most of the pressure difference; 0.12 N / pitch^2 calibrates it to the bed's old per-pin
+    # suction (0.12 N), which the planner's trials and evaluations were run with.
+    seal_vacuum_pa: float = 0.12 / 0.0085**2  # ~1661 Pa
+    vacuum_tau_s: float = 0.08  # first-order lag of the vacuum (s), for a cell that passes it to jam()
+    vacuum_noise_pa: float = 200.0  # sigma of the vacuum gauge (Pa)
+    ft_noise_n: float = 0.1  # sigma of the wrist force-torque sensor's force (N)
     suction_normal_z: float = 0.7  # a contact sucks only if its normal is this close to vertical
     suction_gap_m: float = 0.002  # suction still pulls across a gap this small (m): the membrane stretches
     friction: float = 1.2  # membrane friction coefficient
     row_mass_kg: float = 0.05  # each row's rail (kg)
     rail_drop_m: float = 0.006  # radial sliders below the rail (m)
     slider_gap_m: float = 0.002  # from a radial slider to the top of its pin (m)
+
+    @property
+    def suction_force_n(self) -> float:
+        """Pull of one sealed pin at the settled vacuum (N): derived, the force law uses the head's vacuum."""
+        return self.seal_vacuum_pa * self.pitch_m**2
 
     @property
     def head_width_m(self) -> float:
@@ -77,15 +97,21 @@ class JammingHead:
     """The pin bed in one PyBullet client, hung below a carrier link by one constraint per row.
 
     The head frame's origin is the bed's centre at the sliders' origin, z up; the pins hang below it.
+    rng: draws the sensors' noise (a seeded default, so readings repeat).
     """
 
-    def __init__(self, design: JammingDesign, pb: Any, client: int) -> None:
+    def __init__(self, design: JammingDesign, pb: Any, client: int, rng: np.random.Generator | None = None) -> None:
         self.design = design
         self._pb, self._c = pb, client
+        self._rng = np.random.default_rng(0) if rng is None else rng
         self.rows: list[int] = []
         self.constraints: list[int] = []
         self.jammed = False
-        self._suction_pins: int = 0
+        self.vacuum_pa = 0.0  # the head's vacuum now (Pa below ambient)
+        self._vacuum_setpoint_pa = 0.0  # what the vacuum goes to while jammed (Pa)
+        self._vacuum_tau_s = 0.0  # its first-order lag (s); 0: at once
+        self._sealed_pins: int = 0
+        self._suction_n = 0.0  # total suction pull on the object in the last step (N)
 
     # ----- construction -------------------------------------------------------------------
     def build(self, pose: tuple[tuple, tuple], carrier: int = -1, carrier_link: int = -1) -> None:
@@ -197,9 +223,10 @@ class JammingHead:
                 if self._pb.getJointInfo(body, j, physicsClientId=self._c)[2] == self._pb.JOINT_PRISMATIC]
 
     def soften(self) -> None:
-        """Fluid state: pins hang on their springs, radial sliders back at rest."""
+        """Fluid state: pins hang on their springs, radial sliders back at rest; the vacuum vents at once."""
         pb, c, d = self._pb, self._c, self.design
         self.jammed = False
+        self.vacuum_pa = self._vacuum_setpoint_pa = 0.0  # vented
         for body in self.rows:
             vertical = list(range(1, 2 * d.pins, 2))
             pb.setJointMotorControlArray(body, vertical, pb.POSITION_CONTROL, targetPositions=[0.0] * d.pins,
@@ -209,10 +236,18 @@ class JammingHead:
             pb.setJointMotorControlArray(body, radial, pb.POSITION_CONTROL, targetPositions=[0.0] * len(radial),
                                          forces=[d.lock_force_n] * len(radial), physicsClientId=c)
 
-    def jam(self) -> None:
-        """Vacuum on: lock the pins where they are and contract the membrane inwards."""
+    def jam(self, vacuum_pa: float | None = None, tau_s: float = 0.0) -> None:
+        """Vacuum on: lock the pins where they are and contract the membrane inwards.
+
+        vacuum_pa: the vacuum's setpoint (Pa below ambient; None: the design's seal_vacuum_pa).
+        tau_s: the vacuum's first-order lag towards it (s), advanced by `apply_suction`; 0 (the default,
+        the trial cell's behaviour) sets it at once. An arm-mounted cell passes design.vacuum_tau_s."""
         pb, c, d = self._pb, self._c, self.design
         self.jammed = True
+        self._vacuum_setpoint_pa = d.seal_vacuum_pa if vacuum_pa is None else max(0.0, float(vacuum_pa))
+        self._vacuum_tau_s = max(0.0, float(tau_s))
+        if self._vacuum_tau_s == 0.0:
+            self.vacuum_pa = self._vacuum_setpoint_pa
         for body in self.rows:
             vertical = list(range(1, 2 * d.pins, 2))
             q = [s[0] for s in pb.getJointStates(body, vertical, physicsClientId=c)]
@@ -224,12 +259,33 @@ class JammingHead:
                                          forces=[d.squeeze_force_n] * len(radial), positionGains=[0.05] * len(radial),
                                          physicsClientId=c)
 
-    def apply_suction(self, obj: int) -> int:
-        """Per physics step while jammed: sealed pins on upward-facing surfaces pull the object up.
+    def apply_suction(self, obj: int, dt_s: float = 1.0 / 240.0) -> int:
+        """Per physics step while jammed: advance the vacuum by `dt_s` (s), and let the sealed pins on
+        upward-facing surfaces pull the object up with vacuum_pa * pitch_m**2 (N) each.
 
-        Returns the number of sucking pins."""
+        Returns the number of sucking pins (also `sealed_pins`)."""
         if not self.jammed:
+            self._sealed_pins, self._suction_n = 0, 0.0
             return 0
+        pb, c, d = self._pb, self._c, self.design
+        self._advance_vacuum(dt_s)
+        force_n = self.vacuum_pa * d.pitch_m**2  # the sealed patch a pin's membrane covers
+        sealed = self._sealed_contacts(obj)
+        for contact in sealed:
+            pb.applyExternalForce(obj, -1, (0.0, 0.0, force_n), contact[5], pb.WORLD_FRAME, physicsClientId=c)
+        self._sealed_pins, self._suction_n = len(sealed), len(sealed) * force_n
+        return self._sealed_pins
+
+    def _advance_vacuum(self, dt_s: float) -> None:
+        """First-order lag of the vacuum towards its setpoint over `dt_s` (s); at once for a lag of 0."""
+        if self._vacuum_tau_s <= 0.0:
+            self.vacuum_pa = self._vacuum_setpoint_pa
+            return
+        alpha = 1.0 - math.exp(-dt_s / self._vacuum_tau_s)
+        self.vacuum_pa += (self._vacuum_setpoint_pa - self.vacuum_pa) * alpha
+
+    def _sealed_contacts(self, obj: int) -> list[tuple]:
+        """One contact per sealed pin: touching an upward face of the object, its four neighbours touching it."""
         pb, c, d = self._pb, self._c, self.design
         touching: dict[tuple[int, int], tuple] = {}
         for r, body in enumerate(self.rows):
@@ -237,18 +293,52 @@ class JammingHead:
                 link = contact[4]
                 if link % 2 == 1 and contact[8] < d.suction_gap_m:
                     touching[(r, link // 2)] = contact
-        count = 0
+        sealed = []
         for (r, col), contact in touching.items():
             # the normal on the pin points at the object: down when the pin sits on an upward face
             if -contact[7][2] < d.suction_normal_z:
                 continue
             neighbours = ((r + 1, col), (r - 1, col), (r, col + 1), (r, col - 1))
             if all(n in touching for n in neighbours):
-                pb.applyExternalForce(obj, -1, (0.0, 0.0, d.suction_force_n), contact[5], pb.WORLD_FRAME,
-                                      physicsClientId=c)
-                count += 1
-        self._suction_pins = count
-        return count
+                sealed.append(contact)
+        return sealed
+
+    # ----- sensors ------------------------------------------------------------------------
+    def wrist_force_n(self) -> float:
+        """A wrist force-torque sensor on the carrier, tared in free air: the push up on the bed along
+        the head's vertical (N; positive when pressing down on something, negative when a held object
+        pulls it down), with the sensor's noise.
+
+        The sum over the contacts of the bed (rails and pins) with any other body of the normal force
+        along the head's z axis, less the suction's pull on the object (applied to the object alone by
+        `apply_suction`; its reaction pulls the membrane down). Pressing, it exceeds `press_force_n` by the
+        pushed pins' own weight (pin_mass_kg * g each, ~13 %): the object carries that too.
+        Contact friction is left out: PyBullet reports its direction in its own internal order of the pair,
+        whichever body was queried (the sign flipped when a box was made after the head instead of
+        before), so which body it pushes cannot be told; a squeezed object's weight carried by friction
+        is missed (holding a 0.1 kg cube by suction and squeeze it read -1.4 N, not -0.98 N)."""
+        pb, c = self._pb, self._c
+        up = self._head_up()
+        push_n = -self._suction_n * up[2]
+        for body in self.rows:
+            for contact in pb.getContactPoints(bodyA=body, physicsClientId=c):
+                if contact[2] not in self.rows:  # contactNormalOnB points from the other body at the bed
+                    push_n += contact[9] * float(np.dot(contact[7], up))
+        return float(push_n + self._rng.normal(0.0, self.design.ft_noise_n))
+
+    def _head_up(self) -> np.ndarray:
+        """The head's z axis in the world (the middle row's, rigidly fixed to the carrier with the others)."""
+        orn = self._pb.getBasePositionAndOrientation(self.rows[len(self.rows) // 2], physicsClientId=self._c)[1]
+        return np.array(self._pb.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 2]
+
+    @property
+    def sealed_pins(self) -> int:
+        """How many pins sucked in the last `apply_suction` step (0 when softened)."""
+        return self._sealed_pins
+
+    def read_vacuum_pa(self) -> float:
+        """The vacuum gauge (Pa below ambient): the head's vacuum with the gauge's noise."""
+        return float(self.vacuum_pa + self._rng.normal(0.0, self.design.vacuum_noise_pa))
 
     def contact_pins(self, obj: int) -> int:
         """How many pins touch the object now."""

@@ -24,7 +24,7 @@ from functools import cached_property
 import numpy as np
 
 from sim_cell.grippers.base import Gripper
-from sim_cell.interface import GripperSpec
+from sim_cell.interface import FingerChain, GripperSpec, Pose
 
 # One colour per keypoint (joint markers, then the tip), distinct in hue for the camera.
 _MARKER_PALETTE = np.array(
@@ -120,6 +120,19 @@ class OrigamiGripper(Gripper):
             rest_pa=tuple(float(p) for p in np.linspace(0.0, d.pressure_max_pa, 33)),
             rest_rad=tuple(tuple(float(a) for a in self.rest_angles(p).ravel())
                            for p in np.linspace(0.0, d.pressure_max_pa, 33)),
+            chain=self._chain(),
+        )
+
+    def _chain(self) -> FingerChain:
+        """The finger kinematics exactly as `urdf` builds them, as design data (tests check them against the cell)."""
+        d = self.design
+        sides = (-1.0, 1.0)  # finger 0 on the palm's -x side
+        return FingerChain(
+            base=tuple(Pose((side * d.finger_spacing_m, 0.0, 0.02)) for side in sides),  # under the palm's face
+            axes=tuple(((0.0, -side, 0.0),) * d.joints for side in sides),  # a positive angle bends inwards
+            link_lengths_m=((d.link_length_m,) * d.joints,) * len(sides),
+            markers=tuple(tuple(finger) for finger in self.marker_points()),
+            tcp_m=(0.0, 0.0, 0.02 + d.tcp_depth_m),
         )
 
     def finger_joint_names(self) -> list[list[str]]:

@@ -3,12 +3,18 @@
 The jaws close at a fixed speed until each meets the object, then press with at most
 `grip_force_n`: the motor's force limit is the grip force, as in a servo gripper with a
 current limit. Both jaws are driven towards the middle, so the object is centred.
+
+`command_force` lowers that limit for a gentler grip, and `read` gives what a current-sensing
+electric gripper reports: the drive force (from its motor current), the opening (from its encoders)
+and the closing speed, with the sensor's noise and resolution.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from sim_cell.grippers.jamming import PIN_GROUP, WORLD_GROUP
 
@@ -24,6 +30,9 @@ class ParallelJawDesign:
     friction: float = 1.0  # plate friction coefficient
     palm_mass_kg: float = 0.3  # (kg)
     jaw_mass_kg: float = 0.05  # (kg)
+    effort_noise_n: float = 0.05  # sigma of the drive-force reading (N): motor-current noise
+    effort_resolution_n: float = 0.02  # step of the drive-force reading (N)
+    encoder_resolution_m: float = 0.0001  # step of the opening reading (m): 0.1 mm
 
     @property
     def reach_m(self) -> float:
@@ -31,12 +40,24 @@ class ParallelJawDesign:
         return self.jaw_size_m[2]
 
 
-class ParallelJawHead:
-    """The two-jaw gripper in one PyBullet client: a palm with two prismatic jaws along its x axis."""
+@dataclass(frozen=True)
+class JawReading:
+    """What the gripper's own sensors report, one sample."""
 
-    def __init__(self, design: ParallelJawDesign, pb: Any, client: int) -> None:
+    effort_n: float  # drive force (N), the mean of the two jaws' drives: the squeeze on a held object
+    opening_m: float  # span between the plates (m), from the joint encoders
+    speed_m_s: float  # closing speed of a jaw (m/s), the mean of the two; negative while opening
+
+
+class ParallelJawHead:
+    """The two-jaw gripper in one PyBullet client: a palm with two prismatic jaws along its x axis.
+
+    rng: draws the sensor noise (a seeded default, so readings repeat)."""
+
+    def __init__(self, design: ParallelJawDesign, pb: Any, client: int, rng: np.random.Generator | None = None) -> None:
         self.design = design
         self._pb, self._c = pb, client
+        self._rng = np.random.default_rng(0) if rng is None else rng
         self.body = -1
         self.constraint = -1
         self.closed = False
@@ -103,11 +124,37 @@ class ParallelJawHead:
 
     def close(self) -> None:
         """Close both jaws at the closing speed, each pressing with at most the force limit."""
+        self.command_force(self.design.grip_force_n)
+
+    def command_force(self, force_n: float) -> None:
+        """Close both jaws at the closing speed, each drive's force capped at `force_n` (N).
+
+        A current-limited drive: the jaws move at `close_speed_m_s` until they meet the object, then
+        squeeze it with the cap. The cap is clipped to [0, grip_force_n]."""
         d = self.design
+        cap_n = float(np.clip(force_n, 0.0, d.grip_force_n))
         self.closed = True
         self._pb.setJointMotorControlArray(self.body, [0, 1], self._pb.VELOCITY_CONTROL,
-                                           targetVelocities=[d.close_speed_m_s] * 2, forces=[d.grip_force_n] * 2,
+                                           targetVelocities=[d.close_speed_m_s] * 2, forces=[cap_n] * 2,
                                            physicsClientId=self._c)
+
+    def read(self) -> JawReading:
+        """The gripper's sensors now: drive force (N), opening (m), closing speed (m/s).
+
+        The drive force is each joint's applied motor force over the last step (getJointState's [3]):
+        for a velocity- or position-controlled joint PyBullet reports the motor constraint's impulse
+        over the step, which at rest against an object equals the contact's normal force on that jaw
+        (checked within 1 % on a box at 2, 5, 10 and 25 N), and is ~0 while the jaws close freely
+        (they slide without friction). The joint reaction forces (getJointState's [2]) read zeros
+        unless enableJointForceTorqueSensor is on, and then give the whole 6-axis wrench through the
+        joint (the plate's weight and side loads too), not the drive's push that a current sensor sees."""
+        d = self.design
+        states = self._pb.getJointStates(self.body, [0, 1], physicsClientId=self._c)
+        drive_n = float(np.mean([abs(s[3]) for s in states]))
+        effort_n = max(0.0, _quantise(drive_n + self._rng.normal(0.0, d.effort_noise_n), d.effort_resolution_n))
+        opening_m = _quantise(d.max_opening_m - sum(s[0] for s in states), d.encoder_resolution_m)
+        speed_m_s = float(np.mean([s[1] for s in states]))
+        return JawReading(effort_n=effort_n, opening_m=opening_m, speed_m_s=speed_m_s)
 
     def opening_m(self) -> float:
         """Span between the plates now (m)."""
@@ -118,6 +165,11 @@ class ParallelJawHead:
         """Which jaws (0, 1) touch the object."""
         contacts = self._pb.getContactPoints(bodyA=obj, bodyB=self.body, physicsClientId=self._c)
         return {c[4] for c in contacts if c[4] in (0, 1)}
+
+
+def _quantise(value: float, step: float) -> float:
+    """`value` rounded to the nearest multiple of `step` (a sensor's resolution); step 0 leaves it."""
+    return float(round(value / step) * step) if step > 0 else float(value)
 
 
 def _link_pose(pb: Any, client: int, body: int, link: int) -> tuple[tuple, tuple]:

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from app.inspect_rrd import read_recording, summarise
-from perception.grasp.training import WEIGHTS_DIR
+from perception.grasp.weights import WEIGHTS_DIR
 from tests.app.test_cli import _one_line_exit_2, gripcell
 
 
@@ -97,21 +97,6 @@ def test_eval_planner_names_a_label_folder_it_cannot_use_before_the_long_part(tm
     proc = gripcell("eval", "planner", "--objects", "200", "--labels", str(tmp_path / "labels"), "--out",
                     str(tmp_path))
     _one_line_exit_2(proc, "corrupt label file")
-
-
-def test_placement_is_judged_at_the_grasped_point_not_the_object_origin() -> None:
-    """An L's origin is at its corner; gripped 5 cm along an arm and carried with a quarter turn, the
-    grasped point is where the head set it down, and the corner is 5 cm away from it."""
-    from app.top_pick import _in_object_frame, _in_world
-    from sim_cell.interface import Pose
-
-    start = Pose((0.30, 0.0, 0.011), (0.0, 0.0, 0.0, 1.0))
-    grasped = _in_object_frame(start, np.array([0.35, 0.0, 0.022]))  # 5 cm along the arm from the corner
-    turn = np.sin(np.pi / 4)
-    end = Pose((0.0, 0.17, 0.011), (0.0, 0.0, turn, turn))  # turned 90 deg about z on the way
-    point = _in_world(end, grasped)
-    assert np.allclose(point, [0.0, 0.22, 0.022], atol=1e-9)  # the goal (0, 0.22)
-    assert np.linalg.norm(np.array(end.position[:2]) - [0.0, 0.22]) == pytest.approx(0.05)
 
 
 def test_collect_held_out_labels_the_held_out_objects_and_packs_them_with_the_rankers(tmp_path: Path) -> None:

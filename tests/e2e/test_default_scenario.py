@@ -14,7 +14,7 @@ STREAMS = [
     "cameras/wrist/rgb", "cameras/overhead/rgb", "cameras/overhead/depth",
     "world/arm/link3", "world/gripper/palm", "world/gripper/finger0/joint1", "world/object",
     "arm/joints/setpoint", "arm/joints/measured",
-    "pressure/command", "pressure/measured",
+    "grip/command", "grip/measured", "cameras/overhead/plan/rgb",
     "force/true", "force/limit", "force/contact", "state",
 ]
 
@@ -43,7 +43,7 @@ def test_recording_holds_every_stream(default_run) -> None:  # noqa: ANN001
     summary = summarise(rec)
     missing = [s for s in STREAMS if s not in summary.entities]
     assert not missing, missing
-    assert summary.pressure_range_kpa[1] > 20.0  # the pressure really rose
+    assert summary.grip_range[1] > 20.0  # the pressure really rose
 
 
 def test_an_unnamed_pybullet_object_reports_an_honest_outcome(tmp_path: Path) -> None:

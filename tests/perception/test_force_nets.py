@@ -62,7 +62,7 @@ def test_soft_argmax_finds_the_peak() -> None:
 def tiny_frames() -> Frames:
     """A few real cell frames: one stepped-pressure episode per gripper design's test object."""
     from app.collect import EpisodeSpec, run_episode
-    from perception.force.train import CAMERA_PX, PRESSURE_SCALE_PA, prepare_image
+    from perception.force.preprocess import CAMERA_PX, PRESSURE_SCALE_PA, prepare_image
 
     a = run_episode(EpisodeSpec("t", "origami3", "test-flat-20", "white", "steps", 1))
     return Frames(np.stack([prepare_image(im, 64) for im in a["rgb"]]), a["pressure_pa"] / PRESSURE_SCALE_PA,

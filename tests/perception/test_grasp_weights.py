@@ -10,7 +10,7 @@ import pytest
 
 from app.planner_data import GRIPPER_NAMES, label_set, unpack_images
 from perception.grasp.ranker import pairwise_accuracy
-from perception.grasp.training import HELD_OUT_FILE, WEIGHTS_DIR, PlannerWeightsError, load_weights
+from perception.grasp.weights import HELD_OUT_FILE, WEIGHTS_DIR, PlannerWeightsError, load_weights
 
 
 def test_shipped_rankers_order_held_out_rectangles_as_recorded():

@@ -12,6 +12,6 @@ def test_finger_joint_speeds_stay_bounded(default_run: tuple[RunResult, object])
 
 def test_pressure_and_force_never_above_their_limits(default_run: tuple[RunResult, object]) -> None:
     result, _ = default_run
-    assert result.pressure_range_kpa[1] <= 80.0 + 1.5  # the limit, plus the sensor's noise on readings
+    assert result.grip_unit == "kPa" and result.grip_range[1] <= 80.0 + 1.5  # the limit, plus the sensor's noise on readings
     assert result.peak_force_true_n <= result.force_limit_n
     assert not result.broken and not result.dropped

@@ -1,0 +1,318 @@
+"""The grip phase of each gripper behind one interface: what the state machine asks of any of them.
+
+    origami (pressure)   ramp the pouches until contact, regulate the grip force on the estimate
+    jaws (drive force)   close at a touch force until the drive stalls on the object, regulate the grip force
+    bed (vacuum)         press down until the wrist sensor reads the press target, then jam; held once the vacuum settles
+
+Every controller keeps its actuator under the gripper's own limit and the grip force under the user's limit
+(less the estimate's margin). The registry at the bottom is keyed by the actuator, so no code branches on a name.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from controllers.pressure import PressureConfig, PressureController, PressureMode
+from perception.force.sources import ForceEstimate
+from sim_cell.interface import Actuator, GraspPlan, GripperSpec, Observation, Pose
+
+RELEASE_FORCE_N = 0.05  # fingers or jaws let go below this force (N) ...
+VENTED_PA = 4e3  # ... with the pouches vented below this (Pa)
+
+
+class GripControl(Protocol):
+    """The grip phase of one gripper: the state machine's only view of the actuator."""
+
+    force_limit_n: float
+    target_n: float
+    slips: int
+    margin_held_s: float
+    ceiling_n: float
+
+    @property
+    def command(self) -> float: ...  # the actuator setpoint last given, in its unit
+
+    @property
+    def effective_target_n(self) -> float: ...
+
+    def reachable_target(self, target_n: float) -> float: ...
+
+    def margin_n(self, estimate: ForceEstimate) -> float: ...
+
+    def ramp(self, target_n: float) -> None: ...  # GRIP begins
+
+    def hold(self) -> None: ...
+
+    def vent(self) -> None: ...
+
+    def on_slip(self) -> bool: ...
+
+    def update(self, estimate: ForceEstimate, dt_s: float, obs: Observation) -> float: ...
+
+    def descend_height(self, plan: GraspPlan) -> float: ...  # tool-frame height (m) where DESCEND ends
+
+    def press_height(self, plan: GraspPlan) -> float | None: ...  # a guarded press in GRIP down to here (m); None
+
+    def pressed(self, estimate: ForceEstimate) -> bool: ...  # the press is done: stop the arm
+
+    def press_done(self) -> None: ...  # the arm stops pressing: grip (jam)
+
+    def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None: ...  # why the hold may begin
+
+    def regulates(self) -> bool: ...  # HOLD settles on the force estimate (else on time)
+
+    def released(self, estimate: ForceEstimate, obs: Observation) -> bool: ...  # let go: RETREAT may begin
+
+
+class OrigamiGrip(PressureController):
+    """The pressure loop of the origami fingers (controllers/pressure.py) as a grip phase."""
+
+    @property
+    def command(self) -> float:
+        return self.command_pa
+
+    def descend_height(self, plan: GraspPlan) -> float:
+        return plan.grasp_z_m
+
+    def press_height(self, plan: GraspPlan) -> float | None:  # noqa: ARG002
+        return None
+
+    def pressed(self, estimate: ForceEstimate) -> bool:  # noqa: ARG002
+        return False
+
+    def press_done(self) -> None:
+        pass
+
+    def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:  # noqa: ARG002
+        return f"contact at {estimate.value_n:.2f} N" if estimate.contact else None
+
+    def regulates(self) -> bool:
+        return True
+
+    def released(self, estimate: ForceEstimate, obs: Observation) -> bool:
+        return estimate.value_n < RELEASE_FORCE_N and not estimate.contact and obs.pressure_measured_pa < VENTED_PA
+
+    def update(self, estimate: ForceEstimate, dt_s: float, obs: Observation) -> float:  # type: ignore[override]
+        return super().update(estimate, dt_s, obs.pressure_measured_pa)
+
+
+@dataclass(frozen=True)
+class JawConfig:
+    """The jaws' force loop (a current-limited electric gripper: drive force is grip force once stalled)."""
+
+    touch_force_n: float = 1.0  # drive force the jaws close with until they stall on the object (N) ...
+    touch_fraction_of_limit: float = 0.3  # ... at most this fraction of the force limit
+    ki_per_s: float = 3.0  # integral gain: drive-force rate per newton of error (1/s)
+    slew_n_s: float = 15.0  # fastest drive-force change while regulating (N/s)
+    margin_sigma: float = 2.0  # the estimate plus this many sigmas stays under the limit
+    limit_headroom: float = 0.9  # the target never exceeds this fraction of the limit
+    slip_raise: float = 0.25  # a slip raises the target by this fraction of the limit, up to the headroom
+    min_force_n: float = 0.3  # the drive's smallest steady force (N): below it the motor stalls unevenly
+
+
+class JawGrip:
+    """Close until contact, then regulate the drive force on the jaws' effort estimate; zero opens."""
+
+    def __init__(self, config: JawConfig, force_max_n: float, force_limit_n: float) -> None:
+        self.config = config
+        self.force_max_n = force_max_n  # the gripper's drive limit (N)
+        self.force_limit_n = force_limit_n
+        self.mode = PressureMode.VENT
+        self.target_n = 0.0
+        self.slips = 0
+        self.margin_held_s = 0.0
+        self.ceiling_n = np.inf
+        self._command = 0.0
+
+    @property
+    def command(self) -> float:
+        return self._command
+
+    @property
+    def effective_target_n(self) -> float:
+        return min(self.target_n, self.ceiling_n)
+
+    def reachable_target(self, target_n: float) -> float:
+        return min(target_n, self.config.limit_headroom * self.force_limit_n, self.force_max_n)
+
+    def margin_n(self, estimate: ForceEstimate) -> float:
+        return self.config.margin_sigma * estimate.sigma_n
+
+    def ramp(self, target_n: float) -> None:
+        self.target_n = self.reachable_target(target_n)
+        self.mode = PressureMode.RAMP
+
+    def hold(self) -> None:
+        self.mode = PressureMode.HOLD
+
+    def vent(self) -> None:
+        self.mode = PressureMode.VENT
+
+    def on_slip(self) -> bool:
+        top = self.reachable_target(np.inf)
+        if self.target_n >= top - 1e-9:
+            return False
+        self.target_n = min(self.target_n + self.config.slip_raise * self.force_limit_n, top)
+        self.slips += 1
+        self.mode = PressureMode.REGULATE
+        return True
+
+    def update(self, estimate: ForceEstimate, dt_s: float, obs: Observation) -> float:  # noqa: ARG002
+        c = self.config
+        if self.mode is PressureMode.VENT or not np.isfinite(estimate.value_n):
+            self._command = 0.0
+            return 0.0
+        if estimate.fault is not None:
+            return self._command  # never raise on a bad sensor
+        if self.mode is PressureMode.RAMP:
+            self._command = max(min(c.touch_force_n, c.touch_fraction_of_limit * self.force_limit_n), c.min_force_n)
+            if estimate.contact:
+                self.mode = PressureMode.REGULATE
+        elif self.mode is PressureMode.REGULATE:
+            error = self.effective_target_n - estimate.value_n
+            step = float(np.clip(c.ki_per_s * error * dt_s, -c.slew_n_s * dt_s, c.slew_n_s * dt_s))
+            self._command += step
+        if estimate.value_n + self.margin_n(estimate) >= self.force_limit_n:
+            self.margin_held_s += dt_s
+            self._command -= c.slew_n_s * dt_s  # back off until the margin is met
+        top = min(self.force_max_n, c.limit_headroom * self.force_limit_n)
+        self._command = float(np.clip(self._command, c.min_force_n, top))
+        return self._command
+
+    def descend_height(self, plan: GraspPlan) -> float:
+        return plan.grasp_z_m
+
+    def press_height(self, plan: GraspPlan) -> float | None:  # noqa: ARG002
+        return None
+
+    def pressed(self, estimate: ForceEstimate) -> bool:  # noqa: ARG002
+        return False
+
+    def press_done(self) -> None:
+        pass
+
+    def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:  # noqa: ARG002
+        return f"jaws stalled on the object at {estimate.value_n:.2f} N" if estimate.contact else None
+
+    def regulates(self) -> bool:
+        return True
+
+    def released(self, estimate: ForceEstimate, obs: Observation) -> bool:
+        return estimate.value_n < RELEASE_FORCE_N and not estimate.contact and obs.pressure_measured_pa < VENTED_PA
+
+
+@dataclass(frozen=True)
+class BedConfig:
+    """The jamming bed's press and jam."""
+
+    press_target_n: float = 20.0  # the press the wrist sensor must read before jamming (N): most of the bed's 24 N of springs,
+    # as the pins beside the object meet the table
+    above_top_m: float = 0.01  # DESCEND ends with the pins this far above the object's top (m)
+    vacuum_settled: float = 0.9  # the vacuum is settled above this fraction of its setpoint ...
+    settled_s: float = 0.15  # ... for this long (s)
+
+
+class BedGrip:
+    """Press under the wrist sensor, jam, hold once the vacuum has settled. The command is the vacuum (Pa)."""
+
+    def __init__(self, config: BedConfig, spec: GripperSpec, force_limit_n: float) -> None:
+        self.config = config
+        self.spec = spec
+        self.force_limit_n = force_limit_n  # a bed cannot regulate its squeeze; the limit is reported, not regulated
+        self.target_n = config.press_target_n
+        self.slips = 0
+        self.margin_held_s = 0.0
+        self.ceiling_n = np.inf
+        self.jammed = False
+        self._vented = True
+        self._settled_since: float | None = None
+        self.press_peak_n = 0.0  # the highest press read before jamming (N)
+
+    @property
+    def command(self) -> float:
+        return self.spec.pressure_max_pa if self.jammed and not self._vented else 0.0
+
+    @property
+    def effective_target_n(self) -> float:
+        return self.target_n
+
+    def reachable_target(self, target_n: float) -> float:  # noqa: ARG002
+        return self.config.press_target_n
+
+    def margin_n(self, estimate: ForceEstimate) -> float:  # noqa: ARG002
+        return 0.0
+
+    def ramp(self, target_n: float) -> None:  # noqa: ARG002 - the press target is the bed's own
+        self._vented = False
+        self.jammed = False
+
+    def hold(self) -> None:
+        pass
+
+    def vent(self) -> None:
+        self._vented = True
+
+    def on_slip(self) -> bool:
+        self.slips += 1
+        return False  # a jammed bed has nothing more to give
+
+    def press_done(self) -> None:
+        self.jammed = True  # vacuum on
+
+    def update(self, estimate: ForceEstimate, dt_s: float, obs: Observation) -> float:  # noqa: ARG002
+        if not self.jammed:
+            self.press_peak_n = max(self.press_peak_n, estimate.value_n)
+        return self.command
+
+    def descend_height(self, plan: GraspPlan) -> float:
+        return plan.top_z_m + self.spec.head_depth_m + self.config.above_top_m
+
+    def press_height(self, plan: GraspPlan) -> float | None:
+        return plan.grasp_z_m
+
+    def pressed(self, estimate: ForceEstimate) -> bool:
+        return estimate.value_n >= self.config.press_target_n
+
+    def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:
+        if not self.jammed:
+            return None
+        if obs.pressure_measured_pa < self.config.vacuum_settled * self.spec.pressure_max_pa:
+            self._settled_since = None
+            return None
+        self._settled_since = obs.stamp_s if self._settled_since is None else self._settled_since
+        if obs.stamp_s - self._settled_since >= self.config.settled_s:
+            return f"jammed: vacuum settled at {obs.pressure_measured_pa / 1000:.2f} kPa after a {self.press_peak_n:.1f} N press"
+        return None
+
+    def regulates(self) -> bool:
+        return False
+
+    def released(self, estimate: ForceEstimate, obs: Observation) -> bool:  # noqa: ARG002 - its springs still push
+        return obs.pressure_measured_pa < (1.0 - self.config.vacuum_settled) * self.spec.pressure_max_pa
+
+
+@dataclass(frozen=True)
+class GripConfigs:
+    """Each actuator's grip-phase settings (a scenario's `grasp.grip`)."""
+
+    pressure: PressureConfig = PressureConfig()
+    jaws: JawConfig = JawConfig()
+    bed: BedConfig = BedConfig()
+
+
+def make_grip(spec: GripperSpec, configs: GripConfigs, force_limit_n: float) -> GripControl:
+    """The grip phase for the mounted gripper, by its actuator."""
+    makers = {
+        Actuator.PRESSURE: lambda: OrigamiGrip(configs.pressure, spec.pressure_max_pa, force_limit_n),
+        Actuator.JAW_FORCE: lambda: JawGrip(configs.jaws, spec.pressure_max_pa, force_limit_n),
+        Actuator.VACUUM: lambda: BedGrip(configs.bed, spec, force_limit_n),
+    }
+    return makers[spec.actuator]()
+
+
+def above(pose: Pose, dz: float) -> Pose:
+    """The same pose dz (m) higher."""
+    return Pose((pose.position[0], pose.position[1], pose.position[2] + dz), pose.orientation)

@@ -1,0 +1,123 @@
+"""Force, contact, slip and drop from a rigid head's own sensors: the jaws' drive and the bed's wrist sensor.
+
+    jaws:  drive effort (current) -> low-pass -> contact: stalled with effort on the object
+                                              -> slip: the jaws close past the span they settled at
+                                              -> drop: the jaws close on nothing
+    bed:   wrist force-torque    -> low-pass -> press force before the jam; the hanging load after it
+                                              -> slip: the load falls by a share; drop: the load is gone
+
+Neither reads the simulator's truth: `Observation.head` is what the head's sensors report.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception.force.sources import ForceEstimate
+from sim_cell.interface import Observation
+
+
+@dataclass(frozen=True)
+class JawSensingConfig:
+    """Contact, slip and drop from the jaws' drive."""
+
+    smoothing: float = 0.35  # low-pass weight of a new effort reading
+    contact_on_n: float = 0.3  # effort above this with the jaws stalled is contact (N) ...
+    contact_off_n: float = 0.12  # ... and below this it is over (N)
+    stall_speed_m_s: float = 0.004  # the jaws close slower than this: stalled (m/s)
+    noise_n: float = 0.05  # the drive's effort noise: the estimate's sigma (N)
+    settle_s: float = 0.3  # the span is taken as reference once contact has lasted this long (s)
+    slip_close_m: float = 0.0015  # the jaws closing this far past the reference: the object moved in them (m)
+    empty_m: float = 0.003  # jaws closed to less than this hold nothing (m)
+
+
+class JawEffortPipeline:
+    """The jaws' force estimate, one per tick."""
+
+    name = "jaw-effort"
+
+    def __init__(self, config: JawSensingConfig | None = None) -> None:
+        self.config = config or JawSensingConfig()
+        self._value = 0.0
+        self._contact = False
+        self._moved = False  # the jaws have closed since the grip command began
+        self._since: float | None = None
+        self._reference_m: float | None = None
+
+    def update(self, obs: Observation, command: float) -> ForceEstimate:
+        c, r = self.config, obs.head
+        if r is None:
+            return ForceEstimate(float("nan"), np.inf, False, obs.stamp_s, fault="no jaw reading")
+        self._value += c.smoothing * (r.effort_n - self._value)
+        closing = command > 0.0
+        self._moved = closing and (self._moved or r.speed_m_s > c.stall_speed_m_s)  # a stall counts once they closed
+        stalled = abs(r.speed_m_s) < c.stall_speed_m_s
+        holding = r.opening_m > c.empty_m
+        if self._contact:
+            self._contact = holding and self._value > c.contact_off_n
+        else:
+            self._contact = self._moved and holding and stalled and self._value > c.contact_on_n
+        slip = self._slip(r.opening_m, obs.stamp_s)
+        return ForceEstimate(self._value, c.noise_n**2, self._contact, obs.stamp_s, raw_n=r.effort_n, slip=slip)
+
+    def _slip(self, opening_m: float, now: float) -> bool:
+        c = self.config
+        if not self._contact:
+            self._since = self._reference_m = None
+            return False
+        self._since = now if self._since is None else self._since
+        if now - self._since < c.settle_s:
+            return False
+        if self._reference_m is None:
+            self._reference_m = opening_m
+            return False
+        if opening_m < self._reference_m - c.slip_close_m:
+            self._reference_m = opening_m
+            return True
+        return False
+
+
+@dataclass(frozen=True)
+class WristSensingConfig:
+    """The bed's press, contact, slip and drop from the wrist force-torque sensor."""
+
+    smoothing: float = 0.3  # low-pass weight of a new reading
+    noise_n: float = 0.02  # the sensor's noise: the estimate's sigma (N)
+    press_on_n: float = 0.5  # a push above this is contact with the object (N)
+    load_on_n: float = 0.06  # a hanging load above this: the object is on the bed (N)
+    holdover_s: float = 0.5  # contact outlasts its evidence this long: pressing turns into hanging through zero (s)
+    slip_share: float = 0.4  # the hanging load falling by this share of its peak at once: slip
+
+
+class WristForcePipeline:
+    """The bed's force estimate: the press (positive) before and while jamming, the hanging load (negative) after."""
+
+    name = "wrist-ft"
+
+    def __init__(self, config: WristSensingConfig | None = None) -> None:
+        self.config = config or WristSensingConfig()
+        self._value = 0.0
+        self._evidence_s: float | None = None
+        self._peak_load_n = 0.0
+
+    def update(self, obs: Observation, command: float) -> ForceEstimate:
+        c, r = self.config, obs.head
+        if r is None:
+            return ForceEstimate(float("nan"), np.inf, False, obs.stamp_s, fault="no wrist reading")
+        self._value += c.smoothing * (r.wrist_force_n - self._value)
+        jammed = command > 0.0
+        load = -self._value
+        seen = self._value > c.press_on_n or (jammed and load > c.load_on_n)
+        if seen:
+            self._evidence_s = obs.stamp_s
+        contact = self._evidence_s is not None and obs.stamp_s - self._evidence_s <= c.holdover_s
+        slip = False
+        if jammed and load > c.load_on_n:
+            if load < (1.0 - c.slip_share) * self._peak_load_n:
+                slip, self._peak_load_n = True, load
+            self._peak_load_n = max(self._peak_load_n, load)
+        if not jammed:
+            self._peak_load_n = 0.0
+        return ForceEstimate(self._value, c.noise_n**2, contact, obs.stamp_s, raw_n=r.wrist_force_n, slip=slip)

@@ -1,0 +1,143 @@
+"""From the cell's overhead RGB-D frame to one grasp plan: every gripper scored, the most confident eligible one chosen.
+
+    overhead frame -> object mask and points (planner.prepare)
+                   -> per gripper: top-down heads rank rectangles (the learned rankers, calibrated);
+                      the origami's side grasp is measured on the object's points (a geometric rule)
+                   -> eligible: fits the opening, and its force control honours the user's force limit
+                   -> the most confident eligible gripper's plan
+
+Nothing here reads the simulator: the plan comes from the frame, the gripper specs and the user's inputs.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from perception.grasp import planner
+from perception.grasp.rect import GraspRect
+from sim_cell.interface import Approach, CameraFrame, GraspPlan, GripperSpec
+
+JAW_GRIP_DEPTH = 0.8  # the jaws reach this fraction of their height below the object's top
+JAW_FLOOR_CLEARANCE_M = 0.0015  # the plates' lower edge stays this far above the table (m)
+JAW_PALM_GAP_M = 0.01  # from the tool frame to the plates' top (m)
+BED_PRESS_BELOW_TABLE_M = 0.006  # the bed presses down until its pins beside the object meet the table and give this much
+BED_TOP_CLEARANCE_M = 0.002  # ... or the pins over the object reach their travel, this short of it (m)
+SIDE_GRASP_ABOVE_CENTRE = 0.25  # the side grasp sits this fraction of the half height above the centre: below the
+# contacts the weight hangs (stable), as the origami loop has always gripped
+SIDE_MIN_TCP_M = 0.02  # the fingertips clear the table (m)
+SIDE_FIT_MARGIN_M = 0.012  # the opening must exceed the object's width by this much for a sure fit (m)
+SIDE_RULE_MAX_P = 0.8  # the fit rule is not calibrated on tried grasps as the rankers are: it never claims more
+# than this, so a head whose calibrated confidence is higher wins the choice
+SIDE_TOP_PERCENTILE = 98.0  # the object's top: this percentile of its heights (the frame's noise aside)
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    """What the user tells the planner (scenario fields), never what the simulator knows."""
+
+    force_limit_n: float | None = None  # the grip-force limit the user gives (N); None: none given
+    squeeze_long_side: bool = False  # the side grasp squeezes the long side (a test object's load-cell axis)
+    max_object_height_m: float = 0.25  # nothing higher is the object: the arm and the head at home are (m)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One gripper's best grasp in the frame and whether it may be used."""
+
+    gripper: str
+    plan: GraspPlan | None
+    confidence: float  # P(success) of its best grasp: calibrated for the learned heads, a fit rule for the origami
+    eligible: bool
+    why: str  # why it was ruled in or out
+    rects: list[tuple[GraspRect, float]] = field(default_factory=list)  # its top rectangles and scores, for drawing
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The chosen plan and every candidate's verdict."""
+
+    plan: GraspPlan
+    candidates: dict[str, Candidate]
+    plan_s: float  # wall time of the planning (s)
+
+
+class NothingToGrasp(ValueError):
+    """No eligible gripper found a grasp in the frame; the message says why for each."""
+
+
+def plan(frame: CameraFrame, specs: dict[str, GripperSpec], models: dict, options: PlanOptions) -> Choice:
+    """Score every gripper of `specs` on the frame and choose; NothingToGrasp when none can take the object.
+
+    models: the rankers (perception.grasp.weights.load_weights) of the top-down heads among `specs`."""
+    start = time.perf_counter()
+    scene = planner.prepare(frame, planner.TABLE_RGB, max_height_m=options.max_object_height_m)
+    if not scene.mask.any():
+        raise NothingToGrasp("no object in the overhead image")
+    candidates = {name: _candidate(scene, spec, models.get(name), options) for name, spec in specs.items()}
+    usable = [c for c in candidates.values() if c.eligible and c.plan is not None]
+    if not usable and len(candidates) == 1 and next(iter(candidates.values())).plan is not None:
+        usable = list(candidates.values())  # the user's one gripper: the state machine fails it with its reason
+    if not usable:
+        raise NothingToGrasp("no gripper can take it: " + "; ".join(f"{c.gripper}: {c.why}" for c in candidates.values()))
+    best = max(usable, key=lambda c: c.confidence)
+    return Choice(best.plan, candidates, time.perf_counter() - start)
+
+
+def _candidate(scene: planner.Scene, spec: GripperSpec, model, options: PlanOptions) -> Candidate:  # noqa: ANN001
+    limit = options.force_limit_n
+    if limit is not None and spec.force_floor_n > limit:
+        floor = "cannot regulate its grip force" if not np.isfinite(spec.force_floor_n) else \
+            f"its force control honours limits from {spec.force_floor_n:.1f} N"
+        return Candidate(spec.name, None, 0.0, False, f"ruled out: the {limit:.2f} N limit is given and it {floor}")
+    if spec.approach is Approach.SIDE:
+        return _side_candidate(scene, spec, options)
+    ranked = planner.rank(scene, spec.name, model)
+    if not ranked.rects:
+        return Candidate(spec.name, None, 0.0, False, "ruled out: no rectangle on the object")
+    grasp = planner.to_grasp(scene, ranked.rects[0], spec.name, head_width_m=spec.opening_m)
+    rects = list(zip(ranked.rects, (float(s) for s in ranked.scores)))
+    plan_ = GraspPlan(spec.name, grasp.x_m, grasp.y_m, grasp.yaw_rad, top_grasp_z(spec, grasp.top_z_m), grasp.top_z_m,
+                      grasp.opening_m, ranked.confidence)
+    why = f"in: best rectangle P(success) {ranked.confidence:.2f}" + (f", force limit {limit:.2f} N" if limit else "")
+    return Candidate(spec.name, plan_, ranked.confidence, True, why, rects)
+
+
+def top_grasp_z(spec: GripperSpec, top_z_m: float) -> float:
+    """Tool-frame height (m) at the bottom of a top-down head's descent, from the object's top under it."""
+    if spec.fingers:  # the jaws straddle the object, their lower edge near its foot
+        jaw_height = spec.head_depth_m - JAW_PALM_GAP_M
+        edge = max(JAW_FLOOR_CLEARANCE_M, top_z_m - JAW_GRIP_DEPTH * jaw_height)
+        return edge + spec.head_depth_m
+    # the bed presses until its pins meet the table beside the object, or those on it reach their travel
+    return max(spec.head_depth_m - BED_PRESS_BELOW_TABLE_M, top_z_m - spec.press_travel_m + spec.head_depth_m
+               + BED_TOP_CLEARANCE_M)
+
+
+def _side_candidate(scene: planner.Scene, spec: GripperSpec, options: PlanOptions) -> Candidate:
+    """The origami's side grasp: squeeze across the object's narrow (or long) axis, at a height from the depth."""
+    points = scene.pixels.points[scene.mask]
+    xy = points[:, :2]
+    centre = xy.mean(axis=0)
+    cov = np.cov((xy - centre).T)
+    evals, evecs = np.linalg.eigh(cov)  # ascending: evecs[:, 0] is the narrow axis
+    axis = evecs[:, 1] if options.squeeze_long_side else evecs[:, 0]
+    across = np.array([-axis[1], axis[0]])
+    along_s, across_s = (xy - centre) @ axis, (xy - centre) @ across
+    pixel = planner.metres_per_px(scene)
+    width = float(along_s.max() - along_s.min()) + pixel  # a pixel's footprint on either side
+    mid = centre + axis * (along_s.max() + along_s.min()) / 2 + across * (across_s.max() + across_s.min()) / 2
+    top = float(np.percentile(points[:, 2], SIDE_TOP_PERCENTILE))
+    half = top / 2
+    z = max(half + SIDE_GRASP_ABOVE_CENTRE * half, SIDE_MIN_TCP_M)
+    fit = spec.opening_m - width
+    confidence = SIDE_RULE_MAX_P / (1.0 + np.exp(-(fit - SIDE_FIT_MARGIN_M) / 0.004))
+    yaw = float(np.arctan2(axis[1], axis[0]))
+    plan_ = GraspPlan(spec.name, float(mid[0]), float(mid[1]), yaw, z, top, width, float(confidence))
+    if fit <= 0:
+        return Candidate(spec.name, plan_, float(confidence), False,
+                         f"ruled out: {width * 100:.1f} cm wide, its opening is {spec.opening_m * 100:.1f} cm")
+    return Candidate(spec.name, plan_, float(confidence), True,
+                     f"in: {width * 100:.1f} cm wide in its {spec.opening_m * 100:.1f} cm opening (fit rule P {confidence:.2f})")

@@ -1,0 +1,180 @@
+"""The rigid top-down heads on the arm: the jamming bed and the parallel jaws, each behind the `Gripper` interface.
+
+Both hang under the arm's tool flange by constraints (the bed is nine multibodies), on a palm
+plate with a `tcp` frame at its lower face; the head frame is z up, so it is flipped onto the
+palm's z-down tcp. Each reports what a real one would: the jaws their drive's current (as force),
+their encoders and speed; the bed its vacuum sensor and a wrist force-torque sensor.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import numpy as np
+
+from sim_cell.arm import mount_xml
+from sim_cell.grippers.base import Gripper
+from sim_cell.grippers.jamming import JammingDesign, JammingHead
+from sim_cell.grippers.parallel import ParallelJawDesign, ParallelJawHead
+from sim_cell.interface import Actuator, Approach, GripperSpec, HeadReading, Pose, VisualShape
+from sim_cell.load_cell import squeeze_force
+
+FLIP = (1.0, 0.0, 0.0, 0.0)  # the head frame is z up; the palm's tcp z points down
+HEAD_RGBA = (0.3, 0.35, 0.55, 1.0)
+
+
+class TopHead(Gripper):
+    """A rigid head mounted by constraints: no finger chain in the robot's URDF."""
+
+    def urdf(self, parent_link: str) -> str:  # noqa: ARG002 - the mount hangs on the arm's flange
+        return mount_xml()
+
+    def finger_joint_names(self) -> list[list[str]]:
+        return []
+
+    def rest_angles(self, pressure_pa: float) -> np.ndarray:  # noqa: ARG002
+        return np.zeros((0, 0))
+
+    def joint_torques(self, pressure_pa: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:  # noqa: ARG002
+        return np.zeros((0, 0))
+
+    def marker_colors(self) -> np.ndarray:
+        return np.zeros((0, 0, 3))
+
+    def half_extents_m(self) -> tuple[float, float, float]:
+        """Half the head's size in its frame (m), hanging below the tool frame: for viewers."""
+        raise NotImplementedError
+
+    def visuals(self) -> list[VisualShape]:
+        """The head as one box under the tool frame (its z points down, into the head)."""
+        half = self.half_extents_m()
+        return [VisualShape("gripper/tcp", "box", tuple(2 * v for v in half), None, HEAD_RGBA,
+                            Pose((0.0, 0.0, half[2]), (0.0, 0.0, 0.0, 1.0)))]
+
+
+class JammingGripper(TopHead):
+    """The 9 x 9 pin bed: presses onto the object, then jams under a measured vacuum."""
+
+    def __init__(self, design: JammingDesign | None = None, vacuum_pa: float | None = None, vacuum_tau_s: float = 0.08,
+                 ft_noise_n: float = 0.02, vacuum_noise_pa: float = 30.0) -> None:
+        # a wrist sensor of a Nano17's class, and a gauge resolving 2 % of the seal vacuum
+        self.design = dataclasses.replace(design or JammingDesign(), ft_noise_n=ft_noise_n, vacuum_noise_pa=vacuum_noise_pa)
+        self.vacuum_pa = vacuum_pa  # the vacuum a full command asks for (Pa); None: the design's seal vacuum
+        self.vacuum_tau_s = vacuum_tau_s  # the pump's lag (s)
+        self.ft_noise_n = ft_noise_n  # wrist force-torque sensor noise (N)
+        self.head: JammingHead | None = None
+        self._tare_n = 0.0
+        self._command = 0.0
+
+    @property
+    def spec(self) -> GripperSpec:
+        d = self.design
+        full = self.vacuum_pa if self.vacuum_pa is not None else d.seal_vacuum_pa
+        # its squeeze is the membrane's, not regulated: some 36 N with every pin on the object (81 x 0.45 N), so it
+        # honours only limits above that, with the press on top
+        return GripperSpec(name="jamming", pressure_max_pa=full, fingers=0, joints_per_finger=0, opening_m=d.head_width_m,
+                           approach=Approach.TOP, actuator=Actuator.VACUUM, force_source="wrist-ft",
+                           force_floor_n=40.0, head_depth_m=d.pin_span_m,
+                           press_travel_m=d.travel_m)
+
+    def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:
+        self.head = JammingHead(self.design, pb, client, rng=rng)
+        self.head.build(((0.0, 0.0, 0.0), FLIP), robot, tcp_link)
+        self.head.soften()
+        self._command = 0.0
+
+    def tare(self) -> None:
+        """Zero the wrist sensor on the head hanging free (the head's own weight is not a press)."""
+        self._tare_n = self.head.wrist_force_n() if self.head is not None else 0.0
+
+    def command(self, grip: float) -> None:
+        """grip: the vacuum setpoint (Pa below ambient), never above the bed's full vacuum; zero softens."""
+        grip = float(np.clip(grip, 0.0, self.spec.pressure_max_pa))
+        if grip > 0.0 and self._command <= 0.0:
+            self.head.jam(grip, tau_s=self.vacuum_tau_s)
+        elif grip <= 0.0 and self._command > 0.0:
+            self.head.soften()
+        self._command = grip
+
+    def on_step(self, h: float, obj: int) -> None:
+        self.head.apply_suction(obj, dt_s=h)
+
+    def measured_pressure_pa(self) -> float:
+        return self.head.read_vacuum_pa()
+
+    def reading(self) -> HeadReading:
+        return HeadReading(wrist_force_n=self.head.wrist_force_n() - self._tare_n)
+
+    def true_force_n(self, pb: Any, client: int, obj: int) -> float:
+        """The bed's total contact push on the object (N): what a load cell inside it would feel."""
+        total = 0.0
+        for body in self.head.rows:
+            for c in pb.getContactPoints(bodyA=obj, bodyB=body, physicsClientId=client):
+                total += c[9]
+        return float(total)
+
+    def bodies(self) -> list[int]:
+        return list(self.head.rows) if self.head is not None else []
+
+    def half_extents_m(self) -> tuple[float, float, float]:
+        d = self.design
+        return (d.head_width_m / 2, d.head_width_m / 2, d.pin_span_m / 2)
+
+
+class ParallelGripper(TopHead):
+    """Two plates on prismatic joints, a current-limited drive: the grip command is the drive force (N)."""
+
+    def __init__(self, design: ParallelJawDesign | None = None) -> None:
+        self.design = design or ParallelJawDesign()
+        self.head: ParallelJawHead | None = None
+
+    @property
+    def spec(self) -> GripperSpec:
+        d = self.design
+        return GripperSpec(name="parallel", pressure_max_pa=d.grip_force_n, fingers=2, joints_per_finger=1,
+                           opening_m=d.max_opening_m, approach=Approach.TOP, actuator=Actuator.JAW_FORCE,
+                           force_source="jaw-effort", force_floor_n=1.0, head_depth_m=d.reach_m + 0.01)
+
+    def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:
+        self.head = ParallelJawHead(self.design, pb, client, rng=rng)
+        self.head.build(((0.0, 0.0, 0.0), FLIP), robot, tcp_link)
+        self.head.open()
+
+    def tare(self) -> None:
+        pass
+
+    def command(self, grip: float) -> None:
+        """grip: each jaw's drive force (N); zero or less opens the jaws fully."""
+        if grip > 0.0:
+            self.head.command_force(min(grip, self.design.grip_force_n))
+        elif self.head.closed:
+            self.head.open()
+
+    def on_step(self, h: float, obj: int) -> None:
+        pass
+
+    def measured_pressure_pa(self) -> float:
+        return 0.0
+
+    def reading(self) -> HeadReading:
+        r = self.head.read()
+        return HeadReading(effort_n=r.effort_n, opening_m=r.opening_m, speed_m_s=r.speed_m_s)
+
+    def true_force_n(self, pb: Any, client: int, obj: int) -> float:
+        """The squeeze between the plates along the jaw axis (N), as a load cell in the object reads it."""
+        contacts = pb.getContactPoints(bodyA=obj, bodyB=self.head.body, physicsClientId=client)
+        if not contacts:
+            return 0.0
+        orn = pb.getBasePositionAndOrientation(self.head.body, physicsClientId=client)[1]
+        axis = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 0]  # jaw 0 closes along +x
+        return squeeze_force(contacts, [{0}, {1}], axis)
+
+    def bodies(self) -> list[int]:
+        return [self.head.body] if self.head is not None else []
+
+    def half_extents_m(self) -> tuple[float, float, float]:
+        d = self.design
+        thick, wide, _ = d.jaw_size_m
+        return (d.max_opening_m / 2 + thick, wide / 2, d.reach_m / 2)
+

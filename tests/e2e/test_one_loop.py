@@ -1,0 +1,84 @@
+"""One loop for every gripper: the same state machine, the same recording, plans from the overhead camera."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from app.inspect_rrd import read_recording, summarise
+from app.loop import run_scenario
+from app.scenario import load_scenario, scenario_path
+from controllers.grasp import GraspStateMachine
+from sim_cell.grippers import GRIPPERS
+
+STREAMS = {"world/gripper/palm", "world/gripper/tcp", "world/object", "cameras/overhead/rgb", "cameras/overhead/plan/rgb",
+           "cameras/wrist/rgb", "force/true", "force/estimate", "force/limit", "grip/command", "grip/measured", "state",
+           "plan/choice", "run/summary"}
+
+
+def _run(gripper: str, tmp_path: Path) -> dict:
+    rec = tmp_path / f"{gripper}.rrd"
+    proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "pick-top", "--gripper", gripper, "--json",
+                           "--record", str(rec)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode in (0, 1), proc.stderr
+    return json.loads(proc.stdout)
+
+
+@pytest.mark.parametrize("gripper", ["parallel", "jamming", "auto"])
+def test_every_gripper_runs_the_same_loop_and_records_the_same_streams(gripper: str, tmp_path: Path) -> None:
+    result = _run(gripper, tmp_path)
+    assert result["outcome"] == "success", result["reason"]
+    assert result["gripper"] in GRIPPERS and result["chosen_by"] == ("planner" if gripper == "auto" else "user")
+    assert list(result["states"])[-1] == "done" and "grip" in result["states"] and "hold" in result["states"]
+    assert result["peak_force_true_n"] <= result["force_limit_n"]
+    data = read_recording(Path(result["recording"]))
+    assert STREAMS <= set(data), STREAMS - set(data)
+    summary = summarise(Path(result["recording"]))
+    assert summary.outcome == "success" and summary.gripper == result["gripper"]
+
+
+def test_the_state_machine_is_one_class_for_every_gripper(monkeypatch: pytest.MonkeyPatch) -> None:
+    seen = []
+    init = GraspStateMachine.__init__
+
+    def spy(self, cell, config, start, plan) -> None:  # noqa: ANN001
+        seen.append((type(self), cell.gripper.name))
+        init(self, cell, config, start, plan)
+
+    monkeypatch.setattr(GraspStateMachine, "__init__", spy)
+    scenario = load_scenario(scenario_path("pick-top"))
+    for gripper in GRIPPERS:
+        cell = dataclasses.replace(scenario.cell, gripper=gripper, object="test-flat-20")
+        short = dataclasses.replace(scenario, cell=cell, max_sim_time_s=1.0)
+        run_scenario(short, "", None)
+    assert [g for _, g in seen] == list(GRIPPERS)
+    assert {cls for cls, _ in seen} == {GraspStateMachine}
+
+
+@pytest.mark.parametrize("gripper", ["origami3"])
+def test_the_grasp_follows_an_object_moved_before_the_first_overhead_frame(gripper: str) -> None:
+    """The fixture places the object at its configured spot; moved 4 cm before the camera looks, the grasp goes
+    where the camera saw it, not where the configuration (or the cell's object spec) says it is."""
+    from sim_cell._pybullet import pb
+
+    scenario = load_scenario(scenario_path("pick-and-place"))
+    scenario = dataclasses.replace(scenario, cell=dataclasses.replace(scenario.cell, gripper=gripper))
+    moved = {}
+
+    def move(cell) -> None:  # noqa: ANN001 - the test's hand in the cell, before the plan
+        body = cell._object
+        pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=cell._client)
+        target = (pos[0] - 0.04, pos[1] + 0.03, pos[2])
+        pb.resetBasePositionAndOrientation(body, target, orn, physicsClientId=cell._client)
+        moved["xy"] = np.array(target[:2])
+        moved["spec"] = np.array(cell.object.start_pose.position[:2])
+
+    result = run_scenario(scenario, "", None, before_plan=move)
+    assert result.outcome == "success", result.reason
+    assert np.linalg.norm(moved["xy"] - moved["spec"]) > 0.045  # the cell's object spec still says the old place

@@ -1,0 +1,130 @@
+"""Finger joint angles from the wrist image: the design chain against the real cell, the fit, the pipeline."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from controllers.grasp import top_down
+from controllers.motion import JointMove, MotionLimits, Setpoint
+from perception.force.joint_angles import JointAngleEstimator, palm_from_tcp
+from perception.force.keypoints import project, quat_matrix
+from perception.force.observer import ForcePipeline
+from perception.force.origripnet import OriGripNetSource
+from sim_cell.interface import ArmSetpoint, Command, Observation
+from sim_cell.world import CellConfig, SimCell
+
+
+def _true_keypoints(obs: Observation) -> np.ndarray:
+    """The cell's true markers in the wrist image, as the joint network gives them: (K, 2) fractions."""
+    h, w = obs.wrist.rgb.shape[:2]
+    return project(obs.markers_m, obs.wrist).reshape(-1, 2) / (w, h)
+
+
+@pytest.fixture(scope="module")
+def grip() -> tuple[SimCell, list[Observation], list[float]]:
+    """A real grip of the default cell's test object: down to it, then the pressure ramped to 60 kPa and held.
+
+    Every control tick's observation, with the wrist frame (and the frames) at the camera's 30 Hz, and the
+    pressure command sent before it (Pa)."""
+    with SimCell(CellConfig()) as cell:
+        run, commands = [cell.observe(True, False, frames=True)], [0.0]
+
+        def step(arm: ArmSetpoint | None, pressure_pa: float) -> None:
+            cell.act(Command(arm, pressure_pa))
+            cell.step()
+            wrist = len(run) % 2 == 0  # the 30 Hz camera at the 60 Hz control rate
+            run.append(cell.observe(wrist, False, frames=wrist))
+            commands.append(pressure_pa)
+
+        target = top_down(np.array(cell.object.start_pose.position), cell.object.grip_yaw_rad)
+        move = JointMove(Setpoint(run[0].arm_q, np.zeros(7), np.zeros(7)), cell.inverse_kinematics(target, run[0].arm_q),
+                         MotionLimits(), cell.control_dt_s)
+        while not move.finished:
+            s = move.update()
+            step(ArmSetpoint(s.q, s.qd), 0.0)
+        for k in range(240):  # 25 kPa/s up to 60 kPa, then held: 4 s in all
+            step(None, min(60e3, 25e3 * (k + 1) * cell.control_dt_s))
+        yield cell, run, commands
+
+
+def _frames(run: list[Observation]) -> list[Observation]:
+    return [obs for obs in run if obs.wrist is not None]
+
+
+def test_the_grip_deflects_the_fingers(grip: tuple[SimCell, list[Observation], list[float]]) -> None:
+    cell, run, _ = grip
+    assert run[-1].load_cell_force_n > 0.5  # the fixture really grips: the fits below see held fingers
+    phi = cell.gripper_model.rest_angles(cell.pressure_pa)
+    assert np.mean(phi - run[-1].finger_q) > 0.05
+
+
+def test_chain_forward_kinematics_matches_the_cells_markers(grip: tuple[SimCell, list[Observation], list[float]]) -> None:
+    cell, run, _ = grip
+    fit = JointAngleEstimator(cell.gripper)
+    for obs in _frames(run)[::10]:  # open, deploying, bending, holding
+        palm = obs.frames["gripper/palm"]
+        world = fit.kinematics.forward(obs.finger_q) @ quat_matrix(palm.orientation).T + palm.position
+        assert np.abs(world - obs.markers_m).max() < 0.5e-3
+        from_tcp = palm_from_tcp(obs.tcp_pose, fit.chain)  # the pose the fit falls back on without frames
+        assert np.abs(np.subtract(from_tcp.position, palm.position)).max() < 0.5e-3
+
+
+def test_fit_on_the_true_markers_recovers_the_true_angles(grip: tuple[SimCell, list[Observation], list[float]]) -> None:
+    cell, run, _ = grip
+    fit = JointAngleEstimator(cell.gripper)
+    previous = None
+    for obs in _frames(run):
+        palm = obs.frames["gripper/palm"]
+        q, residual = fit.estimate(_true_keypoints(obs), obs.wrist, palm, previous)  # warm, as the pipeline runs
+        assert np.abs(q - obs.finger_q).max() < 0.01 and residual < 0.1
+        previous = q
+    for obs in _frames(run)[::15]:
+        q, _ = fit.estimate(_true_keypoints(obs), obs.wrist, obs.frames["gripper/palm"], None)  # cold: from rest
+        assert np.abs(q - obs.finger_q).max() < 0.01
+
+
+def test_one_misplaced_keypoint_leaves_the_other_finger_alone(grip: tuple[SimCell, list[Observation], list[float]]) -> None:
+    cell, run, _ = grip
+    fit = JointAngleEstimator(cell.gripper)
+    obs = _frames(run)[-1]
+    keypoints = _true_keypoints(obs)
+    keypoints[2] += 15.0 / 128  # finger 0's second joint marker, 15 px off
+    q, residual = fit.estimate(keypoints, obs.wrist, obs.frames["gripper/palm"], None)
+    assert np.abs(q[1] - obs.finger_q[1]).max() < 0.01
+    assert residual > 3.0  # the fit shows it cannot place that marker
+
+
+def test_fit_is_fast(grip: tuple[SimCell, list[Observation], list[float]]) -> None:
+    cell, run, _ = grip
+    fit = JointAngleEstimator(cell.gripper)
+    frames = _frames(run)
+    cases = [(_true_keypoints(o) + 0.004, o.wrist, o.frames["gripper/palm"], p.finger_q)  # warm start: last frame
+             for p, o in zip(frames, frames[1:])]
+    seconds = []
+    for case in cases:
+        t0 = time.perf_counter()
+        fit.estimate(*case)
+        seconds.append(time.perf_counter() - t0)
+    assert np.median(seconds) < 2e-3, np.median(seconds)
+
+
+def test_pipeline_never_reads_the_cells_joint_angles(grip: tuple[SimCell, list[Observation], list[float]]) -> None:
+    cell, run, commands = grip
+    told, blind = (ForcePipeline(OriGripNetSource(cell.gripper.name), cell.gripper, cell.control_dt_s) for _ in range(2))
+    fitted, truth = [], []
+    for obs, command in zip(run, commands):
+        a = told.update(obs, command)
+        b = blind.update(replace(obs, finger_q=np.zeros_like(obs.finger_q), markers_m=None), command)  # no truth
+        assert (a.value_n, a.variance_n2, a.contact, a.stamp_s, a.slip, a.fault) == \
+               (b.value_n, b.variance_n2, b.contact, b.stamp_s, b.slip, b.fault)
+        np.testing.assert_array_equal(told.finger_q, blind.finger_q)
+        if obs.wrist is not None:
+            fitted.append(blind.finger_q)
+            truth.append(obs.finger_q)
+    assert a.contact  # the held object is found from the image
+    error = np.array(fitted) - np.array(truth)
+    assert np.sqrt(np.mean(error**2)) < 0.08  # the shipped joint network through the fit (measured 0.04 rad)

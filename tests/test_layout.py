@@ -1,0 +1,94 @@
+"""The package layout STYLE.md fixes: runtime never imports training, and only sim_cell imports pybullet.
+
+A learned model's folder holds the model, the preprocessing training and runtime share, weights I/O,
+the data set and training; runtime imports the first three. The static checks read every import
+(function-local ones too) with `ast`; the dynamic one imports the runtime in a fresh interpreter and
+looks at what it loaded.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+TRAINING = ("perception.force.train", "perception.grasp.training")  # the modules that fit the networks
+RUNTIME_PACKAGES = ("sim_cell", "controllers", "perception")  # scanned for training imports (app: the dynamic test)
+PYBULLET_FREE = ("app", "controllers", "perception")  # sim_cell is the only package that imports pybullet
+
+
+def module_name(path: Path, root: Path) -> str:
+    """The dotted name of a source file under root (a package's __init__ is the package)."""
+    parts = path.relative_to(root).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imports_of(path: Path, root: Path) -> list[tuple[int, str]]:
+    """(line, dotted module) of every import in a file, at any depth; relative imports resolved.
+
+    `from a.b import c` yields both a.b and a.b.c, since c may be a submodule."""
+    name = module_name(path, root)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, alias.name) for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = package.split(".")[: len(package.split(".")) - node.level + 1] if node.level else []
+            module = ".".join([*base, *([node.module] if node.module else [])])
+            found += [(node.lineno, module)] + [(node.lineno, f"{module}.{alias.name}") for alias in node.names]
+        elif isinstance(node, ast.Call) and getattr(node.func, "attr", getattr(node.func, "id", "")) == "import_module":
+            found += [(node.lineno, a.value) for a in node.args[:1] if isinstance(a, ast.Constant)]
+    return found
+
+
+def sources(packages: tuple[str, ...]) -> list[Path]:
+    return sorted(p for pkg in packages for p in (ROOT / pkg).rglob("*.py"))
+
+
+def offenders(paths: list[Path], banned: tuple[str, ...], root: Path = ROOT) -> list[str]:
+    """'file:line imports module' for each import of a banned module or one of its submodules."""
+    return [f"{p.relative_to(root)}:{line} imports {mod}" for p in paths for line, mod in imports_of(p, root)
+            if any(mod == b or mod.startswith(b + ".") for b in banned)]
+
+
+def test_the_import_reader_sees_function_local_relative_and_from_package_imports(tmp_path: Path) -> None:
+    src = tmp_path / "perception" / "force" / "thing.py"
+    src.parent.mkdir(parents=True)
+    src.write_text("def f():\n    from .train import TrainConfig\n\n\ndef g():\n    from perception.grasp import training\n"
+                   "\n\nimport importlib\nimportlib.import_module('perception.force.train')\n")
+    assert offenders([src], TRAINING, tmp_path) == ["perception/force/thing.py:2 imports perception.force.train",
+                                          "perception/force/thing.py:2 imports perception.force.train.TrainConfig",
+                                          "perception/force/thing.py:6 imports perception.grasp.training",
+                                          "perception/force/thing.py:10 imports perception.force.train"]
+
+
+def test_no_runtime_module_imports_training() -> None:
+    training_files = {ROOT / (m.replace(".", "/") + ".py") for m in TRAINING}
+    assert all(p.exists() for p in training_files), "a training module moved: update TRAINING"
+    runtime = [p for p in sources(RUNTIME_PACKAGES) if p not in training_files]
+    assert {ROOT / "perception/force/origripnet.py", ROOT / "perception/grasp/weights.py"} <= set(runtime)
+    assert offenders(runtime, TRAINING) == []
+
+
+def test_importing_and_loading_the_runtime_loads_no_training_module() -> None:
+    script = (
+        "import json, sys\n"
+        "import app.loop, app.cli, perception.force.origripnet, perception.grasp.planner, perception.grasp.weights\n"
+        "from perception.force import check_force_source\n"
+        "check_force_source('origripnet', 'origami3')  # loads the shipped networks\n"
+        "perception.grasp.weights.load_weights(('jamming', 'parallel'))\n"
+        f"print(json.dumps(sorted(m for m in sys.modules if m in {TRAINING!r})))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout.splitlines()[-1]) == []
+
+
+def test_only_sim_cell_imports_pybullet() -> None:
+    # sim_cell._pybullet hands out the pybullet module itself, so importing it is importing pybullet
+    banned = ("pybullet", "pybullet_data", "pybullet_utils", "pybullet_envs", "sim_cell._pybullet")
+    assert offenders(sources(PYBULLET_FREE), banned) == []
