@@ -18,6 +18,7 @@ os.environ.setdefault("RERUN_ANALYTICS", "false")
 from app.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput
 from app.flat_probe import flat_command
 from app.force_commands import FORCE_HANDLERS, add_force_commands, bench_force
+from app.pick_bench import add_bench_pick_arguments
 from app.planner_calibration import add_calibrate_command, calibrate_command
 from app.planner_ceiling import add_probe_command, ceiling_command
 from app.planner_commands import add_plan_command, plan_command
@@ -60,15 +61,18 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
     view.add_argument("--port", type=int, default=9090, help="web viewer port")
     bench = sub.add_parser("bench", help="benchmarks: the loop's real-time factor, the force networks' latency")
-    bench.add_argument("what", choices=["loop", "force", "fragile"])
+    bench.add_argument("what", choices=["loop", "force", "fragile", "pick"])
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--force-source", default=None)
     bench.add_argument("--scenario", default=None, help="loop: a built-in scenario or a scenario file (default: pick-and-place)")
     bench.add_argument("--seeds", type=int, default=3, help="fragile: runs per object and force source")
     bench.add_argument("--sources", default="oracle,origripnet,open-loop", help="fragile: force sources to compare")
-    bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite)")
+    bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite); "
+                       "pick: how many of the evaluation set's random_urdfs (default 30)")
     bench.add_argument("--workers", type=int, default=2, help="fragile: parallel cells")
-    bench.add_argument("--out", type=Path, default=Path("reports/fragile"), help="fragile: where the table and plots go")
+    bench.add_argument("--out", type=Path, default=None, help="fragile, pick: where the report goes (reports/fragile, "
+                       "reports/pick)")
+    add_bench_pick_arguments(bench)
     add_force_commands(sub)
     add_plan_command(sub)
     add_calibrate_command(sub)
@@ -110,7 +114,7 @@ def _scenario(args: argparse.Namespace):  # noqa: ANN202
     for flag, value in (("--break-force", overrides["break_force_n"]), ("--mass", overrides["object_mass_kg"]),
                         ("--force-limit", limit)):
         if value is not None and not (np.isfinite(value) and value > 0):
-            raise BadInput(f"{flag} must be a positive number, got {value}")
+            raise BadInput(f"{flag} must be positive, got {value}")
     if overrides["seed"] is not None and overrides["seed"] < 0:
         raise BadInput(f"--seed must be 0 or more, got {overrides['seed']}")
     if getattr(args, "fault", None):
@@ -199,7 +203,17 @@ def _bench(args: argparse.Namespace) -> int:
     if args.what == "fragile":
         from app.fragile_bench import bench_fragile_command
 
+        args.out = args.out or Path("reports/fragile")
         return bench_fragile_command(args)
+    if args.what == "pick":
+        from app.pick_bench import bench_pick_command
+
+        try:
+            args.objects = int(args.objects or 30)
+        except ValueError:
+            raise BadInput(f"--objects must be a number for bench pick, got {args.objects!r}") from None
+        args.out = args.out or Path("reports/pick")
+        return bench_pick_command(args)
     scenario, text = _scenario(args)
     with tempfile.TemporaryDirectory() as tmp:
         report = bench_loop(scenario, text, Path(tmp) / "bench.rrd")

@@ -88,7 +88,10 @@ class RunResult:
     events: list[tuple[float, str, str]] = field(default_factory=list)  # (sim time, kind, what): slips and faults
 
     def to_json(self) -> dict:
-        return asdict(self)
+        """As a JSON-ready dict; a limit that was not given (infinite) is null."""
+        out = asdict(self)
+        out["force_limit_n"] = self.force_limit_n if np.isfinite(self.force_limit_n) else None
+        return out
 
 
 @dataclass
@@ -227,7 +230,7 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
     if tracker.grasped_local_m is not None:  # the gripper carries the gripped point to the goal
         point = point + quat_matrix(end_pose.orientation) @ tracker.grasped_local_m
     placed_error = float(np.linalg.norm(point[:2] - goal))
-    resting = abs(end_pose.position[2] - cell.object.start_pose.position[2]) < 0.01
+    resting = cell.object_resting()  # truth: the judge's
     reasons = _failures(scenario, cell, fsm, tracker, placed_error, resting)
     unit, scale = ACTUATOR_UNITS[cell.gripper.actuator]
     return RunResult(

@@ -321,6 +321,8 @@ class GraspStateMachine:
     def _margin_allows(self, est: ForceEstimate, now: float) -> bool:
         """Keep the target under the limit less the estimate's margin; fail safe if that leaves too little."""
         c = self.config
+        if not np.isfinite(self.force_limit_n):  # no limit given: nothing to keep a margin under
+            return True
         margin = self.grip.margin_n(est)
         room = self.force_limit_n - margin
         if room >= c.min_target_fraction * self.target_force_n:

@@ -208,8 +208,8 @@ class JawGrip:
 class BedConfig:
     """The jamming bed's press and jam."""
 
-    press_target_n: float = 20.0  # the press the wrist sensor must read before jamming (N): most of the bed's 24 N of springs,
-    # as the pins beside the object meet the table
+    press_target_n: float = 25.0  # the press the wrist sensor must read before jamming (N): nearly every pin pushed (the
+    # bed's 24.3 N of springs and 3.2 N of pins read 27.5 N), as the pins beside the object meet the table
     above_top_m: float = 0.01  # DESCEND ends with the pins this far above the object's top (m)
     vacuum_settled: float = 0.9  # the vacuum is settled above this fraction of its setpoint ...
     settled_s: float = 0.15  # ... for this long (s)

@@ -353,6 +353,14 @@ class SimCell:
         frames["table"] = Pose(tuple(pos), tuple(orn))
         return frames
 
+    def object_resting(self) -> bool:
+        """Truth, for the judge: the object lies still with its lowest point on the table (within 5 mm)."""
+        c = self._client
+        lo = min(pb.getAABB(self._object, link, physicsClientId=c)[0][2]
+                 for link in range(-1, pb.getNumJoints(self._object, physicsClientId=c)))
+        v, w = pb.getBaseVelocity(self._object, physicsClientId=c)
+        return lo < 0.005 + 0.001 and float(np.linalg.norm(v)) < 0.02 and float(np.linalg.norm(w)) < 0.5  # AABB margin
+
     # ----- physics -------------------------------------------------------------------------
     @property
     def pressure_pa(self) -> float:

@@ -1,6 +1,6 @@
 # A top-down pick and place planned on the overhead image: the cell's L-shaped evaluation part, whose arms
 # are longer than the jamming bed; the planner scores every gripper and takes the most confident one. No force
-# limit below the jamming bed's own squeeze is given, so every gripper is a candidate.
+# limit is given, so every gripper is a candidate (the jamming bed cannot regulate its squeeze).
 # Any object: gripcell run pick-top --object random_urdfs/512/512.urdf [--gripper jamming|parallel|origami3]
 name: pick-top
 force_source: oracle
@@ -15,4 +15,4 @@ cell:
 grasp:
   place_xy_m: [0.55, 0.22]
   target_force_n: 5.0
-  force_limit_n: 50.0
+  force_limit_n: .inf  # none given: every gripper is a candidate, the bed's squeeze included

@@ -134,7 +134,7 @@ class JointAngleEstimator:
 
     def estimate(self, keypoints_uv: np.ndarray, wrist: CameraFrame, palm: Pose,
                  previous_q: np.ndarray | None = None) -> tuple[np.ndarray, float]:
-        """Joint angles q (F, J) (rad) and the RMS reprojection residual (px) of the markers at the last step.
+        """Joint angles q (F, J) (rad) and the markers' RMS reprojection residual (px) at the last iterate.
 
         keypoints_uv: (F * M, 2) fractions of the image's width and height, finger-major; wrist: the frame they
         were found in (its pose and intrinsics); palm: the palm's world pose then; previous_q: the start

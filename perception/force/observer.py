@@ -54,12 +54,16 @@ class ContactConfig:
     which is the weakest fragile object's break force."""
 
     force_on_n: float = 0.08  # filtered force above this ... (N)
-    deflection_on_rad: float = 0.012  # ... with the joints held this far from phi(P) on average: contact (rad)
+    deflection_on_rad: float = 0.018  # ... with the joints held this far from phi(P) on average: contact (rad)
     force_strong_n: float = 0.3  # filtered force above this is contact whatever the joints say (N)
-    deflection_strong_rad: float = 0.014  # joints held this far from phi(P) is contact whatever the force says (rad):
+    deflection_strong_rad: float = 0.04  # joints held this far from phi(P) is contact whatever the force says (rad):
     # an estimator that reads low must not keep the ramp going
     force_off_n: float = 0.04  # contact ends below this force ... (N)
-    deflection_off_rad: float = 0.006  # ... and this deflection (rad)
+    deflection_off_rad: float = 0.012  # ... and this deflection (rad)
+    # The deflection thresholds are set on the angles fitted to the joint network's keypoints, whose error
+    # dwarfs the true angles' (0.012 / 0.014 / 0.006 rad were set on those). Measured on the fragile suite with
+    # the fingers free: 5.9 % of the frames read above 0.018 rad, 0.3 % above 0.04 (the true angles: 1.7 %,
+    # 0.3 %); in 0.3-1 N grips 76 % read above 0.018 and 49 % above 0.04.
 
 
 @dataclass(frozen=True)
@@ -160,11 +164,23 @@ class ForceObserver:
 
 
 class RestAngles:
-    """The gripper's free rest angles phi(P), from the table in its spec, as arrays built once."""
+    """The gripper's free rest angles phi(P), from the table in its spec, as arrays built once.
+
+    The deflection weighs each joint by its lever arm to the fingertip (from the spec's finger chain): a load
+    at the tips turns the proximal joints most (the joints share one stiffness law), and those are the joints
+    the wrist image places best. Measured on the fragile suite with the shipped joint network: the fitted
+    angles' deflection reads 0.040 rad on average in 0.3-1 N grips (truth 0.056) against 0.016 for the plain
+    mean (truth 0.048), with the open fingers' 99th percentile at 0.032 against 0.040."""
 
     def __init__(self, gripper: GripperSpec) -> None:
         self._pa = np.asarray(gripper.rest_pa, float)
         self._rad = np.asarray(gripper.rest_rad, float)  # (pressures, joints)
+        chain = gripper.chain
+        if chain is not None:  # each joint's distance to its fingertip along the finger (m)
+            lever = np.concatenate([np.cumsum(np.asarray(links, float)[::-1])[::-1] for links in chain.link_lengths_m])
+        else:
+            lever = np.ones(self._rad.shape[1] if self._rad.ndim == 2 else 0)
+        self._weight = lever / lever.sum() if lever.size else lever
 
     @property
     def tabulated(self) -> bool:
@@ -172,17 +188,18 @@ class RestAngles:
         return bool(len(self._pa))
 
     def deflection(self, finger_q: np.ndarray, pressure_pa: float) -> float:
-        """Mean deflection (rad) of the finger joints from phi(P): > 0 when held open."""
+        """Mean deflection (rad) of the finger joints from phi(P), weighted by lever arm: > 0 when held open."""
         if not len(self._pa):
             return 0.0
         i = int(np.clip(np.searchsorted(self._pa, pressure_pa) - 1, 0, len(self._pa) - 2))
         w = float(np.clip((pressure_pa - self._pa[i]) / (self._pa[i + 1] - self._pa[i]), 0.0, 1.0))
         phi = (1.0 - w) * self._rad[i] + w * self._rad[i + 1]
-        return float(np.mean(phi - finger_q.ravel()))
+        return float(self._weight @ (phi - finger_q.ravel()))
 
 
 def joint_deflection(gripper: GripperSpec, finger_q: np.ndarray, pressure_pa: float) -> float:
-    """Mean deflection (rad) of the finger joints from their free rest angles phi(P): > 0 when held open."""
+    """Mean deflection (rad) of the finger joints from their free rest angles phi(P), weighted by lever arm: > 0
+    when held open."""
     return RestAngles(gripper).deflection(finger_q, pressure_pa)
 
 
@@ -370,6 +387,8 @@ class ForcePipeline:
         fresh = raw.keypoints_uv is not None and raw.stamp_s != self._fit_stamp
         if self.joints is not None and fresh and obs.wrist is not None and obs.wrist.stamp_s == raw.stamp_s:
             palm = measured_palm(obs, self.joints.chain)  # the arm's encoders through its kinematics
-            self.finger_q, self.fit_residual_px = self.joints.estimate(raw.keypoints_uv, obs.wrist, palm, self.finger_q)
+            q, residual_px = self.joints.estimate(raw.keypoints_uv, obs.wrist, palm, self.finger_q)
+            if np.isfinite(q).all():  # a frame the network found nothing in keeps the last angles
+                self.finger_q, self.fit_residual_px = q, residual_px
             self._fit_stamp = raw.stamp_s
         return self.finger_q

@@ -87,17 +87,17 @@ def plan(frame: CameraFrame, specs: dict[str, GripperSpec], models: dict, option
 
 
 def _candidate(scene: planner.Scene, spec: GripperSpec, model, options: PlanOptions) -> Candidate:  # noqa: ANN001
-    limit = options.force_limit_n
+    limit = options.force_limit_n if options.force_limit_n is not None and np.isfinite(options.force_limit_n) else None
     if limit is not None and spec.force_floor_n > limit:
-        floor = "cannot regulate its grip force" if not np.isfinite(spec.force_floor_n) else \
-            f"its force control honours limits from {spec.force_floor_n:.1f} N"
-        return Candidate(spec.name, None, 0.0, False, f"ruled out: the {limit:.2f} N limit is given and it {floor}")
+        return Candidate(spec.name, None, 0.0, False, f"ruled out: the force limit is {limit:.2f} N and its force "
+                         f"control honours limits from {spec.force_floor_n:.1f} N")
     if spec.approach is Approach.SIDE:
         return _side_candidate(scene, spec, options)
     ranked = planner.rank(scene, spec.name, model)
     if not ranked.rects:
         return Candidate(spec.name, None, 0.0, False, "ruled out: no rectangle on the object")
-    grasp = planner.to_grasp(scene, ranked.rects[0], spec.name, head_width_m=spec.opening_m)
+    grasp = planner.to_grasp(scene, ranked.rects[0], spec.name, head_width_m=spec.opening_m,
+                             max_height_m=options.max_object_height_m)
     rects = list(zip(ranked.rects, (float(s) for s in ranked.scores)))
     plan_ = GraspPlan(spec.name, grasp.x_m, grasp.y_m, grasp.yaw_rad, top_grasp_z(spec, grasp.top_z_m), grasp.top_z_m,
                       grasp.opening_m, ranked.confidence)

@@ -157,7 +157,8 @@ def choose(ranked: list[Ranked]) -> Ranked:
     return max(usable, key=lambda r: r.confidence)
 
 
-def to_grasp(scene: Scene, rect: GraspRect, gripper: str, head_width_m: float = 0.0765) -> TopGrasp:
+def to_grasp(scene: Scene, rect: GraspRect, gripper: str, head_width_m: float = 0.0765,
+             max_height_m: float = np.inf) -> TopGrasp:
     """The world grasp of a rectangle: centre, yaw of its width side, top height under the head, jaw opening."""
     points = scene.pixels.points
     h, w = points.shape[:2]
@@ -171,7 +172,9 @@ def to_grasp(scene: Scene, rect: GraspRect, gripper: str, head_width_m: float = 
     radius_px = head_width_m / 2 / metres_per_px if gripper == "jamming" else max(rect.width_px, rect.height_px) / 2
     ys, xs = np.ogrid[:h, :w]
     near = (xs - rect.cx) ** 2 + (ys - rect.cy) ** 2 <= radius_px**2
-    top = float(points[..., 2][near].max()) if near.any() else float(centre[2])
+    heights = points[..., 2][near]
+    heights = heights[heights < max_height_m]  # the arm passing over the cell is not in the way
+    top = float(heights.max()) if heights.size else float(centre[2])
     opening = rect.width_px * metres_per_px if gripper == "parallel" else 0.0
     # the pixel's world point sits on the surface: its xy is the grasp's, seen from straight above
     return TopGrasp(float(centre[0]), float(centre[1]), top, yaw, opening)

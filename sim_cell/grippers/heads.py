@@ -107,12 +107,20 @@ class JammingGripper(TopHead):
         return HeadReading(wrist_force_n=self.head.wrist_force_n() - self._tare_n)
 
     def true_force_n(self, pb: Any, client: int, obj: int) -> float:
-        """The bed's total contact push on the object (N): what a load cell inside it would feel."""
-        total = 0.0
-        for body in self.head.rows:
-            for c in pb.getContactPoints(bodyA=obj, bodyB=body, physicsClientId=client):
-                total += c[9]
-        return float(total)
+        """The largest compression the bed puts on the object (N), as a load cell inside it would read: along each
+        of the head's horizontal axes the smaller of the two sides' pushes, and the pins' push down on it (which
+        the table, or its weight, answers)."""
+        rows = set(self.head.rows)
+        pushes = [np.array(c[7]) * c[9] for c in pb.getContactPoints(bodyA=obj, physicsClientId=client) if c[2] in rows]
+        if not pushes:
+            return 0.0
+        force = np.array(pushes)  # each contact's push on the object (world), (n, 3)
+        orn = pb.getBasePositionAndOrientation(self.head.rows[0], physicsClientId=client)[1]
+        axes = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3).T  # rows: the head's x, y, z in the world
+        along = force @ axes.T  # (n, 3) in the head's frame
+        squeeze = [min(along[:, k][along[:, k] > 0].sum(), -along[:, k][along[:, k] < 0].sum()) for k in (0, 1)]
+        down = -along[:, 2][along[:, 2] < 0].sum()  # the head's z points up: pins pushing the object down
+        return float(max(*squeeze, down))
 
     def bodies(self) -> list[int]:
         return list(self.head.rows) if self.head is not None else []

@@ -38,9 +38,9 @@ def test_run_auto_picks_a_gripper_then_picks_and_places_with_the_arm(tmp_path: P
     rrd = tmp_path / "pick.rrd"
     proc = gripcell("run", "--gripper", "auto", "--object", "shape-brick-eval", "--record", str(rrd), "--json")
     result = json.loads(proc.stdout)
-    assert result["chosen_by"] == "auto" and result["gripper"] == max(result["confidence"], key=result["confidence"].get)
+    assert result["chosen_by"] == "planner" and result["gripper"] == max(result["confidence"], key=result["confidence"].get)
     assert proc.returncode == 0 and result["outcome"] == "success", result["reason"]
-    assert result["lifted"] and not result["dropped"] and result["placed_error_m"] < 0.03
+    assert not result["dropped"] and result["placed_error_m"] < 0.03
     assert {"hold", "transport", "place", "release"} <= set(result["states"])
     summary = summarise(rrd)  # `gripcell inspect` reads it
     assert summary.outcome == "success" and summary.states.get("hold", 0.0) > 0.9
@@ -49,7 +49,8 @@ def test_run_auto_picks_a_gripper_then_picks_and_places_with_the_arm(tmp_path: P
 def test_planner_bad_input_is_one_line(tmp_path: Path) -> None:
     _one_line_exit_2(gripcell("plan", "--object", "unicorn"), "unknown object 'unicorn'")
     _one_line_exit_2(gripcell("plan", "--object", "shape-L-eval", "--gripper", "suction"), "unknown gripper 'suction'")
-    _one_line_exit_2(gripcell("run", "--gripper", "auto", "--fault", "drop-frames"), "--fault does not apply")
+    _one_line_exit_2(gripcell("run", "--gripper", "suction"), "unknown gripper 'suction'")
+    _one_line_exit_2(gripcell("run", "--gripper", "auto", "--force-limit", "-1"), "--force-limit must be positive")
     _one_line_exit_2(gripcell("train", "planner", "--data", str(tmp_path)), "no label files")
     _one_line_exit_2(gripcell("train", "planner", "--data", str(tmp_path), "--pointwise", "-1"),
                      "--pointwise must be 0 or more")

@@ -36,7 +36,7 @@ def test_every_gripper_runs_the_same_loop_and_records_the_same_streams(gripper: 
     assert result["outcome"] == "success", result["reason"]
     assert result["gripper"] in GRIPPERS and result["chosen_by"] == ("planner" if gripper == "auto" else "user")
     assert list(result["states"])[-1] == "done" and "grip" in result["states"] and "hold" in result["states"]
-    assert result["peak_force_true_n"] <= result["force_limit_n"]
+    assert result["force_limit_n"] is None or result["peak_force_true_n"] <= result["force_limit_n"]
     data = read_recording(Path(result["recording"]))
     assert STREAMS <= set(data), STREAMS - set(data)
     summary = summarise(Path(result["recording"]))
@@ -61,7 +61,7 @@ def test_the_state_machine_is_one_class_for_every_gripper(monkeypatch: pytest.Mo
     assert {cls for cls, _ in seen} == {GraspStateMachine}
 
 
-@pytest.mark.parametrize("gripper", ["origami3"])
+@pytest.mark.parametrize("gripper", ["origami3", "parallel"])
 def test_the_grasp_follows_an_object_moved_before_the_first_overhead_frame(gripper: str) -> None:
     """The fixture places the object at its configured spot; moved 4 cm before the camera looks, the grasp goes
     where the camera saw it, not where the configuration (or the cell's object spec) says it is."""

@@ -146,11 +146,11 @@ class _Steady:
 
 def test_pipeline_gives_a_finite_estimate_and_names_a_nan_source() -> None:
     pipe = ForcePipeline(_Steady(float("nan")), GRIPPER, DT)
-    est = pipe.update(_obs(0.0, _scene()))
+    est = pipe.update(_obs(0.0, _scene()), 0.0)
     assert np.isfinite(est.value_n) and est.fault == "force estimate is not a number"
     pipe = ForcePipeline(_Steady(0.8), GRIPPER, DT)
     for k in range(60):
-        est = pipe.update(_obs(k * DT, _scene()))
+        est = pipe.update(_obs(k * DT, _scene()), 0.0)
     assert est.fault is None and est.value_n == pytest.approx(0.8, abs=0.05) and est.raw_n == 0.8
 
 

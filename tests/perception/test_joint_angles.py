@@ -12,8 +12,9 @@ from controllers.grasp import top_down
 from controllers.motion import JointMove, MotionLimits, Setpoint
 from perception.force.joint_angles import JointAngleEstimator, palm_from_tcp
 from perception.force.keypoints import project, quat_matrix
-from perception.force.observer import ForcePipeline
+from perception.force.observer import ContactConfig, ContactDetector, ForcePipeline
 from perception.force.origripnet import OriGripNetSource
+from perception.force.sources import ForceSource, OracleForceSource
 from sim_cell.interface import ArmSetpoint, Command, Observation
 from sim_cell.world import CellConfig, SimCell
 
@@ -112,9 +113,16 @@ def test_fit_is_fast(grip: tuple[SimCell, list[Observation], list[float]]) -> No
     assert np.median(seconds) < 2e-3, np.median(seconds)
 
 
-def test_pipeline_never_reads_the_cells_joint_angles(grip: tuple[SimCell, list[Observation], list[float]]) -> None:
+def _sources(name: str, gripper: str) -> tuple[ForceSource, ForceSource]:
+    return (OriGripNetSource(gripper), OriGripNetSource(gripper)) if name == "origripnet" else \
+        (OracleForceSource(), OracleForceSource())
+
+
+@pytest.mark.parametrize("source", ["origripnet", "oracle"])
+def test_pipeline_never_reads_the_cells_joint_angles(grip: tuple[SimCell, list[Observation], list[float]],
+                                                     source: str) -> None:
     cell, run, commands = grip
-    told, blind = (ForcePipeline(OriGripNetSource(cell.gripper.name), cell.gripper, cell.control_dt_s) for _ in range(2))
+    told, blind = (ForcePipeline(s, cell.gripper, cell.control_dt_s) for s in _sources(source, cell.gripper.name))
     fitted, truth = [], []
     for obs, command in zip(run, commands):
         a = told.update(obs, command)
@@ -122,9 +130,20 @@ def test_pipeline_never_reads_the_cells_joint_angles(grip: tuple[SimCell, list[O
         assert (a.value_n, a.variance_n2, a.contact, a.stamp_s, a.slip, a.fault) == \
                (b.value_n, b.variance_n2, b.contact, b.stamp_s, b.slip, b.fault)
         np.testing.assert_array_equal(told.finger_q, blind.finger_q)
-        if obs.wrist is not None:
+        if obs.wrist is not None and blind.finger_q is not None:
             fitted.append(blind.finger_q)
             truth.append(obs.finger_q)
-    assert a.contact  # the held object is found from the image
+    assert a.contact  # the held object is found
+    if source == "oracle":  # no keypoints: the joint angles stay unknown, contact is the load cell's force
+        assert blind.finger_q is None and not fitted
+        return
     error = np.array(fitted) - np.array(truth)
-    assert np.sqrt(np.mean(error**2)) < 0.08  # the shipped joint network through the fit (measured 0.04 rad)
+    assert np.sqrt(np.mean(error**2)) < 0.08  # the shipped joint network through the fit (measured 0.056 rad)
+
+
+def test_unknown_joint_angles_leave_contact_to_the_force() -> None:
+    c = ContactDetector(ContactConfig())
+    assert not c.update(0.07, None)
+    assert c.update(0.09, None)  # above force_on_n: no deflection needed
+    assert c.update(0.05, None)  # hysteresis: on until below force_off_n
+    assert not c.update(0.03, None)

@@ -1,0 +1,152 @@
+"""`gripcell bench pick`: the one loop's pick and place with the planner's choice, over objects it was never tuned on.
+
+Objects: the planner's evaluation set (random_urdfs 500 to 699, evenly spread) and pybullet_data objects in
+neither the training nor the evaluation set, each in several poses (a seeded yaw and placement). Every run is
+`gripcell run pick-top --gripper auto` (or the scenario given): success means placed within tolerance,
+resting, unbroken, the true force within the limit. Each run's result is a file under the report's `runs/`
+as soon as it ends, so an interrupted bench resumes where it stopped.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+
+import numpy as np
+
+from app.errors import EXIT_OK, BadInput
+from app.machine import machine
+from app.pool import run_pool
+
+OUTSIDE = ("objects/mug.urdf", "duck_vhacd.urdf", "teddy_vhacd.urdf", "cube_small.urdf", "sphere_small.urdf",
+           "lego/lego.urdf", "jenga/jenga.urdf", "domino/domino.urdf", "soccerball.urdf", "block.urdf")
+KEYS = ("outcome", "reason", "gripper", "confidence", "broken", "dropped", "placed_error_m", "peak_force_true_n",
+        "force_limit_n", "sim_time_s", "real_time_factor", "slips")
+
+
+@dataclasses.dataclass(frozen=True)
+class PickJob:
+    """One pick: an object in one pose, by a scenario."""
+
+    object: str
+    pose: int  # seeds the yaw and the placement
+    scenario: str  # a built-in scenario or a file
+    gripper: str
+    set: str  # "evaluation" or "outside"
+
+    @property
+    def key(self) -> str:
+        return f"{self.object.replace('/', '_')}-p{self.pose}-{self.gripper}"
+
+
+def category(half_extents_m: tuple[float, float, float]) -> str:
+    """The seed's Table I category from the resting extents (as `app.planner_data.object_category`)."""
+    ext = 2 * np.asarray(half_extents_m) - 0.002
+    if ext[2] < 0.012:
+        return "flat"
+    if ext[2] > 1.3 * min(ext[0], ext[1]):
+        return "unstable"
+    return "small" if max(ext[0], ext[1]) <= 0.0765 else "big"
+
+
+def _one(job: PickJob) -> dict:
+    """One pick in a fresh cell (in a worker process)."""
+    from app.loop import run_scenario
+    from app.scenario import load_scenario, scenario_path
+    from perception.grasp.choice import NothingToGrasp
+
+    base = load_scenario(scenario_path(job.scenario))
+    yaw = float(np.random.default_rng(job.pose).uniform(-np.pi, np.pi))
+    cell = dataclasses.replace(base.cell, object=job.object, seed=job.pose, object_yaw_rad=yaw, gripper=job.gripper)
+    extents: dict = {}
+    row = {"object": job.object, "pose": job.pose, "set": job.set, "yaw_rad": yaw}
+    try:
+        result = run_scenario(dataclasses.replace(base, cell=cell), "", None,
+                              before_plan=lambda c: extents.update(half=c.object.half_extents_m))  # truth: the category
+        row |= {k: result.to_json()[k] for k in KEYS}
+    except NothingToGrasp as err:
+        row |= {"outcome": "failure", "reason": str(err), "gripper": "none", "confidence": {}, "broken": False,
+                "dropped": False, "placed_error_m": None, "peak_force_true_n": 0.0, "force_limit_n": None,
+                "sim_time_s": 0.0, "real_time_factor": 0.0, "slips": 0}
+    row["category"] = category(extents["half"]) if "half" in extents else "?"
+    return row
+
+
+def summary(runs: list[dict]) -> dict:
+    """Success by set, by category and by gripper; breaks, drops, limit exceedances and the failure reasons."""
+    def rate(rs: list[dict]) -> dict:
+        return {"runs": len(rs), "success": float(np.mean([r["outcome"] == "success" for r in rs])) if rs else float("nan")}
+
+    out: dict = {"sets": {}, "categories": {}, "grippers": {}}
+    for s in dict.fromkeys(r["set"] for r in runs):
+        rs = [r for r in runs if r["set"] == s]
+        out["sets"][s] = rate(rs) | {
+            "breaks": int(sum(r["broken"] for r in rs)), "drops": int(sum(r["dropped"] for r in rs)),
+            "over_limit": int(sum(r["force_limit_n"] is not None and r["peak_force_true_n"] > r["force_limit_n"] for r in rs))}
+        out["categories"][s] = {c: rate([r for r in rs if r["category"] == c]) for c in sorted({r["category"] for r in rs})}
+        out["grippers"][s] = {g: rate([r for r in rs if r["gripper"] == g]) for g in sorted({r["gripper"] for r in rs})}
+    out["failures"] = [f"{r['object']} pose {r['pose']} ({r['gripper']}): {r['reason']}" for r in runs
+                       if r["outcome"] != "success"]
+    return out
+
+
+def markdown(s: dict, header: str) -> str:
+    lines = [f"# Pick and place with the planner's choice\n\n{header}\n",
+             "| set | runs | success | breaks | drops | over the limit |",
+             "|---|---|---|---|---|---|"]
+    for name, v in s["sets"].items():
+        lines.append(f"| {name} | {v['runs']} | {100 * v['success']:.1f} % | {v['breaks']} | {v['drops']} | {v['over_limit']} |")
+    for title, key in (("category", "categories"), ("gripper", "grippers")):
+        lines += [f"\n| set | {title} | runs | success |", "|---|---|---|---|"]
+        for name, rows in s[key].items():
+            lines += [f"| {name} | {k} | {v['runs']} | {100 * v['success']:.1f} % |" for k, v in rows.items()]
+    lines += ["\n## Failures\n"] + [f"- {f}" for f in s["failures"]]
+    return "\n".join(lines) + "\n"
+
+
+def bench_pick_command(args: argparse.Namespace) -> int:
+    from app.planner_data import evaluation_objects
+
+    if args.objects < 1 or args.poses < 1 or args.workers < 1:
+        raise BadInput("--objects, --poses and --workers must be 1 or more")
+    evaluation = [o for o in evaluation_objects(args.objects) if o.startswith("random_urdfs")][:args.objects]
+    outside = list(OUTSIDE) if args.outside else []
+    jobs = [PickJob(o, p, args.scenario or "pick-top", args.gripper, "evaluation" if o in evaluation else "outside")
+            for o in evaluation + outside for p in range(args.poses)]
+    runs_dir = args.out / "runs"
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    done = {}
+    for job in jobs:
+        path = runs_dir / f"{job.key}.json"
+        try:
+            done[job.key] = json.loads(path.read_text())
+        except (OSError, ValueError):
+            path.unlink(missing_ok=True)  # missing or cut short: run it again
+    todo = [j for j in jobs if j.key not in done]
+    print(f"bench pick: {len(jobs)} runs, {len(jobs) - len(todo)} done before, {len(todo)} to go", file=sys.stderr)
+
+    def keep(row: dict) -> str:
+        job = next(j for j in todo if j.object == row["object"] and j.pose == row["pose"])
+        tmp = runs_dir / f"{job.key}.json.part"
+        tmp.write_text(json.dumps(row))
+        tmp.replace(runs_dir / f"{job.key}.json")  # whole or not at all
+        return f"{row['object']} pose {row['pose']}: {row['outcome']} with {row['gripper']}"
+
+    for row in run_pool(_one, todo, args.workers, keep):
+        done[next(j.key for j in todo if j.object == row["object"] and j.pose == row["pose"])] = row
+    runs = [done[j.key] for j in jobs]
+    s = summary(runs)
+    header = (f"`gripcell bench pick --objects {args.objects} --poses {args.poses}{' --outside' if args.outside else ''}`"
+              f" ({args.scenario or 'pick-top'}, --gripper {args.gripper}) on {machine()}")
+    (args.out / "pick.json").write_text(json.dumps({"header": header, "summary": s, "runs": runs}, indent=1))
+    (args.out / "pick.md").write_text(markdown(s, header))
+    print(json.dumps(s) if args.json else markdown(s, header))
+    return EXIT_OK
+
+
+def add_bench_pick_arguments(bench: argparse.ArgumentParser) -> None:
+    bench.add_argument("--poses", type=int, default=3, help="pick: poses per object")
+    bench.add_argument("--outside", action="store_true", help="pick: also the pybullet_data objects outside both sets")
+    bench.add_argument("--gripper", default="auto", help="pick: the gripper (default: the planner's choice)")
