@@ -148,7 +148,7 @@ class GraspStateMachine:
         self.force_limit_n = config.force_limit_n
         self.grip: GripControl = make_grip(cell.gripper, config.grip, self.force_limit_n)
         self.target_force_n = self.grip.reachable_target(  # what GRIP regulates to
-            min(config.target_force_n, config.target_fraction_of_limit * self.force_limit_n))
+            min(self.grip.hold_target(config.target_force_n), config.target_fraction_of_limit * self.force_limit_n))
         self.state = GraspState.APPROACH
         self.transitions: list[Transition] = []
         self.failure_reason = ""

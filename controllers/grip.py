@@ -40,6 +40,8 @@ class GripControl(Protocol):
 
     def reachable_target(self, target_n: float) -> float: ...
 
+    def hold_target(self, requested_n: float) -> float: ...  # the grip force to hold: the scenario's, or its own
+
     def margin_n(self, estimate: ForceEstimate) -> float: ...
 
     def ramp(self, target_n: float) -> None: ...  # GRIP begins
@@ -69,6 +71,9 @@ class GripControl(Protocol):
 
 class OrigamiGrip(PressureController):
     """The pressure loop of the origami fingers (controllers/pressure.py) as a grip phase."""
+
+    def hold_target(self, requested_n: float) -> float:
+        return requested_n
 
     @property
     def command(self) -> float:
@@ -111,6 +116,7 @@ class JawConfig:
     limit_headroom: float = 0.9  # the target never exceeds this fraction of the limit
     slip_raise: float = 0.25  # a slip raises the target by this fraction of the limit, up to the headroom
     min_force_n: float = 0.3  # the drive's smallest steady force (N): below it the motor stalls unevenly
+    target_force_n: float | None = None  # the jaws' own grip force to hold (N), under the limit; None: the scenario's
 
 
 class JawGrip:
@@ -137,6 +143,9 @@ class JawGrip:
 
     def reachable_target(self, target_n: float) -> float:
         return min(target_n, self.config.limit_headroom * self.force_limit_n, self.force_max_n)
+
+    def hold_target(self, requested_n: float) -> float:
+        return requested_n if self.config.target_force_n is None else self.config.target_force_n
 
     def margin_n(self, estimate: ForceEstimate) -> float:
         return self.config.margin_sigma * estimate.sigma_n
@@ -240,6 +249,9 @@ class BedGrip:
         return self.target_n
 
     def reachable_target(self, target_n: float) -> float:  # noqa: ARG002
+        return self.config.press_target_n
+
+    def hold_target(self, requested_n: float) -> float:  # noqa: ARG002
         return self.config.press_target_n
 
     def margin_n(self, estimate: ForceEstimate) -> float:  # noqa: ARG002

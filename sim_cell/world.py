@@ -169,10 +169,11 @@ class SimCell:
         orn = pb.getQuaternionFromEuler((0, 0, yaw))
         pb.resetBasePositionAndOrientation(body, (*base_xy, base_z), orn, physicsClientId=c)
         links = range(-1, pb.getNumJoints(body, physicsClientId=c))
-        if odef.friction is not None:
-            for link in links:
-                pb.changeDynamics(body, link, lateralFriction=odef.friction, frictionAnchor=True,
-                                  rollingFriction=odef.rolling_friction, physicsClientId=c)
+        for link in links:  # anchored friction on every object, as in the trial cell the planner was labelled in
+            pb.changeDynamics(body, link, frictionAnchor=True, physicsClientId=c)
+            if odef.friction is not None:
+                pb.changeDynamics(body, link, lateralFriction=odef.friction, rollingFriction=odef.rolling_friction,
+                                  physicsClientId=c)
         if cfg.object_mass_kg is not None:  # scale every link so that the whole body weighs what was asked
             masses = [pb.getDynamicsInfo(body, link, physicsClientId=c)[0] for link in links]
             total = sum(masses)

@@ -14,5 +14,8 @@ cell:
   seed: 0
 grasp:
   place_xy_m: [0.55, 0.22]
-  target_force_n: 5.0
+  target_force_n: 5.0  # the origami's
+  grip:
+    jaws:
+      target_force_n: 20.0  # no limit given: the jaws hold firmly (their drive gives 25 N at most)
   force_limit_n: .inf  # none given: every gripper is a candidate, the bed's squeeze included

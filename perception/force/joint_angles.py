@@ -26,7 +26,7 @@ class JointFitConfig:
     """The least-squares fit of the joint angles to the keypoints."""
 
     iterations: int = 8  # Gauss-Newton steps at most per frame
-    tolerance_rad: float = 1e-6  # stop once no joint moves more than this in a step (rad)
+    tolerance_rad: float = 1e-5  # stop once no joint moves more than this in a step (rad)
     damping: float = 1e-3  # Levenberg damping, relative to the normal matrix's diagonal
     huber_px: float = 2.0  # markers farther off than this (px) weigh less (Huber): a misplaced keypoint
     max_step_rad: float = 0.3  # no joint moves more than this in one step (rad): keeps a far start stable

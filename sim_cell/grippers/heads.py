@@ -63,6 +63,8 @@ class JammingGripper(TopHead):
         self.vacuum_pa = vacuum_pa  # the vacuum a full command asks for (Pa); None: the design's seal vacuum
         self.vacuum_tau_s = vacuum_tau_s  # the pump's lag (s)
         self.ft_noise_n = ft_noise_n  # wrist force-torque sensor noise (N)
+        self.eject_push_n = 1.0  # each pin's push on release, the puff (N): the springs alone (0.3 N) let the object
+        # come up with the bed, wedged between pins
         self.head: JammingHead | None = None
         self._tare_n = 0.0
         self._command = 0.0
@@ -94,7 +96,7 @@ class JammingGripper(TopHead):
         if grip > 0.0 and self._command <= 0.0:
             self.head.jam(grip, tau_s=self.vacuum_tau_s)
         elif grip <= 0.0 and self._command > 0.0:
-            self.head.soften()
+            self.head.soften(push_n=self.eject_push_n)  # vent with a puff: the pins push the object out
         self._command = grip
 
     def on_step(self, h: float, obj: int) -> None:

@@ -222,15 +222,19 @@ class JammingHead:
         return [j for j in range(0, 2 * self.design.pins, 2)
                 if self._pb.getJointInfo(body, j, physicsClientId=self._c)[2] == self._pb.JOINT_PRISMATIC]
 
-    def soften(self) -> None:
-        """Fluid state: pins hang on their springs, radial sliders back at rest; the vacuum vents at once."""
+    def soften(self, push_n: float | None = None) -> None:
+        """Fluid state: pins hang on their springs, radial sliders back at rest; the vacuum vents at once.
+
+        push_n: each pin's push down (N); None: the springs' `soft_force_n`. A release puffs air into the
+        membrane: the pins push the object out of the bed instead of keeping hold of it as it rises."""
         pb, c, d = self._pb, self._c, self.design
+        push = d.soft_force_n if push_n is None else push_n
         self.jammed = False
         self.vacuum_pa = self._vacuum_setpoint_pa = 0.0  # vented
         for body in self.rows:
             vertical = list(range(1, 2 * d.pins, 2))
             pb.setJointMotorControlArray(body, vertical, pb.POSITION_CONTROL, targetPositions=[0.0] * d.pins,
-                                         forces=[d.soft_force_n] * d.pins, positionGains=[0.05] * d.pins,
+                                         forces=[push] * d.pins, positionGains=[0.05] * d.pins,
                                          physicsClientId=c)
             radial = self._radial(body)
             pb.setJointMotorControlArray(body, radial, pb.POSITION_CONTROL, targetPositions=[0.0] * len(radial),
