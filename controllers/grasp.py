@@ -83,7 +83,9 @@ class GraspConfig:
         default_factory=lambda: MotionLimits(velocity_rad_s=0.12, acceleration_rad_s2=0.6, jerk_rad_s3=4.0)
     )
     timeouts: StateTimeouts = field(default_factory=StateTimeouts)
-    motion: MotionLimits = field(default_factory=MotionLimits)  # moves without the object
+    motion: MotionLimits = field(  # moves without the object: planned at 60 % of the arm's 15 rad/s^3, since its
+        # position servo adds up to half again to the executed jerk (measured on the joints every tick)
+        default_factory=lambda: MotionLimits(velocity_rad_s=1.2, acceleration_rad_s2=3.0, jerk_rad_s3=9.0))
     carry_motion: MotionLimits = field(  # gentler moves with the object in the fingers
         default_factory=lambda: MotionLimits(velocity_rad_s=0.8, acceleration_rad_s2=1.5, jerk_rad_s3=8.0)
     )
@@ -269,7 +271,7 @@ class GraspStateMachine:
         except MotionError as err:
             self.fail(now, f"motion failed in {self.state.value}: {err}")
             return ArmSetpoint(self._setpoint.q.copy(), np.zeros_like(self._setpoint.q))
-        return ArmSetpoint(self._setpoint.q.copy(), self._setpoint.qd.copy())
+        return ArmSetpoint(self._setpoint.q.copy(), self._setpoint.qd.copy(), self._setpoint.qdd.copy())
 
     def _move_done(self) -> bool:
         return self._move is not None and self._move.finished
@@ -401,7 +403,8 @@ class GraspStateMachine:
         self._no_contact_since = None
         if self.state is GraspState.LIFT:
             self._carried_n = est.value_n
-        rise = min(self.config.touchdown_rise_n, self.config.touchdown_rise_of_limit * self.force_limit_n)
+        rise = self.grip.touchdown_rise(min(self.config.touchdown_rise_n,
+                                            self.config.touchdown_rise_of_limit * self.force_limit_n))
         if self.state is GraspState.PLACE and est.value_n > self._carried_n + rise:
             # The object met the table before the move ended (it slipped in the fingers): brake and let go.
             self._enter(GraspState.RELEASE, now, f"touchdown: force rose to {est.value_n:.2f} N")

@@ -42,6 +42,8 @@ class GripControl(Protocol):
 
     def hold_target(self, requested_n: float) -> float: ...  # the grip force to hold: the scenario's, or its own
 
+    def touchdown_rise(self, requested_n: float) -> float: ...  # the force rise that means the object met the table
+
     def margin_n(self, estimate: ForceEstimate) -> float: ...
 
     def ramp(self, target_n: float) -> None: ...  # GRIP begins
@@ -73,6 +75,9 @@ class OrigamiGrip(PressureController):
     """The pressure loop of the origami fingers (controllers/pressure.py) as a grip phase."""
 
     def hold_target(self, requested_n: float) -> float:
+        return requested_n
+
+    def touchdown_rise(self, requested_n: float) -> float:
         return requested_n
 
     @property
@@ -147,6 +152,9 @@ class JawGrip:
     def hold_target(self, requested_n: float) -> float:
         return requested_n if self.config.target_force_n is None else self.config.target_force_n
 
+    def touchdown_rise(self, requested_n: float) -> float:
+        return requested_n
+
     def margin_n(self, estimate: ForceEstimate) -> float:
         return self.config.margin_sigma * estimate.sigma_n
 
@@ -217,11 +225,13 @@ class JawGrip:
 class BedConfig:
     """The jamming bed's press and jam."""
 
-    press_target_n: float = 25.0  # the press the wrist sensor must read before jamming (N): nearly every pin pushed (the
+    press_target_n: float = 20.0  # the press the wrist sensor must read before jamming (N): most pins pushed (the
     # bed's 24.3 N of springs and 3.2 N of pins read 27.5 N), as the pins beside the object meet the table
     above_top_m: float = 0.01  # DESCEND ends with the pins this far above the object's top (m)
     vacuum_settled: float = 0.9  # the vacuum is settled above this fraction of its setpoint ...
     settled_s: float = 0.15  # ... for this long (s)
+    touchdown_rise_n: float = 2.0  # the wrist sensor rising this far over the carried load is touchdown (N): the head's
+    # own inertia (0.94 kg) moves the reading by up to 0.8 N as the arm speeds up and slows down
 
 
 class BedGrip:
@@ -253,6 +263,9 @@ class BedGrip:
 
     def hold_target(self, requested_n: float) -> float:  # noqa: ARG002
         return self.config.press_target_n
+
+    def touchdown_rise(self, requested_n: float) -> float:
+        return max(requested_n, self.config.touchdown_rise_n)
 
     def margin_n(self, estimate: ForceEstimate) -> float:  # noqa: ARG002
         return 0.0

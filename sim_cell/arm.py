@@ -51,15 +51,16 @@ def mount_xml(palm_offset_m: float = 0.045) -> str:
     )
 
 
-def drive_arm(pb: Any, client: int, robot: int, q: np.ndarray, qd: np.ndarray, ahead_s: float) -> None:
-    """Drive the arm's position servos to the setpoint (q, qd) extrapolated ahead_s (s) along its velocity.
+def drive_arm(pb: Any, client: int, robot: int, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, ahead_s: float) -> None:
+    """Drive the arm's position servos to the setpoint (q, qd, qdd) extrapolated ahead_s (s) along its curve.
 
     The servo interpolates between control ticks: a target that jumps once per control period kicks
     the arm every tick (measured: 30 m/s^2 rms at the TCP while lifting), which shakes a held object
-    out of a soft grip."""
+    out of a soft grip; following the setpoint's acceleration too keeps the executed jerk near the move's."""
     pb.setJointMotorControlArray(
-        robot, list(range(ARM_DOF)), pb.POSITION_CONTROL, targetPositions=(q + qd * ahead_s).tolist(),
-        targetVelocities=qd.tolist(), forces=[320.0] * ARM_DOF, positionGains=[0.4] * ARM_DOF,
+        robot, list(range(ARM_DOF)), pb.POSITION_CONTROL,
+        targetPositions=(q + qd * ahead_s + 0.5 * qdd * ahead_s**2).tolist(),
+        targetVelocities=(qd + qdd * ahead_s).tolist(), forces=[320.0] * ARM_DOF, positionGains=[0.4] * ARM_DOF,
         velocityGains=[1.0] * ARM_DOF, physicsClientId=client,
     )
 

@@ -78,10 +78,11 @@ class VisualShape:
 
 @dataclass(frozen=True)
 class ArmSetpoint:
-    """One jerk-limited joint setpoint for the arm (rad, rad/s)."""
+    """One jerk-limited joint setpoint for the arm (rad, rad/s, rad/s^2)."""
 
     q: np.ndarray
     qd: np.ndarray
+    qdd: np.ndarray | None = None  # the setpoint's acceleration: the servo follows the move's curve between ticks
 
 
 @dataclass(frozen=True)

@@ -210,7 +210,7 @@ class SimCell:
         for finger, angles in zip(self._finger_joints, rest):
             for j, v in zip(finger, angles):
                 pb.resetJointState(self._robot, j, v, physicsClientId=self._client)
-        self._arm_target = (q.copy(), np.zeros(ARM_DOF))
+        self._arm_target = (q.copy(), np.zeros(ARM_DOF), np.zeros(ARM_DOF))
         self._since_command_s = 0.0  # time since the arm setpoint was set (s)
         self._apply_arm()
 
@@ -236,7 +236,8 @@ class SimCell:
     def act(self, command: Command) -> None:
         """Apply a command: the arm setpoint (if any) and the pressure setpoint."""
         if command.arm is not None:
-            self._arm_target = (np.asarray(command.arm.q, float), np.asarray(command.arm.qd, float))
+            qdd = command.arm.qdd if command.arm.qdd is not None else np.zeros(ARM_DOF)
+            self._arm_target = (np.asarray(command.arm.q, float), np.asarray(command.arm.qd, float), np.asarray(qdd, float))
             self._since_command_s = 0.0
         if self.regulator is not None:
             self.regulator.command(command.grip)
@@ -369,7 +370,7 @@ class SimCell:
         return self.regulator.pressure_pa if self.regulator is not None else 0.0
 
     def _apply_arm(self, ahead_s: float = 0.0) -> None:
-        """Drive the arm to the setpoint extrapolated ahead_s (s) along its velocity (see `drive_arm`)."""
+        """Drive the arm to the setpoint extrapolated ahead_s (s) along its velocity and acceleration (`drive_arm`)."""
         drive_arm(pb, self._client, self._robot, *self._arm_target, ahead_s)
 
     def _finger_state(self) -> tuple[np.ndarray, np.ndarray]:

@@ -81,6 +81,7 @@ class JammingGripper(TopHead):
                            press_travel_m=d.travel_m)
 
     def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:
+        self._rng = rng
         self.head = JammingHead(self.design, pb, client, rng=rng)
         self.head.build(((0.0, 0.0, 0.0), FLIP), robot, tcp_link)
         self.head.soften()
@@ -88,7 +89,14 @@ class JammingGripper(TopHead):
 
     def tare(self) -> None:
         """Zero the wrist sensor on the head hanging free (the head's own weight is not a press)."""
-        self._tare_n = self.head.wrist_force_n() if self.head is not None else 0.0
+        self._tare_n = self._mount_force_n() if self.head is not None else 0.0
+
+    def _mount_force_n(self) -> float:
+        """The vertical force the head's mount carries (N, world z): a wrist force-torque sensor between the flange
+        and the bed reads what the bed passes on to the arm: its weight, what it presses on, what hangs on it by
+        any means (squeeze, friction, suction) and its inertia."""
+        pb, c = self.head._pb, self.head._c
+        return float(sum(pb.getConstraintState(cid, physicsClientId=c)[2] for cid in self.head.constraints))
 
     def command(self, grip: float) -> None:
         """grip: the vacuum setpoint (Pa below ambient), never above the bed's full vacuum; zero softens."""
@@ -106,7 +114,8 @@ class JammingGripper(TopHead):
         return self.head.read_vacuum_pa()
 
     def reading(self) -> HeadReading:
-        return HeadReading(wrist_force_n=self.head.wrist_force_n() - self._tare_n)
+        noise = float(self._rng.normal(0.0, self.ft_noise_n))
+        return HeadReading(wrist_force_n=self._mount_force_n() - self._tare_n + noise)
 
     def true_force_n(self, pb: Any, client: int, obj: int) -> float:
         """The largest compression the bed puts on the object (N), as a load cell inside it would read: along each

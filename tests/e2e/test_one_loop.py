@@ -82,3 +82,33 @@ def test_the_grasp_follows_an_object_moved_before_the_first_overhead_frame(gripp
     result = run_scenario(scenario, "", None, before_plan=move)
     assert result.outcome == "success", result.reason
     assert np.linalg.norm(moved["xy"] - moved["spec"]) > 0.045  # the cell's object spec still says the old place
+
+
+@pytest.mark.parametrize(("scenario_name", "gripper"), [("pick-and-place", "origami3"), ("pick-and-place", "parallel"),
+                                                        ("pick-top", "jamming")])
+def test_the_executed_arm_path_stays_within_the_motion_limits(scenario_name: str, gripper: str,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    """Not the commanded setpoints but the joints as the cell measured them, every control tick of a whole run:
+    speed, acceleration and jerk within the moves' limits, with 10 % for the servo."""
+    from controllers.motion import MotionLimits, executed_limits
+    from sim_cell.world import SimCell
+
+    path: list[np.ndarray] = []
+    observe = SimCell.observe
+
+    def recording(self, wrist: bool, overhead: bool, frames: bool = False):  # noqa: ANN001, ANN202
+        obs = observe(self, wrist, overhead, frames)
+        path.append(obs.arm_q.copy())
+        return obs
+
+    monkeypatch.setattr(SimCell, "observe", recording)
+    scenario = load_scenario(scenario_path(scenario_name))
+    scenario = dataclasses.replace(scenario, cell=dataclasses.replace(scenario.cell, gripper=gripper))
+    result = run_scenario(scenario, "", None)
+    assert result.outcome == "success", result.reason
+    q = np.array(path[2:])  # from the first tick of the loop (the plan's frame and the tool change come first)
+    velocity, acceleration, jerk = executed_limits(q, 1.0 / scenario.cell.control_hz)
+    limits = MotionLimits()  # the fastest moves' limits; carrying, setting down and pressing are slower
+    assert velocity <= 1.1 * limits.velocity_rad_s
+    assert acceleration <= 1.1 * limits.acceleration_rad_s2
+    assert jerk <= 1.1 * limits.jerk_rad_s3, f"executed jerk {jerk:.1f} rad/s^3"
