@@ -113,7 +113,8 @@ def bench_pick_command(args: argparse.Namespace) -> int:
         raise BadInput("--objects, --poses and --workers must be 1 or more")
     evaluation = [o for o in evaluation_objects(args.objects) if o.startswith("random_urdfs")][:args.objects]
     outside = list(OUTSIDE) if args.outside else []
-    jobs = [PickJob(o, p, args.scenario or "pick-top", args.gripper, "evaluation" if o in evaluation else "outside")
+    gripper = args.gripper or "auto"
+    jobs = [PickJob(o, p, args.scenario or "pick-top", gripper, "evaluation" if o in evaluation else "outside")
             for o in evaluation + outside for p in range(args.poses)]
     runs_dir = args.out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
@@ -139,7 +140,7 @@ def bench_pick_command(args: argparse.Namespace) -> int:
     runs = [done[j.key] for j in jobs]
     s = summary(runs)
     header = (f"`gripcell bench pick --objects {args.objects} --poses {args.poses}{' --outside' if args.outside else ''}`"
-              f" ({args.scenario or 'pick-top'}, --gripper {args.gripper}) on {machine()}")
+              f" ({args.scenario or 'pick-top'}, --gripper {gripper}) on {machine()}")
     (args.out / "pick.json").write_text(json.dumps({"header": header, "summary": s, "runs": runs}, indent=1))
     (args.out / "pick.md").write_text(markdown(s, header))
     print(json.dumps(s) if args.json else markdown(s, header))
@@ -149,4 +150,4 @@ def bench_pick_command(args: argparse.Namespace) -> int:
 def add_bench_pick_arguments(bench: argparse.ArgumentParser) -> None:
     bench.add_argument("--poses", type=int, default=3, help="pick: poses per object")
     bench.add_argument("--outside", action="store_true", help="pick: also the pybullet_data objects outside both sets")
-    bench.add_argument("--gripper", default="auto", help="pick: the gripper (default: the planner's choice)")
+    bench.add_argument("--gripper", default=None, help="pick, loop: the gripper (pick's default: auto, the planner's choice)")

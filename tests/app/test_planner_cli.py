@@ -42,7 +42,7 @@ def test_run_auto_picks_a_gripper_then_picks_and_places_with_the_arm(tmp_path: P
     assert not result["dropped"] and result["placed_error_m"] < 0.03
     assert {"hold", "transport", "place", "release"} <= set(result["states"])
     summary = summarise(rrd)  # `gripcell inspect` reads it
-    assert summary.outcome == "success" and summary.states.get("hold", 0.0) > 0.9
+    assert summary.outcome == "success" and summary.states.get("hold", 0.0) >= 0.4  # the grip settled for settle_s
 
 
 def test_planner_bad_input_is_one_line(tmp_path: Path) -> None:

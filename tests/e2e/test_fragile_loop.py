@@ -33,7 +33,7 @@ def test_open_loop_has_no_feedback_to_stop_it_from_crushing_a_delicate_object() 
 
 @pytest.mark.parametrize("fault", FAULTS)
 def test_each_fault_leaves_the_object_whole_and_the_run_says_what_happened(fault: str) -> None:
-    r = _fragile("tomato", fault=fault)
+    r = _fragile("tomato", fault=fault, fault_at_s=2.3)  # while the pressure ramps: a frozen image shows then
     assert not r.broken, r.reason
     assert r.peak_force_true_n <= r.force_limit_n
     assert r.injected_fault == fault
