@@ -22,6 +22,7 @@ from app.pick_bench import add_bench_pick_arguments
 from app.planner_calibration import add_calibrate_command, calibrate_command
 from app.planner_ceiling import add_probe_command, ceiling_command
 from app.planner_commands import add_plan_command, plan_command
+from app.slip_bench import add_bench_slip_arguments
 from sim_cell.errors import ObjectDataError
 from sim_cell.faults import FAULTS
 from sim_cell.grippers import GRIPPERS
@@ -61,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
     view.add_argument("--port", type=int, default=9090, help="web viewer port")
     bench = sub.add_parser("bench", help="benchmarks: the loop's real-time factor, the force networks' latency")
-    bench.add_argument("what", choices=["loop", "force", "fragile", "pick"])
+    bench.add_argument("what", choices=["loop", "force", "fragile", "pick", "slip"])
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--force-source", default=None)
     bench.add_argument("--scenario", default=None, help="loop: a built-in scenario or a scenario file (default: pick-and-place)")
@@ -73,6 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--out", type=Path, default=None, help="fragile, pick: where the report goes (reports/fragile, "
                        "reports/pick)")
     add_bench_pick_arguments(bench)
+    add_bench_slip_arguments(bench)
     add_force_commands(sub)
     add_plan_command(sub)
     add_calibrate_command(sub)
@@ -214,6 +216,11 @@ def _bench(args: argparse.Namespace) -> int:
             raise BadInput(f"--objects must be a number for bench pick, got {args.objects!r}") from None
         args.out = args.out or Path("reports/pick")
         return bench_pick_command(args)
+    if args.what == "slip":
+        from app.slip_bench import bench_slip_command
+
+        args.out = args.out or Path("reports/slip")
+        return bench_slip_command(args)
     scenario, text = _scenario(args)
     with tempfile.TemporaryDirectory() as tmp:
         report = bench_loop(scenario, text, Path(tmp) / "bench.rrd")

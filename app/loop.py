@@ -82,6 +82,7 @@ class RunResult:
     fault: str | None = None  # the first sensing fault the controller saw, and what it did is in `reason`
     injected_fault: str | None = None  # the fault the cell was told to inject
     broken_at_s: float | None = None
+    pulled_at_s: float | None = None  # when the cell's configured pull on the held object began (truth, for benches)
     contact_frames: dict[str, int] = field(default_factory=dict)  # contact detection per tick against the fingers
     # touching (true force > TOUCH_FORCE_N): true/false positives and negatives
     contact_frames_data_set: dict[str, int] = field(default_factory=dict)  # ... against the data set's 0.1 N
@@ -265,6 +266,7 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
         fault=fsm.fault,
         injected_fault=scenario.cell.fault.name if scenario.cell.fault is not None else None,
         broken_at_s=cell.broken_at_s,
+        pulled_at_s=cell.pulled_at_s,
         contact_frames=dict(tracker.contact),
         contact_frames_data_set=dict(tracker.contact_data_set),
         events=list(fsm.events),

@@ -12,6 +12,7 @@ from sim_cell import cameras
 from sim_cell._pybullet import BoundClient, pb
 from sim_cell.arm import ARM_DOF, ArmKinematics, drive_arm, joint_indices, link_indices, temp_dir, write_robot_urdf
 from sim_cell.cameras import CameraConfig
+from sim_cell.disturbance import PullConfig
 from sim_cell.faults import FaultConfig, FaultInjector
 from sim_cell.grippers import make_gripper
 from sim_cell.interface import Actuator, CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, VisualShape
@@ -50,6 +51,7 @@ class CellConfig:
         width=128, height=128, rate_hz=5.0, fov_deg=32.0, depth=True, near_m=0.3, far_m=1.0))  # as the planner's
     regulator: RegulatorConfig = field(default_factory=RegulatorConfig)
     fault: FaultConfig | None = None  # a sensing fault to inject (see sim_cell/faults.py); None: a good day
+    pull: PullConfig | None = None  # a pull on the held object that makes it slip (sim_cell/disturbance.py); None: none
     gui: bool = False  # open PyBullet's GUI instead of DIRECT
 
 
@@ -195,6 +197,7 @@ class SimCell:
         self._sim_time = 0.0
         self._force_n = 0.0
         self.broken_at_s: float | None = None  # when the object broke (s); None: whole
+        self.pulled_at_s: float | None = None  # when the configured pull began (s); None: not (yet)
         self.peak_finger_speed = 0.0
         for _ in range(int(0.25 * self.config.physics_hz)):  # let the object and a constrained head settle
             self._physics_step()
@@ -394,9 +397,22 @@ class SimCell:
                 self._robot, self._finger_flat, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
             )
         self._gripper.on_step(h, self._object)
+        self._pull()
         pb.stepSimulation(physicsClientId=c)
         self._sim_time += h
         return self._load_cell()
+
+    def _pull(self) -> None:
+        """The configured pull on the object, once it has been lifted (the world's doing, not a sensor's)."""
+        pull = self.config.pull
+        if pull is None or self._sim_time <= 0.0:
+            return
+        c = self._client
+        pos = pb.getBasePositionAndOrientation(self._object, physicsClientId=c)[0]
+        if self.pulled_at_s is None and pos[2] > self.object.start_pose.position[2] + pull.after_lift_m:
+            self.pulled_at_s = self._sim_time
+        if self.pulled_at_s is not None and self._sim_time - self.pulled_at_s < pull.duration_s:
+            pb.applyExternalForce(self._object, -1, (0.0, 0.0, -pull.force_n), pos, pb.WORLD_FRAME, physicsClientId=c)
 
     def _break(self) -> None:
         """The object broke: it stays broken and shows it (dark, crushed red) in every camera and viewer."""

@@ -15,8 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from perception.force.observer import SlipConfig, SlipDetector
 from perception.force.sources import ForceEstimate
 from sim_cell.interface import Observation
+
+# Below the palm in the wrist camera of a top-down head: where the held object shows (rows, cols as fractions)
+HEAD_SLIP_PATCH = (0.45, 0.75, 0.3, 0.7)
 
 
 @dataclass(frozen=True)
@@ -31,6 +35,7 @@ class JawSensingConfig:
     settle_s: float = 0.3  # the span is taken as reference once contact has lasted this long (s)
     slip_close_m: float = 0.0015  # the jaws closing this far past the reference: the object moved in them (m)
     empty_m: float = 0.003  # jaws closed to less than this hold nothing (m)
+    image: SlipConfig = SlipConfig(patch=HEAD_SLIP_PATCH)  # the object sliding between the jaws, in the wrist image
 
 
 class JawEffortPipeline:
@@ -45,6 +50,7 @@ class JawEffortPipeline:
         self._moved = False  # the jaws have closed since the grip command began
         self._since: float | None = None
         self._reference_m: float | None = None
+        self.image_slip = SlipDetector(self.config.image)
 
     def update(self, obs: Observation, command: float) -> ForceEstimate:
         c, r = self.config, obs.head
@@ -60,7 +66,8 @@ class JawEffortPipeline:
         else:
             self._contact = self._moved and holding and stalled and self._value > c.contact_on_n
         slip = self._slip(r.opening_m, obs.stamp_s)
-        return ForceEstimate(self._value, c.noise_n**2, self._contact, obs.stamp_s, raw_n=r.effort_n, slip=slip)
+        seen = self.image_slip.update(obs.wrist.rgb if obs.wrist is not None else None, self._contact, obs.stamp_s)
+        return ForceEstimate(self._value, c.noise_n**2, self._contact, obs.stamp_s, raw_n=r.effort_n, slip=slip or seen)
 
     def _slip(self, opening_m: float, now: float) -> bool:
         c = self.config
@@ -89,6 +96,7 @@ class WristSensingConfig:
     load_on_n: float = 0.06  # a hanging load above this: the object is on the bed (N)
     holdover_s: float = 0.5  # contact outlasts its evidence this long: pressing turns into hanging through zero (s)
     slip_share: float = 0.4  # the hanging load falling by this share of its peak at once: slip
+    image: SlipConfig = SlipConfig(patch=HEAD_SLIP_PATCH)  # the object moving under the bed, in the wrist image
 
 
 class WristForcePipeline:
@@ -101,6 +109,7 @@ class WristForcePipeline:
         self._value = 0.0
         self._evidence_s: float | None = None
         self._peak_load_n = 0.0
+        self.image_slip = SlipDetector(self.config.image)
 
     def update(self, obs: Observation, command: float) -> ForceEstimate:
         c, r = self.config, obs.head
@@ -120,4 +129,6 @@ class WristForcePipeline:
             self._peak_load_n = max(self._peak_load_n, load)
         if not jammed:
             self._peak_load_n = 0.0
-        return ForceEstimate(self._value, c.noise_n**2, contact, obs.stamp_s, raw_n=r.wrist_force_n, slip=slip)
+        holding = jammed and contact
+        seen = self.image_slip.update(obs.wrist.rgb if obs.wrist is not None else None, holding, obs.stamp_s)
+        return ForceEstimate(self._value, c.noise_n**2, contact, obs.stamp_s, raw_n=r.wrist_force_n, slip=slip or seen)

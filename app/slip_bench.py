@@ -1,0 +1,87 @@
+"""`gripcell bench slip`: slips induced in the cell against slips each gripper's own signals saw.
+
+For each gripper, a pick is run with a pull on the held object once it is lifted (sim_cell/disturbance.py) and
+once without, over several seeds. A pulled run counts as seen when the controller reported a slip from the pull
+on (and answered it: the grip target raised, or already at its top); a run without a pull that reports one is a
+false alarm (the held object swinging in a two-point grip also moves against the gripper, and is seen so).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+
+import numpy as np
+
+from app.errors import EXIT_OK, BadInput
+from app.machine import machine
+from app.pool import run_pool
+
+CASES = (("origami3", "pick-and-place"), ("parallel", "pick-and-place"), ("jamming", "pick-top"))
+
+
+def _one(job: tuple[str, str, int, float, float]) -> dict:
+    """One pick, pulled (force > 0) or not (in a worker process)."""
+    from app.loop import run_scenario
+    from app.scenario import load_scenario, scenario_path
+    from sim_cell.disturbance import PullConfig
+
+    gripper, scenario_name, seed, force_n, duration_s = job
+    base = load_scenario(scenario_path(scenario_name))
+    pull = PullConfig(force_n=force_n, duration_s=duration_s) if force_n > 0 else None
+    cell = dataclasses.replace(base.cell, gripper=gripper, seed=seed, pull=pull)
+    r = run_scenario(dataclasses.replace(base, cell=cell), "", None)
+    slips = [e for e in r.events if e[1] == "slip"]
+    after = [e for e in slips if r.pulled_at_s is not None and e[0] >= r.pulled_at_s]
+    return {"gripper": gripper, "seed": seed, "pulled": r.pulled_at_s is not None, "pull_n": force_n,
+            "slips": len(slips), "seen": bool(after), "answered": bool(after) and any(
+                "raised to" in e[2] or "already at" in e[2] for e in after),
+            "outcome": r.outcome, "reason": r.reason, "dropped": r.dropped}
+
+
+def summary(runs: list[dict]) -> dict:
+    out = {}
+    for g in dict.fromkeys(r["gripper"] for r in runs):
+        pulled = [r for r in runs if r["gripper"] == g and r["pull_n"] > 0]
+        induced = [r for r in pulled if r["pulled"]]
+        quiet = [r for r in runs if r["gripper"] == g and r["pull_n"] == 0]
+        out[g] = {"pulls_asked": len(pulled), "slips_induced": len(induced),
+                  "slips_seen": int(sum(r["seen"] for r in induced)), "answered": int(sum(r["answered"] for r in induced)),
+                  "success_pulled": float(np.mean([r["outcome"] == "success" for r in pulled])) if pulled else float("nan"),
+                  "quiet_runs": len(quiet), "false_alarms": int(sum(r["slips"] > 0 for r in quiet)),
+                  "success_quiet": float(np.mean([r["outcome"] == "success" for r in quiet])) if quiet else float("nan")}
+    return out
+
+
+def markdown(s: dict, header: str) -> str:
+    lines = [f"# Slips induced against slips seen\n\n{header}\n",
+             "| gripper | pulls | induced (lifted 5 cm) | seen | answered | success, pulled | runs without a pull "
+             "| ... reporting a slip | success, no pull |", "|---|---|---|---|---|---|---|---|---|"]
+    for g, v in s.items():
+        lines.append(f"| {g} | {v['pulls_asked']} | {v['slips_induced']} | {v['slips_seen']} | {v['answered']} | "
+                     f"{100 * v['success_pulled']:.0f} % | {v['quiet_runs']} | {v['false_alarms']} | "
+                     f"{100 * v['success_quiet']:.0f} % |")
+    return "\n".join(lines) + "\n"
+
+
+def bench_slip_command(args: argparse.Namespace) -> int:
+    if args.runs < 1 or args.workers < 1 or not args.pull > 0:
+        raise BadInput("--runs and --workers must be 1 or more, --pull positive")
+    jobs = [(g, sc, seed, force, 0.05) for g, sc in CASES for seed in range(args.runs) for force in (args.pull, 0.0)]
+    runs = run_pool(_one, jobs, args.workers,
+                    lambda r: f"{r['gripper']} seed {r['seed']} {'pulled' if r['pull_n'] else 'quiet'}: "
+                              f"{'seen' if r['seen'] else '-'} {r['outcome']}")
+    s = summary(runs)
+    header = f"`gripcell bench slip --runs {args.runs} --pull {args.pull}` (a {args.pull} N pull for 0.05 s) on {machine()}"
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "slip.json").write_text(json.dumps({"header": header, "summary": s, "runs": runs}, indent=1))
+    (args.out / "slip.md").write_text(markdown(s, header))
+    print(json.dumps(s) if args.json else markdown(s, header), file=sys.stdout)
+    return EXIT_OK
+
+
+def add_bench_slip_arguments(bench: argparse.ArgumentParser) -> None:
+    bench.add_argument("--runs", type=int, default=10, help="slip: pulled runs per gripper (and as many without)")
+    bench.add_argument("--pull", type=float, default=3.0, help="slip: the pull on the held object (N, for 0.05 s)")
