@@ -1,30 +1,25 @@
-"""The `gripcell` command line."""
+"""The `gripcell` command line: the top-level parser, each subsystem's verbs, one-line errors.
+
+Every verb belongs to a subsystem, whose `commands.register(sub)` adds its parsers and returns its
+handlers (app.verbs); this module only collects them.
+"""
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
-import json
 import os
 import sys
-import tempfile
-import time
-from pathlib import Path
-
-import numpy as np
 
 os.environ.setdefault("RERUN_ANALYTICS", "false")
 
-from app.errors import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_OK, BadInput
-from app.flat_probe import flat_command
-from app.force_commands import FORCE_HANDLERS, add_force_commands, bench_force
-from app.pick_bench import add_bench_pick_arguments
-from app.planner_calibration import add_calibrate_command, calibrate_command
-from app.planner_ceiling import add_probe_command, ceiling_command
-from app.planner_commands import add_plan_command, plan_command
+from app.errors import EXIT_BAD_INPUT, BadInput
+from app.force import commands as force_commands
+from app.planner import commands as planner_commands
+from app.run import commands as run_commands
+from app.verbs import Handler, Subparsers
 from sim_cell.errors import ObjectDataError
-from sim_cell.faults import FAULTS
-from sim_cell.grippers import GRIPPERS
+
+REGISTRARS = (run_commands.register, force_commands.register, planner_commands.register)  # in `--help` order
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,198 +28,32 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_BAD_INPUT)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build() -> tuple[argparse.ArgumentParser, dict[str, Handler]]:
+    """The `gripcell` parser with every subsystem's verbs, and each verb's handler."""
     parser = _Parser(prog="gripcell", description="Closed-loop grasping in a PyBullet cell, recorded to Rerun.")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    run = sub.add_parser("run", help="run a scenario")
-    run.add_argument("scenario", nargs="?", help="a built-in scenario (pick-and-place, fragile) or a YAML or TOML "
-                     "scenario file (default: pick-and-place)")
-    run.add_argument("--gripper", help=f"{', '.join(GRIPPERS)} or auto (the planner chooses on the overhead image)")
-    run.add_argument("--object", help="object name or URDF path")
-    run.add_argument("--background", help="white, green or black")
-    run.add_argument("--force-source", help="force source: oracle (the load cell), origripnet (the wrist camera) "
-                     "or open-loop (a fixed pressure per object class)")
-    run.add_argument("--break-force", type=float, help="make the object fragile: it breaks above this true force (N), "
-                     "which also caps the force limit")
-    run.add_argument("--force-limit", type=float, help="the grip force never to exceed (N)")
-    run.add_argument("--mass", type=float, help="the object's mass (kg)")
-    run.add_argument("--fault", help="inject a sensing fault: " + ", ".join(FAULTS))
-    run.add_argument("--seed", type=int)
-    run.add_argument("--gui", action="store_true", help="open PyBullet's GUI")
-    run.add_argument("--record", type=Path, help="recording path (default recordings/<scenario>-<timestamp>.rrd)")
-    run.add_argument("--json", action="store_true", help="print the result as one JSON object")
-    ins = sub.add_parser("inspect", help="summarise a recording")
-    ins.add_argument("file", type=Path)
-    ins.add_argument("--json", action="store_true")
-    view = sub.add_parser("view", help="open a recording in the Rerun viewer")
-    view.add_argument("file", type=Path)
-    view.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
-    view.add_argument("--port", type=int, default=9090, help="web viewer port")
-    bench = sub.add_parser("bench", help="benchmarks: the loop's real-time factor, the force networks' latency")
-    bench.add_argument("what", choices=["loop", "force", "fragile", "pick"])
-    bench.add_argument("--json", action="store_true")
-    bench.add_argument("--force-source", default=None)
-    bench.add_argument("--scenario", default=None, help="loop: a built-in scenario or a scenario file (default: pick-and-place)")
-    bench.add_argument("--seeds", type=int, default=3, help="fragile: runs per object and force source")
-    bench.add_argument("--sources", default="oracle,origripnet,open-loop", help="fragile: force sources to compare")
-    bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite); "
-                       "pick: how many of the evaluation set's random_urdfs (default 30)")
-    bench.add_argument("--workers", type=int, default=2, help="fragile: parallel cells")
-    bench.add_argument("--out", type=Path, default=None, help="fragile, pick: where the report goes (reports/fragile, "
-                       "reports/pick)")
-    add_bench_pick_arguments(bench)
-    add_force_commands(sub)
-    add_plan_command(sub)
-    add_calibrate_command(sub)
-    add_probe_command(sub)
-    return parser
+    sub: Subparsers = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    handlers: dict[str, Handler] = {}
+    for register in REGISTRARS:
+        handlers |= register(sub)
+    return parser, handlers
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The `gripcell` parser."""
+    return build()[0]
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser, handlers = build()
+    args = parser.parse_args(argv)
     try:
-        handlers = {"run": _run, "inspect": _inspect, "view": _view, "bench": _bench, "plan": plan_command,
-                    "calibrate": calibrate_command,
-                    "probe": lambda a: flat_command(a) if a.what == "flat" else ceiling_command(a),
-                    **FORCE_HANDLERS}
-        handler = handlers[args.command]
-        return handler(args)
+        return handlers[args.command](args)
     except BadInput as err:
         print(f"gripcell: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except ObjectDataError as err:  # the object catalog reads its data file when it is first imported
         print(f"gripcell: {err}", file=sys.stderr)
         return EXIT_BAD_INPUT
-
-
-def _scenario(args: argparse.Namespace):  # noqa: ANN202
-    from app.scenario import DEFAULT_SCENARIO, ScenarioError, check_names, load_scenario, scenario_path
-    from sim_cell.faults import FaultConfig
-
-    path = scenario_path(args.scenario) if getattr(args, "scenario", None) else DEFAULT_SCENARIO
-    try:
-        scenario = load_scenario(path)
-    except ScenarioError as err:
-        raise BadInput(str(err)) from None
-    overrides = {k: getattr(args, k, None) for k in ("gripper", "object", "background", "seed")}
-    overrides["gui"] = True if getattr(args, "gui", False) else None  # a flag only switches on
-    overrides["break_force_n"] = getattr(args, "break_force", None)
-    overrides["object_mass_kg"] = getattr(args, "mass", None)
-    limit = getattr(args, "force_limit", None)
-    for flag, value in (("--break-force", overrides["break_force_n"]), ("--mass", overrides["object_mass_kg"]),
-                        ("--force-limit", limit)):
-        if value is not None and not (np.isfinite(value) and value > 0):
-            raise BadInput(f"{flag} must be positive, got {value}")
-    if overrides["seed"] is not None and overrides["seed"] < 0:
-        raise BadInput(f"--seed must be 0 or more, got {overrides['seed']}")
-    if getattr(args, "fault", None):
-        try:
-            overrides["fault"] = FaultConfig(args.fault)
-        except KeyError as err:
-            raise BadInput(err.args[0]) from None
-    cell = dataclasses.replace(scenario.cell, **{k: v for k, v in overrides.items() if v is not None})
-    scenario = dataclasses.replace(scenario, cell=cell)
-    if limit is not None:
-        scenario = dataclasses.replace(scenario, grasp=dataclasses.replace(scenario.grasp, force_limit_n=limit))
-    if getattr(args, "force_source", None):
-        scenario = dataclasses.replace(scenario, force_source=args.force_source)
-    try:
-        check_names(scenario)
-    except ScenarioError as err:
-        raise BadInput(str(err)) from None
-    return scenario, path.read_text()
-
-
-def _record_path(args: argparse.Namespace, name: str) -> Path:
-    path = args.record or Path("recordings") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}.rrd"
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "wb"):
-            pass
-    except OSError as err:
-        raise BadInput(f"cannot write recording {path}: {err.strerror}") from None
-    return path
-
-
-def _run(args: argparse.Namespace) -> int:
-    from app.loop import run_scenario
-
-    scenario, text = _scenario(args)
-    path = _record_path(args, scenario.name)
-    try:
-        result = run_scenario(scenario, text, path)
-    except ValueError as err:  # nothing to grasp in the overhead frame, or unusable planner weights
-        path.unlink(missing_ok=True)
-        raise BadInput(str(err)) from None
-    if args.json:
-        print(json.dumps(result.to_json()))
-    else:
-        print(f"{result.outcome}: {result.reason}")
-        conf = ", ".join(f"{g} {p:.2f}" for g, p in result.confidence.items())
-        print(f"gripper {result.gripper} ({'chosen by the planner' if result.chosen_by == 'planner' else 'as asked'}; "
-              f"P(success) {conf}; planned in {result.plan_s:.2f} s); force from {result.force_source}")
-        print(f"peak grip force {result.peak_force_true_n:.2f} N (limit {result.force_limit_n:.2f} N), "
-              f"sim {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall "
-              f"(real-time factor {result.real_time_factor:.2f})")
-        if result.slips or result.fault or result.broken:
-            broken = f"yes, at {result.broken_at_s:.2f} s" if result.broken else "no"
-            print(f"slips answered {result.slips}; sensing fault: {result.fault or 'none'}; broken: {broken}")
-        print(f"recording: {result.recording}")
-    return EXIT_OK if result.outcome == "success" else EXIT_FAILED
-
-
-def _inspect(args: argparse.Namespace) -> int:
-    from app.inspect_rrd import RecordingError, summarise
-
-    try:
-        summary = summarise(args.file)
-    except RecordingError as err:
-        raise BadInput(str(err)) from None
-    print(json.dumps(dataclasses.asdict(summary)) if args.json else summary.text())
-    return EXIT_OK
-
-
-def _view(args: argparse.Namespace) -> int:
-    from app.inspect_rrd import RecordingError, read_recording
-    from app.viewer import view
-
-    try:
-        read_recording(args.file)
-    except RecordingError as err:
-        raise BadInput(str(err)) from None
-    return view(args.file, args.web, web_port=args.port)
-
-
-def _bench(args: argparse.Namespace) -> int:
-    from app.bench import bench_loop
-
-    if args.what == "force":
-        return bench_force(args)
-    if args.what == "fragile":
-        from app.fragile_bench import bench_fragile_command
-
-        args.out = args.out or Path("reports/fragile")
-        return bench_fragile_command(args)
-    if args.what == "pick":
-        from app.pick_bench import bench_pick_command
-
-        try:
-            args.objects = int(args.objects or 30)
-        except ValueError:
-            raise BadInput(f"--objects must be a number for bench pick, got {args.objects!r}") from None
-        args.out = args.out or Path("reports/pick")
-        return bench_pick_command(args)
-    scenario, text = _scenario(args)
-    with tempfile.TemporaryDirectory() as tmp:
-        report = bench_loop(scenario, text, Path(tmp) / "bench.rrd")
-    if args.json:
-        print(json.dumps(report))
-    else:
-        print(f"real-time factor {report['real_time_factor']:.2f} (sim {report['sim_time_s']:.1f} s, "
-              f"loop wall {report['loop_wall_s']:.2f} s, outcome {report['outcome']}) on {report['machine']}")
-        for name, share in report["sections"].items():
-            print(f"  {name:<11}{share * 100:5.1f} %  {report['section_seconds'][name]:.3f} s")
-    return EXIT_OK
 
 
 if __name__ == "__main__":

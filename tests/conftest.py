@@ -9,8 +9,8 @@ import pytest
 
 os.environ.setdefault("RERUN_ANALYTICS", "false")
 
-from app.loop import RunResult, run_scenario  # noqa: E402
-from app.scenario import DEFAULT_SCENARIO, load_scenario  # noqa: E402
+from app.run.loop import RunResult, run_scenario  # noqa: E402
+from app.run.scenario import DEFAULT_SCENARIO, load_scenario  # noqa: E402
 
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
 

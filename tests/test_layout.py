@@ -77,7 +77,7 @@ def test_no_runtime_module_imports_training() -> None:
 def test_importing_and_loading_the_runtime_loads_no_training_module() -> None:
     script = (
         "import json, sys\n"
-        "import app.loop, app.cli, perception.force.origripnet, perception.grasp.planner, perception.grasp.weights\n"
+        "import app.run.loop, app.cli, perception.force.origripnet, perception.grasp.planner, perception.grasp.weights\n"
         "from perception.force import check_force_source\n"
         "check_force_source('origripnet', 'origami3')  # loads the shipped networks\n"
         "perception.grasp.weights.load_weights(('jamming', 'parallel'))\n"
@@ -92,3 +92,4 @@ def test_only_sim_cell_imports_pybullet() -> None:
     # sim_cell._pybullet hands out the pybullet module itself, so importing it is importing pybullet
     banned = ("pybullet", "pybullet_data", "pybullet_utils", "pybullet_envs", "sim_cell._pybullet")
     assert offenders(sources(PYBULLET_FREE), banned) == []
+

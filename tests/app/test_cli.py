@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from app.scenario import ScenarioError, load_scenario
+from app.run.scenario import ScenarioError, load_scenario
 
 
 def gripcell(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:

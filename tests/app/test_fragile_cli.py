@@ -39,7 +39,7 @@ def test_bench_fragile_json_has_the_sources_table(tmp_path: Path) -> None:
     assert report["sources"]["oracle"]["breaks"] == 0
     assert "[1/2]" in proc.stderr  # progress per run
     assert (tmp_path / "fragile.png").stat().st_size > 0 and "| wafer |" in (tmp_path / "fragile.md").read_text()
-    from app.inspect_rrd import read_recording
+    from app.run.inspect_rrd import read_recording
 
     data = read_recording(tmp_path / "fragile.rrd")  # the same results, viewable in Rerun
     assert {"bench/table", "bench/success_rate", "bench/breaks"} <= set(data)

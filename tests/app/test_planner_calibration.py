@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.planner_calibration import cross_validated, gripper_fit, write_calibration
+from app.planner.calibration import cross_validated, gripper_fit, write_calibration
 from perception.grasp.ranker import fit_platt
 from perception.grasp.weights import WEIGHTS_DIR, load_weights
 from tests.app.test_cli import _one_line_exit_2, gripcell

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from app.planner_ceiling import ceiling_summary, probed
+from app.planner.ceiling import ceiling_summary, probed
 from tests.app.test_cli import _one_line_exit_2, gripcell
 from tests.app.test_planner_eval import _pose
 
@@ -78,7 +78,7 @@ def test_a_steel_plate_weighs_what_its_density_says() -> None:
 
 
 def test_the_flat_sweep_table_gives_each_plate_its_own_held_rate() -> None:
-    from app.flat_probe import plate_name, sweep_table
+    from app.planner.flat_probe import plate_name, sweep_table
 
     poses = []
     for held in (True, False, True):  # the 30 mm plate, 2 mm thick: held in 2 of 3 poses by the bed's learned pick
@@ -107,7 +107,7 @@ def test_the_flat_sweep_tries_each_plate_in_the_cell_and_writes_its_table_and_pl
     report = json.loads((tmp_path / "flat.json").read_text())
     assert report["pose_results"][0]["object"] == "flat-50x30x8" and report["pose_results"][0]["category"] == "flat"
     assert (tmp_path / "flat.png").stat().st_size > 0 and "| plastic | 8 | 1 |" in (tmp_path / "flat.md").read_text()
-    from app.inspect_rrd import read_recording
+    from app.run.inspect_rrd import read_recording
 
     logged = read_recording(tmp_path / "flat.rrd")
     assert "| plastic | 8 | 1 |" in logged["eval/report"][0][1][0]  # the table, beside each pose's plan

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from app.inspect_rrd import read_recording, summarise
+from app.run.inspect_rrd import read_recording, summarise
 from perception.grasp.weights import WEIGHTS_DIR
 from tests.app.test_cli import _one_line_exit_2, gripcell
 
@@ -100,7 +100,7 @@ def test_eval_planner_names_a_label_folder_it_cannot_use_before_the_long_part(tm
 
 
 def test_collect_held_out_labels_the_held_out_objects_and_packs_them_with_the_rankers(tmp_path: Path) -> None:
-    from app.planner_data import unpack_images
+    from app.planner.data import unpack_images
 
     weights = tmp_path / "weights"
     shutil.copytree(WEIGHTS_DIR, weights)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.planner_data import GRIPPER_NAMES, collect_labels, load_labels
+from app.planner.data import GRIPPER_NAMES, collect_labels, load_labels
 
 
 def test_collect_labels_tries_rectangles_per_gripper_saves_them_and_resumes(tmp_path: Path) -> None:

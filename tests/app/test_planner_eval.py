@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from app.planner_eval import METHODS, aggregate, category_margins, paired, summary
+from app.planner.evaluation import METHODS, aggregate, category_margins, paired, summary
 
 
 def _pose(category: str, jl: bool, jc: bool, pl: bool, chosen: str, jamming_grippable: bool = True) -> dict:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from app.loop import RunResult, run_scenario
-from app.scenario import DEFAULT_SCENARIO, load_scenario
+from app.run.loop import RunResult, run_scenario
+from app.run.scenario import DEFAULT_SCENARIO, load_scenario
 from controllers.grasp import StateTimeouts
 
 

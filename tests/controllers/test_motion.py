@@ -114,8 +114,8 @@ def test_brake_at_rest_stays_put() -> None:
 
 def test_every_move_of_the_default_run_within_limits() -> None:
     # The default scenario's state machine, driven tick by tick so its moves can be read back.
-    from app.loop import _choose
-    from app.scenario import DEFAULT_SCENARIO, load_scenario
+    from app.run.loop import _choose
+    from app.run.scenario import DEFAULT_SCENARIO, load_scenario
     from controllers.grasp import GraspStateMachine
     from perception.force import make_pipeline
     from sim_cell.world import SimCell

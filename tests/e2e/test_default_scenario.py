@@ -7,8 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from app.inspect_rrd import summarise
-from app.viewer import rerun_cli
+from app.run.inspect_rrd import summarise
+from app.run.viewer import rerun_cli
 
 STREAMS = [
     "cameras/wrist/rgb", "cameras/overhead/rgb", "cameras/overhead/depth",

@@ -6,8 +6,8 @@ import dataclasses
 
 import pytest
 
-from app.loop import RunResult, run_scenario
-from app.scenario import load_scenario, scenario_path
+from app.run.loop import RunResult, run_scenario
+from app.run.scenario import load_scenario, scenario_path
 from sim_cell.faults import FAULTS, FaultConfig
 
 
@@ -51,7 +51,7 @@ def test_a_fault_while_carrying_holds_the_last_safe_pressure_and_places_the_obje
 
 
 def test_the_force_view_holds_raw_filtered_band_true_limit_and_contact(tmp_path) -> None:  # noqa: ANN001
-    from app.inspect_rrd import read_recording
+    from app.run.inspect_rrd import read_recording
 
     base = load_scenario(scenario_path("fragile"))
     path = tmp_path / "fragile.rrd"

@@ -11,9 +11,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.inspect_rrd import read_recording, summarise
-from app.loop import run_scenario
-from app.scenario import load_scenario, scenario_path
+from app.run.inspect_rrd import read_recording, summarise
+from app.run.loop import run_scenario
+from app.run.scenario import load_scenario, scenario_path
 from controllers.grasp import GraspStateMachine
 from sim_cell.grippers import GRIPPERS
 

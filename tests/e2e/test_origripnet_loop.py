@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from app.force_eval import quick_check
-from app.inspect_rrd import read_recording
+from app.force.shipped import quick_check
+from app.run.inspect_rrd import read_recording
 
 
 def test_shipped_weights_match_their_recorded_metrics() -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from app.collect import EpisodeSpec, collect, protocol, run_episode
+from app.force.collect import EpisodeSpec, collect, protocol, run_episode
 from perception.force.dataset import ARRAYS, DatasetError, ForceDataset, write_shard
 from perception.force.keypoints import project
 from sim_cell.interface import Command

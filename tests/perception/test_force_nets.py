@@ -61,7 +61,7 @@ def test_soft_argmax_finds_the_peak() -> None:
 @pytest.fixture(scope="module")
 def tiny_frames() -> Frames:
     """A few real cell frames: one stepped-pressure episode per gripper design's test object."""
-    from app.collect import EpisodeSpec, run_episode
+    from app.force.collect import EpisodeSpec, run_episode
     from perception.force.preprocess import CAMERA_PX, PRESSURE_SCALE_PA, prepare_image
 
     a = run_episode(EpisodeSpec("t", "origami3", "test-flat-20", "white", "steps", 1))

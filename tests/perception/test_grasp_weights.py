@@ -8,7 +8,7 @@ import shutil
 import numpy as np
 import pytest
 
-from app.planner_data import GRIPPER_NAMES, label_set, unpack_images
+from app.planner.data import GRIPPER_NAMES, label_set, unpack_images
 from perception.grasp.ranker import pairwise_accuracy
 from perception.grasp.weights import HELD_OUT_FILE, WEIGHTS_DIR, PlannerWeightsError, load_weights
 
@@ -49,7 +49,7 @@ def test_missing_or_corrupt_weights_are_named(tmp_path):
 
 
 def test_packed_held_out_images_round_trip_with_their_metrics(tmp_path):
-    from app.planner_commands import write_held_out
+    from app.planner.commands import write_held_out
 
     images = unpack_images(WEIGHTS_DIR / HELD_OUT_FILE)[:3]
     path = tmp_path / HELD_OUT_FILE

@@ -33,7 +33,7 @@ def test_a_malformed_suite_file_names_the_entry_and_field(tmp_path: Path) -> Non
 
 def _squeeze(config: CellConfig, pressure_pa: float, seconds: float = 2.0) -> tuple[SimCell, list[float], np.ndarray]:
     """Close the fingers on the object at its grasp height and hold a pressure; the cell, forces and last image."""
-    from app.collect import _Arm
+    from app.force.collect import _Arm
     from controllers.grasp import top_down
     from controllers.motion import MotionLimits
     from sim_cell.interface import Pose

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from app.loop import RunResult
+from app.run.loop import RunResult
 
 
 def test_finger_joint_speeds_stay_bounded(default_run: tuple[RunResult, object]) -> None:

@@ -16,7 +16,7 @@ from controllers.grasp import GraspConfig
 from perception.force.observer import PipelineConfig
 from sim_cell.world import CellConfig
 
-SCENARIO_DIR = Path(__file__).parent / "scenarios"
+SCENARIO_DIR = Path(__file__).parent.parent / "scenarios"  # app/scenarios: package data the benches read too
 DEFAULT_SCENARIO = SCENARIO_DIR / "pick_and_place.yaml"
 
 

@@ -22,8 +22,8 @@ from pathlib import Path
 
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
-from app.planner_data import CATEGORY_TITLES, GRIPPER_NAMES, TABLE_RGB
-from app.planner_eval import (
+from app.planner.data import CATEGORY_TITLES, GRIPPER_NAMES, TABLE_RGB
+from app.planner.evaluation import (
     GRIPPABLE_RECTS,
     POSE_SEED_BASE,
     aggregate,
@@ -148,7 +148,7 @@ def ceiling_command(args: argparse.Namespace) -> int:
 
 def add_probe_command(sub: argparse._SubParsersAction) -> None:
     """`gripcell probe planner --report R [--rects N] [--workers W] [--out DIR] [--json]`, `gripcell probe flat`."""
-    from app.flat_probe import add_flat_options
+    from app.planner.flat_probe import add_flat_options
 
     pr = sub.add_parser("probe", help="experiments on the cell: planner (more random grasps on the poses an evaluation "
                                       "found ungrippable: what any planner could reach), flat (the flat-plate sweep)")

@@ -1,4 +1,7 @@
-"""The force-estimation commands: collect, train, eval, bench and export."""
+"""The force-estimation verbs: collect, train, eval and export (each with a `force` target), and `bench force`.
+
+`collect`, `train` and `eval` also take a `planner` target, whose options and handlers are app.planner's.
+"""
 
 from __future__ import annotations
 
@@ -9,11 +12,12 @@ import sys
 from pathlib import Path
 
 from app.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput
-from app.planner_commands import add_planner_options, collect_planner, eval_planner, train_planner
+from app.planner.commands import add_planner_options, collect_planner, eval_planner, train_planner
+from app.verbs import ByTarget, Handler, Subparsers
 
 
-def add_force_commands(sub: argparse._SubParsersAction) -> None:
-    """The `collect`, `train`, `eval` and `export` subcommands (each takes `force` as its target)."""
+def register(sub: Subparsers) -> dict[str, Handler]:
+    """Add the `collect`, `train`, `eval` and `export` verbs (each takes `force` as its target); their handlers."""
     col = sub.add_parser("collect", help="collect force data in the cell (seed 000's protocol)")
     col.add_argument("what", choices=["force", "planner"])
     col.add_argument("--out", type=Path, required=True, help="data set directory (resumes if it exists)")
@@ -48,10 +52,13 @@ def add_force_commands(sub: argparse._SubParsersAction) -> None:
     ex = sub.add_parser("export", help="export the shipped force networks to ONNX")
     ex.add_argument("what", choices=["force"])
     ex.add_argument("--out", type=Path, default=None)
+    return {"collect": ByTarget({"force": _collect, "planner": collect_planner}),
+            "train": ByTarget({"force": _train, "joints": _train, "planner": train_planner}),
+            "eval": ByTarget({"force": _eval, "planner": eval_planner}), "export": _export}
 
 
 def _collect(args: argparse.Namespace) -> int:
-    from app.collect import collect
+    from app.force.collect import collect
     from perception.force.dataset import DatasetError
 
     if args.workers < 1 or (args.episodes is not None and args.episodes < 1):
@@ -89,7 +96,7 @@ def _train_config(args: argparse.Namespace):  # noqa: ANN202
 
 
 def _train(args: argparse.Namespace) -> int:
-    from app.force_eval import TRAIN_SETS, Campaign, RunSpec
+    from app.force.campaign import TRAIN_SETS, Campaign, RunSpec
     from perception.force.dataset import DatasetError
     from perception.force.nets import PRESETS, Variant
     from perception.force.weights import WeightsError
@@ -118,7 +125,8 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from app.force_eval import quick_check, run_campaign
+    from app.force.report import run_campaign
+    from app.force.shipped import quick_check
     from perception.force.dataset import DatasetError
     from perception.force.weights import WeightsError
 
@@ -144,7 +152,8 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def bench_force(args: argparse.Namespace) -> int:
-    from app.force_bench import bench, print_table
+    """`gripcell bench force`: the force networks' latency per preset and runtime, as a table or JSON."""
+    from app.force.bench import bench, print_table
 
     report = bench()
     if args.json:
@@ -165,11 +174,3 @@ def _export(args: argparse.Namespace) -> int:
     for p in paths:
         print(p)
     return EXIT_OK
-
-
-def _by_target(force, planner):  # noqa: ANN001, ANN202 - the handler of the named target
-    return lambda args: planner(args) if args.what == "planner" else force(args)
-
-
-FORCE_HANDLERS = {"collect": _by_target(_collect, collect_planner), "train": _by_target(_train, train_planner),
-                  "eval": _by_target(_eval, eval_planner), "export": _export}

@@ -23,7 +23,7 @@ import numpy as np
 
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
-from app.planner_data import GRIPPER_NAMES, TABLE_RGB
+from app.planner.data import GRIPPER_NAMES, TABLE_RGB
 from app.pool import run_pool
 
 CALIBRATION_SEED_BASE = 20_000  # calibration poses: apart from the label poses (0, 1) and the evaluation's (10 000+)

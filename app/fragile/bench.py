@@ -21,9 +21,9 @@ from app.machine import machine
 from app.pool import run_pool
 
 
-def _scenario(obj: str, source: str, seed: int = 0):  # noqa: ANN202 - an app.scenario.Scenario
+def _scenario(obj: str, source: str, seed: int = 0):  # noqa: ANN202 - an app.run.scenario.Scenario
     """The fragile scenario with one object, force source and seed."""
-    from app.scenario import load_scenario, scenario_path
+    from app.run.scenario import load_scenario, scenario_path
 
     base = load_scenario(scenario_path("fragile"))
     return dataclasses.replace(base, force_source=source, cell=dataclasses.replace(base.cell, object=obj, seed=seed))
@@ -31,7 +31,7 @@ def _scenario(obj: str, source: str, seed: int = 0):  # noqa: ANN202 - an app.sc
 
 def _one(job: tuple[str, str, int]) -> dict:
     """One run of the fragile scenario (in a worker process): its result as a dict."""
-    from app.loop import run_scenario
+    from app.run.loop import run_scenario
 
     obj, source, seed = job
     scenario = _scenario(obj, source, seed)
@@ -143,10 +143,11 @@ def plot(report: dict, path: Path) -> None:
 
 def bench_fragile_command(args: argparse.Namespace) -> int:
     """`gripcell bench fragile [--seeds N] [--json]`: prints the table (or JSON); writes report and plot to --out."""
-    from app.recorder import save_bench_report
-    from app.scenario import ScenarioError, check_names
+    from app.run.recorder import save_bench_report
+    from app.run.scenario import ScenarioError, check_names
     from sim_cell.objects import FRAGILE_SUITE
 
+    args.out = args.out or Path("reports/fragile")
     sources = [s for s in args.sources.split(",") if s]
     objects = args.objects.split(",") if args.objects else list(FRAGILE_SUITE)
     if args.seeds < 1 or args.workers < 1:

@@ -21,8 +21,8 @@ import numpy as np
 
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
-from app.planner_data import GRIPPER_NAMES
-from app.planner_eval import METHOD_TITLES, METHODS, aggregate, pose_records, run_evaluation
+from app.planner.data import GRIPPER_NAMES
+from app.planner.evaluation import METHOD_TITLES, METHODS, aggregate, pose_records, run_evaluation
 
 LENGTHS_MM = (30.0, 50.0, 75.0, 100.0)
 THICKNESSES_MM = (2.0, 3.0, 5.0, 8.0, 11.0)  # under the 12 mm of the flat category
@@ -138,7 +138,7 @@ def sweep_plot(tables: dict, lengths: tuple[float, ...], thicknesses: tuple[floa
 
 def flat_command(args: argparse.Namespace) -> int:
     """`gripcell probe flat`: the flat-plate sweep: a table, a plot, and a recording of every pose's plan."""
-    from app.recorder import save_planner_report
+    from app.run.recorder import save_planner_report
     from perception.grasp.weights import PlannerWeightsError, load_weights
     from sim_cell.grippers.jamming import JammingDesign
     from sim_cell.objects.shapes import FLAT_MATERIALS

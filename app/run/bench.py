@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from app.loop import run_scenario
 from app.machine import machine
-from app.scenario import Scenario
+from app.run.loop import run_scenario
+from app.run.scenario import Scenario
 
 
 def bench_loop(scenario: Scenario, text: str, record_path: Path) -> dict:

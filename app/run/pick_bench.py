@@ -13,6 +13,7 @@ import argparse
 import dataclasses
 import json
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -42,7 +43,7 @@ class PickJob:
 
 
 def category(half_extents_m: tuple[float, float, float]) -> str:
-    """The seed's Table I category from the resting extents (as `app.planner_data.object_category`)."""
+    """The seed's Table I category from the resting extents (as `app.planner.data.object_category`)."""
     ext = 2 * np.asarray(half_extents_m) - 0.002
     if ext[2] < 0.012:
         return "flat"
@@ -53,8 +54,8 @@ def category(half_extents_m: tuple[float, float, float]) -> str:
 
 def _one(job: PickJob) -> dict:
     """One pick in a fresh cell (in a worker process)."""
-    from app.loop import run_scenario
-    from app.scenario import load_scenario, scenario_path
+    from app.run.loop import run_scenario
+    from app.run.scenario import load_scenario, scenario_path
     from perception.grasp.choice import NothingToGrasp
 
     base = load_scenario(scenario_path(job.scenario))
@@ -107,8 +108,14 @@ def markdown(s: dict, header: str) -> str:
 
 
 def bench_pick_command(args: argparse.Namespace) -> int:
-    from app.planner_data import evaluation_objects
+    """`gripcell bench pick`: the one loop's pick and place over the evaluation set (and --outside objects), resumable."""
+    from app.planner.data import evaluation_objects
 
+    try:
+        args.objects = int(args.objects or 30)
+    except ValueError:
+        raise BadInput(f"--objects must be a number for bench pick, got {args.objects!r}") from None
+    args.out = args.out or Path("reports/pick")
     if args.objects < 1 or args.poses < 1 or args.workers < 1:
         raise BadInput("--objects, --poses and --workers must be 1 or more")
     evaluation = [o for o in evaluation_objects(args.objects) if o.startswith("random_urdfs")][:args.objects]

@@ -1,4 +1,8 @@
-"""The planner's commands: `collect planner`, `train planner`, `eval planner` and `plan`."""
+"""The planner's verbs `plan`, `calibrate` and `probe`, and its targets `collect planner`, `train planner`, `eval planner`.
+
+The planner targets share their verbs' parsers with the force targets (app.force.commands adds those
+verbs); `add_planner_options` adds the planner's options to them.
+"""
 
 from __future__ import annotations
 
@@ -10,6 +14,19 @@ from pathlib import Path
 import numpy as np
 
 from app.errors import EXIT_INTERRUPTED, EXIT_OK, BadInput
+from app.planner.calibration import add_calibrate_command, calibrate_command
+from app.planner.ceiling import add_probe_command, ceiling_command
+from app.planner.flat_probe import flat_command
+from app.verbs import ByTarget, Handler, Subparsers
+
+
+def register(sub: Subparsers) -> dict[str, Handler]:
+    """Add the `plan`, `calibrate` and `probe` verbs; their handlers."""
+    add_plan_command(sub)
+    add_calibrate_command(sub)
+    add_probe_command(sub)
+    return {"plan": plan_command, "calibrate": calibrate_command,
+            "probe": ByTarget({"planner": ceiling_command, "flat": flat_command})}
 
 
 def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, ev: argparse.ArgumentParser) -> None:
@@ -37,7 +54,7 @@ def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParse
 
 def collect_planner(args: argparse.Namespace) -> int:
     """`gripcell collect planner --out DIR`: label rectangles by trying them in the cell."""
-    from app.planner_data import collect_labels, training_objects
+    from app.planner.data import collect_labels, training_objects
     from perception.grasp.weights import PlannerWeightsError, held_out_objects
 
     if min(args.urdfs, args.poses, args.trials, args.parallel_trials, args.workers) < 1 or args.hold_s <= 0:
@@ -69,7 +86,7 @@ def collect_planner(args: argparse.Namespace) -> int:
 
 def train_planner(args: argparse.Namespace) -> int:
     """`gripcell train planner --data DIR`: one ranker per gripper, calibrated, written with the package."""
-    from app.planner_data import GRIPPER_NAMES, load_labels, read_label_image
+    from app.planner.data import GRIPPER_NAMES, load_labels, read_label_image
     from perception.grasp.training import POINTWISE, Labels, train_gripper
     from perception.grasp.weights import HELD_OUT_FILE, WEIGHTS_DIR, save_weights
 
@@ -115,8 +132,8 @@ def train_planner(args: argparse.Namespace) -> int:
 
 def write_held_out(images: list[dict], models: dict, path: Path) -> dict:
     """Pack held-out label images with the rankers; their pairwise accuracy and rectangle metric on them."""
-    from app.planner_data import GRIPPER_NAMES, label_set, pack_images
-    from app.planner_eval import rectangle_accuracy
+    from app.planner.data import GRIPPER_NAMES, label_set, pack_images
+    from app.planner.evaluation import rectangle_accuracy
     from perception.grasp.ranker import pairwise_accuracy
 
     pack_images(images, path)
@@ -131,7 +148,7 @@ def write_held_out(images: list[dict], models: dict, path: Path) -> dict:
 
 def pack_held_out(args: argparse.Namespace) -> dict:
     """`collect planner --held-out`: the shipped rankers' held-out images of --out, packed with the rankers."""
-    from app.planner_data import GRIPPER_NAMES, held_out_images
+    from app.planner.data import GRIPPER_NAMES, held_out_images
     from perception.grasp.weights import HELD_OUT_FILE, WEIGHTS_DIR, load_weights, record_in_manifest
 
     metrics = write_held_out(held_out_images(args.out), load_weights(GRIPPER_NAMES), WEIGHTS_DIR / HELD_OUT_FILE)
@@ -145,12 +162,12 @@ def pack_held_out(args: argparse.Namespace) -> dict:
 
 def eval_planner(args: argparse.Namespace) -> int:
     """`gripcell eval planner [--out DIR] [--json]`: Table I in the cell, the rectangle metric, planning time."""
-    from app.planner_eval import evaluate_command
+    from app.planner.report import evaluate_command
 
     return evaluate_command(args)
 
 
-def add_plan_command(sub: argparse._SubParsersAction) -> None:
+def add_plan_command(sub: Subparsers) -> None:
     """`gripcell plan --object NAME|URDF [--gripper G] [--out PNG]`."""
     plan = sub.add_parser("plan", help="plan grasps on an overhead image: the top rectangles per gripper")
     plan.add_argument("--object", required=True, help="object name or URDF path")
@@ -170,8 +187,8 @@ def plan_command(args: argparse.Namespace) -> int:
 
     import rerun as rr
 
-    from app.planner_data import GRIPPER_NAMES, TABLE_RGB
-    from app.recorder import log_plan
+    from app.planner.data import GRIPPER_NAMES, TABLE_RGB
+    from app.run.recorder import log_plan
     from perception.grasp import planner
     from perception.grasp.weights import PlannerWeightsError, load_weights
     from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
@@ -240,7 +257,7 @@ def draw_plan(rgb: np.ndarray, ranked: dict, path: Path, scale: int = 4) -> None
     """The overhead image, enlarged, with each gripper's top rectangles and their scores."""
     import cv2
 
-    from app.recorder import RECT_COLOURS
+    from app.run.recorder import RECT_COLOURS
 
     img = cv2.resize(rgb, (rgb.shape[1] * scale, rgb.shape[0] * scale), interpolation=cv2.INTER_NEAREST)
     for g, r in ranked.items():

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from app.recorder import Recorder
-from app.scenario import Scenario, declared
+from app.run.recorder import Recorder
+from app.run.scenario import Scenario, declared
 from controllers.grasp import TERMINAL, GraspState, GraspStateMachine
 from perception.force import make_pipeline, source_for
 from perception.force.dataset import CONTACT_FORCE_N

@@ -1,0 +1,1 @@
+"""Force estimation in the cell: data collection, the OriGripNet campaign and its report, the shipped weights, latency."""

@@ -1,0 +1,197 @@
+"""The force campaign: the networks `gripcell eval force` and `train force` need, trained once and cached.
+
+Every network is trained under OUT/runs (so a rerun only evaluates) on one gripper design's frames,
+split by episode, with J-hat from that design's joint network; `Campaign` trains or reloads them and
+measures them on the held-out splits.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from perception.force import metrics
+from perception.force.dataset import DatasetError, ForceDataset, sha256_file
+from perception.force.nets import ForceNet, JointNet, Variant, preset
+from perception.force.train import (
+    Frames,
+    Log,
+    TrainConfig,
+    joint_pixel_error,
+    load_frames,
+    predict_force,
+    predict_joints,
+    save_loss_curve,
+    split_of,
+    stderr_log,
+    train_force,
+    train_joints,
+)
+from perception.force.weights import load, save
+
+GRIPPERS = ("origami3", "origami2")
+TRAIN_SETS = {"round": ("round",), "flat": ("flat",), "round+flat": ("round", "flat"),
+              "round+flat+fragile": ("round", "flat")}  # ... and the fragile suite's training episodes
+WITH_FRAGILE = ("round+flat+fragile",)
+SPLITS = ("train", "val", "test", "unseen", "fragile_train", "fragile_val", "fragile_test")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One trained force network of the campaign."""
+
+    gripper: str
+    variant: str
+    train_on: str = "round+flat"  # key of TRAIN_SETS
+    background: str | None = None  # train on one background only
+    random: str = ""  # inputs replaced by noise
+    preset: str = "compact"
+
+    @property
+    def key(self) -> str:
+        rand = f"_rand-{self.random}" if self.random else ""
+        return f"{self.gripper}_{self.preset}_{self.variant}_{self.train_on}_{self.background or 'all'}{rand}"
+
+
+class GripperData:
+    """One gripper design's frames, split by episode, with J-hat from its joint network."""
+
+    def __init__(self, dataset: ForceDataset, gripper: str, image_px: int, cfg: TrainConfig, log: Log) -> None:
+        eps = dataset.select(gripper=gripper)
+        test_objects = [e for e in eps if e.meta["category"] == "test"]
+        self.gripper = gripper
+        log(f"{gripper}: reading {len(eps)} episodes")
+        self.train = load_frames(dataset, [e for e in test_objects if split_of(e.id) == "train"], image_px, cfg.frame_stride, log)
+        self.val = load_frames(dataset, [e for e in test_objects if split_of(e.id) == "val"], image_px, cfg.frame_stride, log)
+        self.test = load_frames(dataset, [e for e in test_objects if split_of(e.id) == "test"], image_px, 1, log)
+        self.unseen = load_frames(dataset, [e for e in eps if e.meta["category"] == "unseen"], image_px, 1, log)
+        fragile = [e for e in eps if e.meta["category"] == "fragile"]  # the fragile suite, where collected
+        for split, stride in (("train", cfg.frame_stride), ("val", cfg.frame_stride), ("test", 1)):
+            mine = [e for e in fragile if split_of(e.id) == split]
+            none = self.train.subset(np.zeros(len(self.train), bool))
+            setattr(self, f"fragile_{split}", load_frames(dataset, mine, image_px, stride, log) if mine else none)
+        self.keypoints = self.train.joints.shape[1]
+        self.jhat: dict[str, np.ndarray] = {}
+
+    def attach_joints(self, net: JointNet) -> None:
+        for name in SPLITS:
+            frames = getattr(self, name)
+            self.jhat[name] = predict_joints(net, frames) if len(frames) else np.zeros((0, self.keypoints, 2), np.float32)
+
+
+def episode_mask(frames: Frames, ends: tuple[str, ...], background: str | None) -> np.ndarray:
+    ok = np.array([e.meta["end"] in ends and (background is None or e.meta["background"] == background)
+                   for e in frames.episodes])
+    return ok[frames.episode]
+
+
+class Campaign:
+    """Trains (or reloads) the networks and evaluates them."""
+
+    def __init__(self, data: Path, out: Path, cfg: TrainConfig, log: Log = stderr_log) -> None:
+        self.dataset = ForceDataset(data)
+        self.out = out
+        self.runs = out / "runs"
+        self.cfg = cfg
+        self.log = log
+        self.data: dict[tuple[str, str], GripperData] = {}
+        self.joint_nets: dict[tuple[str, str], JointNet] = {}
+        self.joint_report: dict[tuple[str, str], dict] = {}
+
+    def gripper(self, name: str, preset_name: str = "compact") -> GripperData:
+        """A gripper's frames at a preset's resolution, with J-hat from that preset's joint network."""
+        key = (name, preset_name)
+        if key not in self.data:
+            data = GripperData(self.dataset, name, preset(preset_name).image_px, self.cfg, self.log)
+            net = self._joint_net(data, preset_name)
+            data.attach_joints(net)
+            self.data[key] = data
+        return self.data[key]
+
+    def _joint_net(self, data: GripperData, preset_name: str) -> JointNet:
+        key = (data.gripper, preset_name)
+        path = self.runs / f"joints_{data.gripper}_{preset_name}.pt"
+        if path.exists():
+            net, info = load(path, "joints", data.gripper)
+            self.joint_report[key] = info["metrics"]
+        else:
+            net = JointNet(preset_name, data.keypoints)
+            self.log(f"training the {preset_name} joint network for {data.gripper} on {len(data.train)} frames")
+            result = train_joints(net, data.train, data.val, replace(self.cfg, epochs=self.cfg.joint_epochs), self.log,
+                                  self._checkpoint(path, data.gripper))
+            report = {"val_px": result["val"], "test_px": joint_pixel_error(net, data.test),
+                      "unseen_px": joint_pixel_error(net, data.unseen), "train_frames": len(data.train),
+                      "train_s": result["train_s"], "history": result["history"]}
+            save(path, net, data.gripper, report)
+            save_loss_curve(result["history"], ("train_loss", "val"), path.with_suffix(".png"),
+                            f"{preset_name} joint network, {data.gripper} (validation: px)")
+            self.joint_report[key] = report
+        self.joint_nets[key] = net
+        return net
+
+    @staticmethod
+    def _checkpoint(path: Path, gripper: str):  # noqa: ANN205
+        """Save every epoch's weights to <run>.last.pt; the best epoch's go to <run>.pt at the end."""
+        return lambda net, record: save(path.with_suffix(".last.pt"), net, gripper, {"epoch": record})
+
+    def force_net(self, spec: RunSpec) -> ForceNet:
+        """The trained network of a run: loaded if it was trained before, else trained now."""
+        path = self.runs / f"{spec.key}.pt"
+        data = self.gripper(spec.gripper, spec.preset)
+        if path.exists():
+            return load(path, "force", spec.gripper)[0]
+        variant = Variant.parse(spec.variant, spec.random)
+        net = ForceNet(variant, spec.preset, data.keypoints)
+        ends = TRAIN_SETS[spec.train_on]
+        tr = episode_mask(data.train, ends, spec.background)
+        va = episode_mask(data.val, ends, spec.background)
+        train, val = data.train.subset(tr), data.val.subset(va)
+        jtrain, jval = data.jhat["train"][tr], data.jhat["val"][va]
+        if spec.train_on in WITH_FRAGILE:
+            if not len(data.fragile_train):
+                raise DatasetError(f"{self.dataset.root}: no fragile-suite episodes for {spec.gripper} "
+                                   "(collect them with: gripcell collect force --suite fragile)")
+            train, val = Frames.concat([train, data.fragile_train]), Frames.concat([val, data.fragile_val])
+            jtrain = np.concatenate([jtrain, data.jhat["fragile_train"]])
+            jval = np.concatenate([jval, data.jhat["fragile_val"]])
+        self.log(f"training {spec.key} on {len(train)} frames (validation {len(val)})")
+        cfg = self.cfg if variant.image else replace(self.cfg, epochs=self.cfg.mlp_epochs)
+        result = train_force(net, train, jtrain, val, jval, cfg, self.log, self._checkpoint(path, spec.gripper))
+        save(path, net, spec.gripper, {"val_mse": result["val"], "train_frames": len(train), "train_s": result["train_s"],
+                                       "history": result["history"]})
+        save_loss_curve(result["history"], ("train_loss", "val"), path.with_suffix(".png"), f"{spec.key} (MSE, N^2)")
+        return net
+
+    def run_metrics(self, spec: RunSpec) -> dict:
+        """A trained run's errors on the held-out test episodes and on the unseen objects.
+
+        Kept in <run>.eval.json with the weights' SHA-256, so a paper-preset run is evaluated once."""
+        weights = self.runs / f"{spec.key}.pt"
+        cache = weights.with_suffix(".eval.json")
+        if cache.exists() and weights.exists():
+            cached = json.loads(cache.read_text())
+            if cached.get("weights_sha256") == sha256_file(weights):
+                return cached["metrics"]
+        pred, frames = self.predict(spec, "test")
+        test = metrics.errors(frames.force, pred)
+        pred, frames = self.predict(spec, "unseen")
+        unseen = metrics.errors(frames.force, pred)
+        out = {"test_mse": test["mse"], "test_mae": test["mae"], "unseen_mse": unseen["mse"],
+               "unseen_mae": unseen["mae"], "unseen_mape": unseen["mape"]}
+        if len(self.gripper(spec.gripper, spec.preset).fragile_test):
+            pred, frames = self.predict(spec, "fragile_test")
+            fragile = metrics.errors(frames.force, pred)
+            out |= {"fragile_mse": fragile["mse"], "fragile_mae": fragile["mae"]}
+        cache.write_text(json.dumps({"weights_sha256": sha256_file(weights), "metrics": out}, indent=1))
+        return out
+
+    def predict(self, spec: RunSpec, split: str, mask: np.ndarray | None = None) -> tuple[np.ndarray, Frames]:
+        data = self.gripper(spec.gripper, spec.preset)
+        frames, jhat = getattr(data, split), data.jhat[split]
+        if mask is not None:
+            frames, jhat = frames.subset(mask), jhat[mask]
+        return predict_force(self.force_net(spec), frames, jhat), frames
+

@@ -1,0 +1,26 @@
+"""What a subsystem's `register` hands the command line: a handler per verb, and verbs dispatched by target.
+
+Each subpackage (app.run, app.force, app.planner) has a `commands.register(sub)` that adds its verbs
+to the `gripcell` subparsers and returns {verb: handler}; app.cli only calls them. A verb whose first
+argument names a target (`bench fragile`, `eval planner`) is one parser whose handler is a `ByTarget`,
+so each target's handler stays in the subsystem that owns it.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+Handler = Callable[[argparse.Namespace], int]  # a verb's handler: parsed arguments in, exit code out
+Subparsers = argparse._SubParsersAction  # what `add_subparsers` returns, for type hints
+
+
+@dataclass(frozen=True)
+class ByTarget:
+    """The handler of a verb whose `what` argument names its target: each target's handler by name."""
+
+    targets: Mapping[str, Handler]  # target name (the `what` choice) -> its handler
+
+    def __call__(self, args: argparse.Namespace) -> int:
+        return self.targets[args.what](args)
