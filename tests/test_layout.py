@@ -93,3 +93,72 @@ def test_only_sim_cell_imports_pybullet() -> None:
     banned = ("pybullet", "pybullet_data", "pybullet_utils", "pybullet_envs", "sim_cell._pybullet")
     assert offenders(sources(PYBULLET_FREE), banned) == []
 
+
+# ----- app/: one subpackage per subsystem, each registering its own verbs ------------------------------
+MAX_APP_MODULE_LINES = 400  # the issue's cap: a module past it is split by what it holds
+VERB_OWNERS = {"run": {"run", "inspect", "view", "bench"}, "force": {"collect", "train", "eval", "export"},
+               "planner": {"plan", "calibrate", "probe"}}  # subsystem -> the verbs its commands.register adds
+SUBSYSTEMS = {"run", "force", "planner", "fragile"}  # fragile adds no verb: it is `bench fragile`'s target
+
+
+def test_no_app_module_is_over_400_lines() -> None:
+    long = {str(p.relative_to(ROOT)): n for p in sources(("app",)) if (n := len(p.read_text().splitlines())) > MAX_APP_MODULE_LINES}
+    assert long == {}, f"split these by what they hold (at most {MAX_APP_MODULE_LINES} lines): {long}"
+
+
+def _subsystem(module: str) -> str:
+    """app.<subsystem>.<module> -> subsystem."""
+    parts = module.split(".")
+    assert parts[0] == "app" and len(parts) >= 3, f"{module} is no subsystem's module"
+    return parts[1]
+
+
+def _registered(register) -> tuple[dict, dict]:  # noqa: ANN001 - a subsystem's commands.register
+    """The parsers a registrar adds to a fresh top level, and the handlers it returns."""
+    import argparse
+
+    sub = argparse.ArgumentParser().add_subparsers(dest="command")
+    handlers = register(sub)
+    return dict(sub.choices), handlers
+
+
+def test_each_subsystem_registers_its_own_verbs_and_cli_only_collects_them() -> None:
+    from app import cli
+
+    assert {p.parent.name for p in (ROOT / "app").glob("*/__init__.py")} == SUBSYSTEMS
+    union: dict[str, object] = {}
+    for register in cli.REGISTRARS:
+        owner = _subsystem(register.__module__)
+        parsers, handlers = _registered(register)
+        assert register.__module__ == f"app.{owner}.commands"
+        assert set(parsers) == set(handlers) == VERB_OWNERS[owner], f"app.{owner} registers {sorted(parsers)}"
+        assert not set(handlers) & set(union), f"verbs registered twice: {set(handlers) & set(union)}"
+        union |= handlers
+    parser, handlers = cli.build()
+    top = next(a for a in parser._actions if a.dest == "command")
+    assert set(top.choices) == set(handlers) == set(union) == set().union(*VERB_OWNERS.values())
+
+
+def test_each_target_is_handled_by_the_subsystem_it_names() -> None:
+    from app import cli
+    from app.verbs import ByTarget
+
+    for register in cli.REGISTRARS:
+        owner = _subsystem(register.__module__)
+        parsers, handlers = _registered(register)
+        for verb, handler in handlers.items():
+            if not isinstance(handler, ByTarget):
+                assert _subsystem(handler.__module__) == owner, f"{verb} is handled in {handler.__module__}"
+                continue
+            what = next(a for a in parsers[verb]._actions if a.dest == "what")
+            assert set(handler.targets) == set(what.choices), f"{verb}: targets {sorted(handler.targets)}"
+            for target, fn in handler.targets.items():  # `bench fragile` in app.fragile, `bench loop` in app.run
+                want = target if target in SUBSYSTEMS else owner
+                assert _subsystem(fn.__module__) == want, f"{verb} {target} is handled in {fn.__module__}"
+
+
+def test_cli_defines_no_parser_beyond_the_top_level() -> None:
+    calls = [n.func.attr for n in ast.walk(ast.parse((ROOT / "app/cli.py").read_text()))
+             if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)]
+    assert calls.count("add_subparsers") == 1
+    assert not {"add_parser", "add_argument", "add_argument_group", "add_mutually_exclusive_group"} & set(calls)
