@@ -67,6 +67,10 @@ def markdown(s: dict, header: str) -> str:
 
 
 def bench_slip_command(args: argparse.Namespace) -> int:
+    """`gripcell bench slip`: pulled and quiet picks per gripper, slips seen against slips induced."""
+    from pathlib import Path
+
+    args.out = args.out or Path("reports/slip")
     if args.runs < 1 or args.workers < 1 or not args.pull > 0:
         raise BadInput("--runs and --workers must be 1 or more, --pull positive")
     jobs = [(g, sc, seed, force, 0.05) for g, sc in CASES for seed in range(args.runs) for force in (args.pull, 0.0)]
