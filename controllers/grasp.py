@@ -356,8 +356,8 @@ class GraspStateMachine:
         if why is not None:
             self._gripped_at(obs.tcp_pose.position[2])
             self._enter(GraspState.HOLD, now, why)
-        elif self.grip.command >= self.cell.gripper.pressure_max_pa and self.grip.regulates():
-            self.fail(now, "no contact at the gripper's full actuation")
+        elif (missed := self.grip.missed(obs)) is not None:
+            self.fail(now, missed)
 
     def _gripped_at(self, z_m: float) -> None:
         """Lift from, and set down at, the height the grip was made (the bed's press stops where its force says)."""

@@ -70,6 +70,8 @@ class GripControl(Protocol):
 
     def released(self, estimate: ForceEstimate, obs: Observation) -> bool: ...  # let go: RETREAT may begin
 
+    def missed(self, obs: Observation) -> str | None: ...  # why the grip can no longer close on the object
+
 
 class OrigamiGrip(PressureController):
     """The pressure loop of the origami fingers (controllers/pressure.py) as a grip phase."""
@@ -79,6 +81,11 @@ class OrigamiGrip(PressureController):
 
     def touchdown_rise(self, requested_n: float) -> float:
         return requested_n
+
+    def missed(self, obs: Observation) -> str | None:
+        if self.command_pa >= self.pressure_max_pa:
+            return "no contact at full pressure"
+        return None
 
     @property
     def command(self) -> float:
@@ -122,6 +129,7 @@ class JawConfig:
     slip_raise: float = 0.25  # a slip raises the target by this fraction of the limit, up to the headroom
     min_force_n: float = 0.3  # the drive's smallest steady force (N): below it the motor stalls unevenly
     target_force_n: float | None = None  # the jaws' own grip force to hold (N), under the limit; None: the scenario's
+    empty_m: float = 0.003  # the jaws' encoders reading a span under this hold nothing (m)
 
 
 class JawGrip:
@@ -220,6 +228,11 @@ class JawGrip:
     def released(self, estimate: ForceEstimate, obs: Observation) -> bool:
         return estimate.value_n < RELEASE_FORCE_N and not estimate.contact and obs.pressure_measured_pa < VENTED_PA
 
+    def missed(self, obs: Observation) -> str | None:
+        if obs.head is not None and self._command > 0 and obs.head.opening_m < self.config.empty_m:
+            return f"the jaws closed on nothing (span {obs.head.opening_m * 1000:.1f} mm)"
+        return None
+
 
 @dataclass(frozen=True)
 class BedConfig:
@@ -266,6 +279,9 @@ class BedGrip:
 
     def touchdown_rise(self, requested_n: float) -> float:
         return max(requested_n, self.config.touchdown_rise_n)
+
+    def missed(self, obs: Observation) -> str | None:  # noqa: ARG002 - a press that finds nothing ends at its bottom
+        return None
 
     def margin_n(self, estimate: ForceEstimate) -> float:  # noqa: ARG002
         return 0.0

@@ -24,8 +24,8 @@ CASES = (("origami3", "pick-and-place"), ("parallel", "pick-and-place"), ("jammi
 
 def _one(job: tuple[str, str, int, float, float]) -> dict:
     """One pick, pulled (force > 0) or not (in a worker process)."""
-    from app.loop import run_scenario
-    from app.scenario import load_scenario, scenario_path
+    from app.run.loop import run_scenario
+    from app.run.scenario import load_scenario, scenario_path
     from sim_cell.disturbance import PullConfig
 
     gripper, scenario_name, seed, force_n, duration_s = job
