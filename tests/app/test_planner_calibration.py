@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from app.planner.calibration import cross_validated, gripper_fit, write_calibration
 from perception.grasp.ranker import fit_platt
@@ -65,6 +66,7 @@ def test_writing_the_calibration_keeps_the_weights_and_the_manifest_valid(tmp_pa
     assert sum(c.startswith("gripcell calibrate planner") for c in commands) == 1  # replaced, not appended
 
 
+@pytest.mark.slow  # 40 s here: CI's slow step runs it
 def test_calibrate_tries_top_picks_of_held_out_training_objects_in_the_cell(tmp_path: Path) -> None:
     folder = tmp_path / "weights"
     shutil.copytree(WEIGHTS_DIR, folder)

@@ -95,6 +95,7 @@ def test_the_flat_sweep_table_gives_each_plate_its_own_held_rate() -> None:
     assert table["parallel_learning"]["3"] == {"30": None, "50": None}  # not tried: no rate, not a zero
 
 
+@pytest.mark.slow  # CI's slow step runs it
 def test_the_flat_sweep_tries_each_plate_in_the_cell_and_writes_its_table_and_plot(tmp_path: Path) -> None:
     proc = gripcell("probe", "flat", "--lengths-mm", "50", "--thicknesses-mm", "8", "--materials", "plastic",
                     "--poses", "1", "--hold-s", "1", "--workers", "1", "--out", str(tmp_path), "--json")

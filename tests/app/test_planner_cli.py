@@ -66,6 +66,7 @@ def test_planner_bad_input_is_one_line(tmp_path: Path) -> None:
     _one_line_exit_2(proc, "missing")
 
 
+@pytest.mark.slow  # CI's slow step runs it
 def test_eval_planner_json_has_the_keys_and_writes_the_report(tmp_path: Path) -> None:
     proc = gripcell("eval", "planner", "--objects", "1", "--trials", "1", "--hold-s", "1", "--no-shapes",
                     "--workers", "1", "--out", str(tmp_path), "--json")

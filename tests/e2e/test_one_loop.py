@@ -30,7 +30,7 @@ def _run(gripper: str, tmp_path: Path) -> dict:
     return json.loads(proc.stdout)
 
 
-@pytest.mark.parametrize("gripper", ["parallel", "jamming", "auto"])
+@pytest.mark.parametrize("gripper", ["parallel", pytest.param("jamming", marks=pytest.mark.slow), "auto"])
 def test_every_gripper_runs_the_same_loop_and_records_the_same_streams(gripper: str, tmp_path: Path) -> None:
     result = _run(gripper, tmp_path)
     assert result["outcome"] == "success", result["reason"]
@@ -84,8 +84,9 @@ def test_the_grasp_follows_an_object_moved_before_the_first_overhead_frame(gripp
     assert np.linalg.norm(moved["xy"] - moved["spec"]) > 0.045  # the cell's object spec still says the old place
 
 
-@pytest.mark.parametrize(("scenario_name", "gripper"), [("pick-and-place", "origami3"), ("pick-and-place", "parallel"),
-                                                        ("pick-top", "jamming")])
+@pytest.mark.parametrize(("scenario_name", "gripper"), [
+    ("pick-and-place", "origami3"), ("pick-and-place", "parallel"),
+    pytest.param("pick-top", "jamming", marks=pytest.mark.slow)])  # the bed's physics is slow: CI's slow step
 def test_the_executed_arm_path_stays_within_the_motion_limits(scenario_name: str, gripper: str,
                                                                monkeypatch: pytest.MonkeyPatch) -> None:
     """Not the commanded setpoints but the joints as the cell measured them, every control tick of a whole run:
