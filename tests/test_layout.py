@@ -162,3 +162,37 @@ def test_cli_defines_no_parser_beyond_the_top_level() -> None:
              if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)]
     assert calls.count("add_subparsers") == 1
     assert not {"add_parser", "add_argument", "add_argument_group", "add_mutually_exclusive_group"} & set(calls)
+
+
+TRUTH_FIELDS = {"load_cell_force_n", "object_pose", "markers_m", "finger_q"}  # Observation's truth
+OBJECT_TRUTH = {"start_pose", "half_extents_m", "break_force_n", "grip_yaw_rad"}  # the cell's ObjectSpec
+
+
+def _truth_reads(path: Path) -> list[str]:
+    """Lines of a module that read the simulator's truth without a `# truth:` comment saying why."""
+    text = path.read_text()
+    lines = text.splitlines()
+    found = []
+    for node in ast.walk(ast.parse(text)):
+        if not isinstance(node, ast.Attribute):
+            continue
+        base = node.value
+        on_observation = node.attr in TRUTH_FIELDS and isinstance(base, ast.Name) and base.id in ("obs", "observation")
+        on_object = node.attr in OBJECT_TRUTH or (node.attr == "object" and isinstance(base, ast.Name) and base.id == "cell")
+        if (on_observation or on_object) and "# truth:" not in lines[node.lineno - 1]:
+            found.append(f"{path.name}:{node.lineno}: {lines[node.lineno - 1].strip()}")
+    return found
+
+
+def test_no_controller_planner_or_estimator_reads_the_simulators_truth() -> None:
+    """The object's pose, extents and break force, the true force, joint angles and markers only judge."""
+    reads = [r for folder in ("controllers", "perception") for path in sorted((ROOT / folder).rglob("*.py"))
+             for r in _truth_reads(path)]
+    assert reads == [], "\n".join(reads)
+
+
+def test_the_truth_check_finds_a_read(tmp_path: Path) -> None:
+    bad = tmp_path / "probe.py"
+    bad.write_text("def f(obs, cell):\n    return obs.object_pose, cell.object.start_pose\n"
+                   "def g(obs):\n    return obs.load_cell_force_n  # truth: an oracle may, and says why\n")
+    assert len(_truth_reads(bad)) == 3  # the pose, the cell's object and its start pose; not the oracle's line

@@ -68,7 +68,7 @@ class OracleForceSource:
         self._contact = False
 
     def update(self, obs: Observation) -> ForceEstimate:
-        value = obs.load_cell_force_n + float(self._rng.normal(0.0, self.noise_n))
+        value = obs.load_cell_force_n + float(self._rng.normal(0.0, self.noise_n))  # truth: the oracle is the load cell
         self._contact = self._contact_rule.next(self._contact, value)
         return ForceEstimate(value, self.noise_n**2, self._contact, obs.stamp_s)
 

@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from perception.force.dataset import ForceDataset, write_shard
 from perception.force.origripnet import WEIGHTS_DIR
@@ -43,6 +44,7 @@ def test_corrupt_shard_stops_training(tmp_path: Path) -> None:
     _one_line_exit_2(gripcell("train", "force", "--data", str(tmp_path / "none")), "no manifest.json")
 
 
+@pytest.mark.slow  # 20 s here: CI's slow step runs it
 def test_bad_weights_are_one_line(tmp_path: Path) -> None:
     weights = tmp_path / "weights"
     shutil.copytree(WEIGHTS_DIR, weights)
