@@ -6,6 +6,7 @@ import json
 from pathlib import Path
 
 import pybullet_data
+import pytest
 
 from tests.app.test_cli import _one_line_exit_2, gripcell
 
@@ -27,6 +28,7 @@ def test_bad_fragile_arguments_are_one_line() -> None:
     _one_line_exit_2(gripcell("bench", "fragile", "--objects", "unicorn"), "unknown object 'unicorn'")
 
 
+@pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)
 def test_bench_fragile_json_has_the_sources_table(tmp_path: Path) -> None:
     proc = gripcell("bench", "fragile", "--objects", "wafer", "--seeds", "1", "--sources", "oracle,open-loop",
                     "--out", str(tmp_path), "--json")

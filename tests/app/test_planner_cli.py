@@ -45,6 +45,7 @@ def test_run_auto_picks_a_gripper_then_picks_and_places_with_the_arm(tmp_path: P
     assert summary.outcome == "success" and summary.states.get("hold", 0.0) >= 0.4  # the grip settled for settle_s
 
 
+@pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)
 def test_planner_bad_input_is_one_line(tmp_path: Path) -> None:
     _one_line_exit_2(gripcell("plan", "--object", "unicorn"), "unknown object 'unicorn'")
     _one_line_exit_2(gripcell("plan", "--object", "shape-L-eval", "--gripper", "suction"), "unknown gripper 'suction'")
@@ -100,6 +101,7 @@ def test_eval_planner_names_a_label_folder_it_cannot_use_before_the_long_part(tm
     _one_line_exit_2(proc, "corrupt label file")
 
 
+@pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)
 def test_collect_held_out_labels_the_held_out_objects_and_packs_them_with_the_rankers(tmp_path: Path) -> None:
     from app.planner.data import unpack_images
 

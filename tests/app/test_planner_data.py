@@ -5,10 +5,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from app.planner.data import GRIPPER_NAMES, collect_labels, load_labels
 
 
+@pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)
 def test_collect_labels_tries_rectangles_per_gripper_saves_them_and_resumes(tmp_path: Path) -> None:
     lines: list[str] = []
     trials = {"jamming": 2, "parallel": 3}
