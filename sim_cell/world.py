@@ -40,6 +40,8 @@ class CellConfig:
     object_yaw_rad: float = 0.0  # its yaw about world z (rad)
     object_jitter_m: float = 0.005  # seeded random offset of the placement (m)
     object_scale: float = 1.0  # global scale for URDF objects
+    object_drop: bool = False  # drop it from a seeded random orientation and let it come to rest, as the planner's
+    # trial cell does (its labels and calibration saw objects so); else it stands as its file defines it, at the yaw
     object_mass_kg: float | None = None  # overrides the object's mass (kg); None keeps its own
     break_force_n: float | None = None  # makes the object fragile: it breaks above this true force (N)
     background: str = "white"  # table colour seen behind the fingers: white, green, black
@@ -182,6 +184,8 @@ class SimCell:
             for link, m in zip(links, masses):  # a massless file puts it all on the base
                 share = m / total if total > 0 else float(link == -1)
                 pb.changeDynamics(body, link, mass=share * cfg.object_mass_kg, physicsClientId=c)
+        if cfg.object_drop:
+            xy, half, orn = self._drop(body, xy)
         spec = ObjectSpec(
             name=odef.name,
             half_extents_m=tuple(float(v) for v in half),
@@ -191,6 +195,39 @@ class SimCell:
             break_force_n=odef.break_force_n,
         )
         return body, spec
+
+    def _drop(self, body: int, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """Drop the object from a seeded random orientation 5 mm above the table at xy, until it rests (4 s at most);
+        put it back at xy if it rolled away. Returns where it rests: the box centre's xy, half extents, orientation."""
+        c = self._client
+        orn = pb.getQuaternionFromEuler(tuple(self._rng.uniform(-np.pi, np.pi, 3)))
+        pb.resetBasePositionAndOrientation(body, (*xy, 0.5), orn, physicsClientId=c)
+        lo, hi = self._aabb(body)
+        base = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=c)[0])
+        pb.resetBasePositionAndOrientation(body, (*(base[:2] + xy - (lo + hi)[:2] / 2), base[2] - lo[2] + 0.005), orn,
+                                           physicsClientId=c)
+        still = 0
+        for _ in range(int(4.0 * self.config.physics_hz)):
+            pb.stepSimulation(physicsClientId=c)
+            v, w = pb.getBaseVelocity(body, physicsClientId=c)
+            still = still + 1 if np.linalg.norm(v) < 2e-3 and np.linalg.norm(w) < 2e-2 else 0
+            if still > 48:  # 0.2 s at rest
+                break
+        lo, hi = self._aabb(body)
+        pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+        centre = (lo + hi)[:2] / 2
+        if np.linalg.norm(centre - xy) > 0.1:  # rolled away: back in view, lying as it lies
+            pb.resetBasePositionAndOrientation(body, (*(np.array(pos[:2]) + xy - centre), pos[2]), orn, physicsClientId=c)
+            lo, hi = self._aabb(body)
+        return (lo + hi)[:2] / 2, (hi - lo) / 2, tuple(orn)
+
+    def _aabb(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        c = self._client
+        lo, hi = (np.array(v) for v in pb.getAABB(body, -1, physicsClientId=c))
+        for j in range(pb.getNumJoints(body, physicsClientId=c)):
+            a, b = (np.array(v) for v in pb.getAABB(body, j, physicsClientId=c))
+            lo, hi = np.minimum(lo, a), np.maximum(hi, b)
+        return lo, hi
 
     def _reset_state(self) -> None:
         self._home_robot()

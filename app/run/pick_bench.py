@@ -60,7 +60,8 @@ def _one(job: PickJob) -> dict:
 
     base = load_scenario(scenario_path(job.scenario))
     yaw = float(np.random.default_rng(job.pose).uniform(-np.pi, np.pi))
-    cell = dataclasses.replace(base.cell, object=job.object, seed=job.pose, object_yaw_rad=yaw, gripper=job.gripper)
+    cell = dataclasses.replace(base.cell, object=job.object, seed=job.pose, object_yaw_rad=yaw, gripper=job.gripper,
+                               object_drop=True)  # a random resting pose, as the planner's evaluation has them
     extents: dict = {}
     row = {"object": job.object, "pose": job.pose, "set": job.set, "yaw_rad": yaw}
     try:
