@@ -405,7 +405,7 @@ class GraspStateMachine:
             self._carried_n = est.value_n
         rise = self.grip.touchdown_rise(min(self.config.touchdown_rise_n,
                                             self.config.touchdown_rise_of_limit * self.force_limit_n))
-        if self.state is GraspState.PLACE and est.value_n > self._carried_n + rise:
+        if self.state is GraspState.PLACE and (est.touchdown or est.value_n > self._carried_n + rise):
             # The object met the table before the move ended (it slipped in the fingers): brake and let go.
             self._enter(GraspState.RELEASE, now, f"touchdown: force rose to {est.value_n:.2f} N")
             self._brake(now)

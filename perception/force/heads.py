@@ -36,6 +36,7 @@ class JawSensingConfig:
     slip_close_m: float = 0.0015  # the jaws closing this far past the reference: the object moved in them (m)
     empty_m: float = 0.003  # jaws closed to less than this hold nothing (m)
     image: SlipConfig = SlipConfig(patch=HEAD_SLIP_PATCH)  # the object sliding between the jaws, in the wrist image
+    touchdown_rise_n: float = 1.5  # the wrist sensor rising this far over the load it carried: the object is set down (N)
 
 
 class JawEffortPipeline:
@@ -48,6 +49,8 @@ class JawEffortPipeline:
         self._value = 0.0
         self._contact = False
         self._moved = False  # the jaws have closed since the grip command began
+        self._wrist = 0.0  # the wrist sensor, smoothed (N)
+        self._carried_n: float | None = None  # the lowest it read while holding (N)
         self._since: float | None = None
         self._reference_m: float | None = None
         self.image_slip = SlipDetector(self.config.image)
@@ -67,7 +70,14 @@ class JawEffortPipeline:
             self._contact = self._moved and holding and stalled and self._value > c.contact_on_n
         slip = self._slip(r.opening_m, obs.stamp_s)
         seen = self.image_slip.update(obs.wrist.rgb if obs.wrist is not None else None, self._contact, obs.stamp_s)
-        return ForceEstimate(self._value, c.noise_n**2, self._contact, obs.stamp_s, raw_n=r.effort_n, slip=slip or seen)
+        self._wrist += c.smoothing * (r.wrist_force_n - self._wrist)
+        if not self._contact:
+            self._carried_n = None
+        elif self._carried_n is None or self._wrist < self._carried_n:
+            self._carried_n = self._wrist  # the most the held object has hung on the jaws (negative: pulling down)
+        touchdown = self._carried_n is not None and self._wrist > self._carried_n + c.touchdown_rise_n
+        return ForceEstimate(self._value, c.noise_n**2, self._contact, obs.stamp_s, raw_n=r.effort_n, slip=slip or seen,
+                             touchdown=touchdown)
 
     def _slip(self, opening_m: float, now: float) -> bool:
         c = self.config

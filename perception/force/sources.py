@@ -29,6 +29,7 @@ class ForceEstimate:
     fault: str | None = None  # a sensing fault the estimate cannot be trusted through ("camera frames missing", ...)
     pressure_pa: float | None = None  # an open-loop source sets the pressure itself (Pa); None: feedback
     keypoint_spread: float | None = None  # how diffuse the joint network's heat maps were (fraction of the image)
+    touchdown: bool = False  # the gripper's own sensors feel the held object meet something (the table) from below
     contact_variance_n2: float | None = None  # the variance to hold to whenever the fingers are in contact (N^2),
     # whatever the value reads: a learned estimate that reads low on a held object is not more certain for it
 

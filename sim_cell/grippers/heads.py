@@ -144,9 +144,11 @@ class JammingGripper(TopHead):
 class ParallelGripper(TopHead):
     """Two plates on prismatic joints, a current-limited drive: the grip command is the drive force (N)."""
 
-    def __init__(self, design: ParallelJawDesign | None = None) -> None:
+    def __init__(self, design: ParallelJawDesign | None = None, ft_noise_n: float = 0.02) -> None:
         self.design = design or ParallelJawDesign()
         self.head: ParallelJawHead | None = None
+        self.ft_noise_n = ft_noise_n  # the wrist force-torque sensor's noise (N)
+        self._tare_n = 0.0
 
     @property
     def spec(self) -> GripperSpec:
@@ -156,12 +158,18 @@ class ParallelGripper(TopHead):
                            force_source="jaw-effort", force_floor_n=1.0, head_depth_m=d.reach_m + 0.01)
 
     def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:
+        self._rng = rng
         self.head = ParallelJawHead(self.design, pb, client, rng=rng)
         self.head.build(((0.0, 0.0, 0.0), FLIP), robot, tcp_link)
         self.head.open()
 
     def tare(self) -> None:
-        pass
+        """Zero the wrist sensor on the jaws hanging free."""
+        self._tare_n = self._mount_force_n() if self.head is not None else 0.0
+
+    def _mount_force_n(self) -> float:
+        """The vertical force the jaws' mount carries (N, world z): a wrist force-torque sensor's reading."""
+        return float(self.head._pb.getConstraintState(self.head.constraint, physicsClientId=self.head._c)[2])
 
     def command(self, grip: float) -> None:
         """grip: each jaw's drive force (N); zero or less opens the jaws fully."""
@@ -178,7 +186,8 @@ class ParallelGripper(TopHead):
 
     def reading(self) -> HeadReading:
         r = self.head.read()
-        return HeadReading(effort_n=r.effort_n, opening_m=r.opening_m, speed_m_s=r.speed_m_s)
+        wrist = self._mount_force_n() - self._tare_n + float(self._rng.normal(0.0, self.ft_noise_n))
+        return HeadReading(effort_n=r.effort_n, opening_m=r.opening_m, speed_m_s=r.speed_m_s, wrist_force_n=wrist)
 
     def true_force_n(self, pb: Any, client: int, obj: int) -> float:
         """The squeeze between the plates along the jaw axis (N), as a load cell in the object reads it."""

@@ -1,0 +1,109 @@
+"""Contact, slip and drop from the rigid heads' own signals: the jaws' drive and encoders, the bed's wrist sensor."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from perception.force.heads import JawEffortPipeline, WristForcePipeline
+from sim_cell.interface import HeadReading, Observation, Pose
+
+DT = 1 / 60
+
+
+def _obs(t: float, head: HeadReading) -> Observation:
+    return Observation(t, np.zeros(7), np.zeros(7), Pose((0, 0, 0)), np.zeros((0, 0)), np.zeros((0, 0)), 0.0, None,
+                       None, None, 0.0, Pose((0, 0, 0)), head=head)
+
+
+def _jaws(pipe: JawEffortPipeline, t: float, effort: float, opening: float, speed: float, command: float = 1.0):  # noqa: ANN202
+    return pipe.update(_obs(t, HeadReading(effort_n=effort, opening_m=opening, speed_m_s=speed)), command)
+
+
+def test_the_jaws_touch_when_their_drive_stalls_on_the_object_not_before() -> None:
+    pipe = JawEffortPipeline()
+    t = 0.0
+    assert not _jaws(pipe, t, 1.0, 0.085, 0.0).contact  # at rest before closing: a stall, but not on anything
+    for _ in range(20):  # closing freely: little effort
+        t += DT
+        assert not _jaws(pipe, t, 0.05, 0.085 - 0.05 * t, 0.05).contact
+    for _ in range(10):  # stalled on a 4 cm object at the touch force
+        t += DT
+        est = _jaws(pipe, t, 1.0, 0.04, 0.0)
+    assert est.contact and abs(est.value_n - 1.0) < 0.1
+
+
+def test_the_jaws_closing_on_nothing_is_no_contact_and_a_drop_ends_it() -> None:
+    pipe = JawEffortPipeline()
+    t = 0.0
+    for _ in range(5):
+        t += DT
+        _jaws(pipe, t, 0.05, 0.06, 0.05)
+    for _ in range(10):  # closed to their stop: a stall with effort, but nothing between them
+        t += DT
+        assert not _jaws(pipe, t, 1.0, 0.001, 0.0).contact
+    pipe = JawEffortPipeline()
+    for _ in range(5):
+        t += DT
+        _jaws(pipe, t, 0.05, 0.06, 0.05)
+    held = []
+    for _ in range(10):  # stalled on the object at 5 N
+        t += DT
+        held.append(_jaws(pipe, t, 5.0, 0.04, 0.0).contact)
+    assert all(held[3:])  # once the smoothed effort is up
+    t += DT
+    assert not _jaws(pipe, t, 5.0, 0.002, 0.05).contact  # the object fell out: the jaws close on nothing
+
+
+def test_the_jaws_closing_past_their_settled_span_is_a_slip() -> None:
+    pipe = JawEffortPipeline()
+    t = 0.0
+    for _ in range(5):
+        t += DT
+        _jaws(pipe, t, 0.05, 0.06, 0.05)
+    slips = []
+    for k in range(60):  # held at 4 cm for a second, then the span shrinks by 3 mm (the object rolled in the jaws)
+        t += DT
+        slips.append(_jaws(pipe, t, 5.0, 0.04 if k < 40 else 0.037, 0.0).slip)
+    assert not any(slips[:40]) and any(slips[40:])
+
+
+def _bed(pipe: WristForcePipeline, t: float, force: float, command: float) -> object:
+    return pipe.update(_obs(t, HeadReading(wrist_force_n=force)), command)
+
+
+def test_the_bed_touches_when_it_presses_and_holds_while_the_load_hangs_on_it() -> None:
+    pipe = WristForcePipeline()
+    t = 0.0
+    for _ in range(10):
+        t += DT
+        assert not _bed(pipe, t, 0.0, 0.0).contact  # in free air
+    for _ in range(10):
+        t += DT
+        est = _bed(pipe, t, 12.0, 0.0)  # pressing on the object
+    assert est.contact and est.value_n > 10.0
+    for _ in range(60):  # jammed and lifted: 2 N hangs on it
+        t += DT
+        est = _bed(pipe, t, -2.0, 1600.0)
+    assert est.contact and est.value_n < -1.5
+
+
+def test_the_bed_sees_a_drop_when_the_hanging_load_goes() -> None:
+    pipe = WristForcePipeline()
+    t = 0.0
+    for _ in range(60):
+        t += DT
+        _bed(pipe, t, -2.0, 1600.0)
+    contact = []
+    for _ in range(60):  # the object is gone: nothing hangs on the bed any more
+        t += DT
+        contact.append(_bed(pipe, t, 0.0, 1600.0).contact)
+    assert contact[0] and not contact[-1]  # held over for its holdover, then lost
+
+
+def test_the_bed_sees_a_slip_when_the_hanging_load_falls_by_a_share() -> None:
+    pipe = WristForcePipeline()
+    t, slips = 0.0, []
+    for k in range(90):  # 2 N, then 1 N: part of the object let go
+        t += DT
+        slips.append(_bed(pipe, t, -2.0 if k < 60 else -1.0, 1600.0).slip)
+    assert not any(slips[10:60]) and any(slips[60:])
