@@ -11,6 +11,7 @@ import pytest
 from tests.app.test_cli import _one_line_exit_2, gripcell
 
 
+@pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)
 def test_any_urdf_made_fragile_runs_and_reports(tmp_path: Path) -> None:
     urdf = Path(pybullet_data.getDataPath()) / "cube_small.urdf"
     proc = gripcell("run", "fragile", "--object", str(urdf), "--break-force", "0.8", "--mass", "0.01",

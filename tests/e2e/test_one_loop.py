@@ -85,7 +85,7 @@ def test_the_grasp_follows_an_object_moved_before_the_first_overhead_frame(gripp
 
 
 @pytest.mark.parametrize(("scenario_name", "gripper"), [
-    ("pick-and-place", "origami3"), ("pick-and-place", "parallel"),
+    ("pick-and-place", "origami3"), pytest.param("pick-and-place", "parallel", marks=pytest.mark.slow),
     pytest.param("pick-top", "jamming", marks=pytest.mark.slow)])  # the bed's physics is slow: CI's slow step
 def test_the_executed_arm_path_stays_within_the_motion_limits(scenario_name: str, gripper: str,
                                                                monkeypatch: pytest.MonkeyPatch) -> None:

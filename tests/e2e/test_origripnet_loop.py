@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from app.force.shipped import quick_check
 from app.run.inspect_rrd import read_recording
@@ -20,6 +21,7 @@ def test_shipped_weights_match_their_recorded_metrics() -> None:
         assert row["frames"] > 500
 
 
+@pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)
 def test_run_on_the_estimate(tmp_path: Path) -> None:
     rec = tmp_path / "origripnet.rrd"
     proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "--force-source", "origripnet", "--json",
