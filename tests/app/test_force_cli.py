@@ -28,6 +28,7 @@ def _one_line_exit_2(proc: subprocess.CompletedProcess, needle: str) -> None:
     assert needle in errors[0] and proc.stderr.strip().endswith(errors[0]), errors[0]
 
 
+@pytest.mark.slow  # CI's slow step runs it (the default run stays well under 6 minutes)
 def test_corrupt_shard_stops_training(tmp_path: Path) -> None:
     ds = ForceDataset(tmp_path, create=True)
     n = 6

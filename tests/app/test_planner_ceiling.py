@@ -32,6 +32,7 @@ def test_a_probed_pose_turns_grippable_and_raises_the_margin_ceiling() -> None:
     assert s["jamming_learning_minus_centroid"] == pytest.approx((25.0 + 100.0) / 2)
 
 
+@pytest.mark.slow  # CI's slow step runs it (the default run stays well under 6 minutes)
 def test_probing_a_pose_in_the_cell_finds_the_grasp_the_report_missed(tmp_path: Path) -> None:
     # a report that says the bed cannot grip the small brick: any rectangle on it holds in the real cell
     pose = _pose("small", False, False, True, "parallel", jamming_grippable=False)

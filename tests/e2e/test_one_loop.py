@@ -30,7 +30,8 @@ def _run(gripper: str, tmp_path: Path) -> dict:
     return json.loads(proc.stdout)
 
 
-@pytest.mark.parametrize("gripper", ["parallel", pytest.param("jamming", marks=pytest.mark.slow), "auto"])
+@pytest.mark.parametrize("gripper", ["parallel", pytest.param("jamming", marks=pytest.mark.slow),
+                                     pytest.param("auto", marks=pytest.mark.slow)])
 def test_every_gripper_runs_the_same_loop_and_records_the_same_streams(gripper: str, tmp_path: Path) -> None:
     result = _run(gripper, tmp_path)
     assert result["outcome"] == "success", result["reason"]
