@@ -15,7 +15,7 @@ from typing import Protocol
 
 import numpy as np
 
-from controllers.pressure import PressureConfig, PressureController, PressureMode
+from controllers.pressure import ForceTarget, PressureConfig, PressureController, PressureMode
 from perception.force.sources import ForceEstimate
 from sim_cell.interface import Actuator, GraspPlan, GripperSpec, Observation, Pose
 
@@ -73,23 +73,9 @@ class GripControl(Protocol):
     def missed(self, obs: Observation) -> str | None: ...  # why the grip can no longer close on the object
 
 
-class OrigamiGrip(PressureController):
-    """The pressure loop of the origami fingers (controllers/pressure.py) as a grip phase."""
-
-    def hold_target(self, requested_n: float) -> float:
-        return requested_n
-
-    def touchdown_rise(self, requested_n: float) -> float:
-        return requested_n
-
-    def missed(self, obs: Observation) -> str | None:
-        if self.command_pa >= self.pressure_max_pa:
-            return "no contact at full pressure"
-        return None
-
-    @property
-    def command(self) -> float:
-        return self.command_pa
+class _Squeeze:
+    """What the fingers and the jaws share: they grip where they descend to, with no press; regulated holds; let go
+    once the force is gone (and the pouches vented)."""
 
     def descend_height(self, plan: GraspPlan) -> float:
         return plan.grasp_z_m
@@ -103,14 +89,33 @@ class OrigamiGrip(PressureController):
     def press_done(self) -> None:
         pass
 
-    def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:  # noqa: ARG002
-        return f"contact at {estimate.value_n:.2f} N" if estimate.contact else None
-
     def regulates(self) -> bool:
         return True
 
+    def touchdown_rise(self, requested_n: float) -> float:
+        return requested_n
+
     def released(self, estimate: ForceEstimate, obs: Observation) -> bool:
         return estimate.value_n < RELEASE_FORCE_N and not estimate.contact and obs.pressure_measured_pa < VENTED_PA
+
+
+class OrigamiGrip(_Squeeze, PressureController):
+    """The pressure loop of the origami fingers (controllers/pressure.py) as a grip phase."""
+
+    def hold_target(self, requested_n: float) -> float:
+        return requested_n
+
+    def missed(self, obs: Observation) -> str | None:
+        if self.command_pa >= self.pressure_max_pa:
+            return "no contact at full pressure"
+        return None
+
+    @property
+    def command(self) -> float:
+        return self.command_pa
+
+    def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:  # noqa: ARG002
+        return f"contact at {estimate.value_n:.2f} N" if estimate.contact else None
 
     def update(self, estimate: ForceEstimate, dt_s: float, obs: Observation) -> float:  # type: ignore[override]
         return super().update(estimate, dt_s, obs.pressure_measured_pa)
@@ -132,7 +137,7 @@ class JawConfig:
     empty_m: float = 0.003  # the jaws' encoders reading a span under this hold nothing (m)
 
 
-class JawGrip:
+class JawGrip(_Squeeze, ForceTarget):
     """Close until contact, then regulate the drive force on the jaws' effort estimate; zero opens."""
 
     def __init__(self, config: JawConfig, force_max_n: float, force_limit_n: float) -> None:
@@ -150,40 +155,11 @@ class JawGrip:
     def command(self) -> float:
         return self._command
 
-    @property
-    def effective_target_n(self) -> float:
-        return min(self.target_n, self.ceiling_n)
-
     def reachable_target(self, target_n: float) -> float:
         return min(target_n, self.config.limit_headroom * self.force_limit_n, self.force_max_n)
 
     def hold_target(self, requested_n: float) -> float:
         return requested_n if self.config.target_force_n is None else self.config.target_force_n
-
-    def touchdown_rise(self, requested_n: float) -> float:
-        return requested_n
-
-    def margin_n(self, estimate: ForceEstimate) -> float:
-        return self.config.margin_sigma * estimate.sigma_n
-
-    def ramp(self, target_n: float) -> None:
-        self.target_n = self.reachable_target(target_n)
-        self.mode = PressureMode.RAMP
-
-    def hold(self) -> None:
-        self.mode = PressureMode.HOLD
-
-    def vent(self) -> None:
-        self.mode = PressureMode.VENT
-
-    def on_slip(self) -> bool:
-        top = self.reachable_target(np.inf)
-        if self.target_n >= top - 1e-9:
-            return False
-        self.target_n = min(self.target_n + self.config.slip_raise * self.force_limit_n, top)
-        self.slips += 1
-        self.mode = PressureMode.REGULATE
-        return True
 
     def update(self, estimate: ForceEstimate, dt_s: float, obs: Observation) -> float:  # noqa: ARG002
         c = self.config
@@ -200,33 +176,15 @@ class JawGrip:
             error = self.effective_target_n - estimate.value_n
             step = float(np.clip(c.ki_per_s * error * dt_s, -c.slew_n_s * dt_s, c.slew_n_s * dt_s))
             self._command += step
-        if estimate.value_n + self.margin_n(estimate) >= self.force_limit_n:
+        if self._over_margin(estimate):
             self.margin_held_s += dt_s
             self._command -= c.slew_n_s * dt_s  # back off until the margin is met
         top = min(self.force_max_n, c.limit_headroom * self.force_limit_n)
         self._command = float(np.clip(self._command, c.min_force_n, top))
         return self._command
 
-    def descend_height(self, plan: GraspPlan) -> float:
-        return plan.grasp_z_m
-
-    def press_height(self, plan: GraspPlan) -> float | None:  # noqa: ARG002
-        return None
-
-    def pressed(self, estimate: ForceEstimate) -> bool:  # noqa: ARG002
-        return False
-
-    def press_done(self) -> None:
-        pass
-
     def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:  # noqa: ARG002
         return f"jaws stalled on the object at {estimate.value_n:.2f} N" if estimate.contact else None
-
-    def regulates(self) -> bool:
-        return True
-
-    def released(self, estimate: ForceEstimate, obs: Observation) -> bool:
-        return estimate.value_n < RELEASE_FORCE_N and not estimate.contact and obs.pressure_measured_pa < VENTED_PA
 
     def missed(self, obs: Observation) -> str | None:
         if obs.head is not None and self._command > 0 and obs.head.opening_m < self.config.empty_m:

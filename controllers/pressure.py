@@ -35,21 +35,11 @@ class PressureConfig:
     slip_raise: float = 0.25  # each slip raises the target by this fraction of the limit, up to the headroom
 
 
-class PressureController:
-    """Closed-loop grip force on a `ForceEstimate`, never above the gripper's pressure limit."""
+class ForceTarget:
+    """A grip-force target under a limit: ramp to it, hold, vent, raise it after a slip, keep a margin.
 
-    def __init__(self, config: PressureConfig, pressure_max_pa: float, force_limit_n: float) -> None:
-        self.config = config
-        self.pressure_max_pa = pressure_max_pa
-        self.force_limit_n = force_limit_n
-        self.mode = PressureMode.VENT
-        self.target_n = 0.0
-        self.command_pa = 0.0
-        self.safe_pa = 0.0  # the last command given while the estimate was trusted and within the margin (Pa)
-        self.slips = 0
-        self.margin_held_s = 0.0  # time the margin has held the pressure back (s)
-        self.ceiling_n = np.inf  # the grip state machine's cap on the target: the limit less the estimate's margin (N)
-        self._integral_pa = 0.0
+    Subclasses set `config` (with `margin_sigma`, `slip_raise`), `force_limit_n`, `mode`, `target_n`, `slips`,
+    `ceiling_n` and say how far a target can go (`reachable_target`)."""
 
     def margin_n(self, estimate: ForceEstimate) -> float:
         """How far under the limit the estimate must stay (N): `margin_sigma` of its sigmas."""
@@ -68,7 +58,7 @@ class PressureController:
         return min(target_n, self.config.limit_headroom * self.force_limit_n)
 
     def ramp(self, target_n: float) -> None:
-        """Ramp pressure until contact, then regulate to target_n (clipped by `reachable_target`)."""
+        """Close until contact, then regulate to target_n (clipped by `reachable_target`)."""
         self.target_n = self.reachable_target(target_n)
         self.mode = PressureMode.RAMP
 
@@ -87,6 +77,23 @@ class PressureController:
         self.slips += 1
         self.mode = PressureMode.REGULATE
         return True
+
+
+class PressureController(ForceTarget):
+    """Closed-loop grip force on a `ForceEstimate`, never above the gripper's pressure limit."""
+
+    def __init__(self, config: PressureConfig, pressure_max_pa: float, force_limit_n: float) -> None:
+        self.config = config
+        self.pressure_max_pa = pressure_max_pa
+        self.force_limit_n = force_limit_n
+        self.mode = PressureMode.VENT
+        self.target_n = 0.0
+        self.command_pa = 0.0
+        self.safe_pa = 0.0  # the last command given while the estimate was trusted and within the margin (Pa)
+        self.slips = 0
+        self.margin_held_s = 0.0  # time the margin has held the pressure back (s)
+        self.ceiling_n = np.inf  # the grip state machine's cap on the target: the limit less the estimate's margin (N)
+        self._integral_pa = 0.0
 
     def update(self, estimate: ForceEstimate, dt_s: float, measured_pa: float | None = None) -> float:
         """The next pressure command (Pa) for this control tick.

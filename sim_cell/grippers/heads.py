@@ -9,6 +9,7 @@ their encoders and speed; the bed its vacuum sensor and a wrist force-torque sen
 from __future__ import annotations
 
 import dataclasses
+from abc import abstractmethod
 from typing import Any
 
 import numpy as np
@@ -42,9 +43,9 @@ class TopHead(Gripper):
     def marker_colors(self) -> np.ndarray:
         return np.zeros((0, 0, 3))
 
+    @abstractmethod
     def half_extents_m(self) -> tuple[float, float, float]:
         """Half the head's size in its frame (m), hanging below the tool frame: for viewers."""
-        raise NotImplementedError
 
     def visuals(self) -> list[VisualShape]:
         """The head as one box under the tool frame (its z points down, into the head)."""
