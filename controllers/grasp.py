@@ -211,6 +211,8 @@ class GraspStateMachine:
             GraspState.RETREAT: self._above(self._place_pose, self.config.approach_height_m),
         }
         self._move = None
+        if state is GraspState.FAILED and np.any(self._setpoint.qd != 0.0):
+            self._brake(now)  # failing mid-move: stop jerk-limited, never in one tick
         if state in targets:
             limits = self.config.descend_motion if state is GraspState.DESCEND and self._top_down else None
             self._start_move(targets[state], now, limits)
@@ -290,6 +292,10 @@ class GraspStateMachine:
                            f"{self.cell.gripper.opening_m * 100:.1f} cm opening")
             elif self._move_done():
                 self._enter(GraspState.DESCEND, now, "above the object")
+        elif s is GraspState.DESCEND and est.bump:
+            height = obs.tcp_pose.position[2] - self._grasp_pose.position[2]
+            self.fail(now, f"the head came down on something {100 * height:.1f} cm above its grasp height "
+                           "(its wrist sensor felt the push)")
         elif s is GraspState.DESCEND and self._move_done():
             self._enter(GraspState.GRIP, now, "at grasp height")
         elif s is GraspState.GRIP:
@@ -405,7 +411,9 @@ class GraspStateMachine:
             self._carried_n = est.value_n
         rise = self.grip.touchdown_rise(min(self.config.touchdown_rise_n,
                                             self.config.touchdown_rise_of_limit * self.force_limit_n))
-        if self.state is GraspState.PLACE and (est.touchdown or est.value_n > self._carried_n + rise):
+        felt = est.touchdown and self._setting_down  # the wrist sensor only once slow: the arm's own speeding up and
+        # slowing down with the object read as much as a touchdown
+        if self.state is GraspState.PLACE and (felt or est.bump or est.value_n > self._carried_n + rise):
             # The object met the table before the move ended (it slipped in the fingers): brake and let go.
             self._enter(GraspState.RELEASE, now, f"touchdown: force rose to {est.value_n:.2f} N")
             self._brake(now)
@@ -417,7 +425,9 @@ class GraspStateMachine:
         """A carrying move is done: on to the next state, except that PLACE first sets down, slowly."""
         if self.state is GraspState.PLACE and not self._setting_down:
             self._setting_down = True  # the guarded last stretch
-            lower = self.config.slip_place_raise_m if self.grip.slips else 0.0
+            # after a slip the object sits lower in the fingers by an unknown amount: from higher, and on below the
+            # place height until the table is felt (where the gripper can feel it)
+            lower = self.config.slip_place_raise_m - self.grip.set_down_below_m if self.grip.slips else 0.0
             self._start_move(self._above(self._place_pose, lower), now, self.config.set_down_motion)
         else:
             self._enter(CARRY_NEXT[self.state], now, f"{self.state.value} done{note}")

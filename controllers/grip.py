@@ -31,6 +31,8 @@ class GripControl(Protocol):
     slips: int
     margin_held_s: float
     ceiling_n: float
+    set_down_below_m: float  # after a slip, the guarded set-down goes this far below the place height looking for the
+    # table (m)
 
     @property
     def command(self) -> float: ...  # the actuator setpoint last given, in its unit
@@ -76,6 +78,8 @@ class GripControl(Protocol):
 class _Squeeze:
     """What the fingers and the jaws share: they grip where they descend to, with no press; regulated holds; let go
     once the force is gone (and the pouches vented)."""
+
+    set_down_below_m = 0.0  # the fingers feel the table only through the grip force: no lower than planned
 
     def descend_height(self, plan: GraspPlan) -> float:
         return plan.grasp_z_m
@@ -135,6 +139,9 @@ class JawConfig:
     min_force_n: float = 0.3  # the drive's smallest steady force (N): below it the motor stalls unevenly
     target_force_n: float | None = None  # the jaws' own grip force to hold (N), under the limit; None: the scenario's
     empty_m: float = 0.003  # the jaws' encoders reading a span under this hold nothing (m)
+    set_down_below_m: float = 0.03  # after a slip, the set-down goes on this far below the place height until the wrist
+    # sensor feels the table (m): an object that slid in the jaws would otherwise be dropped from where it hangs
+    released_m: float = 0.005  # the jaws opened this far past the span they held have let go (m)
 
 
 class JawGrip(_Squeeze, ForceTarget):
@@ -149,6 +156,8 @@ class JawGrip(_Squeeze, ForceTarget):
         self.slips = 0
         self.margin_held_s = 0.0
         self.ceiling_n = np.inf
+        self.set_down_below_m = config.set_down_below_m
+        self._held_m: float | None = None  # the span the jaws stalled at (m)
         self._command = 0.0
 
     @property
@@ -183,8 +192,20 @@ class JawGrip(_Squeeze, ForceTarget):
         self._command = float(np.clip(self._command, c.min_force_n, top))
         return self._command
 
-    def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:  # noqa: ARG002
-        return f"jaws stalled on the object at {estimate.value_n:.2f} N" if estimate.contact else None
+    def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:
+        if not estimate.contact:
+            return None
+        self._held_m = obs.head.opening_m if obs.head is not None else None
+        return f"jaws stalled on the object at {estimate.value_n:.2f} N"
+
+    def touchdown_rise(self, requested_n: float) -> float:  # noqa: ARG002
+        return np.inf  # the drive force is the controller's own doing: the table is felt by the wrist sensor alone
+
+    def released(self, estimate: ForceEstimate, obs: Observation) -> bool:  # noqa: ARG002
+        """The jaws have opened past the span they held: let go, whatever the plates still touch."""
+        if obs.head is None or self._held_m is None:
+            return False
+        return obs.head.opening_m > self._held_m + self.config.released_m
 
     def missed(self, obs: Observation) -> str | None:
         if obs.head is not None and self._command > 0 and obs.head.opening_m < self.config.empty_m:
@@ -201,6 +222,8 @@ class BedConfig:
     above_top_m: float = 0.01  # DESCEND ends with the pins this far above the object's top (m)
     vacuum_settled: float = 0.9  # the vacuum is settled above this fraction of its setpoint ...
     settled_s: float = 0.15  # ... for this long (s)
+    set_down_below_m: float = 0.0  # after a slip, the set-down goes on this far below the place height until the wrist
+    # sensor feels the table (m): none, as its pins meeting the table jolted the arm past its jerk limit (51 rad/s^3)
     touchdown_rise_n: float = 2.0  # the wrist sensor rising this far over the carried load is touchdown (N): the head's
     # own inertia (0.94 kg) moves the reading by up to 0.8 N as the arm speeds up and slows down
 
@@ -216,6 +239,7 @@ class BedGrip:
         self.slips = 0
         self.margin_held_s = 0.0
         self.ceiling_n = np.inf
+        self.set_down_below_m = config.set_down_below_m
         self.jammed = False
         self._vented = True
         self._settled_since: float | None = None

@@ -26,6 +26,7 @@ from sim_cell.world import SimCell
 
 AUTO = "auto"  # the gripper the planner chooses
 
+PULL_WINDOW_S = 1.0  # a pull's slip is the object's motion against the gripper within this long of its start (s)
 SECTIONS = ("physics", "rendering", "estimation", "control", "recording")
 TOUCH_FORCE_N = 0.01  # the fingers touch the object when the true force exceeds this (N): contact detection's truth.
 # The force data set's 0.1 N (seed 000's objects, gripped at newtons) would call a 0.13 N grip on a wafer 'no contact'.
@@ -83,6 +84,7 @@ class RunResult:
     injected_fault: str | None = None  # the fault the cell was told to inject
     broken_at_s: float | None = None
     pulled_at_s: float | None = None  # when the cell's configured pull on the held object began (truth, for benches)
+    slipped_m: float | None = None  # how far the pull moved the object against the gripper within PULL_WINDOW_S (m)
     contact_frames: dict[str, int] = field(default_factory=dict)  # contact detection per tick against the fingers
     # touching (true force > TOUCH_FORCE_N): true/false positives and negatives
     contact_frames_data_set: dict[str, int] = field(default_factory=dict)  # ... against the data set's 0.1 N
@@ -108,6 +110,18 @@ class _Tracker:
     carry_offset_m: float | None = None
     dropped: bool = False
     grasped_local_m: np.ndarray | None = None  # the gripped point in the object's frame (judge only)
+    pull_local_m: np.ndarray | None = None  # the object's position in the tool frame as the pull began (judge only)
+    slipped_m: float | None = None  # how far the object moved against the gripper within a second of the pull (m)
+
+    def track_pull(self, obs: Observation, pulled_at_s: float | None) -> None:
+        """The object's motion in the tool frame from the pull on (truth: it judges whether a slip was induced)."""
+        if pulled_at_s is None or obs.stamp_s > pulled_at_s + PULL_WINDOW_S:
+            return
+        rot = quat_matrix(obs.tcp_pose.orientation)  # truth: the object against the gripper
+        local = rot.T @ (np.array(obs.object_pose.position) - np.array(obs.tcp_pose.position))
+        if self.pull_local_m is None:
+            self.pull_local_m, self.slipped_m = local, 0.0
+        self.slipped_m = max(self.slipped_m or 0.0, float(np.linalg.norm(local - self.pull_local_m)))
 
     def update(self, obs: Observation, state: GraspState, command: float, measured: float, est: ForceEstimate,
                target_n: float) -> None:
@@ -190,6 +204,7 @@ def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, record
         with timer.section("control"):
             cmd = fsm.tick(obs, estimate)
             command = cmd.grip
+        tracker.track_pull(obs, cell.pulled_at_s)
         tracker.update(obs, fsm.state, command, actuator_measured(obs, spec.actuator), estimate,
                        fsm.grip.effective_target_n)
         with timer.section("recording"):
@@ -267,6 +282,7 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
         injected_fault=scenario.cell.fault.name if scenario.cell.fault is not None else None,
         broken_at_s=cell.broken_at_s,
         pulled_at_s=cell.pulled_at_s,
+        slipped_m=tracker.slipped_m,
         contact_frames=dict(tracker.contact),
         contact_frames_data_set=dict(tracker.contact_data_set),
         events=list(fsm.events),

@@ -1,9 +1,11 @@
 """`gripcell bench slip`: slips induced in the cell against slips each gripper's own signals saw.
 
 For each gripper, a pick is run with a pull on the held object once it is lifted (sim_cell/disturbance.py) and
-once without, over several seeds. A pulled run counts as seen when the controller reported a slip from the pull
-on (and answered it: the grip target raised, or already at its top); a run without a pull that reports one is a
-false alarm (the held object swinging in a two-point grip also moves against the gripper, and is seen so).
+once without, over several seeds. Each gripper gets a pull sized to its grip (the jaws and the bed hold far more
+than the origami fingers). A slip is induced when the truth says the object moved against the gripper by more than
+SLIP_INDUCED_M within a second of the pull; it is seen when the controller reported a slip in that second (and
+answered it: the grip target raised, or already at its top). A run without a pull that reports a slip is a false
+alarm.
 """
 
 from __future__ import annotations
@@ -19,7 +21,10 @@ from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.pool import run_pool
 
-CASES = (("origami3", "pick-and-place"), ("parallel", "pick-and-place"), ("jamming", "pick-top"))
+CASES = (("origami3", "pick-and-place", 3.0), ("parallel", "pick-and-place", 12.0), ("jamming", "pick-top", 40.0))
+# (gripper, scenario, pull (N) for PULL_S)
+PULL_S = 0.05  # how long each pull lasts (s)
+SLIP_INDUCED_M = 0.002  # the object moved this far against the gripper (truth): the pull made it slip (m)
 
 
 def _one(job: tuple[str, str, int, float, float]) -> dict:
@@ -33,9 +38,12 @@ def _one(job: tuple[str, str, int, float, float]) -> dict:
     pull = PullConfig(force_n=force_n, duration_s=duration_s) if force_n > 0 else None
     cell = dataclasses.replace(base.cell, gripper=gripper, seed=seed, pull=pull)
     r = run_scenario(dataclasses.replace(base, cell=cell), "", None)
+    from app.run.loop import PULL_WINDOW_S
+
     slips = [e for e in r.events if e[1] == "slip"]
-    after = [e for e in slips if r.pulled_at_s is not None and e[0] >= r.pulled_at_s]
+    after = [e for e in slips if r.pulled_at_s is not None and r.pulled_at_s <= e[0] <= r.pulled_at_s + PULL_WINDOW_S]
     return {"gripper": gripper, "seed": seed, "pulled": r.pulled_at_s is not None, "pull_n": force_n,
+            "slipped_m": r.slipped_m, "induced": r.slipped_m is not None and r.slipped_m > SLIP_INDUCED_M,
             "slips": len(slips), "seen": bool(after), "answered": bool(after) and any(
                 "raised to" in e[2] or "already at" in e[2] for e in after),
             "outcome": r.outcome, "reason": r.reason, "dropped": r.dropped}
@@ -45,9 +53,10 @@ def summary(runs: list[dict]) -> dict:
     out = {}
     for g in dict.fromkeys(r["gripper"] for r in runs):
         pulled = [r for r in runs if r["gripper"] == g and r["pull_n"] > 0]
-        induced = [r for r in pulled if r["pulled"]]
+        induced = [r for r in pulled if r["induced"]]
         quiet = [r for r in runs if r["gripper"] == g and r["pull_n"] == 0]
-        out[g] = {"pulls_asked": len(pulled), "slips_induced": len(induced),
+        out[g] = {"pull_n": pulled[0]["pull_n"] if pulled else float("nan"), "pulls_asked": len(pulled),
+                  "slips_induced": len(induced),
                   "slips_seen": int(sum(r["seen"] for r in induced)), "answered": int(sum(r["answered"] for r in induced)),
                   "success_pulled": float(np.mean([r["outcome"] == "success" for r in pulled])) if pulled else float("nan"),
                   "quiet_runs": len(quiet), "false_alarms": int(sum(r["slips"] > 0 for r in quiet)),
@@ -57,10 +66,11 @@ def summary(runs: list[dict]) -> dict:
 
 def markdown(s: dict, header: str) -> str:
     lines = [f"# Slips induced against slips seen\n\n{header}\n",
-             "| gripper | pulls | induced (lifted 5 cm) | seen | answered | success, pulled | runs without a pull "
-             "| ... reporting a slip | success, no pull |", "|---|---|---|---|---|---|---|---|---|"]
+             "| gripper | pull | pulls | slips induced | seen | answered | success, pulled | runs without a pull "
+             "| ... reporting a slip | success, no pull |", "|---|---|---|---|---|---|---|---|---|---|"]
     for g, v in s.items():
-        lines.append(f"| {g} | {v['pulls_asked']} | {v['slips_induced']} | {v['slips_seen']} | {v['answered']} | "
+        lines.append(f"| {g} | {v['pull_n']:.0f} N | {v['pulls_asked']} | {v['slips_induced']} | {v['slips_seen']} | "
+                     f"{v['answered']} | "
                      f"{100 * v['success_pulled']:.0f} % | {v['quiet_runs']} | {v['false_alarms']} | "
                      f"{100 * v['success_quiet']:.0f} % |")
     return "\n".join(lines) + "\n"
@@ -71,14 +81,17 @@ def bench_slip_command(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     args.out = args.out or Path("reports/slip")
-    if args.runs < 1 or args.workers < 1 or not args.pull > 0:
+    if args.runs < 1 or args.workers < 1 or (args.pull is not None and not args.pull > 0):
         raise BadInput("--runs and --workers must be 1 or more, --pull positive")
-    jobs = [(g, sc, seed, force, 0.05) for g, sc in CASES for seed in range(args.runs) for force in (args.pull, 0.0)]
+    jobs = [(g, sc, seed, force, PULL_S) for g, sc, pull in CASES for seed in range(args.runs)
+            for force in (args.pull or pull, 0.0)]
     runs = run_pool(_one, jobs, args.workers,
                     lambda r: f"{r['gripper']} seed {r['seed']} {'pulled' if r['pull_n'] else 'quiet'}: "
                               f"{'seen' if r['seen'] else '-'} {r['outcome']}")
     s = summary(runs)
-    header = f"`gripcell bench slip --runs {args.runs} --pull {args.pull}` (a {args.pull} N pull for 0.05 s) on {machine()}"
+    pulls = f" --pull {args.pull}" if args.pull else ""
+    header = (f"`gripcell bench slip --runs {args.runs}{pulls}` (each pull for {PULL_S} s; a slip is induced when the "
+              f"object moved {1000 * SLIP_INDUCED_M:.0f} mm against the gripper) on {machine()}")
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "slip.json").write_text(json.dumps({"header": header, "summary": s, "runs": runs}, indent=1))
     (args.out / "slip.md").write_text(markdown(s, header))
@@ -88,4 +101,5 @@ def bench_slip_command(args: argparse.Namespace) -> int:
 
 def add_bench_slip_arguments(bench: argparse.ArgumentParser) -> None:
     bench.add_argument("--runs", type=int, default=10, help="slip: pulled runs per gripper (and as many without)")
-    bench.add_argument("--pull", type=float, default=3.0, help="slip: the pull on the held object (N, for 0.05 s)")
+    bench.add_argument("--pull", type=float, default=None, help="slip: the pull on the held object (N, for 0.05 s); "
+                       "default: each gripper's own")

@@ -33,10 +33,16 @@ class JawSensingConfig:
     stall_speed_m_s: float = 0.004  # the jaws close slower than this: stalled (m/s)
     noise_n: float = 0.05  # the drive's effort noise: the estimate's sigma (N)
     settle_s: float = 0.3  # the span is taken as reference once contact has lasted this long (s)
-    slip_close_m: float = 0.0015  # the jaws closing this far past the reference: the object moved in them (m)
+    slip_close_m: float = 0.0015  # the jaws closing this far past the reference: the object moved in them (m) ...
+    steady_n: float = 0.02  # ... the reference taken once the drive force commanded has held within this (N) for
+    # settle_s: a rising squeeze closes the span by itself
     empty_m: float = 0.003  # jaws closed to less than this hold nothing (m)
-    image: SlipConfig = SlipConfig(patch=HEAD_SLIP_PATCH)  # the object sliding between the jaws, in the wrist image
+    image: SlipConfig = SlipConfig(patch=HEAD_SLIP_PATCH, down_only=True)  # the object sliding down between the jaws,
+    # in the wrist image (it hangs below the palm there; its swing about the plates' axis is sideways)
     touchdown_rise_n: float = 1.5  # the wrist sensor rising this far over the load it carried: the object is set down (N)
+    carried_tau_s: float = 0.5  # ... the carried load being the wrist reading averaged over this time (s)
+    bump_n: float = 3.0  # the wrist sensor pushed this far over what it carries: the jaws, or what they hold, came down
+    # on something (N); the head's and the object's inertia read under 1.5 N as the arm speeds up and slows down
 
 
 class JawEffortPipeline:
@@ -50,7 +56,9 @@ class JawEffortPipeline:
         self._contact = False
         self._moved = False  # the jaws have closed since the grip command began
         self._wrist = 0.0  # the wrist sensor, smoothed (N)
-        self._carried_n: float | None = None  # the lowest it read while holding (N)
+        self._carried_n: float | None = None  # the load it carries while holding (N)
+        self._stamp_s = 0.0
+        self._command = 0.0  # the drive force last commanded (N)
         self._since: float | None = None
         self._reference_m: float | None = None
         self.image_slip = SlipDetector(self.config.image)
@@ -68,16 +76,26 @@ class JawEffortPipeline:
             self._contact = holding and self._value > c.contact_off_n
         else:
             self._contact = self._moved and holding and stalled and self._value > c.contact_on_n
+        if abs(command - self._command) > c.steady_n:  # a squeeze that changes closes the span by itself: settle anew
+            self._since = self._reference_m = None
+        self._command = command
         slip = self._slip(r.opening_m, obs.stamp_s)
         seen = self.image_slip.update(obs.wrist.rgb if obs.wrist is not None else None, self._contact, obs.stamp_s)
         self._wrist += c.smoothing * (r.wrist_force_n - self._wrist)
         if not self._contact:
             self._carried_n = None
-        elif self._carried_n is None or self._wrist < self._carried_n:
-            self._carried_n = self._wrist  # the most the held object has hung on the jaws (negative: pulling down)
+        elif self._carried_n is None:
+            self._carried_n = self._wrist
+        else:  # the load the held object puts on the wrist (negative: hanging), averaged over the arm's speeding up
+            # and slowing down; a touchdown is a rise above it, faster than it follows
+            dt = obs.stamp_s - self._stamp_s
+            self._carried_n += min(1.0, max(dt, 0.0) / c.carried_tau_s) * (self._wrist - self._carried_n)
+        self._stamp_s = obs.stamp_s
         touchdown = self._carried_n is not None and self._wrist > self._carried_n + c.touchdown_rise_n
+        bump = self._wrist > (self._carried_n if self._carried_n is not None else 0.0) + c.bump_n and not (
+            closing and self._carried_n is None)  # pushed on something: open, or while carrying (not while gripping)
         return ForceEstimate(self._value, c.noise_n**2, self._contact, obs.stamp_s, raw_n=r.effort_n, slip=slip or seen,
-                             touchdown=touchdown)
+                             touchdown=touchdown, bump=bump)
 
     def _slip(self, opening_m: float, now: float) -> bool:
         c = self.config
@@ -106,7 +124,9 @@ class WristSensingConfig:
     load_on_n: float = 0.06  # a hanging load above this: the object is on the bed (N)
     holdover_s: float = 0.5  # contact outlasts its evidence this long: pressing turns into hanging through zero (s)
     slip_share: float = 0.4  # the hanging load falling by this share of its peak at once: slip
-    image: SlipConfig = SlipConfig(patch=HEAD_SLIP_PATCH)  # the object moving under the bed, in the wrist image
+    bump_n: float = 3.0  # a push above this before the press begins: the bed came down on something (N)
+    image: SlipConfig = SlipConfig(patch=HEAD_SLIP_PATCH, down_only=True)  # the object sliding down out of the bed,
+    # in the wrist image
 
 
 class WristForcePipeline:
@@ -141,4 +161,5 @@ class WristForcePipeline:
             self._peak_load_n = 0.0
         holding = jammed and contact
         seen = self.image_slip.update(obs.wrist.rgb if obs.wrist is not None else None, holding, obs.stamp_s)
-        return ForceEstimate(self._value, c.noise_n**2, contact, obs.stamp_s, raw_n=r.wrist_force_n, slip=slip or seen)
+        return ForceEstimate(self._value, c.noise_n**2, contact, obs.stamp_s, raw_n=r.wrist_force_n, slip=slip or seen,
+                             bump=not jammed and self._value > c.bump_n)

@@ -73,6 +73,11 @@ class SlipConfig:
     patch: tuple[float, float, float, float] = (0.39, 0.72, 0.33, 0.67)  # rows, cols as fractions: between the fingers
     settle_s: float = 0.4  # the reference patch is taken once contact has lasted this long (s)
     shift_px: float = 1.5  # the patch moved this far (px) since the reference: slip
+    down_only: bool = False  # count only the patch's shift down the image (the object sliding out under its weight),
+    # for a camera that sees the held object hang below the head: a two-plate grip lets it swing sideways about the
+    # plates' axis, which is no slip
+    min_response: float = 0.0  # a phase correlation weaker than this (0..1) matched nothing: no evidence either way;
+    # 0 takes every match
 
 
 @dataclass(frozen=True)
@@ -247,8 +252,11 @@ class SlipDetector:
         if self._reference is None:
             self._reference = patch
             return False
-        (dx, dy), _ = cv2.phaseCorrelate(self._reference, patch, self._window)
-        if np.hypot(dx, dy) > self.config.shift_px:
+        (dx, dy), response = cv2.phaseCorrelate(self._reference, patch, self._window)
+        if self.config.min_response > 0 and response < self.config.min_response:
+            return False
+        shift = dy if self.config.down_only else np.hypot(dx, dy)
+        if shift > self.config.shift_px:
             self._reference = patch
             self.events += 1
             return True

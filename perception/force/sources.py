@@ -30,6 +30,7 @@ class ForceEstimate:
     pressure_pa: float | None = None  # an open-loop source sets the pressure itself (Pa); None: feedback
     keypoint_spread: float | None = None  # how diffuse the joint network's heat maps were (fraction of the image)
     touchdown: bool = False  # the gripper's own sensors feel the held object meet something (the table) from below
+    bump: bool = False  # a top-down head's wrist sensor feels it push on something while it holds nothing: a collision
     contact_variance_n2: float | None = None  # the variance to hold to whenever the fingers are in contact (N^2),
     # whatever the value reads: a learned estimate that reads low on a held object is not more certain for it
 

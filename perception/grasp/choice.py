@@ -17,14 +17,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from perception.grasp import planner
+from perception.grasp.clearance import jaw_fit
+from perception.grasp.features import OBJECT_MIN_HEIGHT_M
 from perception.grasp.rect import GraspRect
 from sim_cell.interface import Approach, CameraFrame, GraspPlan, GripperSpec
 
-JAW_GRIP_DEPTH = 0.8  # the jaws reach this fraction of their height below the object's top
-JAW_FLOOR_CLEARANCE_M = 0.0015  # the plates' lower edge stays this far above the table (m)
-JAW_PALM_GAP_M = 0.01  # from the tool frame to the plates' top (m)
 BED_PRESS_BELOW_TABLE_M = 0.006  # the bed presses down until its pins beside the object meet the table and give this much
 BED_TOP_CLEARANCE_M = 0.002  # ... or the pins over the object reach their travel, this short of it (m)
+JAW_RECTS = 12  # the jaws try this many of their best rectangles for one the open plates straddle
+JAW_CONFIDENCE_SLACK = 0.05  # ... and of those that fit, take the least lever among those this close to the best P
 SIDE_GRASP_ABOVE_CENTRE = 0.25  # the side grasp sits this fraction of the half height above the centre: below the
 # contacts the weight hangs (stable), as the origami loop has always gripped
 SIDE_MIN_TCP_M = 0.02  # the fingertips clear the table (m)
@@ -93,25 +94,51 @@ def _candidate(scene: planner.Scene, spec: GripperSpec, model, options: PlanOpti
                          f"control honours limits from {spec.force_floor_n:.1f} N")
     if spec.approach is Approach.SIDE:
         return _side_candidate(scene, spec, options)
-    ranked = planner.rank(scene, spec.name, model)
+    ranked = planner.rank(scene, spec.name, model, top=JAW_RECTS if spec.fingers else 5)
     if not ranked.rects:
         return Candidate(spec.name, None, 0.0, False, "ruled out: no rectangle on the object")
-    grasp = planner.to_grasp(scene, ranked.rects[0], spec.name, head_width_m=spec.opening_m,
-                             max_height_m=options.max_object_height_m)
     rects = list(zip(ranked.rects, (float(s) for s in ranked.scores)))
-    plan_ = GraspPlan(spec.name, grasp.x_m, grasp.y_m, grasp.yaw_rad, top_grasp_z(spec, grasp.top_z_m), grasp.top_z_m,
-                      grasp.opening_m, ranked.confidence)
-    why = f"in: best rectangle P(success) {ranked.confidence:.2f}" + (f", force limit {limit:.2f} N" if limit else "")
-    return Candidate(spec.name, plan_, ranked.confidence, True, why, rects)
+    plans = [p for p in (_top_plan(scene, r, spec, options, float(model.confidence(s))) for r, s in rects) if p is not None]
+    if not plans:
+        return Candidate(spec.name, None, 0.0, False, f"ruled out: the open jaws straddle none of its {len(rects)} best "
+                         "rectangles", rects)
+    best = _least_torque(scene, plans) if spec.fingers else plans[0]
+    why = f"in: best rectangle P(success) {best.confidence:.2f}" + (f", force limit {limit:.2f} N" if limit else "")
+    return Candidate(spec.name, best, best.confidence, True, why, rects)
 
 
-def top_grasp_z(spec: GripperSpec, top_z_m: float) -> float:
-    """Tool-frame height (m) at the bottom of a top-down head's descent, from the object's top under it."""
-    if spec.fingers:  # the jaws straddle the object, their lower edge near its foot
-        jaw_height = spec.head_depth_m - JAW_PALM_GAP_M
-        edge = max(JAW_FLOOR_CLEARANCE_M, top_z_m - JAW_GRIP_DEPTH * jaw_height)
-        return edge + spec.head_depth_m
-    # the bed presses until its pins meet the table beside the object, or those on it reach their travel
+def _least_torque(scene: planner.Scene, plans: list[GraspPlan]) -> GraspPlan:
+    """Among the jaws' plans nearly as likely as the best, the one whose squeeze axis passes nearest the object's
+    centre as seen from above (the centre of mass's proxy): two plates hold an object on a line, and its weight's
+    lever about that line swung held objects round until they met the table on the way down."""
+    xy = scene.pixels.points[scene.mask][:, :2].mean(axis=0)
+    near = [p for p in plans if p.confidence >= plans[0].confidence - JAW_CONFIDENCE_SLACK]
+
+    def lever(p: GraspPlan) -> float:
+        return abs(float(np.dot(xy - (p.x_m, p.y_m), (-np.sin(p.yaw_rad), np.cos(p.yaw_rad)))))
+    return min(near, key=lever)
+
+
+def _top_plan(scene: planner.Scene, rect: GraspRect, spec: GripperSpec, options: PlanOptions,
+              confidence: float) -> GraspPlan | None:
+    """A top-down head's plan on one rectangle; None when the open jaws would come down on the object."""
+    grasp = planner.to_grasp(scene, rect, spec.name, head_width_m=spec.opening_m,
+                             max_height_m=options.max_object_height_m)
+    if not spec.fingers:  # the bed presses onto whatever is under it
+        return GraspPlan(spec.name, grasp.x_m, grasp.y_m, grasp.yaw_rad, bed_grasp_z(spec, grasp.top_z_m),
+                         grasp.top_z_m, 0.0, confidence)
+    z = scene.pixels.points[..., 2]
+    solid = scene.mask | ((z > OBJECT_MIN_HEIGHT_M) & (z < options.max_object_height_m))
+    fit = jaw_fit(scene.pixels.points, solid, (grasp.x_m, grasp.y_m), grasp.yaw_rad, spec, planner.metres_per_px(scene))
+    if fit is None:
+        return None
+    return GraspPlan(spec.name, fit.x_m, fit.y_m, grasp.yaw_rad, fit.edge_z_m + spec.head_depth_m, fit.top_z_m,
+                     fit.span_m, confidence)
+
+
+def bed_grasp_z(spec: GripperSpec, top_z_m: float) -> float:
+    """Tool-frame height (m) at the bottom of the bed's press, from the object's top under it: the bed presses
+    until its pins meet the table beside the object, or those on it reach their travel."""
     return max(spec.head_depth_m - BED_PRESS_BELOW_TABLE_M, top_z_m - spec.press_travel_m + spec.head_depth_m
                + BED_TOP_CLEARANCE_M)
 

@@ -156,7 +156,8 @@ class ParallelGripper(TopHead):
         d = self.design
         return GripperSpec(name="parallel", pressure_max_pa=d.grip_force_n, fingers=2, joints_per_finger=1,
                            opening_m=d.max_opening_m, approach=Approach.TOP, actuator=Actuator.JAW_FORCE,
-                           force_source="jaw-effort", force_floor_n=1.0, head_depth_m=d.reach_m + 0.01)
+                           force_source="jaw-effort", force_floor_n=1.0, head_depth_m=d.reach_m + 0.01,
+                           plate_m=(d.jaw_size_m[0], d.jaw_size_m[1]))
 
     def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:
         self._rng = rng
