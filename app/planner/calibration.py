@@ -1,12 +1,13 @@
-"""`gripcell calibrate planner`: each gripper's confidence fitted to what its top pick does in the cell.
+"""`gripcell calibrate planner`: each gripper's confidence fitted to what its top pick does through the one loop.
 
 `train planner` fits the Platt calibration on every tried rectangle of the held-out images, but the
-gripper choice reads it at one point only: the best score of a frame. That point is the extreme of
-hundreds of candidates, where a fit over all rectangles extrapolates (the jamming head's top pick
-read about 0.86 where it held about 0.78 of the time). Here the held-out training objects (the
-manifest's `val_objects`, never the evaluation set) are put in fresh random poses, each gripper's
-top pick is tried and held as in `eval planner`, and sigmoid(a s + b) is refitted to those
-(top score, held) pairs. The rankers' weights do not change; the manifest records the fit.
+gripper choice reads it at one point only: the plan a frame gives. That point is the extreme of
+hundreds of candidates, where a fit over all rectangles extrapolates, and it was fitted on a grasp and
+hold, not on the product's task. Here the held-out training objects (the manifest's `val_objects`, never
+the evaluation set) are put in fresh random poses, and each top-down gripper runs `gripcell run pick-top`
+on them through the one loop (its plan, its closed-loop grip, the carry and the set-down); sigmoid(a s + b)
+is refitted to the (plan's score, pick and place succeeded) pairs. The rankers' weights do not change; the
+manifest records the fit. Each pose's key `held` is that success.
 """
 
 from __future__ import annotations
@@ -23,39 +24,52 @@ import numpy as np
 
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
-from app.planner.data import GRIPPER_NAMES, TABLE_RGB
+from app.planner.data import GRIPPER_NAMES
 from app.pool import run_pool
 
 CALIBRATION_SEED_BASE = 20_000  # calibration poses: apart from the label poses (0, 1) and the evaluation's (10 000+)
 FOLDS = 5  # cross-validation folds for the refit's reported log loss
 
 
+PROTOCOL = "pick-top through the one loop: success is placed within tolerance, resting, unbroken"
+
+
 @dataclass(frozen=True)
 class CalibrationJob:
     object: str
     trial: int
-    hold_s: float
 
 
 def calibration_pose(job: CalibrationJob) -> dict:
-    """Plan one pose and try each gripper's top pick: its raw score and whether it held."""
-    from perception.grasp import planner
+    """Run each top-down gripper's pick and place on one pose through the one loop: its plan's raw score and
+    whether it succeeded."""
+    import dataclasses
+
+    from app.run.loop import run_scenario
+    from app.run.scenario import load_scenario, scenario_path
+    from perception.grasp.choice import NothingToGrasp
     from perception.grasp.weights import load_weights
-    from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
 
     models = load_weights(GRIPPER_NAMES)
+    base = load_scenario(scenario_path("pick-top"))
+    seed = CALIBRATION_SEED_BASE + job.trial
+    yaw = float(np.random.default_rng(seed).uniform(-np.pi, np.pi))
     out: dict = {"object": job.object, "trial": job.trial}
-    with GraspTrialCell(TrialConfig(object=job.object, seed=CALIBRATION_SEED_BASE + job.trial,
-                                    hold_s=job.hold_s)) as cell:
-        frame, _ = cell.overhead()
-        scene = planner.prepare(frame, TABLE_RGB)
-        for g in GRIPPER_NAMES:
-            ranked = planner.rank(scene, g, models[g], top=1)
-            if not ranked.rects:
-                out[g] = None
-                continue
-            held = cell.try_grasp(g, planner.to_grasp(scene, ranked.rects[0], g)).held
-            out[g] = {"score": float(ranked.scores[0]), "held": bool(held)}  # its confidence: calibrate_command
+    for g in GRIPPER_NAMES:
+        cell = dataclasses.replace(base.cell, object=job.object, seed=seed, object_yaw_rad=yaw, gripper=g,
+                                   object_drop=True)
+        try:
+            r = run_scenario(dataclasses.replace(base, cell=cell), "", None)
+        except NothingToGrasp:
+            out[g] = None
+            continue
+        p = r.confidence.get(g, 0.0)
+        if not 0.0 < p < 1.0:  # ruled out (no rectangle it can take): no pick to learn from
+            out[g] = None
+            continue
+        a, b = models[g].platt
+        score = (np.log(p / (1.0 - p)) - b) / a  # the plan's raw score, from its confidence under the shipped fit
+        out[g] = {"score": float(score), "held": r.outcome == "success", "reason": r.reason}
     return out
 
 
@@ -69,26 +83,28 @@ def rankers_digest(models: dict) -> str:
     return h.hexdigest()
 
 
-def reused_poses(path: Path, digest: str, hold_s: float) -> dict[tuple[str, int], dict]:
+def reused_poses(path: Path, digest: str) -> dict[tuple[str, int], dict]:
     """The tried poses of an earlier calibration report by (object, trial), if the same rankers made it.
 
-    Scores and outcomes depend only on the rankers' weights and the cell, which is deterministic, so
-    those poses need not be tried again; BadInput if the report cannot be read or came from other rankers."""
+    Scores and outcomes depend on the rankers' weights, the cell and the loop, which are deterministic, so
+    those poses need not be tried again while the code stands; BadInput if the report cannot be read or came
+    from other rankers or another protocol."""
     try:
         report = json.loads(path.read_text())
-        poses, made_with, held_for = report["poses"], report["rankers_digest"], float(report["hold_s"])
+        poses, made_with, protocol = report["poses"], report["rankers_digest"], report.get("protocol")
         keyed = {(p["object"], int(p["trial"])): p for p in poses}
     except (OSError, ValueError, KeyError, TypeError) as err:
         raise BadInput(f"--reuse {path}: not a calibration report with its rankers' digest ({err})") from None
     if made_with != digest:
         raise BadInput(f"--reuse {path}: made with other rankers than the shipped ones; its poses cannot be reused")
-    if held_for != hold_s:
-        raise BadInput(f"--reuse {path}: its picks were held {held_for:g} s, not {hold_s:g} s")
+    if protocol != PROTOCOL:
+        raise BadInput(f"--reuse {path}: its picks were tried as {protocol or 'grasp and hold'}, not {PROTOCOL}")
     return keyed
 
 
 def _describe(p: dict) -> str:
-    marks = ", ".join(f"{g} {'held' if p[g] and p[g]['held'] else 'lost'}" for g in GRIPPER_NAMES)
+    marks = ", ".join(f"{g} {'placed' if p[g] and p[g]['held'] else 'failed' if p[g] else 'ruled out'}"
+                      for g in GRIPPER_NAMES)
     return f"{p['object']} pose {p['trial']}: {marks}"
 
 
@@ -129,7 +145,7 @@ def gripper_fit(picks: list[dict]) -> tuple[tuple[float, float], dict]:
 
 
 def reliability_plot(poses: list[dict], platts: dict, path: Path) -> None:
-    """Per gripper: the held rate in score bins against the old and the refitted confidence curves."""
+    """Per gripper: the success rate in score bins against the old and the refitted confidence curves."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -151,11 +167,11 @@ def reliability_plot(poses: list[dict], platts: dict, path: Path) -> None:
         before = np.array([q["confidence"] for q in picks])
         ax.plot(s[order], before[order], label="before (all rectangles)")
         ax.plot(grid, platt_probability(platts[g], grid), label="refitted (top picks)")
-        ax.plot(centres, rates, "ko", label="held rate (quintiles)")
+        ax.plot(centres, rates, "ko", label="placed rate (quintiles)")
         ax.set_title(f"{g}: {len(picks)} top picks")
         ax.set_xlabel("top score")
         ax.set_ylim(-0.02, 1.02)
-    axes[0].set_ylabel("P(held)")
+    axes[0].set_ylabel("P(pick and place succeeds)")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -178,8 +194,8 @@ def calibrate_command(args: argparse.Namespace) -> int:
     """`gripcell calibrate planner`: refit each gripper's confidence on its top picks of held-out training objects."""
     from perception.grasp.weights import WEIGHTS_DIR, PlannerWeightsError, held_out_objects, load_weights
 
-    if args.poses < 1 or args.workers < 1 or args.objects < 0 or not args.hold_s > 0:
-        raise BadInput("--poses and --workers must be at least 1, --objects at least 0, --hold-s positive")
+    if args.poses < 1 or args.workers < 1 or args.objects < 0:
+        raise BadInput("--poses and --workers must be at least 1, --objects at least 0")
     try:
         models = load_weights(GRIPPER_NAMES)
         digest = rankers_digest(models)
@@ -187,9 +203,9 @@ def calibrate_command(args: argparse.Namespace) -> int:
     except PlannerWeightsError as err:
         raise BadInput(f"the planner's weights: {err}") from None
     objects = objects[:args.objects] if args.objects else objects
-    earlier = reused_poses(args.reuse, digest, args.hold_s) if args.reuse else {}
+    earlier = reused_poses(args.reuse, digest) if args.reuse else {}
     start = time.perf_counter()
-    jobs = [CalibrationJob(o, t, args.hold_s) for o in objects for t in range(args.poses)]
+    jobs = [CalibrationJob(o, t) for o in objects for t in range(args.poses)]
     todo = [j for j in jobs if (j.object, j.trial) not in earlier]
     if len(todo) < len(jobs):
         print(f"{len(jobs) - len(todo)} of {len(jobs)} poses reused from {args.reuse}", file=sys.stderr)
@@ -205,9 +221,9 @@ def calibrate_command(args: argparse.Namespace) -> int:
         if len(picks) < 2 * FOLDS or len({q["held"] for q in picks}) < 2:
             raise BadInput(f"{g}: {len(picks)} top picks, not enough (or all one outcome) to calibrate")
         platts[g], metrics[g] = gripper_fit(picks)
-    metrics.update({"objects": len(objects), "poses_per_object": args.poses, "hold_s": args.hold_s,
+    metrics.update({"objects": len(objects), "poses_per_object": args.poses, "protocol": PROTOCOL,
                     "wall_s": time.perf_counter() - start, "reused_poses": len(jobs) - len(todo), "machine": machine()})
-    command = f"gripcell calibrate planner --poses {args.poses} --hold-s {args.hold_s:g}" + \
+    command = f"gripcell calibrate planner --poses {args.poses}" + \
               (f" --objects {args.objects}" if args.objects else "")
     if args.write:
         write_calibration(platts, metrics, command, WEIGHTS_DIR)
@@ -219,7 +235,7 @@ def calibrate_command(args: argparse.Namespace) -> int:
     else:
         for g in GRIPPER_NAMES:
             m = metrics[g]
-            print(f"{g:<9} {m['picks']} top picks, held {100 * m['held_rate']:.1f} %: mean confidence "
+            print(f"{g:<9} {m['picks']} picks, placed {100 * m['held_rate']:.1f} %: mean confidence "
                   f"{m['mean_confidence_before']:.3f} -> {m['mean_confidence_after_cv']:.3f} (cross-validated), log "
                   f"loss {m['log_loss_before']:.3f} -> {m['log_loss_after_cv']:.3f}, Brier {m['brier_before']:.3f} -> "
                   f"{m['brier_after_cv']:.3f}; top score AUC {m['top_score_auc']:.3f}")
@@ -229,12 +245,11 @@ def calibrate_command(args: argparse.Namespace) -> int:
 
 
 def add_calibrate_command(sub: argparse._SubParsersAction) -> None:
-    """`gripcell calibrate planner [--poses N] [--hold-s S] [--workers W] [--dry-run]`."""
+    """`gripcell calibrate planner [--poses N] [--workers W] [--dry-run]`."""
     cal = sub.add_parser("calibrate", help="refit the planner's per-gripper confidence on held-out training objects")
     cal.add_argument("what", choices=["planner"])
-    cal.add_argument("--poses", type=int, default=15, help="fresh random poses per held-out training object")
+    cal.add_argument("--poses", type=int, default=3, help="fresh random poses per held-out training object")
     cal.add_argument("--objects", type=int, default=0, help="only the first N held-out objects (0: all)")
-    cal.add_argument("--hold-s", type=float, default=15.0, help="hold time of each top pick (s), as in eval")
     cal.add_argument("--workers", type=int, default=2, help="parallel cells")
     cal.add_argument("--dry-run", dest="write", action="store_false", help="report the fit, leave the weights")
     cal.add_argument("--out", type=Path, default=Path("reports/planner"), help="where calibration.{json,png} go")

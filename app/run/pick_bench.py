@@ -1,7 +1,9 @@
 """`gripcell bench pick`: the one loop's pick and place with the planner's choice, over objects it was never tuned on.
 
-Objects: the planner's evaluation set (random_urdfs 500 to 699, evenly spread) and pybullet_data objects in
-neither the training nor the evaluation set, each in several poses (a seeded yaw and placement). Every run is
+Objects: the planner's evaluation set (random_urdfs 500 to 699, evenly spread), pybullet_data objects in
+neither the training nor the evaluation set (`--outside`), and `--fresh N` of random_urdfs 700 to 999, which no
+training, evaluation or tuning of this project has used: the honest test of what the loop does on objects
+nobody looked at. Each object is tried in several poses (a seeded yaw and placement). Every run is
 `gripcell run pick-top --gripper auto` (or the scenario given): success means placed within tolerance,
 resting, unbroken, the true force within the limit. Each run's result is a file under the report's `runs/`
 as soon as it ends, so an interrupted bench resumes where it stopped.
@@ -23,6 +25,7 @@ from app.pool import run_pool
 
 OUTSIDE = ("objects/mug.urdf", "duck_vhacd.urdf", "teddy_vhacd.urdf", "cube_small.urdf", "sphere_small.urdf",
            "lego/lego.urdf", "jenga/jenga.urdf", "domino/domino.urdf", "soccerball.urdf", "block.urdf")
+FRESH_URDFS = range(700, 1000)  # random_urdfs outside the training (000-499) and evaluation (500-699) sets
 KEYS = ("outcome", "reason", "gripper", "confidence", "broken", "dropped", "placed_error_m", "peak_force_true_n",
         "force_limit_n", "sim_time_s", "real_time_factor", "slips")
 
@@ -40,6 +43,14 @@ class PickJob:
     @property
     def key(self) -> str:
         return f"{self.object.replace('/', '_')}-p{self.pose}-{self.gripper}"
+
+
+def fresh_objects(count: int) -> list[str]:
+    """`count` random_urdfs spread evenly over 700 to 999."""
+    if count <= 0:
+        return []
+    ids = np.linspace(FRESH_URDFS.start, FRESH_URDFS.stop - 1, min(count, len(FRESH_URDFS))).round().astype(int)
+    return [f"random_urdfs/{i:03d}/{i:03d}.urdf" for i in dict.fromkeys(ids)]
 
 
 def category(half_extents_m: tuple[float, float, float]) -> str:
@@ -117,13 +128,15 @@ def bench_pick_command(args: argparse.Namespace) -> int:
     except ValueError:
         raise BadInput(f"--objects must be a number for bench pick, got {args.objects!r}") from None
     args.out = args.out or Path("reports/pick")
-    if args.objects < 1 or args.poses < 1 or args.workers < 1:
-        raise BadInput("--objects, --poses and --workers must be 1 or more")
+    if args.objects < 1 or args.poses < 1 or args.workers < 1 or args.fresh < 0:
+        raise BadInput("--objects, --poses and --workers must be 1 or more, --fresh 0 or more")
     evaluation = [o for o in evaluation_objects(args.objects) if o.startswith("random_urdfs")][:args.objects]
     outside = list(OUTSIDE) if args.outside else []
+    fresh = fresh_objects(args.fresh)
     gripper = args.gripper or "auto"
-    jobs = [PickJob(o, p, args.scenario or "pick-top", gripper, "evaluation" if o in evaluation else "outside")
-            for o in evaluation + outside for p in range(args.poses)]
+    sets = {**{o: "evaluation" for o in evaluation}, **{o: "outside" for o in outside}, **{o: "fresh" for o in fresh}}
+    jobs = [PickJob(o, p, args.scenario or "pick-top", gripper, name) for o, name in sets.items()
+            for p in range(args.poses)]
     runs_dir = args.out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
     done = {}
@@ -147,7 +160,8 @@ def bench_pick_command(args: argparse.Namespace) -> int:
         done[next(j.key for j in todo if j.object == row["object"] and j.pose == row["pose"])] = row
     runs = [done[j.key] for j in jobs]
     s = summary(runs)
-    header = (f"`gripcell bench pick --objects {args.objects} --poses {args.poses}{' --outside' if args.outside else ''}`"
+    flags = (" --outside" if args.outside else "") + (f" --fresh {args.fresh}" if args.fresh else "")
+    header = (f"`gripcell bench pick --objects {args.objects} --poses {args.poses}{flags}`"
               f" ({args.scenario or 'pick-top'}, --gripper {gripper}) on {machine()}")
     (args.out / "pick.json").write_text(json.dumps({"header": header, "summary": s, "runs": runs}, indent=1))
     (args.out / "pick.md").write_text(markdown(s, header))
@@ -158,4 +172,5 @@ def bench_pick_command(args: argparse.Namespace) -> int:
 def add_bench_pick_arguments(bench: argparse.ArgumentParser) -> None:
     bench.add_argument("--poses", type=int, default=3, help="pick: poses per object")
     bench.add_argument("--outside", action="store_true", help="pick: also the pybullet_data objects outside both sets")
+    bench.add_argument("--fresh", type=int, default=0, help="pick: also N random_urdfs of 700 to 999, outside every set")
     bench.add_argument("--gripper", default=None, help="pick, loop: the gripper (pick's default: auto, the planner's choice)")

@@ -123,7 +123,9 @@ class WristSensingConfig:
     press_on_n: float = 0.5  # a push above this is contact with the object (N)
     load_on_n: float = 0.06  # a hanging load above this: the object is on the bed (N)
     holdover_s: float = 0.5  # contact outlasts its evidence this long: pressing turns into hanging through zero (s)
-    slip_share: float = 0.4  # the hanging load falling by this share of its peak at once: slip
+    slip_share: float = 0.4  # the hanging load falling by this share of its peak at once: slip ...
+    slip_drop_n: float = 1.0  # ... and by more than this (N): the head's own inertia (0.94 kg) moves the reading by
+    # up to 0.8 N as the arm speeds up and slows down, which a light object's load cannot be told from
     bump_n: float = 3.0  # a push above this before the press begins: the bed came down on something (N)
     image: SlipConfig = SlipConfig(patch=HEAD_SLIP_PATCH, down_only=True)  # the object sliding down out of the bed,
     # in the wrist image
@@ -154,7 +156,7 @@ class WristForcePipeline:
         contact = self._evidence_s is not None and obs.stamp_s - self._evidence_s <= c.holdover_s
         slip = False
         if jammed and load > c.load_on_n:
-            if load < (1.0 - c.slip_share) * self._peak_load_n:
+            if load < (1.0 - c.slip_share) * self._peak_load_n and self._peak_load_n - load > c.slip_drop_n:
                 slip, self._peak_load_n = True, load
             self._peak_load_n = max(self._peak_load_n, load)
         if not jammed:

@@ -7,6 +7,7 @@ symmetrically about the tool, so they would push the object there anyway) and se
 
     depth points -> the strip under the plates -> for each plate height, lowest first:
                     what a plate would hit (higher than its edge) -> fits the opening with room?
+                    -> its faces there near vertical (not leaning in above the plates' edge)?
                     -> the palm clears everything under it? -> the grasp: centre, edge height, span
 
 Without it the jaws came down on the object in 12 of 60 picks of the evaluation set: the wrist read up to
@@ -29,6 +30,8 @@ EDGE_ROOM_M = 0.002  # a point this far below a plate's edge passes under it (m)
 PALM_ROOM_M = 0.004  # ... and this far below the palm, under the palm (m)
 MIN_OVERLAP_M = 0.012  # the plates overlap the object's top by at least this much (m) ...
 EDGE_STEP_M = 0.003  # ... trying higher plate edges in these steps (m) when a lower one collides
+SLOPE_DZ_M = 0.01  # the profile is compared at the plates' edge and this much higher (m) ...
+MAX_LEAN = 0.6  # ... and may narrow by at most this much per unit height on each side (about 30 degrees from vertical)
 PALM_MARGIN_M = 0.01  # the palm reaches this far past the plates' outer faces (m) and ...
 PALM_SIDE_M = 0.005  # ... this far past their sides (m)
 
@@ -61,14 +64,14 @@ def jaw_fit(points: np.ndarray, solid: np.ndarray, centre_xy: tuple[float, float
         return None
     top = float(z[strip].max())
     jaw_height = spec.head_depth_m - PALM_GAP_M
-    edge = max(FLOOR_CLEARANCE_M, top - GRIP_DEPTH * jaw_height)
-    while edge <= top - MIN_OVERLAP_M + 1e-9:
-        fit = _fit_at(along, across, z, solid, edge, spec, pixel_m)
+    lowest = max(FLOOR_CLEARANCE_M, top - GRIP_DEPTH * jaw_height)
+    levels = [lowest] + list(np.arange(lowest + EDGE_STEP_M, top - MIN_OVERLAP_M + 1e-9, EDGE_STEP_M))
+    for edge in levels:  # a flat object is held at its foot or not at all
+        fit = _fit_at(along, across, z, solid, float(edge), spec, pixel_m)
         if fit is not None:
             shift, span = fit
             x, y = np.asarray(centre_xy) + shift * u
-            return JawFit(float(x), float(y), edge, span, top)
-        edge += EDGE_STEP_M
+            return JawFit(float(x), float(y), float(edge), span, top)
     return None
 
 
@@ -85,6 +88,8 @@ def _fit_at(along: np.ndarray, across: np.ndarray, z: np.ndarray, solid: np.ndar
     span = hi - lo + pixel_m
     if span + 2 * SIDE_ROOM_M > spec.opening_m:
         return None
+    if _sloped(along, across, z, solid, edge, span, spec, pixel_m):
+        return None
     shift = (lo + hi) / 2
     moved = along - shift
     plates = band & (np.abs(moved) > span / 2 + pixel_m) & (np.abs(moved) <= half + thick + pixel_m)
@@ -94,3 +99,16 @@ def _fit_at(along: np.ndarray, across: np.ndarray, z: np.ndarray, solid: np.ndar
     if palm.any() and float(z[palm].max()) > edge + spec.head_depth_m - PALM_ROOM_M:
         return None
     return shift, span
+
+
+def _sloped(along: np.ndarray, across: np.ndarray, z: np.ndarray, solid: np.ndarray, edge: float, span: float,
+            spec: GripperSpec, pixel_m: float) -> bool:
+    """The profile narrows fast above the plates' lower edge: they would meet it there on a face that leans in, and
+    the squeeze would drive the object down into the table and, once lifted, out of the jaws."""
+    thick, wide = spec.plate_m
+    above = solid & (np.abs(across) <= wide / 2 + pixel_m) & (z > edge + SLOPE_DZ_M - EDGE_ROOM_M) & (
+        np.abs(along) <= spec.opening_m / 2 + thick + 2 * pixel_m)
+    if not above.any():
+        return False  # a low object: the plates hold it by its foot
+    narrower = span - (float(along[above].max() - along[above].min()) + pixel_m)
+    return narrower > 2 * MAX_LEAN * SLOPE_DZ_M

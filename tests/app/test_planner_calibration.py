@@ -52,16 +52,15 @@ def test_writing_the_calibration_keeps_the_weights_and_the_manifest_valid(tmp_pa
     shutil.copytree(WEIGHTS_DIR, folder)
     before = load_weights(("jamming", "parallel"), folder)
     write_calibration({"jamming": (2.0, -0.5), "parallel": (1.0, 0.25)}, {"jamming": {"picks": 9}},
-                      "gripcell calibrate planner --poses 5 --hold-s 15", folder)
+                      "gripcell calibrate planner --poses 5", folder)
     after = load_weights(("jamming", "parallel"), folder)  # checksums match the rewritten manifest
     assert after["jamming"].platt == (2.0, -0.5) and after["parallel"].platt == (1.0, 0.25)
     assert np.array_equal(after["jamming"].weights, before["jamming"].weights)
     manifest = json.loads((folder / "manifest.json").read_text())
-    assert manifest["commands"][-1] == "gripcell calibrate planner --poses 5 --hold-s 15"
+    assert manifest["commands"][-1] == "gripcell calibrate planner --poses 5"
     assert manifest["metrics"]["calibration"] == {"jamming": {"picks": 9}}
     assert manifest["metrics"]["jamming"]["val_objects"]  # the training metrics are kept
-    write_calibration({"jamming": (1.0, 0.0), "parallel": (1.0, 0.0)}, {}, "gripcell calibrate planner --poses 3 "
-                      "--hold-s 15", folder)
+    write_calibration({"jamming": (1.0, 0.0), "parallel": (1.0, 0.0)}, {}, "gripcell calibrate planner --poses 3", folder)
     commands = json.loads((folder / "manifest.json").read_text())["commands"]
     assert sum(c.startswith("gripcell calibrate planner") for c in commands) == 1  # replaced, not appended
 
@@ -72,8 +71,7 @@ def test_calibrate_tries_top_picks_of_held_out_training_objects_in_the_cell(tmp_
     shutil.copytree(WEIGHTS_DIR, folder)
     env = {**os.environ, "GRIPCELL_PLANNER_WEIGHTS": str(folder)}
     proc = subprocess.run([sys.executable, "-m", "app.cli", "calibrate", "planner", "--objects", "6", "--poses", "2",
-                           "--hold-s", "2", "--out", str(tmp_path), "--json"], capture_output=True, text=True, env=env,
-                          timeout=300)
+                           "--out", str(tmp_path), "--json"], capture_output=True, text=True, env=env, timeout=600)
     assert proc.returncode == 0, proc.stderr
     assert "[12/12]" in proc.stderr  # progress per pose
     metrics = json.loads(proc.stdout)
@@ -82,23 +80,24 @@ def test_calibrate_tries_top_picks_of_held_out_training_objects_in_the_cell(tmp_
     assert {p["object"] for p in report["poses"]} <= held_out  # never the evaluation set
     for g in ("jamming", "parallel"):
         picks = [p[g] for p in report["poses"] if p[g]]
-        assert metrics[g]["picks"] == len(picks) == 12
+        assert metrics[g]["picks"] == len(picks) >= 10  # a gripper that can take none of a pose has no pick there
         assert metrics[g]["held_rate"] == np.mean([p["held"] for p in picks])
         assert load_weights((g,), folder)[g].platt == tuple(metrics[g]["platt"])
     assert (tmp_path / "calibration.png").stat().st_size > 10_000
 
     # a third pose per object: the first two come from the report, only the new ones are tried
     again = subprocess.run([sys.executable, "-m", "app.cli", "calibrate", "planner", "--objects", "6", "--poses", "3",
-                            "--hold-s", "2", "--reuse", str(tmp_path / "calibration.json"), "--out", str(tmp_path / "b"),
-                            "--dry-run", "--json"], capture_output=True, text=True, env=env, timeout=300)
+                            "--reuse", str(tmp_path / "calibration.json"), "--out", str(tmp_path / "b"),
+                            "--dry-run", "--json"], capture_output=True, text=True, env=env, timeout=600)
     assert again.returncode == 0, again.stderr
     assert "12 of 18 poses reused" in again.stderr and "[6/6]" in again.stderr and "[7/" not in again.stderr
     extended = json.loads((tmp_path / "b" / "calibration.json").read_text())
-    assert json.loads(again.stdout)["jamming"]["picks"] == 18
+    assert json.loads(again.stdout)["jamming"]["picks"] >= 15
     before = {(p["object"], p["trial"]): p for p in report["poses"]}
     for p in extended["poses"]:
         if p["trial"] < 2:
-            assert all(p[g]["score"] == before[p["object"], p["trial"]][g]["score"] for g in ("jamming", "parallel"))
+            assert all(p[g] == before[p["object"], p["trial"]][g] or p[g]["score"] == before[p["object"], p["trial"]][g]["score"]
+                       for g in ("jamming", "parallel"))
     assert {p["trial"] for p in extended["poses"]} == {0, 1, 2}
 
 
@@ -106,11 +105,15 @@ def test_calibrate_refuses_to_reuse_poses_of_other_rankers(tmp_path: Path) -> No
     other = tmp_path / "calibration.json"
     other.write_text(json.dumps({"rankers_digest": "0" * 64, "hold_s": 15.0, "poses": []}))
     _one_line_exit_2(gripcell("calibrate", "planner", "--reuse", str(other)), "made with other rankers")
+    from app.planner.calibration import rankers_digest
+
+    shipped = rankers_digest(load_weights(("jamming", "parallel")))
+    other.write_text(json.dumps({"rankers_digest": shipped, "hold_s": 15.0, "poses": []}))  # a grasp-and-hold report
+    _one_line_exit_2(gripcell("calibrate", "planner", "--reuse", str(other)), "tried as grasp and hold")
     other.write_text("{not json")
     _one_line_exit_2(gripcell("calibrate", "planner", "--reuse", str(other)), "not a calibration report")
 
 
 def test_calibrate_bad_input_is_one_line() -> None:
     _one_line_exit_2(gripcell("calibrate", "planner", "--poses", "0"), "--poses and --workers must be at least 1")
-    _one_line_exit_2(gripcell("calibrate", "planner", "--hold-s", "nan"), "--hold-s positive")
     _one_line_exit_2(gripcell("calibrate", "planner", "--objects", "-1"), "--objects at least 0")

@@ -103,7 +103,43 @@ def test_the_bed_sees_a_drop_when_the_hanging_load_goes() -> None:
 def test_the_bed_sees_a_slip_when_the_hanging_load_falls_by_a_share() -> None:
     pipe = WristForcePipeline()
     t, slips = 0.0, []
-    for k in range(90):  # 2 N, then 1 N: part of the object let go
+    for k in range(90):  # 3 N, then 1.5 N: part of the object let go
         t += DT
-        slips.append(_bed(pipe, t, -2.0 if k < 60 else -1.0, 1600.0).slip)
+        slips.append(_bed(pipe, t, -3.0 if k < 60 else -1.5, 1600.0).slip)
     assert not any(slips[10:60]) and any(slips[60:])
+    pipe = WristForcePipeline()
+    for k in range(90):  # a light object's 0.6 N, read as 0.3 N while the arm speeds up: its inertia, no slip
+        t += DT
+        assert not _bed(pipe, t, -0.6 if k < 60 else -0.3, 1600.0).slip
+
+
+def test_a_rising_squeeze_closing_the_span_is_no_slip() -> None:
+    pipe = JawEffortPipeline()
+    t = 0.0
+    for _ in range(5):
+        t += DT
+        _jaws(pipe, t, 0.05, 0.06, 0.05)
+    slips = []
+    for k in range(60):  # the squeeze ramps from 1 to 16 N over a second, seating the object 3 mm deeper
+        t += DT
+        command = 1.0 + 0.25 * k
+        slips.append(_jaws(pipe, t, command, 0.04 - 0.00005 * k, 0.0, command=command).slip)
+    assert not any(slips)
+
+
+def test_the_open_jaws_pushed_from_below_is_a_bump_and_a_grip_is_not() -> None:
+    pipe = JawEffortPipeline()
+    t = 0.0
+    for _ in range(10):  # descending, open: the wrist sensor reads only the head's inertia
+        t += DT
+        est = pipe.update(_obs(t, HeadReading(effort_n=0.0, opening_m=0.085, speed_m_s=0.0, wrist_force_n=0.8)), 0.0)
+        assert not est.bump
+    for _ in range(10):  # the plates come down on the object
+        t += DT
+        est = pipe.update(_obs(t, HeadReading(effort_n=0.0, opening_m=0.085, speed_m_s=0.0, wrist_force_n=12.0)), 0.0)
+    assert est.bump
+    pipe = JawEffortPipeline()
+    for _ in range(10):  # closing on an object that the squeeze presses into the table: no bump while gripping
+        t += DT
+        est = pipe.update(_obs(t, HeadReading(effort_n=0.05, opening_m=0.06, speed_m_s=0.05, wrist_force_n=8.0)), 1.0)
+        assert not est.bump

@@ -1,0 +1,29 @@
+"""`gripcell bench pick`: its object sets and its summary (the runs themselves are the loop's, tested in e2e)."""
+
+from __future__ import annotations
+
+from app.planner.data import EVAL_URDFS, TRAIN_URDFS
+from app.run.pick_bench import OUTSIDE, fresh_objects, summary
+
+
+def test_fresh_objects_are_in_no_training_or_evaluation_set() -> None:
+    fresh = fresh_objects(20)
+    assert len(fresh) == 20 == len(set(fresh))
+    ids = {int(o.split("/")[1]) for o in fresh}
+    assert not ids & set(TRAIN_URDFS) and not ids & set(EVAL_URDFS)
+    assert min(ids) == 700 and max(ids) == 999  # spread over the whole range
+    assert not set(fresh) & set(OUTSIDE)
+    assert fresh_objects(0) == []
+
+
+def test_the_summary_counts_success_breaks_and_drops_per_set_and_gripper() -> None:
+    def run(s: str, g: str, ok: bool, broken: bool = False) -> dict:
+        return {"set": s, "gripper": g, "category": "big", "outcome": "success" if ok else "failure", "broken": broken,
+                "dropped": not ok, "peak_force_true_n": 2.0, "force_limit_n": 1.0 if broken else None,
+                "object": "o", "pose": 0, "reason": "r"}
+    runs = [run("evaluation", "parallel", True), run("evaluation", "jamming", False, broken=True),
+            run("fresh", "parallel", True), run("fresh", "parallel", False)]
+    s = summary(runs)
+    assert s["sets"]["evaluation"] == {"runs": 2, "success": 0.5, "breaks": 1, "drops": 1, "over_limit": 1}
+    assert s["sets"]["fresh"]["success"] == 0.5 and s["grippers"]["fresh"]["parallel"]["runs"] == 2
+    assert len(s["failures"]) == 2
