@@ -217,9 +217,16 @@ class JawGrip(_Squeeze, ForceTarget):
 class BedConfig:
     """The jamming bed's press and jam."""
 
-    press_target_n: float = 20.0  # the press the wrist sensor must read before jamming (N): most pins pushed (the
-    # bed's 24.3 N of springs and 3.2 N of pins read 27.5 N), as the pins beside the object meet the table
+    press_target_n: float = 25.0  # the press the wrist sensor must read before jamming (N): every pin pushed (the
+    # bed's 24.3 N of springs and 3.2 N of pins read 27.5 N), as the pins beside the object meet the table. The
+    # pins' springs push with a constant force, so the press reads a staircase in depth: on the L it sat at 13 N
+    # and stepped to 27.5 N in one tick as the last pins met the table; a target inside the step (20 N) was
+    # passed by a third
     above_top_m: float = 0.01  # DESCEND ends with the pins this far above the object's top (m)
+    stop_lead_s: float = 0.35  # the press stops when its reading, run on at its rate for this long (s), meets the
+    # target: the brake and the reading's lag let it rise a third past the target when it stopped on the reading
+    rate_smoothing: float = 0.3  # low-pass weight of a new press-rate sample
+    lead_from: float = 0.7  # ... the lead counted once the press reads this fraction of its target
     vacuum_settled: float = 0.9  # the vacuum is settled above this fraction of its setpoint ...
     settled_s: float = 0.15  # ... for this long (s)
     set_down_below_m: float = 0.0  # after a slip, the set-down goes on this far below the place height until the wrist
@@ -244,6 +251,8 @@ class BedGrip:
         self._vented = True
         self._settled_since: float | None = None
         self.press_peak_n = 0.0  # the highest press read before jamming (N)
+        self._last: tuple[float, float] | None = None  # (stamp (s), press (N)) of the last reading
+        self._rate_n_s = 0.0  # the press's rise (N/s), smoothed
 
     @property
     def command(self) -> float:
@@ -297,7 +306,16 @@ class BedGrip:
         return plan.grasp_z_m
 
     def pressed(self, estimate: ForceEstimate) -> bool:
-        return estimate.value_n >= self.config.press_target_n
+        """The press will reach its target once the arm has stopped: the reading now, plus its rise over the time
+        the stop takes (a jerk-limited brake, and the reading's low-pass lag)."""
+        if self._last is not None and estimate.stamp_s > self._last[0]:
+            rate = (estimate.value_n - self._last[1]) / (estimate.stamp_s - self._last[0])
+            self._rate_n_s += self.config.rate_smoothing * (rate - self._rate_n_s)
+        self._last = (estimate.stamp_s, estimate.value_n)
+        c = self.config
+        near = estimate.value_n >= c.lead_from * c.press_target_n  # the first touch jumps: no rate to run on yet
+        return estimate.value_n >= c.press_target_n or (
+            near and estimate.value_n + max(self._rate_n_s, 0.0) * c.stop_lead_s >= c.press_target_n)
 
     def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:
         if not self.jammed:

@@ -22,18 +22,21 @@ STREAMS = {"world/gripper/palm", "world/gripper/tcp", "world/object", "cameras/o
            "plan/choice", "run/summary"}
 
 
-def _run(gripper: str, tmp_path: Path) -> dict:
+def _run(gripper: str, tmp_path: Path, scenario: str = "pick-top") -> dict:
     rec = tmp_path / f"{gripper}.rrd"
-    proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "pick-top", "--gripper", gripper, "--json",
+    proc = subprocess.run([sys.executable, "-m", "app.cli", "run", scenario, "--gripper", gripper, "--json",
                            "--record", str(rec)], capture_output=True, text=True, timeout=300)
     assert proc.returncode in (0, 1), proc.stderr
     return json.loads(proc.stdout)
 
 
-@pytest.mark.parametrize("gripper", ["parallel", pytest.param("jamming", marks=pytest.mark.slow),
-                                     pytest.param("auto", marks=pytest.mark.slow)])
-def test_every_gripper_runs_the_same_loop_and_records_the_same_streams(gripper: str, tmp_path: Path) -> None:
-    result = _run(gripper, tmp_path)
+@pytest.mark.parametrize(("gripper", "scenario"), [
+    ("parallel", "pick-top"), pytest.param("jamming", "pick-top", marks=pytest.mark.slow),
+    pytest.param("auto", "pick-top", marks=pytest.mark.slow),
+    pytest.param("origami2", "pick-and-place", marks=pytest.mark.slow)])  # origami3: tests/e2e/test_default_scenario
+def test_every_gripper_runs_the_same_loop_and_records_the_same_streams(gripper: str, scenario: str,
+                                                                       tmp_path: Path) -> None:
+    result = _run(gripper, tmp_path, scenario)
     assert result["outcome"] == "success", result["reason"]
     assert result["gripper"] in GRIPPERS and result["chosen_by"] == ("planner" if gripper == "auto" else "user")
     assert list(result["states"])[-1] == "done" and "grip" in result["states"] and "hold" in result["states"]
