@@ -33,6 +33,7 @@ class GripControl(Protocol):
     ceiling_n: float
     set_down_below_m: float  # after a slip, the guarded set-down goes this far below the place height looking for the
     # table (m)
+    press_peak_n: float | None  # the highest press read before the grip closed (N); None: a grip without a press
 
     @property
     def command(self) -> float: ...  # the actuator setpoint last given, in its unit
@@ -80,6 +81,7 @@ class _Squeeze:
     once the force is gone (and the pouches vented)."""
 
     set_down_below_m = 0.0  # the fingers feel the table only through the grip force: no lower than planned
+    press_peak_n: float | None = None  # they squeeze where they descend to: no press
 
     def descend_height(self, plan: GraspPlan) -> float:
         return plan.grasp_z_m

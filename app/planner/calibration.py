@@ -48,9 +48,6 @@ def calibration_pose(job: CalibrationJob) -> dict:
     from app.run.loop import run_scenario
     from app.run.scenario import load_scenario, scenario_path
     from perception.grasp.choice import NothingToGrasp
-    from perception.grasp.weights import load_weights
-
-    models = load_weights(GRIPPER_NAMES)
     base = load_scenario(scenario_path("pick-top"))
     seed = CALIBRATION_SEED_BASE + job.trial
     yaw = float(np.random.default_rng(seed).uniform(-np.pi, np.pi))
@@ -63,13 +60,10 @@ def calibration_pose(job: CalibrationJob) -> dict:
         except NothingToGrasp:
             out[g] = None
             continue
-        p = r.confidence.get(g, 0.0)
-        if not 0.0 < p < 1.0:  # ruled out (no rectangle it can take): no pick to learn from
+        if g not in r.scores:  # ruled out (no rectangle it can take): no pick to learn from
             out[g] = None
             continue
-        a, b = models[g].platt
-        score = (np.log(p / (1.0 - p)) - b) / a  # the plan's raw score, from its confidence under the shipped fit
-        out[g] = {"score": float(score), "held": r.outcome == "success", "reason": r.reason}
+        out[g] = {"score": r.scores[g], "held": r.outcome == "success", "reason": r.reason}
     return out
 
 

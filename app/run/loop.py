@@ -85,6 +85,8 @@ class RunResult:
     broken_at_s: float | None = None
     pulled_at_s: float | None = None  # when the cell's configured pull on the held object began (truth, for benches)
     slipped_m: float | None = None  # how far the pull moved the object against the gripper within PULL_WINDOW_S (m)
+    scores: dict[str, float] = field(default_factory=dict)  # each ranked candidate's raw score of its plan (calibration)
+    press_peak_n: float | None = None  # a pressing head (the bed): the highest press its wrist sensor read (N)
     contact_frames: dict[str, int] = field(default_factory=dict)  # contact detection per tick against the fingers
     # touching (true force > TOUCH_FORCE_N): true/false positives and negatives
     contact_frames_data_set: dict[str, int] = field(default_factory=dict)  # ... against the data set's 0.1 N
@@ -283,6 +285,8 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
         broken_at_s=cell.broken_at_s,
         pulled_at_s=cell.pulled_at_s,
         slipped_m=tracker.slipped_m,
+        scores={n: c.score for n, c in choice.candidates.items() if c.score is not None},
+        press_peak_n=fsm.grip.press_peak_n,
         contact_frames=dict(tracker.contact),
         contact_frames_data_set=dict(tracker.contact_data_set),
         events=list(fsm.events),

@@ -27,7 +27,8 @@ OUTSIDE = ("objects/mug.urdf", "duck_vhacd.urdf", "teddy_vhacd.urdf", "cube_smal
            "lego/lego.urdf", "jenga/jenga.urdf", "domino/domino.urdf", "soccerball.urdf", "block.urdf")
 FRESH_URDFS = range(700, 1000)  # random_urdfs outside the training (000-499) and evaluation (500-699) sets
 KEYS = ("outcome", "reason", "gripper", "confidence", "broken", "dropped", "placed_error_m", "peak_force_true_n",
-        "force_limit_n", "sim_time_s", "real_time_factor", "slips")
+        "force_limit_n", "sim_time_s", "real_time_factor", "slips", "press_peak_n", "target_force_n")
+PRESS_TOLERANCE = 0.15  # the bed's press settles within this fraction of its target
 
 
 @dataclasses.dataclass(frozen=True)
@@ -82,7 +83,7 @@ def _one(job: PickJob) -> dict:
     except NothingToGrasp as err:
         row |= {"outcome": "failure", "reason": str(err), "gripper": "none", "confidence": {}, "broken": False,
                 "dropped": False, "placed_error_m": None, "peak_force_true_n": 0.0, "force_limit_n": None,
-                "sim_time_s": 0.0, "real_time_factor": 0.0, "slips": 0}
+                "sim_time_s": 0.0, "real_time_factor": 0.0, "slips": 0, "press_peak_n": None, "target_force_n": None}
     row["category"] = category(extents["half"]) if "half" in extents else "?"
     return row
 
@@ -100,9 +101,20 @@ def summary(runs: list[dict]) -> dict:
             "over_limit": int(sum(r["force_limit_n"] is not None and r["peak_force_true_n"] > r["force_limit_n"] for r in rs))}
         out["categories"][s] = {c: rate([r for r in rs if r["category"] == c]) for c in sorted({r["category"] for r in rs})}
         out["grippers"][s] = {g: rate([r for r in rs if r["gripper"] == g]) for g in sorted({r["gripper"] for r in rs})}
+    out["press"] = {s: _press([r for r in runs if r["set"] == s]) for s in out["sets"]}
+    out["jaws_peak_true_n"] = {s: max((r["peak_force_true_n"] for r in runs if r["set"] == s and r["gripper"] == "parallel"),
+                                      default=None) for s in out["sets"]}
     out["failures"] = [f"{r['object']} pose {r['pose']} ({r['gripper']}): {r['reason']}" for r in runs
                        if r["outcome"] != "success"]
     return out
+
+
+def _press(runs: list[dict]) -> dict:
+    """The bed's presses: how many pressed, and how many of those settled within PRESS_TOLERANCE of the target."""
+    pressed = [r for r in runs if r.get("press_peak_n") and r.get("target_force_n")]
+    within = [r for r in pressed if abs(r["press_peak_n"] / r["target_force_n"] - 1.0) <= PRESS_TOLERANCE]
+    worst = max((abs(r["press_peak_n"] / r["target_force_n"] - 1.0) for r in pressed), default=None)
+    return {"presses": len(pressed), "within": len(within), "worst_pct": None if worst is None else 100 * worst}
 
 
 def markdown(s: dict, header: str) -> str:
@@ -115,6 +127,12 @@ def markdown(s: dict, header: str) -> str:
         lines += [f"\n| set | {title} | runs | success |", "|---|---|---|---|"]
         for name, rows in s[key].items():
             lines += [f"| {name} | {k} | {v['runs']} | {100 * v['success']:.1f} % |" for k, v in rows.items()]
+    lines += ["\n| set | bed presses | within 15 % of the target | worst | jaws' highest true grip force |",
+              "|---|---|---|---|---|"]
+    for name, p in s["press"].items():
+        worst = "-" if p["worst_pct"] is None else f"{p['worst_pct']:.0f} %"
+        jaws = s["jaws_peak_true_n"][name]
+        lines.append(f"| {name} | {p['presses']} | {p['within']} | {worst} | {'-' if jaws is None else f'{jaws:.1f} N'} |")
     lines += ["\n## Failures\n"] + [f"- {f}" for f in s["failures"]]
     return "\n".join(lines) + "\n"
 

@@ -30,8 +30,9 @@ SIDE_GRASP_ABOVE_CENTRE = 0.25  # the side grasp sits this fraction of the half 
 # contacts the weight hangs (stable), as the origami loop has always gripped
 SIDE_MIN_TCP_M = 0.02  # the fingertips clear the table (m)
 SIDE_FIT_MARGIN_M = 0.012  # the opening must exceed the object's width by this much for a sure fit (m)
-SIDE_RULE_MAX_P = 0.8  # the fit rule is not calibrated on tried grasps as the rankers are: it never claims more
-# than this, so a head whose calibrated confidence is higher wins the choice
+SIDE_RULE_MAX_P = 0.5  # the fit rule is not calibrated on tried grasps as the rankers are: it never claims more
+# than this, so the jaws win the choice wherever they fit (calibrated on pick and place through the one loop:
+# 0.78 on average) and the origami takes what they cannot, ahead of the bed (0.33, whatever its score)
 SIDE_TOP_PERCENTILE = 98.0  # the object's top: this percentile of its heights (the frame's noise aside)
 
 
@@ -54,6 +55,7 @@ class Candidate:
     eligible: bool
     why: str  # why it was ruled in or out
     rects: list[tuple[GraspRect, float]] = field(default_factory=list)  # its top rectangles and scores, for drawing
+    score: float | None = None  # the ranker's raw score of its plan (what the calibration refits); None: no ranker
 
 
 @dataclass(frozen=True)
@@ -98,13 +100,15 @@ def _candidate(scene: planner.Scene, spec: GripperSpec, model, options: PlanOpti
     if not ranked.rects:
         return Candidate(spec.name, None, 0.0, False, "ruled out: no rectangle on the object")
     rects = list(zip(ranked.rects, (float(s) for s in ranked.scores)))
-    plans = [p for p in (_top_plan(scene, r, spec, options, float(model.confidence(s))) for r, s in rects) if p is not None]
-    if not plans:
+    scored = [(p, s) for p, s in ((_top_plan(scene, r, spec, options, float(model.confidence(s))), s) for r, s in rects)
+              if p is not None]
+    if not scored:
         return Candidate(spec.name, None, 0.0, False, f"ruled out: the open jaws straddle none of its {len(rects)} best "
                          "rectangles", rects)
-    best = _least_torque(scene, plans) if spec.fingers else plans[0]
+    best = _least_torque(scene, [p for p, _ in scored]) if spec.fingers else scored[0][0]
     why = f"in: best rectangle P(success) {best.confidence:.2f}" + (f", force limit {limit:.2f} N" if limit else "")
-    return Candidate(spec.name, best, best.confidence, True, why, rects)
+    score = next(s for p, s in scored if p is best)
+    return Candidate(spec.name, best, best.confidence, True, why, rects, score)
 
 
 def _least_torque(scene: planner.Scene, plans: list[GraspPlan]) -> GraspPlan:

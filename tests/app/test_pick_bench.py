@@ -27,3 +27,14 @@ def test_the_summary_counts_success_breaks_and_drops_per_set_and_gripper() -> No
     assert s["sets"]["evaluation"] == {"runs": 2, "success": 0.5, "breaks": 1, "drops": 1, "over_limit": 1}
     assert s["sets"]["fresh"]["success"] == 0.5 and s["grippers"]["fresh"]["parallel"]["runs"] == 2
     assert len(s["failures"]) == 2
+
+
+def test_the_summary_judges_each_bed_press_against_its_target() -> None:
+    def bed(peak: float) -> dict:
+        return {"set": "evaluation", "gripper": "jamming", "category": "big", "outcome": "success", "broken": False,
+                "dropped": False, "peak_force_true_n": 5.0, "force_limit_n": None, "object": "o", "pose": 0,
+                "reason": "r", "press_peak_n": peak, "target_force_n": 25.0}
+    s = summary([bed(26.2), bed(30.0), bed(22.0)])  # 5 %, 20 %, 12 %
+    press = s["press"]["evaluation"]
+    assert press["presses"] == 3 and press["within"] == 2 and abs(press["worst_pct"] - 20.0) < 1e-9
+    assert s["jaws_peak_true_n"]["evaluation"] is None  # no jaws ran
