@@ -58,7 +58,7 @@ def _commands(scenario_name: str, gripper: str, force_source: str, blind: bool, 
 
 
 @pytest.mark.parametrize(("scenario_name", "gripper", "force_source"), [
-    ("pick-top", "parallel", "oracle"),  # a rigid head runs on its own sensors whatever the scenario names
+    pytest.param("pick-top", "parallel", "oracle", marks=pytest.mark.slow),  # a rigid head runs on its own sensors
     pytest.param("pick-top", "jamming", "oracle", marks=pytest.mark.slow),  # the bed's physics is slow
     pytest.param("pick-and-place", "origami3", "origripnet", marks=pytest.mark.slow)])
 def test_every_path_gives_the_same_commands_without_the_truth(scenario_name: str, gripper: str, force_source: str,

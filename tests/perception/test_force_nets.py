@@ -69,6 +69,7 @@ def tiny_frames() -> Frames:
                   a["keypoints_px"] / CAMERA_PX, a["force_n"], a["contact"], np.zeros(len(a["rgb"]), int), [])
 
 
+@pytest.mark.slow  # 28 s here: CI's slow step runs it
 def test_tiny_training_lowers_the_loss(tiny_frames: Frames) -> None:
     cfg = TrainConfig(epochs=10, batch=16)
     net = ForceNet(Variant.parse("img+p+j"), "compact", K)

@@ -13,6 +13,7 @@ from perception.grasp.ranker import pairwise_accuracy
 from perception.grasp.weights import HELD_OUT_FILE, WEIGHTS_DIR, PlannerWeightsError, load_weights
 
 
+@pytest.mark.slow  # 45 s here: CI's slow step runs it
 def test_shipped_rankers_order_held_out_rectangles_as_recorded():
     manifest = json.loads((WEIGHTS_DIR / "manifest.json").read_text())
     images = unpack_images(WEIGHTS_DIR / HELD_OUT_FILE)
