@@ -19,6 +19,14 @@ def _jaws(pipe: JawEffortPipeline, t: float, effort: float, opening: float, spee
     return pipe.update(_obs(t, HeadReading(effort_n=effort, opening_m=opening, speed_m_s=speed)), command)
 
 
+def _close_freely(pipe: JawEffortPipeline, t: float) -> float:
+    """Five ticks of the jaws closing on nothing yet (little effort, moving); the time after them."""
+    for _ in range(5):
+        t += DT
+        _jaws(pipe, t, 0.05, 0.06, 0.05)
+    return t
+
+
 def test_the_jaws_touch_when_their_drive_stalls_on_the_object_not_before() -> None:
     pipe = JawEffortPipeline()
     t = 0.0
@@ -35,16 +43,12 @@ def test_the_jaws_touch_when_their_drive_stalls_on_the_object_not_before() -> No
 def test_the_jaws_closing_on_nothing_is_no_contact_and_a_drop_ends_it() -> None:
     pipe = JawEffortPipeline()
     t = 0.0
-    for _ in range(5):
-        t += DT
-        _jaws(pipe, t, 0.05, 0.06, 0.05)
+    t = _close_freely(pipe, t)
     for _ in range(10):  # closed to their stop: a stall with effort, but nothing between them
         t += DT
         assert not _jaws(pipe, t, 1.0, 0.001, 0.0).contact
     pipe = JawEffortPipeline()
-    for _ in range(5):
-        t += DT
-        _jaws(pipe, t, 0.05, 0.06, 0.05)
+    t = _close_freely(pipe, t)
     held = []
     for _ in range(10):  # stalled on the object at 5 N
         t += DT
@@ -57,9 +61,7 @@ def test_the_jaws_closing_on_nothing_is_no_contact_and_a_drop_ends_it() -> None:
 def test_the_jaws_closing_past_their_settled_span_is_a_slip() -> None:
     pipe = JawEffortPipeline()
     t = 0.0
-    for _ in range(5):
-        t += DT
-        _jaws(pipe, t, 0.05, 0.06, 0.05)
+    t = _close_freely(pipe, t)
     slips = []
     for k in range(60):  # held at 4 cm for a second, then the span shrinks by 3 mm (the object rolled in the jaws)
         t += DT
@@ -116,9 +118,7 @@ def test_the_bed_sees_a_slip_when_the_hanging_load_falls_by_a_share() -> None:
 def test_a_rising_squeeze_closing_the_span_is_no_slip() -> None:
     pipe = JawEffortPipeline()
     t = 0.0
-    for _ in range(5):
-        t += DT
-        _jaws(pipe, t, 0.05, 0.06, 0.05)
+    t = _close_freely(pipe, t)
     slips = []
     for k in range(60):  # the squeeze ramps from 1 to 16 N over a second, seating the object 3 mm deeper
         t += DT
