@@ -4,8 +4,9 @@ For each gripper, a pick is run with a pull on the held object once it is lifted
 once without, over several seeds. Each gripper gets a pull sized to its grip (the jaws and the bed hold far more
 than the origami fingers). A slip is induced when the truth says the object moved against the gripper by more than
 SLIP_INDUCED_M within a second of the pull; it is seen when the controller reported a slip in that second (and
-answered it: the grip target raised, or already at its top). A run without a pull that reports a slip is a false
-alarm.
+answered it: the grip target raised, or already at its top). A pull that tears the object out may be seen as a drop
+instead (the controller ends the carry with "object lost"); the report counts both. A run without a pull that reports
+a slip is a false alarm.
 """
 
 from __future__ import annotations
@@ -44,7 +45,8 @@ def _one(job: tuple[str, str, int, float, float]) -> dict:
     after = [e for e in slips if r.pulled_at_s is not None and r.pulled_at_s <= e[0] <= r.pulled_at_s + PULL_WINDOW_S]
     return {"gripper": gripper, "seed": seed, "pulled": r.pulled_at_s is not None, "pull_n": force_n,
             "slipped_m": r.slipped_m, "induced": r.slipped_m is not None and r.slipped_m > SLIP_INDUCED_M,
-            "slips": len(slips), "seen": bool(after), "answered": bool(after) and any(
+            "slips": len(slips), "seen": bool(after), "lost_seen": r.reason.startswith("object lost during"),
+            "answered": bool(after) and any(
                 "raised to" in e[2] or "already at" in e[2] for e in after),
             "outcome": r.outcome, "reason": r.reason, "dropped": r.dropped}
 
@@ -58,6 +60,7 @@ def summary(runs: list[dict]) -> dict:
         out[g] = {"pull_n": pulled[0]["pull_n"] if pulled else float("nan"), "pulls_asked": len(pulled),
                   "slips_induced": len(induced),
                   "slips_seen": int(sum(r["seen"] for r in induced)), "answered": int(sum(r["answered"] for r in induced)),
+                  "seen_or_lost": int(sum(r["seen"] or r.get("lost_seen", False) for r in induced)),
                   "success_pulled": float(np.mean([r["outcome"] == "success" for r in pulled])) if pulled else float("nan"),
                   "quiet_runs": len(quiet), "false_alarms": int(sum(r["slips"] > 0 for r in quiet)),
                   "success_quiet": float(np.mean([r["outcome"] == "success" for r in quiet])) if quiet else float("nan")}
@@ -66,11 +69,11 @@ def summary(runs: list[dict]) -> dict:
 
 def markdown(s: dict, header: str) -> str:
     lines = [f"# Slips induced against slips seen\n\n{header}\n",
-             "| gripper | pull | pulls | slips induced | seen | answered | success, pulled | runs without a pull "
-             "| ... reporting a slip | success, no pull |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "| gripper | pull | pulls | slips induced | seen | answered | seen as a slip or a drop | success, pulled "
+             "| runs without a pull | ... reporting a slip | success, no pull |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     for g, v in s.items():
         lines.append(f"| {g} | {v['pull_n']:.0f} N | {v['pulls_asked']} | {v['slips_induced']} | {v['slips_seen']} | "
-                     f"{v['answered']} | "
+                     f"{v['answered']} | {v['seen_or_lost']} | "
                      f"{100 * v['success_pulled']:.0f} % | {v['quiet_runs']} | {v['false_alarms']} | "
                      f"{100 * v['success_quiet']:.0f} % |")
     return "\n".join(lines) + "\n"
