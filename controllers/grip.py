@@ -158,13 +158,16 @@ class JawGrip(_Squeeze, ForceTarget):
         self.slips = 0
         self.margin_held_s = 0.0
         self.ceiling_n = np.inf
-        self.set_down_below_m = config.set_down_below_m
         self._held_m: float | None = None  # the span the jaws stalled at (m)
         self._command = 0.0
 
     @property
     def command(self) -> float:
         return self._command
+
+    @property
+    def set_down_below_m(self) -> float:  # type: ignore[override]
+        return self.config.set_down_below_m
 
     def reachable_target(self, target_n: float) -> float:
         return min(target_n, self.config.limit_headroom * self.force_limit_n, self.force_max_n)
@@ -248,7 +251,6 @@ class BedGrip:
         self.slips = 0
         self.margin_held_s = 0.0
         self.ceiling_n = np.inf
-        self.set_down_below_m = config.set_down_below_m
         self.jammed = False
         self._vented = True
         self._settled_since: float | None = None
@@ -259,6 +261,10 @@ class BedGrip:
     @property
     def command(self) -> float:
         return self.spec.pressure_max_pa if self.jammed and not self._vented else 0.0
+
+    @property
+    def set_down_below_m(self) -> float:
+        return self.config.set_down_below_m
 
     @property
     def effective_target_n(self) -> float:

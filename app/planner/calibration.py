@@ -43,20 +43,16 @@ class CalibrationJob:
 def calibration_pose(job: CalibrationJob) -> dict:
     """Run each top-down gripper's pick and place on one pose through the one loop: its plan's raw score and
     whether it succeeded."""
-    import dataclasses
-
     from app.run.loop import run_scenario
+    from app.run.pick_bench import dropped_pose
     from app.run.scenario import load_scenario, scenario_path
     from perception.grasp.choice import NothingToGrasp
+
     base = load_scenario(scenario_path("pick-top"))
-    seed = CALIBRATION_SEED_BASE + job.trial
-    yaw = float(np.random.default_rng(seed).uniform(-np.pi, np.pi))
     out: dict = {"object": job.object, "trial": job.trial}
     for g in GRIPPER_NAMES:
-        cell = dataclasses.replace(base.cell, object=job.object, seed=seed, object_yaw_rad=yaw, gripper=g,
-                                   object_drop=True)
         try:
-            r = run_scenario(dataclasses.replace(base, cell=cell), "", None)
+            r = run_scenario(dropped_pose(base, job.object, CALIBRATION_SEED_BASE + job.trial, g), "", None)
         except NothingToGrasp:
             out[g] = None
             continue

@@ -22,6 +22,7 @@ import numpy as np
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.pool import run_pool
+from app.run.scenario import Scenario
 
 OUTSIDE = ("objects/mug.urdf", "duck_vhacd.urdf", "teddy_vhacd.urdf", "cube_small.urdf", "sphere_small.urdf",
            "lego/lego.urdf", "jenga/jenga.urdf", "domino/domino.urdf", "soccerball.urdf", "block.urdf")
@@ -54,6 +55,14 @@ def fresh_objects(count: int) -> list[str]:
     return [f"random_urdfs/{i:03d}/{i:03d}.urdf" for i in dict.fromkeys(ids)]
 
 
+def dropped_pose(base: Scenario, obj: str, seed: int, gripper: str) -> Scenario:
+    """`base` with `obj` dropped to rest in the pose `seed` gives (a seeded yaw and placement) and `gripper` on the
+    arm: a random resting pose, as the planner's evaluation has them."""
+    yaw = float(np.random.default_rng(seed).uniform(-np.pi, np.pi))
+    return dataclasses.replace(base, cell=dataclasses.replace(base.cell, object=obj, seed=seed, object_yaw_rad=yaw,
+                                                              gripper=gripper, object_drop=True))
+
+
 def category(half_extents_m: tuple[float, float, float]) -> str:
     """The seed's Table I category from the resting extents (as `app.planner.data.object_category`)."""
     ext = 2 * np.asarray(half_extents_m) - 0.002
@@ -70,14 +79,11 @@ def _one(job: PickJob) -> dict:
     from app.run.scenario import load_scenario, scenario_path
     from perception.grasp.choice import NothingToGrasp
 
-    base = load_scenario(scenario_path(job.scenario))
-    yaw = float(np.random.default_rng(job.pose).uniform(-np.pi, np.pi))
-    cell = dataclasses.replace(base.cell, object=job.object, seed=job.pose, object_yaw_rad=yaw, gripper=job.gripper,
-                               object_drop=True)  # a random resting pose, as the planner's evaluation has them
+    scenario = dropped_pose(load_scenario(scenario_path(job.scenario)), job.object, job.pose, job.gripper)
     extents: dict = {}
-    row = {"object": job.object, "pose": job.pose, "set": job.set, "yaw_rad": yaw}
+    row = {"object": job.object, "pose": job.pose, "set": job.set, "yaw_rad": scenario.cell.object_yaw_rad}
     try:
-        result = run_scenario(dataclasses.replace(base, cell=cell), "", None,
+        result = run_scenario(scenario, "", None,
                               before_plan=lambda c: extents.update(half=c.object.half_extents_m))  # truth: the category
         row |= {k: result.to_json()[k] for k in KEYS}
     except NothingToGrasp as err:

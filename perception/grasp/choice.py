@@ -105,20 +105,20 @@ def _candidate(scene: planner.Scene, spec: GripperSpec, model, options: PlanOpti
     if not scored:
         return Candidate(spec.name, None, 0.0, False, f"ruled out: the open jaws straddle none of its {len(rects)} best "
                          "rectangles", rects)
-    best = _least_torque(scene, [p for p, _ in scored]) if spec.fingers else scored[0][0]
+    best, score = _least_torque(scene, scored) if spec.fingers else scored[0]
     why = f"in: best rectangle P(success) {best.confidence:.2f}" + (f", force limit {limit:.2f} N" if limit else "")
-    score = next(s for p, s in scored if p is best)
     return Candidate(spec.name, best, best.confidence, True, why, rects, score)
 
 
-def _least_torque(scene: planner.Scene, plans: list[GraspPlan]) -> GraspPlan:
+def _least_torque(scene: planner.Scene, plans: list[tuple[GraspPlan, float]]) -> tuple[GraspPlan, float]:
     """Among the jaws' plans nearly as likely as the best, the one whose squeeze axis passes nearest the object's
     centre as seen from above (the centre of mass's proxy): two plates hold an object on a line, and its weight's
     lever about that line swung held objects round until they met the table on the way down."""
     xy = scene.pixels.points[scene.mask][:, :2].mean(axis=0)
-    near = [p for p in plans if p.confidence >= plans[0].confidence - JAW_CONFIDENCE_SLACK]
+    near = [(p, s) for p, s in plans if p.confidence >= plans[0][0].confidence - JAW_CONFIDENCE_SLACK]
 
-    def lever(p: GraspPlan) -> float:
+    def lever(plan: tuple[GraspPlan, float]) -> float:
+        p = plan[0]
         return abs(float(np.dot(xy - (p.x_m, p.y_m), (-np.sin(p.yaw_rad), np.cos(p.yaw_rad)))))
     return min(near, key=lever)
 

@@ -43,6 +43,22 @@ class TopHead(Gripper):
     def marker_colors(self) -> np.ndarray:
         return np.zeros((0, 0, 3))
 
+    ft_noise_n: float  # the wrist force-torque sensor's noise (N)
+    _tare_n: float = 0.0
+    _rng: np.random.Generator
+
+    @abstractmethod
+    def _mount_force_n(self) -> float:
+        """The vertical force the head's mount carries (N, world z): what a wrist force-torque sensor reads."""
+
+    def tare(self) -> None:
+        """Zero the wrist sensor on the head hanging free (its own weight is not a press)."""
+        self._tare_n = self._mount_force_n() if self.head is not None else 0.0
+
+    def _wrist_force_n(self) -> float:
+        """The wrist sensor's reading (N): the mount's force less the tare, with the sensor's noise."""
+        return self._mount_force_n() - self._tare_n + float(self._rng.normal(0.0, self.ft_noise_n))
+
     @abstractmethod
     def half_extents_m(self) -> tuple[float, float, float]:
         """Half the head's size in its frame (m), hanging below the tool frame: for viewers."""
@@ -88,10 +104,6 @@ class JammingGripper(TopHead):
         self.head.soften()
         self._command = 0.0
 
-    def tare(self) -> None:
-        """Zero the wrist sensor on the head hanging free (the head's own weight is not a press)."""
-        self._tare_n = self._mount_force_n() if self.head is not None else 0.0
-
     def _mount_force_n(self) -> float:
         """The vertical force the head's mount carries (N, world z): a wrist force-torque sensor between the flange
         and the bed reads what the bed passes on to the arm: its weight, what it presses on, what hangs on it by
@@ -115,8 +127,7 @@ class JammingGripper(TopHead):
         return self.head.read_vacuum_pa()
 
     def reading(self) -> HeadReading:
-        noise = float(self._rng.normal(0.0, self.ft_noise_n))
-        return HeadReading(wrist_force_n=self._mount_force_n() - self._tare_n + noise)
+        return HeadReading(wrist_force_n=self._wrist_force_n())
 
     def true_force_n(self, pb: Any, client: int, obj: int) -> float:
         """The largest compression the bed puts on the object (N), as a load cell inside it would read: along each
@@ -165,10 +176,6 @@ class ParallelGripper(TopHead):
         self.head.build(((0.0, 0.0, 0.0), FLIP), robot, tcp_link)
         self.head.open()
 
-    def tare(self) -> None:
-        """Zero the wrist sensor on the jaws hanging free."""
-        self._tare_n = self._mount_force_n() if self.head is not None else 0.0
-
     def _mount_force_n(self) -> float:
         """The vertical force the jaws' mount carries (N, world z): a wrist force-torque sensor's reading."""
         return float(self.head._pb.getConstraintState(self.head.constraint, physicsClientId=self.head._c)[2])
@@ -188,8 +195,8 @@ class ParallelGripper(TopHead):
 
     def reading(self) -> HeadReading:
         r = self.head.read()
-        wrist = self._mount_force_n() - self._tare_n + float(self._rng.normal(0.0, self.ft_noise_n))
-        return HeadReading(effort_n=r.effort_n, opening_m=r.opening_m, speed_m_s=r.speed_m_s, wrist_force_n=wrist)
+        return HeadReading(effort_n=r.effort_n, opening_m=r.opening_m, speed_m_s=r.speed_m_s,
+                           wrist_force_n=self._wrist_force_n())
 
     def true_force_n(self, pb: Any, client: int, obj: int) -> float:
         """The squeeze between the plates along the jaw axis (N), as a load cell in the object reads it."""
