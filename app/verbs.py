@@ -24,3 +24,34 @@ class ByTarget:
 
     def __call__(self, args: argparse.Namespace) -> int:
         return self.targets[args.what](args)
+
+
+def int_in(low: int, high: int) -> Callable[[str], int]:
+    """An argparse type: a whole number within [low, high], else one line naming the range."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a whole number in [{low}, {high}], got {text[:40]!r}") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"expected a whole number in [{low}, {high}], got {value}")
+        return value
+
+    return parse
+
+
+def number_in(low: float, high: float, low_open: bool = False) -> Callable[[str], float]:
+    """An argparse type: a finite number in [low, high] (in (low, high] when low_open), else one line naming it."""
+    shown = f"{'(' if low_open else '['}{low:g}, {high:g}]"
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number in {shown}, got {text[:40]!r}") from None
+        if not (low < value if low_open else low <= value) or not value <= high:  # NaN fails every comparison
+            raise argparse.ArgumentTypeError(f"expected a number in {shown}, got {value:g}")
+        return value
+
+    return parse

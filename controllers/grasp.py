@@ -17,6 +17,7 @@ import numpy as np
 from controllers.grip import GripConfigs, GripControl, above, make_grip
 from controllers.motion import JointMove, MotionError, MotionLimits, Setpoint
 from perception.force.sources import ForceEstimate
+from sim_cell.bounds import Force, Fraction, Length, LengthOrZero, PositiveFraction, Seconds, SecondsOrZero, Workspace
 from sim_cell.interface import Approach, ArmSetpoint, Cell, Command, GraspPlan, Observation, Pose
 
 
@@ -43,15 +44,15 @@ CARRY_NEXT = {GraspState.LIFT: GraspState.TRANSPORT, GraspState.TRANSPORT: Grasp
 class StateTimeouts:
     """Longest time (s) the machine may stay in each state before it fails."""
 
-    approach: float = 6.0
-    descend: float = 4.0
-    grip: float = 10.0  # the touch ramp is slow under a low force limit
-    hold: float = 4.0
-    lift: float = 4.0
-    transport: float = 6.0
-    place: float = 6.0
-    release: float = 3.0
-    retreat: float = 4.0
+    approach: Seconds = 6.0
+    descend: Seconds = 4.0
+    grip: Seconds = 10.0  # the touch ramp is slow under a low force limit
+    hold: Seconds = 4.0
+    lift: Seconds = 4.0
+    transport: Seconds = 6.0
+    place: Seconds = 6.0
+    release: Seconds = 3.0
+    retreat: Seconds = 4.0
 
     def of(self, state: GraspState) -> float:
         return float(getattr(self, state.value))
@@ -61,23 +62,23 @@ class StateTimeouts:
 class GraspConfig:
     """A pick-and-place task and how to grip."""
 
-    place_xy_m: tuple[float, float] = (0.55, 0.22)  # where the object goes (m, world)
-    approach_height_m: float = 0.12  # TCP above the grasp point before descending (m)
-    lift_height_m: float = 0.15  # how far the object is lifted (m)
-    target_force_n: float = 1.5  # grip force to hold (N)
-    target_fraction_of_limit: float = 0.9  # ... at most this fraction of the force limit; slips raise it from there
-    min_target_fraction: float = 0.5  # the target may come down this far to keep the estimate's margin under the
+    place_xy_m: tuple[Workspace, Workspace] = (0.55, 0.22)  # where the object goes (m, world)
+    approach_height_m: Length = 0.12  # TCP above the grasp point before descending (m)
+    lift_height_m: Length = 0.15  # how far the object is lifted (m)
+    target_force_n: Force = 1.5  # grip force to hold (N)
+    target_fraction_of_limit: PositiveFraction = 0.9  # ... at most this fraction of the force limit; slips raise it from there
+    min_target_fraction: PositiveFraction = 0.5  # the target may come down this far to keep the estimate's margin under the
     # limit; an estimate too uncertain for even that aborts the grip (vents) instead of risking the object
-    uncertain_s: float = 0.3  # ... once it has been too uncertain for this long (s)
-    ceiling_gap: float = 0.05  # the capped target sits this fraction of the limit below where the margin backs off
-    force_limit_n: float = 4.0  # grip force never to exceed (N): the user's, or the object's declared break force
-    force_tolerance: float = 0.15  # a grip is settled within this fraction of the target
-    settle_s: float = 0.4  # ... for this long (s)
-    contact_lost_s: float = 0.2  # no contact for this long while carrying is a drop (s)
-    touchdown_rise_n: float = 0.4  # while placing, grip force this far above the carried force is touchdown (N) ...
-    touchdown_rise_of_limit: float = 0.2  # ... or this fraction of the force limit, if less: a wedge must not crush it
-    slip_place_raise_m: float = 0.02  # after a slip the object sits lower in the fingers: set it down from this higher (m)
-    set_down_m: float = 0.04  # the last this much of the place move is a slow, guarded one (m): an object that
+    uncertain_s: SecondsOrZero = 0.3  # ... once it has been too uncertain for this long (s)
+    ceiling_gap: Fraction = 0.05  # the capped target sits this fraction of the limit below where the margin backs off
+    force_limit_n: Force = 4.0  # grip force never to exceed (N): the user's, or the object's declared break force
+    force_tolerance: PositiveFraction = 0.15  # a grip is settled within this fraction of the target
+    settle_s: SecondsOrZero = 0.4  # ... for this long (s)
+    contact_lost_s: Seconds = 0.2  # no contact for this long while carrying is a drop (s)
+    touchdown_rise_n: Force = 0.4  # while placing, grip force this far above the carried force is touchdown (N) ...
+    touchdown_rise_of_limit: PositiveFraction = 0.2  # ... or this fraction of the force limit, if less: a wedge must not crush it
+    slip_place_raise_m: LengthOrZero = 0.02  # after a slip the object sits lower in the fingers: set it down from this higher (m)
+    set_down_m: LengthOrZero = 0.04  # the last this much of the place move is a slow, guarded one (m): an object that
     # slipped in the fingers meets the table early, and the touchdown must be seen before the fingers wedge it
     set_down_motion: MotionLimits = field(
         default_factory=lambda: MotionLimits(velocity_rad_s=0.12, acceleration_rad_s2=0.6, jerk_rad_s3=4.0)
@@ -96,7 +97,7 @@ class GraspConfig:
         # a millimetre or two once the wrist sensor reads the target
         default_factory=lambda: MotionLimits(velocity_rad_s=0.03, acceleration_rad_s2=0.6, jerk_rad_s3=6.0)
     )
-    place_above_m: float = 0.004  # set down this far above the height it was gripped at (m)
+    place_above_m: LengthOrZero = 0.004  # set down this far above the height it was gripped at (m)
     grip: GripConfigs = field(default_factory=GripConfigs)
 
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from controllers.pressure import ForceTarget, PressureConfig, PressureController, PressureMode
 from perception.force.sources import ForceEstimate
+from sim_cell.bounds import Force, Fraction, LengthOrZero, NonNegative, Positive, PositiveFraction, SecondsOrZero
 from sim_cell.interface import Actuator, GraspPlan, GripperSpec, Observation, Pose
 
 RELEASE_FORCE_N = 0.05  # fingers or jaws let go below this force (N) ...
@@ -131,19 +132,19 @@ class OrigamiGrip(_Squeeze, PressureController):
 class JawConfig:
     """The jaws' force loop (a current-limited electric gripper: drive force is grip force once stalled)."""
 
-    touch_force_n: float = 1.0  # drive force the jaws close with until they stall on the object (N) ...
-    touch_fraction_of_limit: float = 0.3  # ... at most this fraction of the force limit
-    ki_per_s: float = 3.0  # integral gain: drive-force rate per newton of error (1/s)
-    slew_n_s: float = 15.0  # fastest drive-force change while regulating (N/s)
-    margin_sigma: float = 2.0  # the estimate plus this many sigmas stays under the limit
-    limit_headroom: float = 0.9  # the target never exceeds this fraction of the limit
-    slip_raise: float = 0.25  # a slip raises the target by this fraction of the limit, up to the headroom
-    min_force_n: float = 0.3  # the drive's smallest steady force (N): below it the motor stalls unevenly
-    target_force_n: float | None = None  # the jaws' own grip force to hold (N), under the limit; None: the scenario's
-    empty_m: float = 0.003  # the jaws' encoders reading a span under this hold nothing (m)
-    set_down_below_m: float = 0.03  # after a slip, the set-down goes on this far below the place height until the wrist
+    touch_force_n: Force = 1.0  # drive force the jaws close with until they stall on the object (N) ...
+    touch_fraction_of_limit: PositiveFraction = 0.3  # ... at most this fraction of the force limit
+    ki_per_s: NonNegative = 3.0  # integral gain: drive-force rate per newton of error (1/s)
+    slew_n_s: Positive = 15.0  # fastest drive-force change while regulating (N/s)
+    margin_sigma: NonNegative = 2.0  # the estimate plus this many sigmas stays under the limit
+    limit_headroom: PositiveFraction = 0.9  # the target never exceeds this fraction of the limit
+    slip_raise: Fraction = 0.25  # a slip raises the target by this fraction of the limit, up to the headroom
+    min_force_n: Force = 0.3  # the drive's smallest steady force (N): below it the motor stalls unevenly
+    target_force_n: Force | None = None  # the jaws' own grip force to hold (N), under the limit; None: the scenario's
+    empty_m: LengthOrZero = 0.003  # the jaws' encoders reading a span under this hold nothing (m)
+    set_down_below_m: LengthOrZero = 0.03  # after a slip, the set-down goes on this far below the place height until the wrist
     # sensor feels the table (m): an object that slid in the jaws would otherwise be dropped from where it hangs
-    released_m: float = 0.005  # the jaws opened this far past the span they held have let go (m)
+    released_m: LengthOrZero = 0.005  # the jaws opened this far past the span they held have let go (m)
 
 
 class JawGrip(_Squeeze, ForceTarget):
@@ -222,21 +223,21 @@ class JawGrip(_Squeeze, ForceTarget):
 class BedConfig:
     """The jamming bed's press and jam."""
 
-    press_target_n: float = 25.0  # the press the wrist sensor must read before jamming (N): every pin pushed (the
+    press_target_n: Force = 25.0  # the press the wrist sensor must read before jamming (N): every pin pushed (the
     # bed's 24.3 N of springs and 3.2 N of pins read 27.5 N), as the pins beside the object meet the table. The
     # pins' springs push with a constant force, so the press reads a staircase in depth: on the L it sat at 13 N
     # and stepped to 27.5 N in one tick as the last pins met the table; a target inside the step (20 N) was
     # passed by a third
-    above_top_m: float = 0.01  # DESCEND ends with the pins this far above the object's top (m)
-    stop_lead_s: float = 0.35  # the press stops when its reading, run on at its rate for this long (s), meets the
+    above_top_m: LengthOrZero = 0.01  # DESCEND ends with the pins this far above the object's top (m)
+    stop_lead_s: SecondsOrZero = 0.35  # the press stops when its reading, run on at its rate for this long (s), meets the
     # target: the brake and the reading's lag let it rise a third past the target when it stopped on the reading
-    rate_smoothing: float = 0.3  # low-pass weight of a new press-rate sample
-    lead_from: float = 0.7  # ... the lead counted once the press reads this fraction of its target
-    vacuum_settled: float = 0.9  # the vacuum is settled above this fraction of its setpoint ...
-    settled_s: float = 0.15  # ... for this long (s)
-    set_down_below_m: float = 0.0  # after a slip, the set-down goes on this far below the place height until the wrist
+    rate_smoothing: PositiveFraction = 0.3  # low-pass weight of a new press-rate sample
+    lead_from: Fraction = 0.7  # ... the lead counted once the press reads this fraction of its target
+    vacuum_settled: PositiveFraction = 0.9  # the vacuum is settled above this fraction of its setpoint ...
+    settled_s: SecondsOrZero = 0.15  # ... for this long (s)
+    set_down_below_m: LengthOrZero = 0.0  # after a slip, the set-down goes on this far below the place height until the wrist
     # sensor feels the table (m): none, as its pins meeting the table jolted the arm past its jerk limit (51 rad/s^3)
-    touchdown_rise_n: float = 2.0  # the wrist sensor rising this far over the carried load is touchdown (N): the head's
+    touchdown_rise_n: Force = 2.0  # the wrist sensor rising this far over the carried load is touchdown (N): the head's
     # own inertia (0.94 kg) moves the reading by up to 0.8 N as the arm speeds up and slows down
 
 

@@ -3,18 +3,26 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 from ruckig import ControlInterface, InputParameter, OutputParameter, Result, Ruckig, Trajectory
+
+from sim_cell.bounds import Bounds
+
+# No move may ask more of a joint than the arm's own limits, the defaults below
+ArmVelocity = Annotated[float, Bounds(0.0, 1.2, low_open=True)]  # (rad/s)
+ArmAcceleration = Annotated[float, Bounds(0.0, 3.0, low_open=True)]  # (rad/s^2)
+ArmJerk = Annotated[float, Bounds(0.0, 15.0, low_open=True)]  # (rad/s^3)
 
 
 @dataclass(frozen=True)
 class MotionLimits:
     """Joint-space limits for every arm move."""
 
-    velocity_rad_s: float = 1.2  # per joint (rad/s)
-    acceleration_rad_s2: float = 3.0  # per joint (rad/s^2)
-    jerk_rad_s3: float = 15.0  # per joint (rad/s^3)
+    velocity_rad_s: ArmVelocity = 1.2  # per joint (rad/s)
+    acceleration_rad_s2: ArmAcceleration = 3.0  # per joint (rad/s^2)
+    jerk_rad_s3: ArmJerk = 15.0  # per joint (rad/s^3)
 
 
 @dataclass(frozen=True)

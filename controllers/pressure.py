@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from perception.force.sources import ForceEstimate
+from sim_cell.bounds import Fraction, NonNegative, Positive, PositiveFraction
 
 
 class PressureMode(enum.Enum):
@@ -21,18 +22,18 @@ class PressureMode(enum.Enum):
 class PressureConfig:
     """Gains and rates of the grip-force loop."""
 
-    ramp_rate_pa_s: float = 25e3  # pressure ramp before contact while the fingers only unfold (Pa/s)
-    touch_from_frac: float = 0.25  # above this fraction of the gripper's pressure limit the fingers bend and may touch
-    touch_rate_pa_s_per_n: float = 12e3  # ... then the ramp slows to this much per newton of force limit (Pa/(s N)):
+    ramp_rate_pa_s: Positive = 25e3  # pressure ramp before contact while the fingers only unfold (Pa/s)
+    touch_from_frac: Fraction = 0.25  # above this fraction of the gripper's pressure limit the fingers bend and may touch
+    touch_rate_pa_s_per_n: Positive = 12e3  # ... then the ramp slows to this much per newton of force limit (Pa/(s N)):
     # the fingers meet the object slower, so the impact stays under a low limit
-    touch_rate_min_pa_s: float = 4e3  # the slowest touch ramp (Pa/s)
-    ki_pa_per_ns: float = 12e3  # integral gain: pressure rate per newton of error (Pa / (N s))
-    kp_pa_per_n: float = 2e3  # proportional gain (Pa / N)
-    slew_pa_s: float = 30e3  # fastest command change while regulating (Pa/s)
-    margin_sigma: float = 2.0  # the estimate plus this many sigmas must stay under the limit
-    backoff_pa_s: float = 40e3  # command decrease while the margin is violated (Pa/s)
-    limit_headroom: float = 0.9  # the target never exceeds this fraction of the limit
-    slip_raise: float = 0.25  # each slip raises the target by this fraction of the limit, up to the headroom
+    touch_rate_min_pa_s: Positive = 4e3  # the slowest touch ramp (Pa/s)
+    ki_pa_per_ns: NonNegative = 12e3  # integral gain: pressure rate per newton of error (Pa / (N s))
+    kp_pa_per_n: NonNegative = 2e3  # proportional gain (Pa / N)
+    slew_pa_s: Positive = 30e3  # fastest command change while regulating (Pa/s)
+    margin_sigma: NonNegative = 2.0  # the estimate plus this many sigmas must stay under the limit
+    backoff_pa_s: Positive = 40e3  # command decrease while the margin is violated (Pa/s)
+    limit_headroom: PositiveFraction = 0.9  # the target never exceeds this fraction of the limit
+    slip_raise: Fraction = 0.25  # each slip raises the target by this fraction of the limit, up to the headroom
 
 
 class ForceTarget:

@@ -3,23 +3,26 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated, Any
 
 import numpy as np
 
+from sim_cell.bounds import Bounds, Hertz, Length, Pixels
 from sim_cell.interface import CameraFrame, Pose
+
+FieldOfView = Annotated[float, Bounds(1.0, 170.0)]  # a pinhole camera's vertical field of view (deg)
 
 
 @dataclass(frozen=True)
 class CameraConfig:
     """A pinhole camera's image size, field of view and rate."""
 
-    width: int = 128  # (px)
-    height: int = 128  # (px)
-    fov_deg: float = 60.0  # vertical field of view (deg)
-    near_m: float = 0.02  # (m)
-    far_m: float = 2.0  # (m)
-    rate_hz: float = 30.0  # frames per second of sim time
+    width: Pixels = 128  # (px)
+    height: Pixels = 128  # (px)
+    fov_deg: FieldOfView = 60.0  # vertical field of view (deg)
+    near_m: Length = 0.02  # (m)
+    far_m: Length = 2.0  # (m)
+    rate_hz: Hertz = 30.0  # frames per second of sim time
     depth: bool = False  # also return a depth image
 
 

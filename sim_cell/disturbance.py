@@ -8,14 +8,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from sim_cell.bounds import Force, LengthOrZero, Seconds
+
 
 @dataclass(frozen=True)
 class PullConfig:
     """A pull straight down on the object, once, after it has been lifted."""
 
-    force_n: float = 15.0  # the pull (N)
-    duration_s: float = 0.08  # how long it lasts (s)
-    after_lift_m: float = 0.05  # it starts once the object is this far above where it lay (m)
+    force_n: Force = 15.0  # the pull (N)
+    duration_s: Seconds = 0.08  # how long it lasts (s)
+    after_lift_m: LengthOrZero = 0.05  # it starts once the object is this far above where it lay (m)
 
     def __post_init__(self) -> None:
         if not (self.force_n > 0 and self.duration_s > 0 and self.after_lift_m >= 0):

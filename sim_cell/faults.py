@@ -12,6 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from sim_cell.bounds import Finite, Fraction, NonNegative, Seconds, SecondsOrZero
 from sim_cell.interface import CameraFrame, Observation
 
 
@@ -20,11 +21,11 @@ class FaultConfig:
     """One injected fault and when it acts."""
 
     name: str  # one of FAULTS
-    start_s: float = 3.2  # sim time it starts (s): by default while the fingers close on the object
-    duration_s: float = 3.0  # how long it lasts (s)
-    pressure_bias_pa: float = 15e3  # pressure-bias: added to the sensor's reading (Pa)
-    pressure_noise_pa: float = 8e3  # pressure-noise: standard deviation of the extra sensor noise (Pa)
-    occluded_fraction: float = 0.6  # occlusion: the central square of the wrist image this wide is covered
+    start_s: SecondsOrZero = 3.2  # sim time it starts (s): by default while the fingers close on the object
+    duration_s: Seconds = 3.0  # how long it lasts (s)
+    pressure_bias_pa: Finite = 15e3  # pressure-bias: added to the sensor's reading (Pa)
+    pressure_noise_pa: NonNegative = 8e3  # pressure-noise: standard deviation of the extra sensor noise (Pa)
+    occluded_fraction: Fraction = 0.6  # occlusion: the central square of the wrist image this wide is covered
 
     def __post_init__(self) -> None:
         if self.name not in FAULTS:

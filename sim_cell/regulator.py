@@ -6,14 +6,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim_cell.bounds import NonNegative, Positive, Seconds
+
 
 @dataclass(frozen=True)
 class RegulatorConfig:
     """A proportional pressure regulator (e.g. an SMC ITV1050) and its sensor."""
 
-    time_constant_s: float = 0.08  # first-order lag of the delivered pressure (s)
-    rate_limit_pa_per_s: float = 150e3  # fastest change of the delivered pressure (Pa/s)
-    sensor_noise_pa: float = 200.0  # standard deviation of the pressure sensor (Pa)
+    time_constant_s: Seconds = 0.08  # first-order lag of the delivered pressure (s)
+    rate_limit_pa_per_s: Positive = 150e3  # fastest change of the delivered pressure (Pa/s)
+    sensor_noise_pa: NonNegative = 200.0  # standard deviation of the pressure sensor (Pa)
 
 
 class PressureRegulator:

@@ -11,8 +11,10 @@ import numpy as np
 from sim_cell import cameras
 from sim_cell._pybullet import BoundClient, pb
 from sim_cell.arm import ARM_DOF, ArmKinematics, drive_arm, joint_indices, link_indices, temp_dir, write_robot_urdf
+from sim_cell.bounds import Angle, Force, Hertz, LengthOrZero, Mass, Scale, Seed, Workspace
 from sim_cell.cameras import CameraConfig
 from sim_cell.disturbance import PullConfig
+from sim_cell.errors import ObjectDataError
 from sim_cell.faults import FaultConfig, FaultInjector
 from sim_cell.grippers import make_gripper
 from sim_cell.interface import Actuator, CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, VisualShape
@@ -36,18 +38,18 @@ class CellConfig:
 
     gripper: str = "origami3"  # registry name of the gripper
     object: str = "test-flat-20"  # registry name or URDF path
-    object_xy_m: tuple[float, float] = (0.55, 0.0)  # where the fixture places the object (m)
-    object_yaw_rad: float = 0.0  # its yaw about world z (rad)
-    object_jitter_m: float = 0.005  # seeded random offset of the placement (m)
-    object_scale: float = 1.0  # global scale for URDF objects
+    object_xy_m: tuple[Workspace, Workspace] = (0.55, 0.0)  # where the fixture places the object (m)
+    object_yaw_rad: Angle = 0.0  # its yaw about world z (rad)
+    object_jitter_m: LengthOrZero = 0.005  # seeded random offset of the placement (m)
+    object_scale: Scale = 1.0  # global scale for URDF objects
     object_drop: bool = False  # drop it from a seeded random orientation and let it come to rest, as the planner's
     # trial cell does (its labels and calibration saw objects so); else it stands as its file defines it, at the yaw
-    object_mass_kg: float | None = None  # overrides the object's mass (kg); None keeps its own
-    break_force_n: float | None = None  # makes the object fragile: it breaks above this true force (N)
+    object_mass_kg: Mass | None = None  # overrides the object's mass (kg); None keeps its own
+    break_force_n: Force | None = None  # makes the object fragile: it breaks above this true force (N)
     background: str = "white"  # table colour seen behind the fingers: white, green, black
-    seed: int = 0  # seeds placement and sensor noise
-    physics_hz: float = 240.0  # physics steps per second of sim time
-    control_hz: float = 60.0  # control ticks per second of sim time
+    seed: Seed = 0  # seeds placement and sensor noise
+    physics_hz: Hertz = 240.0  # physics steps per second of sim time
+    control_hz: Hertz = 60.0  # control ticks per second of sim time
     wrist: CameraConfig = field(default_factory=CameraConfig)
     overhead: CameraConfig = field(default_factory=lambda: CameraConfig(
         width=128, height=128, rate_hz=5.0, fov_deg=32.0, depth=True, near_m=0.3, far_m=1.0))  # as the planner's
@@ -157,7 +159,10 @@ class SimCell:
 
     def _place_object(self) -> tuple[int, ObjectSpec]:
         c, cfg, odef = self._client, self.config, self._object_def
-        body = odef.build(BoundClient(c))
+        try:
+            body = odef.build(BoundClient(c))
+        except pb.error as err:  # a URDF that passed the file checks but not PyBullet's loader
+            raise ObjectDataError(f"{odef.name}: PyBullet cannot load this object ({err})") from None
         pb.resetBasePositionAndOrientation(body, (0, 0, 1.0), (0, 0, 0, 1), physicsClientId=c)
         lo, hi = (np.array(v) for v in pb.getAABB(body, -1, physicsClientId=c))
         for j in range(pb.getNumJoints(body, physicsClientId=c)):

@@ -127,7 +127,7 @@ def test_each_subsystem_registers_its_own_verbs_and_cli_only_collects_them() -> 
 
     assert {p.parent.name for p in (ROOT / "app").glob("*/__init__.py")} == SUBSYSTEMS
     union: dict[str, object] = {}
-    for register in cli.REGISTRARS:
+    for register in cli.registrars():
         owner = _subsystem(register.__module__)
         parsers, handlers = _registered(register)
         assert register.__module__ == f"app.{owner}.commands"
@@ -143,7 +143,7 @@ def test_each_target_is_handled_by_the_subsystem_it_names() -> None:
     from app import cli
     from app.verbs import ByTarget
 
-    for register in cli.REGISTRARS:
+    for register in cli.registrars():
         owner = _subsystem(register.__module__)
         parsers, handlers = _registered(register)
         for verb, handler in handlers.items():

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from app.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput
 from app.planner.commands import add_planner_options, collect_planner, eval_planner, train_planner
-from app.verbs import ByTarget, Handler, Subparsers
+from app.verbs import ByTarget, Handler, Subparsers, int_in
 
 
 def register(sub: Subparsers) -> dict[str, Handler]:
@@ -21,9 +21,9 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     col = sub.add_parser("collect", help="collect force data in the cell (seed 000's protocol)")
     col.add_argument("what", choices=["force", "planner"])
     col.add_argument("--out", type=Path, required=True, help="data set directory (resumes if it exists)")
-    col.add_argument("--episodes", type=int, help="collect only the protocol's first N episodes")
-    col.add_argument("--workers", type=int, default=2, help="parallel cells")
-    col.add_argument("--seed", type=int, default=0, help="protocol order and episode seeds")
+    col.add_argument("--episodes", type=int_in(1, 1_000_000), help="collect only the protocol's first N episodes")
+    col.add_argument("--workers", type=int_in(1, 64), default=2, help="parallel cells")
+    col.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0, help="protocol order and episode seeds")
     col.add_argument("--suite", default="seed000", choices=["seed000", "fragile"],
                      help="seed000: the OriGripNet paper's objects, both designs; fragile: the fragile suite, origami3")
     col.add_argument("--json", action="store_true")
@@ -36,11 +36,12 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     tr.add_argument("--train-on", default="round+flat", help="round, flat or round+flat test objects")
     tr.add_argument("--background", default=None, help="train on one background only")
     tr.add_argument("--random", default="", help="feed random values in place of: p, j or p+j (Table II)")
-    tr.add_argument("--epochs", type=int, default=None, help="passes over the training frames (default: the campaign's)")
-    tr.add_argument("--frame-stride", type=int, default=None, help="train on every n-th frame (default 3)")
+    tr.add_argument("--epochs", type=int_in(1, 100_000), default=None,
+                    help="passes over the training frames (default: the campaign's)")
+    tr.add_argument("--frame-stride", type=int_in(1, 1000), default=None, help="train on every n-th frame (default 3)")
     tr.add_argument("--out", type=Path, default=Path("reports/force"), help="campaign directory (checkpoints in OUT/runs)")
     tr.add_argument("--json", action="store_true")
-    tr.add_argument("--seed", type=int, default=0)
+    tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
     ev = sub.add_parser("eval", help="evaluate force estimation: the seed's tables on cell data")
     ev.add_argument("what", choices=["force", "planner"])
     ev.add_argument("--data", type=Path, default=Path("data/force"))

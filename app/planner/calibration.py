@@ -26,6 +26,7 @@ from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.planner.data import GRIPPER_NAMES
 from app.pool import run_pool
+from app.verbs import int_in
 
 CALIBRATION_SEED_BASE = 20_000  # calibration poses: apart from the label poses (0, 1) and the evaluation's (10 000+)
 FOLDS = 5  # cross-validation folds for the refit's reported log loss
@@ -238,9 +239,9 @@ def add_calibrate_command(sub: argparse._SubParsersAction) -> None:
     """`gripcell calibrate planner [--poses N] [--workers W] [--dry-run]`."""
     cal = sub.add_parser("calibrate", help="refit the planner's per-gripper confidence on held-out training objects")
     cal.add_argument("what", choices=["planner"])
-    cal.add_argument("--poses", type=int, default=3, help="fresh random poses per held-out training object")
-    cal.add_argument("--objects", type=int, default=0, help="only the first N held-out objects (0: all)")
-    cal.add_argument("--workers", type=int, default=2, help="parallel cells")
+    cal.add_argument("--poses", type=int_in(1, 100), default=3, help="fresh random poses per held-out training object")
+    cal.add_argument("--objects", type=int_in(0, 10_000), default=0, help="only the first N held-out objects (0: all)")
+    cal.add_argument("--workers", type=int_in(1, 64), default=2, help="parallel cells")
     cal.add_argument("--dry-run", dest="write", action="store_false", help="report the fit, leave the weights")
     cal.add_argument("--out", type=Path, default=Path("reports/planner"), help="where calibration.{json,png} go")
     cal.add_argument("--reuse", type=Path, default=None,

@@ -32,6 +32,7 @@ from app.planner.evaluation import (
     grippable_share,
 )
 from app.pool import run_pool
+from app.verbs import int_in
 
 
 @dataclass(frozen=True)
@@ -155,9 +156,9 @@ def add_probe_command(sub: argparse._SubParsersAction) -> None:
     pr.add_argument("what", choices=["planner", "flat"])
     pr.add_argument("--report", type=Path, default=Path("reports/planner/planner.json"),
                     help="planner: an eval planner report (planner.json)")
-    pr.add_argument("--rects", type=int, default=20, help="planner: more random rectangles per ungrippable pose "
+    pr.add_argument("--rects", type=int_in(1, 1000), default=20, help="planner: more random rectangles per ungrippable pose "
                     "(2 s holds)")
-    pr.add_argument("--workers", type=int, default=2, help="parallel cells")
+    pr.add_argument("--workers", type=int_in(1, 64), default=2, help="parallel cells")
     pr.add_argument("--out", type=Path, default=Path("reports/planner"), help="where ceiling.{json,md} or "
                     "flat.{json,md,png} go")
     pr.add_argument("--json", action="store_true")

@@ -17,7 +17,7 @@ from app.errors import EXIT_INTERRUPTED, EXIT_OK, BadInput
 from app.planner.calibration import add_calibrate_command, calibrate_command
 from app.planner.ceiling import add_probe_command, ceiling_command
 from app.planner.flat_probe import flat_command
-from app.verbs import ByTarget, Handler, Subparsers
+from app.verbs import ByTarget, Handler, Subparsers, int_in, number_in
 
 
 def register(sub: Subparsers) -> dict[str, Handler]:
@@ -31,22 +31,22 @@ def register(sub: Subparsers) -> dict[str, Handler]:
 
 def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, ev: argparse.ArgumentParser) -> None:
     """Options of the `planner` target on the shared collect, train and eval subcommands."""
-    col.add_argument("--urdfs", type=int, default=160, help="planner: objects drawn from random_urdfs 000-499")
-    col.add_argument("--poses", type=int, default=2, help="planner: random poses per cell shape (URDFs get one)")
-    col.add_argument("--trials", type=int, default=8, help="planner: jamming rectangles tried per image")
-    col.add_argument("--parallel-trials", type=int, default=24, help="planner: parallel rectangles tried per image "
+    col.add_argument("--urdfs", type=int_in(1, 10_000), default=160, help="planner: objects drawn from random_urdfs 000-499")
+    col.add_argument("--poses", type=int_in(1, 100), default=2, help="planner: random poses per cell shape (URDFs get one)")
+    col.add_argument("--trials", type=int_in(1, 1000), default=8, help="planner: jamming rectangles tried per image")
+    col.add_argument("--parallel-trials", type=int_in(1, 1000), default=24, help="planner: parallel rectangles tried per image "
                      "(a parallel trial costs a tenth of a jamming one)")
-    col.add_argument("--hold-s", type=float, default=1.5, help="planner: hold time of a label trial (s)")
+    col.add_argument("--hold-s", type=number_in(0, 600.0, True), default=1.5, help="planner: hold time of a label trial (s)")
     col.add_argument("--held-out", action="store_true", help="planner: only the shipped rankers' held-out objects, "
                      "then pack their images with the rankers (the regression set and the rectangle metric's images)")
     tr.add_argument("--protocol", default="trials", choices=["trials", "seed"],
                     help="planner: every tried rectangle, or the seed's 3 good and 5 bad per image and gripper")
-    tr.add_argument("--pointwise", type=float, default=None, help="planner: weight of the ranker's term across "
+    tr.add_argument("--pointwise", type=number_in(0, 1e6), default=None, help="planner: weight of the ranker's term across "
                     "images (default 1; another value is an ablation, written to reports/planner/pointwise_W/)")
-    ev.add_argument("--objects", type=int, default=30, help="planner: objects spread over random_urdfs 500-699")
-    ev.add_argument("--trials", type=int, default=3, help="planner: random poses per object")
-    ev.add_argument("--hold-s", type=float, default=15.0, help="planner: Grasp-and-Hold time (s)")
-    ev.add_argument("--workers", type=int, default=2, help="planner: parallel cells")
+    ev.add_argument("--objects", type=int_in(0, 10_000), default=30, help="planner: objects spread over random_urdfs 500-699")
+    ev.add_argument("--trials", type=int_in(1, 1000), default=3, help="planner: random poses per object")
+    ev.add_argument("--hold-s", type=number_in(0, 600.0, True), default=15.0, help="planner: Grasp-and-Hold time (s)")
+    ev.add_argument("--workers", type=int_in(1, 64), default=2, help="planner: parallel cells")
     ev.add_argument("--no-shapes", action="store_true", help="planner: leave out the cell's evaluation shapes")
     ev.add_argument("--labels", type=Path, default=None, help="planner: the rectangle metric on this label folder's "
                     "held-out images (default: the set shipped with the rankers)")
@@ -172,12 +172,12 @@ def add_plan_command(sub: Subparsers) -> None:
     plan = sub.add_parser("plan", help="plan grasps on an overhead image: the top rectangles per gripper")
     plan.add_argument("--object", required=True, help="object name or URDF path")
     plan.add_argument("--gripper", default="auto", help="jamming, parallel or auto (both, and the choice)")
-    plan.add_argument("--seed", type=int, default=0, help="the object's random pose")
-    plan.add_argument("--top", type=int, default=5, help="rectangles to draw per gripper")
+    plan.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0, help="the object's random pose")
+    plan.add_argument("--top", type=int_in(1, 100), default=5, help="rectangles to draw per gripper")
     plan.add_argument("--out", type=Path, default=None, help="PNG of the overhead image with the rectangles")
     plan.add_argument("--record", type=Path, default=None, help="recording path (default recordings/plan-<time>.rrd)")
     plan.add_argument("--try", dest="try_it", action="store_true", help="then grasp, lift and hold with the choice")
-    plan.add_argument("--hold-s", type=float, default=15.0, help="hold time of --try (s)")
+    plan.add_argument("--hold-s", type=number_in(0, 600.0, True), default=15.0, help="hold time of --try (s)")
     plan.add_argument("--json", action="store_true")
 
 

@@ -23,6 +23,7 @@ from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.planner.data import GRIPPER_NAMES
 from app.planner.evaluation import METHOD_TITLES, METHODS, aggregate, pose_records, run_evaluation
+from app.verbs import int_in, number_in
 
 LENGTHS_MM = (30.0, 50.0, 75.0, 100.0)
 THICKNESSES_MM = (2.0, 3.0, 5.0, 8.0, 11.0)  # under the 12 mm of the flat category
@@ -185,5 +186,5 @@ def add_flat_options(pr: argparse.ArgumentParser) -> None:
     pr.add_argument("--thicknesses-mm", default=",".join(f"{v:g}" for v in THICKNESSES_MM),
                     help="flat: plate thicknesses (mm)")
     pr.add_argument("--materials", default=",".join(MATERIALS), help="flat: plastic, aluminium, steel")
-    pr.add_argument("--poses", type=int, default=3, help="flat: random yaws per plate")
-    pr.add_argument("--hold-s", type=float, default=15.0, help="flat: Grasp-and-Hold time (s)")
+    pr.add_argument("--poses", type=int_in(1, 100), default=3, help="flat: random yaws per plate")
+    pr.add_argument("--hold-s", type=number_in(0, 600.0, True), default=15.0, help="flat: Grasp-and-Hold time (s)")

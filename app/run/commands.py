@@ -9,18 +9,19 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 import tempfile
 import time
 from pathlib import Path
-
-import numpy as np
 
 from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.force.commands import bench_force
 from app.fragile.bench import bench_fragile_command
 from app.run.pick_bench import add_bench_pick_arguments, bench_pick_command
+from app.run.recording_file import RecordingFile, RecordingTargetError
 from app.run.slip_bench import add_bench_slip_arguments, bench_slip_command
-from app.verbs import ByTarget, Handler, Subparsers
+from app.verbs import ByTarget, Handler, Subparsers, int_in
+from sim_cell.errors import ObjectDataError
 from sim_cell.faults import FAULTS
 from sim_cell.grippers import GRIPPERS
 
@@ -34,7 +35,7 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     view = sub.add_parser("view", help="open a recording in the Rerun viewer")
     view.add_argument("file", type=Path)
     view.add_argument("--web", action="store_true", help="serve the web viewer on 127.0.0.1")
-    view.add_argument("--port", type=int, default=9090, help="web viewer port")
+    view.add_argument("--port", type=int_in(1, 65535), default=9090, help="web viewer port")
     _add_bench(sub)
     return {"run": _run, "inspect": _inspect, "view": _view,
             "bench": ByTarget({"loop": _bench_loop, "force": bench_force, "fragile": bench_fragile_command,
@@ -58,6 +59,7 @@ def _add_run(sub: Subparsers) -> None:
     run.add_argument("--seed", type=int)
     run.add_argument("--gui", action="store_true", help="open PyBullet's GUI")
     run.add_argument("--record", type=Path, help="recording path (default recordings/<scenario>-<timestamp>.rrd)")
+    run.add_argument("--force", action="store_true", help="replace the --record file if it exists")
     run.add_argument("--json", action="store_true", help="print the result as one JSON object")
 
 
@@ -68,76 +70,72 @@ def _add_bench(sub: Subparsers) -> None:
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--force-source", default=None)
     bench.add_argument("--scenario", default=None, help="loop: a built-in scenario or a scenario file (default: pick-and-place)")
-    bench.add_argument("--seeds", type=int, default=3, help="fragile: runs per object and force source")
+    bench.add_argument("--seeds", type=int_in(1, 1000), default=3, help="fragile: runs per object and force source")
     bench.add_argument("--sources", default="oracle,origripnet,open-loop", help="fragile: force sources to compare")
     bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite); "
                        "pick: how many of the evaluation set's random_urdfs (default 30)")
-    bench.add_argument("--workers", type=int, default=2, help="fragile: parallel cells")
+    bench.add_argument("--workers", type=int_in(1, 64), default=2, help="fragile: parallel cells")
     bench.add_argument("--out", type=Path, default=None, help="fragile, pick: where the report goes (reports/fragile, "
                        "reports/pick)")
     add_bench_pick_arguments(bench)
     add_bench_slip_arguments(bench)
 
 
-def _scenario(args: argparse.Namespace):  # noqa: ANN202
-    from app.run.scenario import DEFAULT_SCENARIO, ScenarioError, check_names, load_scenario, scenario_path
-    from sim_cell.faults import FaultConfig
+# Each `run` flag overrides one scenario field and is checked by that field's own rules.
+FLAG_FIELDS = {"gripper": "cell.gripper", "object": "cell.object", "background": "cell.background", "seed": "cell.seed",
+               "break_force": "cell.break_force_n", "mass": "cell.object_mass_kg", "force_limit": "grasp.force_limit_n",
+               "force_source": "force_source"}
 
-    path = scenario_path(args.scenario) if getattr(args, "scenario", None) else DEFAULT_SCENARIO
+
+def _scenario(args: argparse.Namespace):  # noqa: ANN202
+    from app.run.scenario import DEFAULT_SCENARIO, ScenarioError, check_names, load_scenario, override, scenario_path
+
     try:
+        path = scenario_path(args.scenario) if getattr(args, "scenario", None) else DEFAULT_SCENARIO
         scenario = load_scenario(path)
-    except ScenarioError as err:
-        raise BadInput(str(err)) from None
-    overrides = {k: getattr(args, k, None) for k in ("gripper", "object", "background", "seed")}
-    overrides["gui"] = True if getattr(args, "gui", False) else None  # a flag only switches on
-    overrides["break_force_n"] = getattr(args, "break_force", None)
-    overrides["object_mass_kg"] = getattr(args, "mass", None)
-    limit = getattr(args, "force_limit", None)
-    for flag, value in (("--break-force", overrides["break_force_n"]), ("--mass", overrides["object_mass_kg"]),
-                        ("--force-limit", limit)):
-        if value is not None and not (np.isfinite(value) and value > 0):
-            raise BadInput(f"{flag} must be positive, got {value}")
-    if overrides["seed"] is not None and overrides["seed"] < 0:
-        raise BadInput(f"--seed must be 0 or more, got {overrides['seed']}")
-    if getattr(args, "fault", None):
-        try:
-            overrides["fault"] = FaultConfig(args.fault)
-        except KeyError as err:
-            raise BadInput(err.args[0]) from None
-    cell = dataclasses.replace(scenario.cell, **{k: v for k, v in overrides.items() if v is not None})
-    scenario = dataclasses.replace(scenario, cell=cell)
-    if limit is not None:
-        scenario = dataclasses.replace(scenario, grasp=dataclasses.replace(scenario.grasp, force_limit_n=limit))
-    if getattr(args, "force_source", None):
-        scenario = dataclasses.replace(scenario, force_source=args.force_source)
-    try:
+        for attr, dotted in FLAG_FIELDS.items():
+            if getattr(args, attr, None) is not None:
+                scenario = override(scenario, dotted, getattr(args, attr), "--" + attr.replace("_", "-"))
+        if getattr(args, "gui", False):  # a flag only switches on
+            scenario = override(scenario, "cell.gui", True, "--gui")
+        if getattr(args, "fault", None):
+            scenario = override(scenario, "cell.fault", {"name": args.fault}, "--fault")
         check_names(scenario)
     except ScenarioError as err:
         raise BadInput(str(err)) from None
     return scenario, path.read_text()
 
 
-def _record_path(args: argparse.Namespace, name: str) -> Path:
-    path = args.record or Path("recordings") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}.rrd"
+def _recording(args: argparse.Namespace, name: str) -> RecordingFile:
+    """The --record target (never replaced without --force), or a fresh name in recordings/."""
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with open(path, "wb"):
-            pass
-    except OSError as err:
-        raise BadInput(f"cannot write recording {path}: {err.strerror}") from None
-    return path
+        if args.record is not None:
+            return RecordingFile(args.record, overwrite=args.force)
+        stem = Path("recordings") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+        for n in range(1, 100):
+            target = stem.with_name(stem.name + (f"-{n}" if n > 1 else "") + ".rrd")
+            if not target.exists() and not target.with_name(f".{target.name}.partial").exists():
+                return RecordingFile(target)
+        raise RecordingTargetError(f"no free recording name {stem}-N.rrd")
+    except RecordingTargetError as err:
+        raise BadInput(str(err)) from None
 
 
 def _run(args: argparse.Namespace) -> int:
     from app.run.loop import run_scenario
 
     scenario, text = _scenario(args)
-    path = _record_path(args, scenario.name)
+    recording = _recording(args, scenario.name)
     try:
-        result = run_scenario(scenario, text, path)
-    except ValueError as err:  # nothing to grasp in the overhead frame, or unusable planner weights
-        path.unlink(missing_ok=True)
+        result = run_scenario(scenario, text, recording.partial, record_as=recording.target)
+    except (ValueError, ObjectDataError) as err:  # nothing to grasp in the overhead frame, an object PyBullet
+        recording.discard()  # cannot load, or unusable planner weights: nothing worth keeping was recorded
         raise BadInput(str(err)) from None
+    except BaseException:  # interrupted (or a crash): the recorder closed the file marked unfinished; keep it
+        path = _commit(recording)
+        print(f"gripcell: the recording so far is in {path}", file=sys.stderr)
+        raise
+    result.recording = str(_commit(recording))
     if args.json:
         print(json.dumps(result.to_json()))
     else:
@@ -153,6 +151,13 @@ def _run(args: argparse.Namespace) -> int:
             print(f"slips answered {result.slips}; sensing fault: {result.fault or 'none'}; broken: {broken}")
         print(f"recording: {result.recording}")
     return EXIT_OK if result.outcome == "success" else EXIT_FAILED
+
+
+def _commit(recording: RecordingFile) -> Path:
+    try:
+        return recording.commit()
+    except RecordingTargetError as err:
+        raise BadInput(str(err)) from None
 
 
 def _inspect(args: argparse.Namespace) -> int:

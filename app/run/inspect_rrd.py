@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import warnings
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,11 +40,12 @@ class RecordingSummary:
     gripper: str = ""
     chosen_by: str = ""
     grip_unit: str = "kPa"
+    finished: bool = True  # False: the run was interrupted (or killed) before it wrote its summary
 
     def text(self) -> str:
         lines = [
             f"scenario   {self.scenario}",
-            f"outcome    {self.outcome}: {self.reason}",
+            f"outcome    {self.outcome}: {self.reason}" + ("" if self.finished else " [UNFINISHED recording]"),
             f"sim time   {self.sim_time_s:.2f} s",
         ]
         if self.gripper:
@@ -68,12 +70,10 @@ def read_recording(path: Path) -> dict[str, list[tuple[float | None, Any]]]:
     """Every logged value: entity path -> [(sim_time s or None for static, value)]."""
     if not path.is_file():
         raise RecordingError(f"{path}: no such recording")
-    try:
-        reader = RrdReader(path)
-        chunks = list(reader.stream())
-    except Exception as err:  # rerun raises a variety of errors on bad files
-        raise RecordingError(f"{path}: not a readable Rerun recording ({str(err).splitlines()[0][:120]})") from None
+    chunks, cut_off = _chunks(path)
     data: dict[str, list[tuple[float | None, Any]]] = defaultdict(list)
+    if cut_off:
+        data["run/unfinished"] = [(None, ["the file is cut off: the run was killed before it closed its recording"])]
     for chunk in chunks:
         batch = chunk.to_record_batch()
         names = batch.schema.names
@@ -92,6 +92,22 @@ def read_recording(path: Path) -> dict[str, list[tuple[float | None, Any]]]:
     return data
 
 
+def _chunks(path: Path) -> tuple[list, bool]:
+    """The file's chunks, and whether it ends early (a killed run): what was written before the cut is kept."""
+    chunks = []
+    try:
+        with warnings.catch_warnings():  # a file without its footer is read by a whole-file scan: no need to warn
+            warnings.simplefilter("ignore")
+            for chunk in RrdReader(path).stream():
+                chunks.append(chunk)
+    except Exception as err:  # rerun raises a variety of errors on bad files
+        if not chunks:  # rerun's reader checks the whole file before it yields anything
+            why = str(err).splitlines()[0][:120] if str(err) else type(err).__name__
+            raise RecordingError(f"{path}: not a readable Rerun recording, cut off or corrupt ({why})") from None
+        return chunks, True
+    return chunks, False
+
+
 def summarise(path: Path) -> RecordingSummary:
     """Summarise a GripCell recording; RecordingError for anything that is not one."""
     data = read_recording(path)
@@ -106,7 +122,8 @@ def summarise(path: Path) -> RecordingSummary:
     return RecordingSummary(
         scenario=_static_text(data, "run/name") or "?",
         outcome=result.get("outcome", "unfinished"),
-        reason=result.get("reason", "the run did not write its summary (interrupted?)"),
+        reason=result.get("reason", _static_text(data, "run/unfinished") or "the run did not write its summary"),
+        finished="run/unfinished" not in data and bool(result),
         states=_state_times(data.get("state", []), end),
         peak_force_true_n=float(force.max()) if force.size else 0.0,
         force_limit_n=float(limit.max()) if limit.size else float("nan"),

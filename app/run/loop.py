@@ -145,7 +145,7 @@ class _Tracker:
 
 
 def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | None,
-                 before_plan: Callable[[SimCell], None] | None = None) -> RunResult:
+                 before_plan: Callable[[SimCell], None] | None = None, record_as: Path | None = None) -> RunResult:
     """Run one grasp as a closed loop in a fresh cell; records to record_path when given.
 
     before_plan: called with the cell once it is built, before the first overhead frame (tests move the object)."""
@@ -158,7 +158,8 @@ def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | Non
     with SimCell(dataclasses.replace(scenario.cell, gripper=first)) as cell:
         if before_plan is not None:
             before_plan(cell)
-        recorder = Recorder(record_path, scenario.name, scenario_text) if record_path else None
+        recorder = Recorder(record_path, scenario.name, scenario_text, record_as) if record_path else None
+        finished = False
         try:
             choice = _choose(cell, scenario, wanted, given.squeeze_long_side)
             cell.change_gripper(choice.plan.gripper)  # the tool changer: the object stays where the camera saw it
@@ -168,9 +169,10 @@ def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | Non
             result.sections = {name: timer.seconds.get(name, 0.0) for name in SECTIONS}
             if recorder is not None:
                 recorder.log_summary(result.to_json())
+            finished = True
         finally:
             if recorder is not None:
-                recorder.close()
+                recorder.close(finished)
     return result
 
 

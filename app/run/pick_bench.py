@@ -23,6 +23,7 @@ from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.pool import run_pool
 from app.run.scenario import Scenario
+from app.verbs import int_in
 
 OUTSIDE = ("objects/mug.urdf", "duck_vhacd.urdf", "teddy_vhacd.urdf", "cube_small.urdf", "sphere_small.urdf",
            "lego/lego.urdf", "jenga/jenga.urdf", "domino/domino.urdf", "soccerball.urdf", "block.urdf")
@@ -194,7 +195,7 @@ def bench_pick_command(args: argparse.Namespace) -> int:
 
 
 def add_bench_pick_arguments(bench: argparse.ArgumentParser) -> None:
-    bench.add_argument("--poses", type=int, default=3, help="pick: poses per object")
+    bench.add_argument("--poses", type=int_in(1, 100), default=3, help="pick: poses per object")
     bench.add_argument("--outside", action="store_true", help="pick: also the pybullet_data objects outside both sets")
-    bench.add_argument("--fresh", type=int, default=0, help="pick: also N random_urdfs of 700 to 999, outside every set")
+    bench.add_argument("--fresh", type=int_in(0, 300), default=0, help="pick: also N random_urdfs of 700 to 999, outside every set")
     bench.add_argument("--gripper", default=None, help="pick, loop: the gripper (pick's default: auto, the planner's choice)")

@@ -21,6 +21,7 @@ from perception.force.sources import ForceEstimate
 from sim_cell.interface import ACTUATOR_UNITS, Actuator, CameraFrame, Command, Observation, Pose, VisualShape, actuator_measured
 
 STATES = [s.value for s in GraspState]
+UNFINISHED = "the run stopped before its end (interrupted): what it recorded until then is kept"
 
 
 def blueprint() -> rrb.Blueprint:
@@ -48,8 +49,8 @@ def blueprint() -> rrb.Blueprint:
 class Recorder:
     """Writes one run to an .rrd file as it happens."""
 
-    def __init__(self, path: Path, scenario_name: str, scenario_text: str) -> None:
-        self.path = path
+    def __init__(self, path: Path, scenario_name: str, scenario_text: str, shown_as: Path | None = None) -> None:
+        self.path = shown_as or path  # where the file ends up (app/run/recording_file.py writes it beside, then renames)
         self.rec = rr.RecordingStream("gripcell", recording_id=str(uuid.uuid4()))
         self.rec.save(str(path), default_blueprint=blueprint())
         self.rec.log("run/scenario", rr.TextDocument(scenario_text, media_type="text/plain"), static=True)
@@ -163,7 +164,10 @@ class Recorder:
         """The run's result, readable by `gripcell inspect`."""
         self.rec.log("run/summary", rr.TextDocument(json.dumps(summary, indent=2), media_type="text/plain"), static=True)
 
-    def close(self) -> None:
+    def close(self, finished: bool = True) -> None:
+        """Flush and end the file (its footer is what `rerun rrd verify` checks); an unfinished run is marked so."""
+        if not finished:
+            self.rec.log("run/unfinished", rr.TextDocument(UNFINISHED), static=True)
         self._signals.flush()
         self.rec.flush()
         self.rec.disconnect()

@@ -21,6 +21,7 @@ import numpy as np
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.pool import run_pool
+from app.verbs import int_in, number_in
 
 CASES = (("origami3", "pick-and-place", 5.0), ("parallel", "pick-and-place", 5.0), ("jamming", "pick-top", 40.0))
 # (gripper, scenario, pull (N) for PULL_S)
@@ -103,6 +104,6 @@ def bench_slip_command(args: argparse.Namespace) -> int:
 
 
 def add_bench_slip_arguments(bench: argparse.ArgumentParser) -> None:
-    bench.add_argument("--runs", type=int, default=10, help="slip: pulled runs per gripper (and as many without)")
-    bench.add_argument("--pull", type=float, default=None, help="slip: the pull on the held object (N, for 0.05 s); "
-                       "default: each gripper's own")
+    bench.add_argument("--runs", type=int_in(1, 1000), default=10, help="slip: pulled runs per gripper (and as many without)")
+    bench.add_argument("--pull", type=number_in(0, 1e4, True), default=None,
+                       help="slip: the pull on the held object (N, for 0.05 s); default: each gripper's own")

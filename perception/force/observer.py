@@ -27,6 +27,7 @@ from filterpy.kalman import KalmanFilter
 
 from perception.force.joint_angles import JointAngleEstimator, measured_palm
 from perception.force.sources import ForceEstimate, ForceSource
+from sim_cell.bounds import Count, Fraction, NonNegative, Positive, PositiveFraction, Seconds, SecondsOrZero
 from sim_cell.interface import GripperSpec, Observation
 
 
@@ -34,11 +35,11 @@ from sim_cell.interface import GripperSpec, Observation
 class ObserverConfig:
     """The Kalman filter over the raw force estimate."""
 
-    accel_noise_n_s2: float = 2.0  # white-noise force acceleration of the motion model (N/s^2)
-    gain_n_per_pa: float = 1.5e-4  # grip force per pressure once in contact (N/Pa); measured 0.15 N/kPa in the cell
-    gate_sigma: float = 4.0  # a measurement this many innovation sigmas off is an outlier (not used)
-    max_rejects: int = 4  # this many outliers in a row re-initialise the filter on the measurement
-    initial_sigma_n: float = 0.05  # force uncertainty at the start, gripper open (N)
+    accel_noise_n_s2: Positive = 2.0  # white-noise force acceleration of the motion model (N/s^2)
+    gain_n_per_pa: Positive = 1.5e-4  # grip force per pressure once in contact (N/Pa); measured 0.15 N/kPa in the cell
+    gate_sigma: Positive = 4.0  # a measurement this many innovation sigmas off is an outlier (not used)
+    max_rejects: Count = 4  # this many outliers in a row re-initialise the filter on the measurement
+    initial_sigma_n: Positive = 0.05  # force uncertainty at the start, gripper open (N)
     floor_at_measurement: bool = True  # the reported variance never drops below the last measurement's own:
     # a learned estimator's error is mostly a bias that lasts a whole grasp, which averaging frames cannot remove
 
@@ -53,13 +54,13 @@ class ContactConfig:
     eighth of `force_on_n`). Waiting for `force_strong_n` instead would let the ramp run up to 0.3 N first,
     which is the weakest fragile object's break force."""
 
-    force_on_n: float = 0.08  # filtered force above this ... (N)
-    deflection_on_rad: float = 0.018  # ... with the joints held this far from phi(P) on average: contact (rad)
-    force_strong_n: float = 0.3  # filtered force above this is contact whatever the joints say (N)
-    deflection_strong_rad: float = 0.04  # joints held this far from phi(P) is contact whatever the force says (rad):
+    force_on_n: NonNegative = 0.08  # filtered force above this ... (N)
+    deflection_on_rad: NonNegative = 0.018  # ... with the joints held this far from phi(P) on average: contact (rad)
+    force_strong_n: NonNegative = 0.3  # filtered force above this is contact whatever the joints say (N)
+    deflection_strong_rad: NonNegative = 0.04  # joints held this far from phi(P) is contact whatever the force says (rad):
     # an estimator that reads low must not keep the ramp going
-    force_off_n: float = 0.04  # contact ends below this force ... (N)
-    deflection_off_rad: float = 0.012  # ... and this deflection (rad)
+    force_off_n: NonNegative = 0.04  # contact ends below this force ... (N)
+    deflection_off_rad: NonNegative = 0.012  # ... and this deflection (rad)
     # The deflection thresholds are set on the angles fitted to the joint network's keypoints, whose error
     # dwarfs the true angles' (0.012 / 0.014 / 0.006 rad were set on those). Measured on the fragile suite with
     # the fingers free: 5.9 % of the frames read above 0.018 rad, 0.3 % above 0.04 (the true angles: 1.7 %,
@@ -70,13 +71,13 @@ class ContactConfig:
 class SlipConfig:
     """Slip: the object moving against the fingers, seen as a shift of the object's patch in the wrist image."""
 
-    patch: tuple[float, float, float, float] = (0.39, 0.72, 0.33, 0.67)  # rows, cols as fractions: between the fingers
-    settle_s: float = 0.4  # the reference patch is taken once contact has lasted this long (s)
-    shift_px: float = 1.5  # the patch moved this far (px) since the reference: slip
+    patch: tuple[Fraction, Fraction, Fraction, Fraction] = (0.39, 0.72, 0.33, 0.67)  # rows, cols as fractions: between the fingers
+    settle_s: SecondsOrZero = 0.4  # the reference patch is taken once contact has lasted this long (s)
+    shift_px: Positive = 1.5  # the patch moved this far (px) since the reference: slip
     down_only: bool = False  # count only the patch's shift down the image (the object sliding out under its weight),
     # for a camera that sees the held object hang below the head: a two-plate grip lets it swing sideways about the
     # plates' axis, which is no slip
-    min_response: float = 0.0  # a phase correlation weaker than this (0..1) matched nothing: no evidence either way;
+    min_response: Fraction = 0.0  # a phase correlation weaker than this (0..1) matched nothing: no evidence either way;
     # 0 takes every match
 
 
@@ -84,14 +85,14 @@ class SlipConfig:
 class MonitorConfig:
     """Checks on the sensors behind the estimate: camera frames and the pressure sensor."""
 
-    frame_stale_s: float = 0.25  # no new wrist frame for this long: the camera is lost (s)
-    frozen_frames: int = 3  # this many identical wrist frames while the pressure or the arm moves: frozen image
-    pressure_bias_pa: float = 6e3  # measured pressure this far from the regulator's expected response, on median (Pa)
-    pressure_noise_pa: float = 2.5e3  # sensor noise estimated from the reading's second differences above this (Pa)
-    pressure_window_s: float = 0.3  # window of the pressure checks (s)
-    regulator_tau_s: float = 0.08  # the pressure regulator's datasheet lag (s) ...
-    regulator_rate_pa_s: float = 150e3  # ... and slew rate (Pa/s): what the reading should follow
-    keypoint_spread_max: float = 0.336  # the joint network's heat maps more diffuse than this (fraction of the image):
+    frame_stale_s: Seconds = 0.25  # no new wrist frame for this long: the camera is lost (s)
+    frozen_frames: Count = 3  # this many identical wrist frames while the pressure or the arm moves: frozen image
+    pressure_bias_pa: Positive = 6e3  # measured pressure this far from the regulator's expected response, on median (Pa)
+    pressure_noise_pa: Positive = 2.5e3  # sensor noise estimated from the reading's second differences above this (Pa)
+    pressure_window_s: Seconds = 0.3  # window of the pressure checks (s)
+    regulator_tau_s: Seconds = 0.08  # the pressure regulator's datasheet lag (s) ...
+    regulator_rate_pa_s: Positive = 150e3  # ... and slew rate (Pa/s): what the reading should follow
+    keypoint_spread_max: PositiveFraction = 0.336  # the joint network's heat maps more diffuse than this (fraction of the image):
     # it cannot see the joints. Measured on the fragile scenario: 0.28-0.32 in clear views, 0.35-0.37 with the
     # middle 60 % of the image covered
 

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
-
-import pybullet_data
 
 from sim_cell.objects.catalog import OBJECTS, TEST_ENDS, TEST_LENGTHS_MM, ObjectDef, urdf_builder
 from sim_cell.objects.shapes import cell_shapes, flat_plate
+from sim_cell.objects.urdf_file import check_urdf, find_urdf
 
 __all__ = ["FRAGILE_SUITE", "OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "made_fragile", "resolve_object"]
 
@@ -31,13 +29,18 @@ def resolve_object(name_or_path: str, urdf_scale: float = 1.0) -> ObjectDef:
         raise KeyError(str(err)) from None
     if plate is not None:
         return plate
+    urdf = find_urdf(name_or_path)
+    if urdf is not None:
+        try:
+            check_urdf(urdf)
+        except ValueError as err:
+            raise KeyError(str(err)) from None
+        return ObjectDef(name_or_path, "urdf", urdf_builder(urdf, urdf_scale), friction=None)
     if name_or_path.endswith(".urdf"):
-        for candidate in (Path(name_or_path), Path(pybullet_data.getDataPath()) / name_or_path):
-            if candidate.is_file():
-                return ObjectDef(name_or_path, "urdf", urdf_builder(candidate.resolve(), urdf_scale), friction=None)
-        raise KeyError(f"object URDF not found: {name_or_path} (looked here and in pybullet_data)")
+        raise KeyError(f"object URDF not found: {name_or_path[:200]} (looked here and in pybullet_data)")
     known = ", ".join(sorted(OBJECTS))
-    raise KeyError(f"unknown object {name_or_path!r}: give a URDF path, a plate flat-LxWxT[-MATERIAL] (mm) or one of {known}")
+    raise KeyError(f"unknown object {name_or_path[:80]!r}: give a URDF path or short name (random_urdfs/602, "
+                   f"soccerball), a plate flat-LxWxT[-MATERIAL] (mm) or one of {known}")
 
 
 def made_fragile(odef: ObjectDef, break_force_n: float | None) -> ObjectDef:

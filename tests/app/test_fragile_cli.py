@@ -24,7 +24,7 @@ def test_any_urdf_made_fragile_runs_and_reports(tmp_path: Path) -> None:
 
 @pytest.mark.slow  # CI's slow step runs it (the default run stays well under 6 minutes)
 def test_bad_fragile_arguments_are_one_line() -> None:
-    _one_line_exit_2(gripcell("run", "fragile", "--break-force", "-2"), "--break-force must be positive")
+    _one_line_exit_2(gripcell("run", "fragile", "--break-force", "-2"), "--break-force: field 'cell.break_force_n': got -2.0")
     _one_line_exit_2(gripcell("run", "fragile", "--fault", "gremlins"), "unknown fault 'gremlins'")
     _one_line_exit_2(gripcell("run", "fragile", "--force-source", "psychic"), "unknown force source")
     _one_line_exit_2(gripcell("bench", "fragile", "--objects", "unicorn"), "unknown object 'unicorn'")

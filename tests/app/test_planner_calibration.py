@@ -115,5 +115,5 @@ def test_calibrate_refuses_to_reuse_poses_of_other_rankers(tmp_path: Path) -> No
 
 
 def test_calibrate_bad_input_is_one_line() -> None:
-    _one_line_exit_2(gripcell("calibrate", "planner", "--poses", "0"), "--poses and --workers must be at least 1")
-    _one_line_exit_2(gripcell("calibrate", "planner", "--objects", "-1"), "--objects at least 0")
+    _one_line_exit_2(gripcell("calibrate", "planner", "--poses", "0"), "--poses: expected a whole number in [1, 100]")
+    _one_line_exit_2(gripcell("calibrate", "planner", "--objects", "-1"), "--objects: expected a whole number in [0, 10000]")

@@ -50,10 +50,10 @@ def test_planner_bad_input_is_one_line(tmp_path: Path) -> None:
     _one_line_exit_2(gripcell("plan", "--object", "unicorn"), "unknown object 'unicorn'")
     _one_line_exit_2(gripcell("plan", "--object", "shape-L-eval", "--gripper", "suction"), "unknown gripper 'suction'")
     _one_line_exit_2(gripcell("run", "--gripper", "suction"), "unknown gripper 'suction'")
-    _one_line_exit_2(gripcell("run", "--gripper", "auto", "--force-limit", "-1"), "--force-limit must be positive")
+    _one_line_exit_2(gripcell("run", "--gripper", "auto", "--force-limit", "-1"), "field 'grasp.force_limit_n': got -1.0")
     _one_line_exit_2(gripcell("train", "planner", "--data", str(tmp_path)), "no label files")
     _one_line_exit_2(gripcell("train", "planner", "--data", str(tmp_path), "--pointwise", "-1"),
-                     "--pointwise must be 0 or more")
+                     "argument --pointwise: expected a number in [0, 1e+06], got -1")
     broken = tmp_path / "weights"
     shutil.copytree(WEIGHTS_DIR, broken)
     (broken / "ranker_parallel.npz").write_bytes(b"not a ranker")
