@@ -17,7 +17,7 @@ MAX_URDF_BYTES = 16 * 1024 * 1024  # a URDF is XML text; meshes are separate fil
 def find_urdf(name: str) -> Path | None:
     """A URDF file by path, or by a short name in pybullet_data or here: `random_urdfs/602` and `soccerball`
     name `random_urdfs/602/602.urdf` and `soccerball.urdf`. None when nothing matches."""
-    if "\0" in name or len(name) > 1024:
+    if not name.strip() or "\0" in name or len(name) > 1024 or name.endswith("/"):
         return None
     stem = Path(name)
     candidates = [stem] if name.endswith(".urdf") else [stem.with_name(stem.name + ".urdf"), stem / f"{stem.name}.urdf"]
