@@ -8,8 +8,10 @@ Each image is one `.npz` in the output folder, so an interrupted collection resu
 
 from __future__ import annotations
 
+import os
 import sys
 import time
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,8 +78,14 @@ def label_image(job: LabelJob) -> dict:
     from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
 
     path = job.out / f"{job.object.replace('/', '_').replace('.urdf', '')}_p{job.seed}.npz"
+    redone = None
     if path.exists():
-        return {"object": job.object, "seed": job.seed, "skipped": True}
+        try:
+            read_label_image(path)  # every array read back: zip's checksums catch a damaged or cut-off file
+            return {"object": job.object, "seed": job.seed, "skipped": True}
+        except ValueError as err:
+            redone = str(err)  # a corrupt label file is labelled again, and the progress line says so
+            path.unlink()
     rng = np.random.default_rng(job.seed * 7919 + 17)
     rows = []
     with GraspTrialCell(TrialConfig(object=job.object, seed=job.seed)) as cell:
@@ -96,17 +104,20 @@ def label_image(job: LabelJob) -> dict:
             for rect in _sample(rng, cands, 5):
                 rows.append((g, rect, 0.0, 0.0, 0.0))
         rects = [r[1] for r in rows]
-    np.savez_compressed(
-        path, rgb=frame.rgb, depth=frame.depth, intrinsics=frame.intrinsics,
-        pose=np.array([*frame.pose.position, *frame.pose.orientation]), true_mask=true_mask, mask=scene.mask,
-        gripper=np.array([r[0] for r in rows], int),
-        rects=np.array([[r.cx, r.cy, r.angle_rad, r.width_px, r.height_px] for r in rects]).reshape(-1, 5),
-        held=np.array([r[2] for r in rows]), held_s=np.array([r[3] for r in rows]),
-        tried=np.array([r[4] for r in rows]),
-        object=np.array(job.object), seed=np.array(job.seed), category=np.array(category),
-    )
+    tmp = path.with_name(path.name + ".tmp")  # written aside and renamed: an interrupted run leaves no half file
+    with open(tmp, "wb") as f:
+        np.savez_compressed(
+            f, rgb=frame.rgb, depth=frame.depth, intrinsics=frame.intrinsics,
+            pose=np.array([*frame.pose.position, *frame.pose.orientation]), true_mask=true_mask, mask=scene.mask,
+            gripper=np.array([r[0] for r in rows], int),
+            rects=np.array([[r.cx, r.cy, r.angle_rad, r.width_px, r.height_px] for r in rects]).reshape(-1, 5),
+            held=np.array([r[2] for r in rows]), held_s=np.array([r[3] for r in rows]),
+            tried=np.array([r[4] for r in rows]),
+            object=np.array(job.object), seed=np.array(job.seed), category=np.array(category),
+        )
+    os.replace(tmp, path)
     tried = [r for r in rows if r[4]]
-    return {"object": job.object, "seed": job.seed, "skipped": False, "tried": len(tried),
+    return {"object": job.object, "seed": job.seed, "skipped": False, "tried": len(tried), "redone": redone,
             "good": {n: int(sum(r[2] for r in tried if r[0] == g)) for g, n in enumerate(GRIPPER_NAMES)}}
 
 
@@ -140,7 +151,8 @@ def collect_labels(objects: list[str], poses: int, trials: dict[str, int], hold_
 
     def describe(r: dict) -> str:
         state = "had it" if r["skipped"] else ", ".join(f"good {r['good'][n]}/{trials[n]} {n}" for n in GRIPPER_NAMES)
-        return f"{r['object']} pose {r['seed']}: {state}"
+        again = f" (labelled again: {r['redone']})" if r.get("redone") else ""
+        return f"{r['object']} pose {r['seed']}: {state}{again}"
 
     new = [r for r in run_pool(label_image, jobs, workers, describe, log) if not r["skipped"]]
     done, good = len(new), {n: sum(r["good"][n] for r in new) for n in GRIPPER_NAMES}
@@ -210,7 +222,7 @@ def read_label_image(path: Path) -> dict:
     try:
         with np.load(path, allow_pickle=False) as d:
             return {k: d[k] for k in LABEL_IMAGE_KEYS}
-    except (OSError, ValueError, KeyError, EOFError) as err:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
         raise ValueError(f"{path}: corrupt label file ({err})") from None
 
 
@@ -226,7 +238,7 @@ def unpack_images(path: Path) -> list[dict]:
     try:
         with np.load(path, allow_pickle=False) as d:
             return [{k: d[f"{k}_{i}"] for k in LABEL_IMAGE_KEYS} for i in range(int(d["count"]))]
-    except (OSError, ValueError, KeyError, EOFError) as err:
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
         raise ValueError(f"{path}: missing or corrupt held-out label set ({err})") from None
 
 

@@ -120,6 +120,26 @@ class ForceDataset:
         entry = self.manifest["episodes"].get(episode_id)
         return entry is not None and (self.root / entry["file"]).exists()
 
+    def damage(self, episode_id: str) -> str | None:
+        """What is wrong with a listed episode's shard (missing, or its checksum differs from the manifest's);
+        None when it is intact. Resume asks this of every kept shard, so that a corrupt one is collected again."""
+        entry = self.manifest["episodes"].get(episode_id)
+        if entry is None:
+            return None
+        path = self.root / entry["file"]
+        if not path.is_file():
+            return f"{path}: shard missing (listed in the manifest)"
+        if sha256_file(path) != entry["sha256"]:
+            return f"{path}: corrupt shard (checksum differs from the manifest)"
+        return None
+
+    def forget(self, episode_id: str) -> None:
+        """Drop an episode from the manifest (rewritten atomically) and remove its shard: it will be collected again."""
+        entry = self.manifest["episodes"].pop(episode_id, None)
+        if entry is not None:
+            (self.root / entry["file"]).unlink(missing_ok=True)
+            self._save()
+
     def add(self, episode_id: str, file: str, frames: int, sha256: str, meta: dict) -> None:
         """Record a finished shard in the manifest (rewritten atomically)."""
         self.manifest["episodes"][episode_id] = {"file": file, "frames": frames, "sha256": sha256, "meta": meta}

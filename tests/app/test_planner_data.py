@@ -26,3 +26,9 @@ def test_collect_labels_tries_rectangles_per_gripper_saves_them_and_resumes(tmp_
     assert data.features.shape[0] == len(data.held) and np.isfinite(data.features).all()
     again = collect_labels(["random_urdfs/001/001.urdf"], 2, trials, 0.5, tmp_path, 1, lines.append)
     assert again["images"] == 0 and "had it" in lines[-1]  # a rerun resumes: nothing is relabelled
+    damaged = sorted(tmp_path.glob("*.npz"))[0]
+    damaged.write_bytes(damaged.read_bytes()[: damaged.stat().st_size // 2])  # a copy cut short
+    lines.clear()
+    third = collect_labels(["random_urdfs/001/001.urdf"], 2, trials, 0.5, tmp_path, 1, lines.append)
+    assert third["images"] == 1 and any("labelled again" in line and "corrupt" in line for line in lines), lines
+    assert len(load_labels(tmp_path).held) == len(data.held) and not list(tmp_path.glob("*.tmp"))

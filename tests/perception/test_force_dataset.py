@@ -98,3 +98,12 @@ def test_collection_resumes_without_redoing(tmp_path: Path) -> None:
     ds = ForceDataset(out)
     assert [e.id for e in ds.episodes] == sorted(s.id for s in protocol()[:3])
     assert all((out / ep.file).stat().st_mtime_ns == stamp[ep.id] for ep in ds.episodes if ep.id in stamp)
+    corrupt = ds.episodes[0]
+    with open(out / corrupt.file, "r+b") as f:  # a disk error or a copy cut short: the file is there, its bytes are not
+        f.seek(100)
+        f.write(b"\xff" * 16)
+    said: list[str] = []
+    third = collect(out, 3, workers=1, log=said.append)
+    assert third["new_episodes"] == 1, said
+    assert any("corrupt shard" in s and corrupt.id in s for s in said), said
+    ForceDataset(out).load(next(e for e in ForceDataset(out).episodes if e.id == corrupt.id))  # checks its checksum
