@@ -63,4 +63,4 @@ def test_the_force_view_holds_raw_filtered_band_true_limit_and_contact(tmp_path)
         assert stream in data, stream
     raw, filtered = data["force/raw"], data["force/estimate"]
     assert 0 < len(raw) < len(filtered)  # the raw estimate at camera rate, the filtered one every tick
-    assert r.outcome in ("success", "failure") and r.recording == str(path)
+    assert r.outcome == "success" and not r.broken and r.recording == str(path), r.reason

@@ -119,8 +119,10 @@ def test_monitor_names_missing_and_frozen_frames() -> None:
 def test_monitor_names_a_biased_and_a_noisy_pressure_sensor() -> None:
     m = SensorMonitor(MonitorConfig(), DT)
     faults = [m.check(_obs(k * DT, pressure=20e3 + 15e3), 20e3, None) for k in range(120)]
-    assert faults[5] is None or "biased" in faults[5]
-    assert "biased" in faults[-1]
+    window = round(MonitorConfig().pressure_window_s / DT)  # the check needs a full window of readings ...
+    first = next(i for i, f in enumerate(faults) if f is not None)
+    assert window - 2 <= first <= window  # ... and names the bias as soon as it has one
+    assert all("biased" in f for f in faults[first:])
     m, rng = SensorMonitor(MonitorConfig(), DT), np.random.default_rng(1)
     faults = [m.check(_obs(k * DT, pressure=20e3 + rng.normal(0, 8e3)), 20e3, None) for k in range(120)]
     assert "noisy" in faults[-1]

@@ -1,4 +1,6 @@
-"""The padded chain at dt = 1/240 grips like a ten-times-finer reference (slow: run with -m slow)."""
+"""The padded chain at dt = 1/240 grips within 0.5 % of a ten-times-finer reference (slow: run with -m slow).
+
+Measured 2026-12-17 (x86_64, 2 cores): 3.9684 N against 3.9685 N at 60 kPa, 8.2320 N against 8.2321 N at 75 kPa."""
 
 from __future__ import annotations
 
@@ -22,4 +24,4 @@ def test_grip_at_240_hz_matches_2400_hz_reference(pressure_pa: float) -> None:
     coarse, fine = _steady_force(240.0, pressure_pa), _steady_force(2400.0, pressure_pa)
     print(f"P={pressure_pa / 1e3:.0f} kPa: 240 Hz {coarse:.4f} N, 2400 Hz {fine:.4f} N, "
           f"difference {abs(coarse - fine) / fine * 100:.2f} %")
-    assert abs(coarse - fine) / fine < 0.02
+    assert abs(coarse - fine) / fine < 0.005
