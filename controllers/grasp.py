@@ -17,7 +17,7 @@ import numpy as np
 from controllers.grip import GripConfigs, GripControl, above, make_grip
 from controllers.motion import JointMove, MotionError, MotionLimits, Setpoint
 from perception.force.sources import ForceEstimate
-from sim_cell.bounds import Force, Fraction, Length, LengthOrZero, PositiveFraction, Seconds, SecondsOrZero, Workspace
+from sim_cell.bounds import Force, ForceLimit, Fraction, Length, LengthOrZero, PositiveFraction, Seconds, SecondsOrZero, Workspace
 from sim_cell.interface import Approach, ArmSetpoint, Cell, Command, GraspPlan, Observation, Pose
 
 
@@ -71,7 +71,7 @@ class GraspConfig:
     # limit; an estimate too uncertain for even that aborts the grip (vents) instead of risking the object
     uncertain_s: SecondsOrZero = 0.3  # ... once it has been too uncertain for this long (s)
     ceiling_gap: Fraction = 0.05  # the capped target sits this fraction of the limit below where the margin backs off
-    force_limit_n: Force = 4.0  # grip force never to exceed (N): the user's, or the object's declared break force
+    force_limit_n: ForceLimit = 4.0  # grip force never to exceed (N): the user's, or the object's declared break force
     force_tolerance: PositiveFraction = 0.15  # a grip is settled within this fraction of the target
     settle_s: SecondsOrZero = 0.4  # ... for this long (s)
     contact_lost_s: Seconds = 0.2  # no contact for this long while carrying is a drop (s)

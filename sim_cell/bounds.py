@@ -21,16 +21,20 @@ class Bounds:
     low: float
     high: float
     low_open: bool = False
+    inf_means_none: bool = False  # +inf is admitted and means "none given" (a force limit the user did not set)
 
     def admits(self, value: float) -> bool:
-        """Whether the value is finite and within the range."""
+        """Whether the value is finite and within the range (or +inf, where that means none given)."""
+        if self.inf_means_none and value == math.inf:
+            return True
         if not math.isfinite(value) or value > self.high:
             return False
         return value > self.low if self.low_open else value >= self.low
 
     def text(self) -> str:
         """The range as a reader writes it: 'a value in (0, 10000]'."""
-        return f"a value in {'(' if self.low_open else '['}{_number(self.low)}, {_number(self.high)}]"
+        none = " or .inf for none" if self.inf_means_none else ""
+        return f"a value in {'(' if self.low_open else '['}{_number(self.low)}, {_number(self.high)}]{none}"
 
 
 @dataclass(frozen=True)
@@ -66,6 +70,8 @@ Length = Annotated[float, Bounds(0.0, 2.0, low_open=True)]  # a height, a distan
 LengthOrZero = Annotated[float, Bounds(0.0, 2.0)]  # an offset or margin (m), 0 or more
 Angle = Annotated[float, Bounds(-2 * math.pi, 2 * math.pi)]  # an angle (rad)
 Force = Annotated[float, Bounds(0.0, 10_000.0, low_open=True)]  # a force or force limit (N), more than 0
+ForceLimit = Annotated[float, Bounds(0.0, 10_000.0, low_open=True, inf_means_none=True)]  # a force limit (N), or
+# .inf where the user gives none
 Mass = Annotated[float, Bounds(0.0, 1_000.0, low_open=True)]  # a mass (kg), more than 0
 Scale = Annotated[float, Bounds(0.05, 20.0)]  # a geometric scale factor
 Pixels = Annotated[int, Bounds(16, 1024)]  # an image side (px)

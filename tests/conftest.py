@@ -12,6 +12,10 @@ os.environ.setdefault("RERUN_ANALYTICS", "false")
 from app.run.loop import RunResult, run_scenario  # noqa: E402
 from app.run.scenario import DEFAULT_SCENARIO, load_scenario  # noqa: E402
 
+# A guard against a hung process, never a speed check: a run that takes seconds here quiet may take many times
+# longer beside a second copy of the suite, and must still pass.
+HANG_GUARD_S = 1800
+
 ARTIFACTS = Path(__file__).resolve().parent.parent / "test-artifacts"
 
 

@@ -14,6 +14,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from tests.conftest import HANG_GUARD_S
+
 ROOT = Path(__file__).resolve().parents[1]
 TRAINING = ("perception.force.train", "perception.grasp.training")  # the modules that fit the networks
 RUNTIME_PACKAGES = ("sim_cell", "controllers", "perception")  # scanned for training imports (app: the dynamic test)
@@ -83,7 +85,7 @@ def test_importing_and_loading_the_runtime_loads_no_training_module() -> None:
         "perception.grasp.weights.load_weights(('jamming', 'parallel'))\n"
         f"print(json.dumps(sorted(m for m in sys.modules if m in {TRAINING!r})))\n"
     )
-    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=HANG_GUARD_S)
     assert proc.returncode == 0, proc.stderr
     assert json.loads(proc.stdout.splitlines()[-1]) == []
 

@@ -9,6 +9,7 @@ timed on freshly initialised networks.
 
 from __future__ import annotations
 
+import sys
 import time
 from collections.abc import Callable
 
@@ -61,17 +62,24 @@ def _onnx_runner(joints: JointNet, force: ForceNet, px: int, threads: int) -> Ca
     return lambda: session.run(None, feed)
 
 
-def bench() -> dict:
-    """Latency (ms per frame) of every preset on every runtime; each preset's best runtime."""
+def bench(log: Callable[[str], None] = lambda s: print(s, file=sys.stderr)) -> dict:
+    """Latency (ms per frame) of every preset on every runtime; each preset's best runtime. A progress line per
+    preset and runtime goes to `log` (each takes a few seconds)."""
     report: dict = {"machine": machine(), "seed_ms_titan_v": SEED_MS, "presets": {}}
+    steps, done, start = len(PRESETS) * 4, 0, time.perf_counter()
     for name, preset in PRESETS.items():
         joints, force = _nets(name)
         runtimes = {}
-        for threads in (1, 2):
-            torch.set_num_threads(threads)
-            runtimes[f"torch-eager-{threads}t"] = median_ms(_torch_runner(joints, force, preset.image_px))
-        for threads in (1, 2):
-            runtimes[f"onnxruntime-{threads}t"] = median_ms(_onnx_runner(joints, force, preset.image_px, threads))
+        for runtime, threads in (("torch-eager", 1), ("torch-eager", 2), ("onnxruntime", 1), ("onnxruntime", 2)):
+            if runtime == "torch-eager":
+                torch.set_num_threads(threads)
+                ms = median_ms(_torch_runner(joints, force, preset.image_px))
+            else:
+                ms = median_ms(_onnx_runner(joints, force, preset.image_px, threads))
+            runtimes[f"{runtime}-{threads}t"] = ms
+            done += 1
+            log(f"[{done}/{steps}] {name} on {runtime}, {threads} thread(s): {ms:.2f} ms per frame "
+                f"({time.perf_counter() - start:.0f} s)")
         best = min(runtimes, key=runtimes.get)
         report["presets"][name] = {"ms_per_frame": runtimes[best], "runtime": best, "runtimes": runtimes,
                                    "image_px": preset.image_px,

@@ -147,7 +147,7 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
     from app.run.scenario import ScenarioError, check_names
     from sim_cell.objects import FRAGILE_SUITE
 
-    args.out = args.out or Path("reports/fragile")
+    args.out = args.out or Path("results/fragile")
     sources = [s for s in args.sources.split(",") if s]
     objects = args.objects.split(",") if args.objects else list(FRAGILE_SUITE)
     if args.seeds < 1 or args.workers < 1:

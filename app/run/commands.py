@@ -75,8 +75,8 @@ def _add_bench(sub: Subparsers) -> None:
     bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite); "
                        "pick: how many of the evaluation set's random_urdfs (default 30)")
     bench.add_argument("--workers", type=int_in(1, 64), default=2, help="fragile: parallel cells")
-    bench.add_argument("--out", type=Path, default=None, help="fragile, pick: where the report goes (reports/fragile, "
-                       "reports/pick)")
+    bench.add_argument("--out", type=Path, default=None, help="fragile, pick, slip: where the report goes (default "
+                       "results/<target>, ignored by git; the shipped ones: --out reports/<target>)")
     add_bench_pick_arguments(bench)
     add_bench_slip_arguments(bench)
 

@@ -152,7 +152,7 @@ def bench_pick_command(args: argparse.Namespace) -> int:
         args.objects = int(args.objects or 30)
     except ValueError:
         raise BadInput(f"--objects must be a number for bench pick, got {args.objects!r}") from None
-    args.out = args.out or Path("reports/pick")
+    args.out = args.out or Path("results/pick")
     if args.objects < 1 or args.poses < 1 or args.workers < 1 or args.fresh < 0:
         raise BadInput("--objects, --poses and --workers must be 1 or more, --fresh 0 or more")
     evaluation = [o for o in evaluation_objects(args.objects) if o.startswith("random_urdfs")][:args.objects]

@@ -27,6 +27,10 @@ def scenario_path(name_or_path: str) -> Path:
     builtin = SCENARIO_DIR / f"{name_or_path.replace('-', '_')}.yaml"
     if "/" not in name_or_path and builtin.is_file() and not Path(name_or_path).is_file():
         return builtin
+    if "/" not in name_or_path and Path(name_or_path).suffix not in (".yaml", ".yml", ".toml") \
+            and not Path(name_or_path).exists():
+        known = ", ".join(sorted(p.stem.replace("_", "-") for p in SCENARIO_DIR.glob("*.yaml")))
+        raise ScenarioError(f"unknown scenario {name_or_path[:40]!r} (built in: {known}; or a .yaml or .toml file)")
     return Path(name_or_path)
 
 

@@ -84,7 +84,7 @@ def bench_slip_command(args: argparse.Namespace) -> int:
     """`gripcell bench slip`: pulled and quiet picks per gripper, slips seen against slips induced."""
     from pathlib import Path
 
-    args.out = args.out or Path("reports/slip")
+    args.out = args.out or Path("results/slip")
     if args.runs < 1 or args.workers < 1 or (args.pull is not None and not args.pull > 0):
         raise BadInput("--runs and --workers must be 1 or more, --pull positive")
     jobs = [(g, sc, seed, force, PULL_S) for g, sc, pull in CASES for seed in range(args.runs)

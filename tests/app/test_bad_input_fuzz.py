@@ -65,7 +65,18 @@ def _bad_values(hint: Any) -> list[Any]:
     return values
 
 
-FIELD_CASES = [(dotted, value) for dotted, hint in LEAVES for value in _bad_values(hint)]
+def _means_none(dotted: str) -> bool:
+    """A field whose range admits +inf as "none given" (the force limit)."""
+    cls, names = Scenario, dotted.split(".")
+    for name in names[:-1]:
+        hint = typing.get_type_hints(cls)[name]
+        cls = hint if dataclasses.is_dataclass(hint) else next(a for a in typing.get_args(hint) if a is not type(None))
+    meta = getattr(typing.get_type_hints(cls, include_extras=True)[names[-1]], "__metadata__", ())
+    return any(getattr(m, "inf_means_none", False) for m in meta)
+
+
+FIELD_CASES = [(dotted, value) for dotted, hint in LEAVES for value in _bad_values(hint)
+               if not (value == float("inf") and _means_none(dotted))]
 # The zero and negative values found harmful on the landed code, each refused now
 NAMED_CASES = [("cell.physics_hz", 0), ("cell.control_hz", 0), ("cell.wrist.rate_hz", 0), ("cell.overhead.rate_hz", -5),
                ("cell.regulator.time_constant_s", 0), ("cell.regulator.sensor_noise_pa", -1.0), ("cell.seed", -1),
@@ -186,7 +197,7 @@ def test_urdfs_pybullet_cannot_load_are_refused(cli_run, tmp_path: Path, kind: s
 
 FLAGS = [
     ("run", "--seed", "-1"), ("run", "--seed", "many"), ("run", "--mass", "nan"), ("run", "--mass", "-1"),
-    ("run", "--force-limit", "inf"), ("run", "--break-force", "0"), ("run", "--gripper", "foo"), ("run", "--object", ""),
+    ("run", "--force-limit", "-inf"), ("run", "--break-force", "0"), ("run", "--gripper", "foo"), ("run", "--object", ""),
     ("run", "--fault", "gremlins"), ("run", "--background", "purple"), ("run", "--force-source", "psychic"),
     ("run", "--record", "/dev/full"), ("run", "--record", "out.txt"), ("run", "--record", "/proc/nope/x.rrd"),
     ("run", "no-such-scenario.yaml"), ("run", "--no-such-flag"),

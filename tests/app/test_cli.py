@@ -9,11 +9,12 @@ from pathlib import Path
 import pytest
 
 from app.run.scenario import ScenarioError, load_scenario
+from tests.conftest import HANG_GUARD_S
 
 
 def gripcell(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, cwd=cwd,
-                          timeout=300)
+                          timeout=HANG_GUARD_S)
 
 
 def _one_line_exit_2(proc: subprocess.CompletedProcess, needle: str) -> None:

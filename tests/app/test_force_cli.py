@@ -13,10 +13,11 @@ import pytest
 
 from perception.force.dataset import ForceDataset, write_shard
 from perception.force.origripnet import WEIGHTS_DIR
+from tests.conftest import HANG_GUARD_S
 
 
 def gripcell(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=300,
+    return subprocess.run([sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=HANG_GUARD_S,
                           env={**os.environ, **(env or {})})
 
 

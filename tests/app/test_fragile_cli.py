@@ -9,6 +9,7 @@ import pybullet_data
 import pytest
 
 from tests.app.test_cli import _one_line_exit_2, gripcell
+from tests.conftest import HANG_GUARD_S
 
 
 @pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)
@@ -57,5 +58,5 @@ def test_a_malformed_fragile_suite_file_is_one_line(tmp_path: Path) -> None:
     bad = tmp_path / "fragile.yaml"
     bad.write_text("objects:\n  - {name: egg, shape: egg}\n")
     proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "fragile"], capture_output=True, text=True,
-                          env={**os.environ, "GRIPCELL_FRAGILE_FILE": str(bad)}, timeout=120)
+                          env={**os.environ, "GRIPCELL_FRAGILE_FILE": str(bad)}, timeout=HANG_GUARD_S)
     _one_line_exit_2(proc, "objects[0]: expected the fields")

@@ -16,6 +16,7 @@ from app.planner.calibration import cross_validated, gripper_fit, write_calibrat
 from perception.grasp.ranker import fit_platt
 from perception.grasp.weights import WEIGHTS_DIR, load_weights
 from tests.app.test_cli import _one_line_exit_2, gripcell
+from tests.conftest import HANG_GUARD_S
 
 
 def _sigmoid(t: np.ndarray) -> np.ndarray:
@@ -71,7 +72,7 @@ def test_calibrate_tries_top_picks_of_held_out_training_objects_in_the_cell(tmp_
     shutil.copytree(WEIGHTS_DIR, folder)
     env = {**os.environ, "GRIPCELL_PLANNER_WEIGHTS": str(folder)}
     proc = subprocess.run([sys.executable, "-m", "app.cli", "calibrate", "planner", "--objects", "6", "--poses", "2",
-                           "--out", str(tmp_path), "--json"], capture_output=True, text=True, env=env, timeout=600)
+                           "--out", str(tmp_path), "--json"], capture_output=True, text=True, env=env, timeout=HANG_GUARD_S)
     assert proc.returncode == 0, proc.stderr
     assert "[12/12]" in proc.stderr  # progress per pose
     metrics = json.loads(proc.stdout)
@@ -88,7 +89,7 @@ def test_calibrate_tries_top_picks_of_held_out_training_objects_in_the_cell(tmp_
     # a third pose per object: the first two come from the report, only the new ones are tried
     again = subprocess.run([sys.executable, "-m", "app.cli", "calibrate", "planner", "--objects", "6", "--poses", "3",
                             "--reuse", str(tmp_path / "calibration.json"), "--out", str(tmp_path / "b"),
-                            "--dry-run", "--json"], capture_output=True, text=True, env=env, timeout=600)
+                            "--dry-run", "--json"], capture_output=True, text=True, env=env, timeout=HANG_GUARD_S)
     assert again.returncode == 0, again.stderr
     assert "12 of 18 poses reused" in again.stderr and "[6/6]" in again.stderr and "[7/" not in again.stderr
     extended = json.loads((tmp_path / "b" / "calibration.json").read_text())

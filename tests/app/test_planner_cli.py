@@ -14,6 +14,7 @@ import pytest
 from app.run.inspect_rrd import read_recording, summarise
 from perception.grasp.weights import WEIGHTS_DIR
 from tests.app.test_cli import _one_line_exit_2, gripcell
+from tests.conftest import HANG_GUARD_S
 
 
 def test_plan_draws_the_top_rectangles_of_both_grippers_and_records_them(tmp_path: Path) -> None:
@@ -59,11 +60,11 @@ def test_planner_bad_input_is_one_line(tmp_path: Path) -> None:
     (broken / "ranker_parallel.npz").write_bytes(b"not a ranker")
     env = {**os.environ, "GRIPCELL_PLANNER_WEIGHTS": str(broken)}
     proc = subprocess.run([sys.executable, "-m", "app.cli", "plan", "--object", "shape-L-eval"], capture_output=True,
-                          text=True, env=env, timeout=120)
+                          text=True, env=env, timeout=HANG_GUARD_S)
     _one_line_exit_2(proc, "checksum does not match")
     (broken / "ranker_parallel.npz").unlink()
     proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "--gripper", "auto"], capture_output=True, text=True,
-                          env=env, timeout=120)
+                          env=env, timeout=HANG_GUARD_S)
     _one_line_exit_2(proc, "missing")
 
 
@@ -116,7 +117,7 @@ def test_collect_held_out_labels_the_held_out_objects_and_packs_them_with_the_ra
     proc = subprocess.run([sys.executable, "-m", "app.cli", "collect", "planner", "--held-out", "--poses", "1",
                            "--trials", "2", "--parallel-trials", "2", "--hold-s", "0.5", "--workers", "1",
                            "--out", str(tmp_path / "labels"), "--json"], capture_output=True, text=True, env=env,
-                          timeout=300)
+                          timeout=HANG_GUARD_S)
     assert proc.returncode == 0, proc.stderr
     images = unpack_images(weights / "held_out.npz")
     assert [str(d["object"]) for d in images] == ["shape-T-2"]  # only the held-out object, in its label pose

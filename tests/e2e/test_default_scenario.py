@@ -9,6 +9,7 @@ from pathlib import Path
 
 from app.run.inspect_rrd import summarise
 from app.run.viewer import rerun_cli
+from tests.conftest import HANG_GUARD_S
 
 STREAMS = [
     "cameras/wrist/rgb", "cameras/overhead/rgb", "cameras/overhead/depth",
@@ -22,14 +23,14 @@ STREAMS = [
 def test_cli_run_succeeds_and_recording_verifies(tmp_path: Path) -> None:
     rec = tmp_path / "run.rrd"
     proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "--json", "--record", str(rec)],
-                          capture_output=True, text=True, timeout=300)
+                          capture_output=True, text=True, timeout=HANG_GUARD_S)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     result = json.loads(proc.stdout)
     for key in ("outcome", "reason", "states", "peak_force_true_n", "force_limit_n", "broken", "dropped",
                 "sim_time_s", "wall_time_s", "recording"):
         assert key in result
     assert result["outcome"] == "success"
-    verify = subprocess.run([rerun_cli(), "rrd", "verify", str(rec)], capture_output=True, text=True, timeout=120)
+    verify = subprocess.run([rerun_cli(), "rrd", "verify", str(rec)], capture_output=True, text=True, timeout=HANG_GUARD_S)
     assert verify.returncode == 0 and "1 file verified without error" in verify.stdout + verify.stderr
     summary = summarise(rec)
     assert summary.outcome == "success"
@@ -49,7 +50,7 @@ def test_recording_holds_every_stream(default_run) -> None:  # noqa: ANN001
 def test_an_unnamed_pybullet_object_reports_an_honest_outcome(tmp_path: Path) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "app.cli", "run", "--object", "random_urdfs/512/512.urdf", "--json",
-         "--record", str(tmp_path / "r.rrd")], capture_output=True, text=True, timeout=300)
+         "--record", str(tmp_path / "r.rrd")], capture_output=True, text=True, timeout=HANG_GUARD_S)
     result = json.loads(proc.stdout)
     assert proc.returncode == (0 if result["outcome"] == "success" else 1)
     assert result["reason"]

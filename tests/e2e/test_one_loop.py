@@ -16,6 +16,7 @@ from app.run.loop import run_scenario
 from app.run.scenario import load_scenario, scenario_path
 from controllers.grasp import GraspStateMachine
 from sim_cell.grippers import GRIPPERS
+from tests.conftest import HANG_GUARD_S
 
 STREAMS = {"world/gripper/palm", "world/gripper/tcp", "world/object", "cameras/overhead/rgb", "cameras/overhead/plan/rgb",
            "cameras/wrist/rgb", "force/true", "force/estimate", "force/limit", "grip/command", "grip/measured", "state",
@@ -25,7 +26,7 @@ STREAMS = {"world/gripper/palm", "world/gripper/tcp", "world/object", "cameras/o
 def _run(gripper: str, tmp_path: Path, scenario: str = "pick-top") -> dict:
     rec = tmp_path / f"{gripper}.rrd"
     proc = subprocess.run([sys.executable, "-m", "app.cli", "run", scenario, "--gripper", gripper, "--json",
-                           "--record", str(rec)], capture_output=True, text=True, timeout=300)
+                           "--record", str(rec)], capture_output=True, text=True, timeout=HANG_GUARD_S)
     assert proc.returncode in (0, 1), proc.stderr
     return json.loads(proc.stdout)
 

@@ -12,6 +12,7 @@ import pytest
 
 from app.force.shipped import quick_check
 from app.run.inspect_rrd import read_recording
+from tests.conftest import HANG_GUARD_S
 
 
 def test_shipped_weights_match_their_recorded_metrics() -> None:
@@ -25,7 +26,7 @@ def test_shipped_weights_match_their_recorded_metrics() -> None:
 def test_run_on_the_estimate(tmp_path: Path) -> None:
     rec = tmp_path / "origripnet.rrd"
     proc = subprocess.run([sys.executable, "-m", "app.cli", "run", "--force-source", "origripnet", "--json",
-                           "--record", str(rec)], capture_output=True, text=True, timeout=400)
+                           "--record", str(rec)], capture_output=True, text=True, timeout=HANG_GUARD_S)
     result = json.loads(proc.stdout)
     assert result["outcome"] == "success", result["reason"]
     assert not result["broken"] and result["peak_force_true_n"] <= result["force_limit_n"]

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-WORK_TIMEOUT_S = 900  # generous: a run here takes seconds; this only stops a hung test
+from tests.conftest import HANG_GUARD_S
 
 
 def _start(*args: str, cwd: Path) -> subprocess.Popen:
@@ -24,7 +24,7 @@ def _start(*args: str, cwd: Path) -> subprocess.Popen:
 
 
 def _wait_for(condition, proc: subprocess.Popen) -> None:  # noqa: ANN001
-    deadline = time.monotonic() + WORK_TIMEOUT_S
+    deadline = time.monotonic() + HANG_GUARD_S
     while not condition():
         assert proc.poll() is None, f"the run ended first: {proc.communicate()}"
         assert time.monotonic() < deadline, "the run never got there"
@@ -32,19 +32,19 @@ def _wait_for(condition, proc: subprocess.Popen) -> None:  # noqa: ANN001
 
 
 def _verifies(path: Path) -> bool:
-    proc = subprocess.run(["rerun", "rrd", "verify", str(path)], capture_output=True, text=True, timeout=WORK_TIMEOUT_S)
+    proc = subprocess.run(["rerun", "rrd", "verify", str(path)], capture_output=True, text=True, timeout=HANG_GUARD_S)
     return proc.returncode == 0
 
 
 def _inspect(path: Path) -> dict:
     proc = subprocess.run([sys.executable, "-m", "app.cli", "inspect", str(path), "--json"], capture_output=True,
-                          text=True, timeout=WORK_TIMEOUT_S)
+                          text=True, timeout=HANG_GUARD_S)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout)
 
 
 def _short_clean_stop(proc: subprocess.Popen, sig: signal.Signals) -> str:
-    _, err = proc.communicate(timeout=WORK_TIMEOUT_S)
+    _, err = proc.communicate(timeout=HANG_GUARD_S)
     assert proc.returncode == 128 + sig, err
     assert "Traceback" not in err and f"stopped by {sig.name}" in err, err
     assert len([line for line in err.splitlines() if line.strip()]) <= 3, err
@@ -70,7 +70,7 @@ def test_a_signal_before_the_recording_starts_leaves_no_file(tmp_path: Path) -> 
     target = tmp_path / "early.rrd"
     proc = _start("--record", str(target), cwd=tmp_path)
     proc.send_signal(signal.SIGTERM)  # at once: the process is still loading its libraries
-    _, err = proc.communicate(timeout=WORK_TIMEOUT_S)
+    _, err = proc.communicate(timeout=HANG_GUARD_S)
     if proc.returncode != -signal.SIGTERM:  # killed before the interpreter ran a line of gripcell: nothing to say
         assert proc.returncode == 128 + signal.SIGTERM and "stopped by SIGTERM" in err and "Traceback" not in err, err
     assert not target.exists() or _verifies(target)
@@ -83,12 +83,12 @@ def test_two_runs_on_one_path_the_second_is_refused_and_the_first_keeps_its_reco
     first = _start("--record", str(target), cwd=tmp_path)
     _wait_for(lambda: partial.exists() and partial.stat().st_size > 0, first)
     second = subprocess.run([sys.executable, "-m", "app.cli", "run", "--record", str(target)], cwd=tmp_path,
-                            capture_output=True, text=True, timeout=WORK_TIMEOUT_S)
+                            capture_output=True, text=True, timeout=HANG_GUARD_S)
     assert second.returncode == 2 and "another run is writing" in second.stderr, second.stderr
-    out, err = first.communicate(timeout=WORK_TIMEOUT_S)
+    out, err = first.communicate(timeout=HANG_GUARD_S)
     assert first.returncode in (0, 1), err  # the grasp's own outcome
     assert _verifies(target) and _inspect(target)["finished"] is True
     third = subprocess.run([sys.executable, "-m", "app.cli", "run", "--record", str(target)], cwd=tmp_path,
-                           capture_output=True, text=True, timeout=WORK_TIMEOUT_S)
+                           capture_output=True, text=True, timeout=HANG_GUARD_S)
     assert third.returncode == 2 and "exists" in third.stderr and "--force" in third.stderr, third.stderr
     assert _verifies(target), "the refused run touched the first one's recording"

@@ -17,6 +17,7 @@ import numpy as np
 from playwright.sync_api import sync_playwright
 
 from app.run.viewer import web_command, web_url
+from tests.conftest import HANG_GUARD_S
 
 CHROMIUM = "/usr/bin/chromium"
 FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
@@ -27,6 +28,18 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
+
+
+def _wait_for_port(port: int, server: subprocess.Popen) -> None:
+    """Until the viewer's web server accepts a connection (or it has died, or the hang guard passes)."""
+    deadline = time.monotonic() + HANG_GUARD_S
+    while time.monotonic() < deadline:
+        assert server.poll() is None, "the web viewer's server exited"
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.2)
+    raise AssertionError(f"the web viewer never listened on port {port}")
 
 
 def _panes_have_content(png: Path) -> list[float]:
@@ -50,14 +63,14 @@ def test_default_recording_renders_in_web_viewer(default_run, artifacts: Path) -
                               stderr=subprocess.DEVNULL, start_new_session=True)
     shot = artifacts / "web_viewer_default.png"
     try:
-        time.sleep(3)
+        _wait_for_port(web_port, server)
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
             page = browser.new_page(viewport={"width": 1600, "height": 900})
-            page.goto(web_url(web_port, grpc_port))
-            page.wait_for_selector("canvas", timeout=60_000)
-            spreads = []
-            for _ in range(12):  # the viewer needs 16 to 26 s on SwiftShader
+            page.goto(web_url(web_port, grpc_port), timeout=HANG_GUARD_S * 1000)
+            page.wait_for_selector("canvas", timeout=HANG_GUARD_S * 1000)
+            spreads, deadline = [], time.monotonic() + HANG_GUARD_S
+            while time.monotonic() < deadline:  # 16 to 26 s on SwiftShader here quiet, far longer when loaded
                 page.wait_for_timeout(5000)
                 page.screenshot(path=str(shot))
                 spreads = _panes_have_content(shot)
@@ -66,6 +79,6 @@ def test_default_recording_renders_in_web_viewer(default_run, artifacts: Path) -
             browser.close()
     finally:
         os.killpg(server.pid, signal.SIGTERM)
-        server.wait(timeout=10)
+        server.wait(timeout=HANG_GUARD_S)
     assert shot.exists()
     assert min(spreads) > 20.0, f"a blueprint pane is blank (pixel spread per pane {np.round(spreads, 1)})"
