@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from app.machine import machine
+from app.pool import quiet_worker
 from controllers.grasp import GraspConfig, top_down
 from controllers.motion import JointMove, MotionLimits, Setpoint
 from perception.force.dataset import CONTACT_FORCE_N, ForceDataset, write_shard
@@ -265,7 +266,7 @@ def collect(out: Path, episodes: int | None, workers: int, seed: int = 0,
     log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} episodes already in {out}; {len(todo)} to run on {workers} workers")
     frames, busy_s, start = 0, 0.0, time.perf_counter()
     ctx = mp.get_context("spawn")
-    with ctx.Pool(workers) as pool:
+    with ctx.Pool(workers, initializer=quiet_worker) as pool:
         for done, (spec, rel, n, digest, seconds) in enumerate(
                 pool.imap_unordered(_star_work, [(s, str(out)) for s in todo]), 1):
             dataset.add(spec.id, rel, n, digest, spec.meta())

@@ -45,6 +45,12 @@ def check_urdf(path: Path) -> None:
         raise ValueError(f"{path}: not a valid URDF: the root element is <{root.tag}>, not <robot>")
     if root.find("link") is None:
         raise ValueError(f"{path}: not a valid URDF: it has no <link>")
+    links = {link.get("name") for link in root.findall("link")}
+    for joint in root.findall("joint"):
+        for end in ("parent", "child"):
+            node = joint.find(end)
+            if node is None or node.get("link") not in links:
+                raise ValueError(f"{path}: not a valid URDF: joint {joint.get('name')!r} has no {end} link among its links")
     for mesh in root.iter("mesh"):
         filename = mesh.get("filename", "")
         if not filename:

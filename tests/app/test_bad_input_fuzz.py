@@ -182,6 +182,8 @@ URDFS = {
     "empty": "",
     "not a robot": "<sdf><model/></sdf>",
     "no link": "<robot name='x'/>",
+    "a joint to no link": "<robot name='x'><link name='a'/><joint name='j' type='fixed'><parent link='a'/>"
+                          "<child link='nowhere'/></joint></robot>",
     "missing mesh": "<robot name='x'><link name='a'><visual><geometry><mesh filename='nowhere.obj'/></geometry>"
                     "</visual></link></robot>",
 }

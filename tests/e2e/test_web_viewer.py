@@ -61,7 +61,7 @@ def test_default_recording_renders_in_web_viewer(default_run, artifacts: Path) -
     # Its own session: the `rerun` launcher starts the real binary as a child, and both must go.
     server = subprocess.Popen(web_command(rec, web_port, grpc_port), stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL, start_new_session=True)
-    shot = artifacts / "web_viewer_default.png"
+    shot = artifacts / f"web_viewer_default-{os.getpid()}.png"  # its own file: a second copy of the suite may run beside
     try:
         _wait_for_port(web_port, server)
         with sync_playwright() as p:
