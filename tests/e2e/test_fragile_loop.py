@@ -42,6 +42,7 @@ def test_each_fault_leaves_the_object_whole_and_the_run_says_what_happened(fault
     assert any(kind == "fault" for _, kind, _ in r.events)
 
 
+@pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)
 @pytest.mark.parametrize("fault", FAULTS)
 def test_a_fault_while_carrying_holds_the_last_safe_pressure_and_places_the_object(fault: str) -> None:
     r = _fragile("tomato", fault=fault, fault_at_s=6.5)  # in transport

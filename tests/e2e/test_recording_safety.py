@@ -77,6 +77,7 @@ def test_a_signal_before_the_recording_starts_leaves_no_file(tmp_path: Path) -> 
     assert not [p for p in tmp_path.iterdir() if p.stat().st_size == 0], list(tmp_path.iterdir())
 
 
+@pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)
 def test_two_runs_on_one_path_the_second_is_refused_and_the_first_keeps_its_recording(tmp_path: Path) -> None:
     target = tmp_path / "shared.rrd"
     partial = tmp_path / ".shared.rrd.partial"
