@@ -17,6 +17,7 @@ from app.errors import EXIT_INTERRUPTED, EXIT_OK, BadInput
 from app.planner.calibration import add_calibrate_command, calibrate_command
 from app.planner.ceiling import add_probe_command, ceiling_command
 from app.planner.flat_probe import flat_command
+from app.run.recording_file import RecordingFile, RecordingTargetError, reserve
 from app.verbs import ByTarget, Handler, Subparsers, int_in, number_in
 
 
@@ -175,6 +176,7 @@ def add_plan_command(sub: Subparsers) -> None:
     plan.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0, help="the object's random pose")
     plan.add_argument("--top", type=int_in(1, 100), default=5, help="rectangles to draw per gripper")
     plan.add_argument("--out", type=Path, default=None, help="PNG of the overhead image with the rectangles")
+    plan.add_argument("--force", action="store_true", help="replace the --record file if it exists")
     plan.add_argument("--record", type=Path, default=None, help="recording path (default recordings/plan-<time>.rrd)")
     plan.add_argument("--try", dest="try_it", action="store_true", help="then grasp, lift and hold with the choice")
     plan.add_argument("--hold-s", type=number_in(0, 600.0, True), default=15.0, help="hold time of --try (s)")
@@ -183,15 +185,8 @@ def add_plan_command(sub: Subparsers) -> None:
 
 def plan_command(args: argparse.Namespace) -> int:
     """Plan one pose of an object and show the top rectangles of each gripper with their scores."""
-    import time
-
-    import rerun as rr
-
-    from app.planner.data import GRIPPER_NAMES, TABLE_RGB
-    from app.run.recorder import log_plan
-    from perception.grasp import planner
+    from app.planner.data import GRIPPER_NAMES
     from perception.grasp.weights import PlannerWeightsError, load_weights
-    from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
     from sim_cell.objects import resolve_object
 
     grippers = GRIPPER_NAMES if args.gripper == "auto" else (args.gripper,)
@@ -206,6 +201,29 @@ def plan_command(args: argparse.Namespace) -> int:
         raise BadInput(str(err.args[0])) from None
     except PlannerWeightsError as err:
         raise BadInput(str(err)) from None
+    if args.out is not None and args.out.suffix.lower() not in (".png", ".jpg", ".jpeg"):
+        raise BadInput(f"--out names the picture: a .png or .jpg path, got {str(args.out)[:200]}")
+    try:
+        recording = reserve(args.record, "plan", overwrite=args.force)
+    except RecordingTargetError as err:
+        raise BadInput(str(err)) from None
+    try:
+        return _plan_and_record(args, grippers, models, recording)
+    except BaseException:
+        recording.commit()  # whatever was recorded is kept; a run refused before recording leaves no file
+        raise
+
+
+def _plan_and_record(args: argparse.Namespace, grippers: tuple[str, ...], models: dict, recording: RecordingFile) -> int:
+    import time
+
+    import rerun as rr
+
+    from app.planner.data import TABLE_RGB
+    from app.run.recorder import log_plan
+    from perception.grasp import planner
+    from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
+
     with GraspTrialCell(TrialConfig(object=args.object, seed=args.seed, hold_s=args.hold_s)) as cell:
         frame, _ = cell.overhead()
         start = time.perf_counter()
@@ -224,15 +242,14 @@ def plan_command(args: argparse.Namespace) -> int:
         if args.try_it:
             out = cell.try_grasp(choice.gripper, planner.to_grasp(scene, choice.rects[0], choice.gripper))
             result["tried"] = {"gripper": choice.gripper, "lifted": out.lifted, "held": out.held, "held_s": out.held_s}
-    record = args.record or Path("recordings") / f"plan-{time.strftime('%Y%m%d-%H%M%S')}.rrd"
-    record.parent.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream("gripcell", recording_id=f"plan-{time.time_ns()}")
-    rec.save(str(record))
+    rec.save(str(recording.partial))
     log_plan(rec, "cameras/overhead", frame.rgb, {g: list(zip(r.rects, r.scores)) for g, r in ranked.items()},
              frame.depth)
     rec.log("plan/summary", rr.TextDocument(json.dumps(result, indent=1)), static=True)
     rec.flush()
     rec.disconnect()
+    record = recording.commit()
     result["record"] = str(record)
     if args.out is not None:
         draw_plan(frame.rgb, ranked, args.out)
@@ -268,5 +285,10 @@ def draw_plan(rgb: np.ndarray, ranked: dict, path: Path, scale: int = 4) -> None
                         RECT_COLOURS[g], 1)
         cv2.putText(img, f"{g} P={r.confidence:.2f}", (6, 16 + 18 * list(ranked).index(g)), cv2.FONT_HERSHEY_SIMPLEX,
                     0.5, RECT_COLOURS[g], 1)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        written = cv2.imwrite(str(path), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    except (OSError, cv2.error) as err:
+        raise BadInput(f"cannot write picture {path}: {err}") from None
+    if not written:  # OpenCV answers an unknown extension or an unwritable path with False, not an error
+        raise BadInput(f"cannot write picture {path} (a .png or .jpg path in a writable folder)")

@@ -11,14 +11,13 @@ import dataclasses
 import json
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.force.commands import bench_force
 from app.fragile.bench import bench_fragile_command
 from app.run.pick_bench import add_bench_pick_arguments, bench_pick_command
-from app.run.recording_file import RecordingFile, RecordingTargetError
+from app.run.recording_file import RecordingFile, RecordingTargetError, reserve
 from app.run.slip_bench import add_bench_slip_arguments, bench_slip_command
 from app.verbs import ByTarget, Handler, Subparsers, int_in
 from sim_cell.errors import ObjectDataError
@@ -107,16 +106,8 @@ def _scenario(args: argparse.Namespace):  # noqa: ANN202
 
 
 def _recording(args: argparse.Namespace, name: str) -> RecordingFile:
-    """The --record target (never replaced without --force), or a fresh name in recordings/."""
     try:
-        if args.record is not None:
-            return RecordingFile(args.record, overwrite=args.force)
-        stem = Path("recordings") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
-        for n in range(1, 100):
-            target = stem.with_name(stem.name + (f"-{n}" if n > 1 else "") + ".rrd")
-            if not target.exists() and not target.with_name(f".{target.name}.partial").exists():
-                return RecordingFile(target)
-        raise RecordingTargetError(f"no free recording name {stem}-N.rrd")
+        return reserve(args.record, name, overwrite=args.force)
     except RecordingTargetError as err:
         raise BadInput(str(err)) from None
 

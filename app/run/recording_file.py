@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import time
 from pathlib import Path
 
 
@@ -93,3 +94,15 @@ class RecordingFile:
         if self._fd is not None:
             os.close(self._fd)  # closing drops the lock
             self._fd = None
+
+
+def reserve(record: Path | None, name: str, overwrite: bool = False) -> RecordingFile:
+    """The user's `--record` target (never replaced unless `overwrite`), or a fresh `recordings/<name>-<time>.rrd`."""
+    if record is not None:
+        return RecordingFile(record, overwrite=overwrite)
+    stem = Path("recordings") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+    for n in range(1, 100):
+        target = stem.with_name(stem.name + (f"-{n}" if n > 1 else "") + ".rrd")
+        if not target.exists() and not target.with_name(f".{target.name}.partial").exists():
+            return RecordingFile(target)
+    raise RecordingTargetError(f"no free recording name {stem}-N.rrd")

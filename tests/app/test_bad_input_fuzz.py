@@ -209,7 +209,8 @@ FLAGS = [
     ("inspect", "missing.rrd"), ("view", "missing.rrd"), ("view", "x.rrd", "--port", "0"),
     ("collect", "force", "--out", "data", "--episodes", "0"), ("train", "force", "--data", "missing"),
     ("eval", "planner", "--objects", "-1"), ("calibrate", "planner", "--poses", "0"), ("plan", "--object", "unicorn"),
-    ("plan", "--top", "0"),
+    ("plan", "--top", "0"), ("plan", "--object", "cup", "--out", "picture.bmpx"),
+    ("plan", "--object", "cup", "--record", "/dev/full"),
 ]
 
 
