@@ -48,9 +48,17 @@ def test_recording_holds_every_stream(default_run) -> None:  # noqa: ANN001
 
 
 def test_an_unnamed_pybullet_object_reports_an_honest_outcome(tmp_path: Path) -> None:
+    """An object the origami side grasp was never tuned on (by its short name): the outcome, the exit code and the
+    reason agree with what the truth says happened."""
     proc = subprocess.run(
-        [sys.executable, "-m", "app.cli", "run", "--object", "random_urdfs/512/512.urdf", "--json",
+        [sys.executable, "-m", "app.cli", "run", "--object", "random_urdfs/512", "--json",
          "--record", str(tmp_path / "r.rrd")], capture_output=True, text=True, timeout=HANG_GUARD_S)
     result = json.loads(proc.stdout)
+    placed = result["placed_error_m"] is not None and result["placed_error_m"] <= 0.03
+    within = result["peak_force_true_n"] <= result["force_limit_n"]
+    assert (result["outcome"] == "success") == (placed and within and not result["broken"]), result
     assert proc.returncode == (0 if result["outcome"] == "success" else 1)
-    assert result["reason"]
+    if result["outcome"] == "failure":
+        assert result["reason"] and list(result["states"])[-1] == "failed", result
+    if "no contact" in result["reason"]:  # the controller says it never touched it: the load cell must agree
+        assert result["peak_force_true_n"] < 0.1 and not placed, result
