@@ -21,11 +21,12 @@ from sim_cell.errors import ObjectDataError
 def registrars() -> tuple[Callable[[Subparsers], dict[str, Handler]], ...]:
     """Each subsystem's `register`, in `--help` order; imported here, once the signal handlers are in place, so
     that a Ctrl-C while the libraries load is a clean stop too."""
+    from app.campaign import commands as campaign_commands
     from app.force import commands as force_commands
     from app.planner import commands as planner_commands
     from app.run import commands as run_commands
 
-    return run_commands.register, force_commands.register, planner_commands.register
+    return run_commands.register, force_commands.register, planner_commands.register, campaign_commands.register
 
 
 class _Parser(argparse.ArgumentParser):

@@ -55,3 +55,11 @@ def number_in(low: float, high: float, low_open: bool = False) -> Callable[[str]
         return value
 
     return parse
+
+
+def add_engine_arguments(parser: argparse.ArgumentParser, workers: int = 2) -> None:
+    """--workers and --ray [ADDRESS]: where a batch of runs goes (app/campaign/engine.py)."""
+    parser.add_argument("--workers", type=int_in(1, 1024), default=workers, help="parallel runs (processes, or Ray CPUs "
+                        "of a local cluster)")
+    parser.add_argument("--ray", nargs="?", const=True, default=None, metavar="ADDRESS",
+                        help="run on a Ray cluster: the one at ADDRESS, or a local one started here")

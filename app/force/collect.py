@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import multiprocessing as mp
 import sys
 import time
 from collections.abc import Callable
@@ -19,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from app.campaign.engine import Done, Engine, LocalEngine
 from app.machine import machine
-from app.pool import quiet_worker
 from controllers.grasp import GraspConfig, top_down
 from controllers.motion import JointMove, MotionLimits, Setpoint
 from perception.force.dataset import CONTACT_FORCE_N, ForceDataset, write_shard
@@ -251,7 +250,8 @@ def _work(spec: EpisodeSpec, root: str) -> tuple[EpisodeSpec, str, int, str, flo
 
 
 def collect(out: Path, episodes: int | None, workers: int, seed: int = 0,
-            log: Callable[[str], None] = lambda s: print(s, file=sys.stderr), suite: str = "seed000") -> dict:
+            log: Callable[[str], None] = lambda s: print(s, file=sys.stderr), suite: str = "seed000",
+            engine: Engine | None = None) -> dict:
     """Collect a suite's first `episodes` episodes into `out`, skipping those already there."""
     dataset = ForceDataset(out, create=True, frame_hz=FRAME_HZ)
     for stray in (out / "episodes").glob("*.tmp") if (out / "episodes").exists() else []:
@@ -265,17 +265,26 @@ def collect(out: Path, episodes: int | None, workers: int, seed: int = 0,
     todo = [s for s in wanted if not dataset.has(s.id)]
     log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} episodes already in {out}; {len(todo)} to run on {workers} workers")
     frames, busy_s, start = 0, 0.0, time.perf_counter()
-    ctx = mp.get_context("spawn")
-    with ctx.Pool(workers, initializer=quiet_worker) as pool:
-        for done, (spec, rel, n, digest, seconds) in enumerate(
-                pool.imap_unordered(_star_work, [(s, str(out)) for s in todo]), 1):
-            dataset.add(spec.id, rel, n, digest, spec.meta())
-            frames, busy_s = frames + n, busy_s + seconds
-            rate = frames / busy_s
-            log(f"[{done}/{len(todo)}] {spec.id}: {n} frames, {rate:.1f} frames/s per worker, "
-                f"{frames / (time.perf_counter() - start):.1f} frames/s in all")
+    tally = {"done": 0, "failed": 0}
+
+    def on_done(d: Done) -> None:
+        nonlocal frames, busy_s
+        if d.error is not None:  # the episode is not in the manifest: the next resume collects it
+            tally["failed"] += 1
+            log(f"[{tally['done'] + tally['failed']}/{len(todo)}] {todo[d.index].id} FAILED: {d.error}")
+            return
+        spec, rel, n, digest, seconds = d.result
+        dataset.add(spec.id, rel, n, digest, spec.meta())
+        frames, busy_s = frames + n, busy_s + seconds
+        tally["done"] += 1
+        log(f"[{tally['done'] + tally['failed']}/{len(todo)}] {spec.id}: {n} frames, {frames / busy_s:.1f} frames/s "
+            f"per worker, {frames / (time.perf_counter() - start):.1f} frames/s in all")
+
+    if todo:
+        (engine or LocalEngine(workers)).run(_star_work, [(s, str(out)) for s in todo], on_done)
     wall = time.perf_counter() - start
-    report = {"episodes": len(dataset.episodes), "new_episodes": len(todo), "new_frames": frames,
+    report = {"episodes": len(dataset.episodes), "new_episodes": tally["done"], "failed_episodes": tally["failed"],
+              "new_frames": frames,
               "frames_per_s_per_worker": frames / busy_s if busy_s else 0.0,
               "frames_per_s": frames / wall if todo else 0.0, "workers": workers, "out": str(out), "machine": machine()}
     if todo:  # the throughput the report quotes: of the last run that collected anything

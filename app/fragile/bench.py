@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from app.campaign.engine import run_pool
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
-from app.pool import run_pool
 
 
 def _scenario(obj: str, source: str, seed: int = 0):  # noqa: ANN202 - an app.run.scenario.Scenario

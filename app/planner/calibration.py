@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
+from app.campaign.engine import run_pool
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.planner.data import GRIPPER_NAMES
-from app.pool import run_pool
 from app.verbs import int_in
 
 CALIBRATION_SEED_BASE = 20_000  # calibration poses: apart from the label poses (0, 1) and the evaluation's (10 000+)

@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from app.campaign.engine import run_pool
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.planner.data import CATEGORY_TITLES, GRIPPER_NAMES, TABLE_RGB
@@ -31,7 +32,6 @@ from app.planner.evaluation import (
     grippable_probe,
     grippable_share,
 )
-from app.pool import run_pool
 from app.verbs import int_in
 
 

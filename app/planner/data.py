@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.pool import run_pool
+from app.campaign.engine import run_pool
 from perception.grasp.planner import TABLE_RGB
 
 GRIPPER_NAMES = ("jamming", "parallel")

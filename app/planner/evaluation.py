@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from app.campaign.engine import run_pool
 from app.planner.data import (
     CATEGORIES,
     GRIPPER_NAMES,
@@ -34,7 +35,6 @@ from app.planner.data import (
     label_frame,
     object_category,
 )
-from app.pool import run_pool
 
 METHODS = ("jamming_learning", "jamming_centroid", "parallel_learning")
 METHOD_GRIPPER = {"jamming_learning": "jamming", "jamming_centroid": "jamming", "parallel_learning": "parallel"}

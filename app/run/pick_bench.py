@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from app.campaign.engine import run_pool
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
-from app.pool import run_pool
 from app.run.scenario import Scenario
 from app.verbs import int_in
 

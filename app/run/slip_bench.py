@@ -18,9 +18,9 @@ import sys
 
 import numpy as np
 
+from app.campaign.engine import run_pool
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
-from app.pool import run_pool
 from app.verbs import int_in, number_in
 
 CASES = (("origami3", "pick-and-place", 5.0), ("parallel", "pick-and-place", 5.0), ("jamming", "pick-top", 40.0))

@@ -1,0 +1,225 @@
+"""One engine for every batch of runs: a local process pool, or a Ray cluster, behind the same call.
+
+    jobs -> Engine.run(fn, jobs, on_done) -> on_done(Done) as each job ends, in the parent -> the caller's store
+
+`LocalEngine` runs spawned processes (a worker that dies is replaced, and the jobs it was running are tried
+once more); `RayEngine` sends the same function to a Ray cluster (a local one started here when no address is
+given; Ray retries a task whose worker died once). Labelling, calibration, evaluation, the benches, data
+collection and campaigns all go through `run_jobs`, which adds resume (an optional `ResultStore`), progress lines
+and the results in the jobs' order.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import signal
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+from app.campaign.store import ResultStore
+
+MAX_ATTEMPTS = 2  # a run whose worker dies is tried once more, then recorded as failed
+
+
+@dataclass(frozen=True)
+class Done:
+    """One job's end, as the engine reports it."""
+
+    index: int  # into the jobs list
+    result: Any  # the function's return value; None when it failed
+    error: str | None  # why it failed: the exception, or the worker's death
+    attempts: int
+    wall_s: float  # the job's own wall time on its worker (s)
+
+
+@dataclass(frozen=True)
+class Batch:
+    """What a batch of jobs gave: each job's result in the jobs' order (None where it failed), and the reasons."""
+
+    results: list[Any]
+    errors: dict[int, str]  # job index -> why it failed
+
+
+class Engine(Protocol):
+    name: str
+    workers: int
+
+    def run(self, fn: Callable[[Any], Any], jobs: list, on_done: Callable[[Done], None]) -> None: ...
+
+
+def quiet_worker() -> None:
+    """A worker's initializer: a Ctrl-C (sent to the whole process group) and a SIGTERM are the parent's to
+    answer; it stops the pool, and the workers end without a traceback each."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def timed(fn: Callable[[Any], Any], job: Any) -> tuple[Any, float]:
+    """fn(job) and its wall time (s): what a worker runs."""
+    start = time.perf_counter()
+    return fn(job), time.perf_counter() - start
+
+
+def _why(err: BaseException) -> str:
+    return f"{type(err).__name__}: {str(err).strip().splitlines()[0][:300] if str(err).strip() else ''}".rstrip(": ")
+
+
+class LocalEngine:
+    """Spawned worker processes on this machine."""
+
+    name = "local"
+
+    def __init__(self, workers: int) -> None:
+        self.workers = workers
+
+    def run(self, fn: Callable[[Any], Any], jobs: list, on_done: Callable[[Done], None]) -> None:
+        todo, attempts = list(range(len(jobs))), [0] * len(jobs)
+        while todo:
+            todo = self._until_broken(fn, jobs, todo, attempts, on_done)
+
+    def _until_broken(self, fn: Callable, jobs: list, todo: list[int], attempts: list[int],
+                      on_done: Callable[[Done], None]) -> list[int]:
+        """Run `todo` on one pool until it is done or a worker dies; the jobs left to run on a fresh pool."""
+        queue, running = list(todo), {}  # type: ignore[var-annotated]
+        with ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=quiet_worker) as pool:
+            while queue or running:
+                while queue and len(running) < self.workers:
+                    i = queue.pop(0)
+                    attempts[i] += 1
+                    running[pool.submit(timed, fn, jobs[i])] = i
+                finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                broken = self._collect(finished, running, attempts, on_done)
+                if broken:
+                    return self._after_crash(list(running.values()) + broken, attempts, on_done) + queue
+        return []
+
+    @staticmethod
+    def _collect(finished: set[Future], running: dict, attempts: list[int], on_done: Callable[[Done], None]) -> list[int]:
+        broken = []
+        for future in finished:
+            i = running.pop(future)
+            err = future.exception()
+            if isinstance(err, BrokenProcessPool):
+                broken.append(i)
+            elif err is not None:
+                on_done(Done(i, None, _why(err), attempts[i], 0.0))
+            else:
+                result, wall_s = future.result()
+                on_done(Done(i, result, None, attempts[i], wall_s))
+        return broken
+
+    @staticmethod
+    def _after_crash(lost: list[int], attempts: list[int], on_done: Callable[[Done], None]) -> list[int]:
+        """A worker died: the jobs that were running go again, or are failed once tried MAX_ATTEMPTS times."""
+        again = []
+        for i in lost:
+            if attempts[i] >= MAX_ATTEMPTS:
+                on_done(Done(i, None, f"its worker process died {attempts[i]} times", attempts[i], 0.0))
+            else:
+                again.append(i)
+        return again
+
+
+class RayEngine:
+    """A Ray cluster: the one at `address`, or a local one with `workers` CPUs started (and stopped) here."""
+
+    name = "ray"
+
+    def __init__(self, workers: int, address: str | None = None) -> None:
+        self.workers, self.address = workers, address
+
+    def run(self, fn: Callable[[Any], Any], jobs: list, on_done: Callable[[Done], None]) -> None:
+        try:
+            import ray
+        except ImportError:
+            raise RuntimeError("Ray is not installed: pip install -e '.[ray]'") from None
+        started = not ray.is_initialized()
+        if started:
+            local = {"num_cpus": self.workers} if self.address is None else {}
+            ray.init(address=self.address, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
+                     configure_logging=True, **local)
+        try:
+            self._run(ray, fn, jobs, on_done)
+        finally:
+            if started:
+                ray.shutdown()
+
+    def _run(self, ray: Any, fn: Callable, jobs: list, on_done: Callable[[Done], None]) -> None:
+        task = ray.remote(num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=False)(timed)
+        slots = max(1, int(ray.cluster_resources().get("CPU", self.workers)))
+        queue, running = list(range(len(jobs))), {}
+        while queue or running:
+            while queue and len(running) < slots:
+                i = queue.pop(0)
+                running[task.remote(fn, jobs[i])] = i
+            ready, _ = ray.wait(list(running), num_returns=1)
+            i = running.pop(ready[0])
+            try:
+                result, wall_s = ray.get(ready[0])
+                on_done(Done(i, result, None, 1, wall_s))
+            except (ray.exceptions.WorkerCrashedError, ray.exceptions.NodeDiedError) as err:
+                on_done(Done(i, None, f"its worker process died {MAX_ATTEMPTS} times ({_why(err)})", MAX_ATTEMPTS, 0.0))
+            except ray.exceptions.RayTaskError as err:
+                on_done(Done(i, None, _why(err.cause if err.cause is not None else err), 1, 0.0))
+
+
+def make_engine(workers: int, ray_address: str | None = None, use_ray: bool = False) -> Engine:
+    """The local pool, or Ray (at `ray_address`, or a local cluster when it is None)."""
+    return RayEngine(workers, ray_address) if use_ray else LocalEngine(workers)
+
+
+def run_jobs(fn: Callable[[Any], Any], jobs: list, engine: Engine, describe: Callable[[Any], str],
+             log: Callable[[str], None] = lambda s: print(s, file=sys.stderr), store: ResultStore | None = None,
+             key: Callable[[Any], str] = repr) -> Batch:
+    """fn over jobs on the engine, the results in the jobs' order (None for a failed job, with its reason in
+    `errors`). With a store, a job whose key is already there is not run again, and each finished job is recorded
+    there as it ends. A progress line per job: done, failed and left, and the time to go."""
+    results: list[Any] = [None] * len(jobs)
+    errors: dict[int, str] = {}
+    kept = store.finished() if store is not None else {}
+    todo = []
+    for i, job in enumerate(jobs):
+        if key(job) in kept:
+            results[i] = kept[key(job)].result
+            if kept[key(job)].status != "done":
+                errors[i] = kept[key(job)].reason or "failed"
+        else:
+            todo.append(i)
+    if kept and todo != list(range(len(jobs))):
+        log(f"resume: {len(jobs) - len(todo)} of {len(jobs)} runs already in {store.path}")
+    counts, start = {"done": 0, "failed": 0}, time.perf_counter()
+
+    def on_done(d: Done) -> None:
+        i = todo[d.index]
+        results[i] = d.result
+        if d.error is not None:
+            errors[i] = d.error
+        counts["done" if d.error is None else "failed"] += 1
+        if store is not None:
+            store.record(key(jobs[i]), jobs[i], "done" if d.error is None else "failed", d.attempts, d.error,
+                         d.result, d.wall_s)
+        n, elapsed = counts["done"] + counts["failed"], time.perf_counter() - start
+        what = describe(d.result) if d.error is None else f"{key(jobs[i])[:80]} FAILED: {d.error}"
+        log(f"[{n}/{len(todo)}] {what} ({counts['failed']} failed, {len(todo) - n} left, {elapsed:.0f} s, "
+            f"~{elapsed / n * (len(todo) - n):.0f} s to go)")
+
+    if todo:
+        engine.run(fn, [jobs[i] for i in todo], on_done)
+    return Batch(results, errors)
+
+
+def run_pool(fn: Callable[[Any], Any], jobs: list, workers: int, describe: Callable[[Any], str],
+             log: Callable[[str], None] = lambda s: print(s, file=sys.stderr), engine: Engine | None = None) -> list:
+    """fn over jobs on `workers` local processes (or the engine given), a progress line per job, the results in
+    the jobs' order. A job that raised is an error here, as it was before engines: the caller has no row for it."""
+    batch = run_jobs(fn, jobs, engine or LocalEngine(workers), describe, log)
+    if batch.errors:
+        first = min(batch.errors)
+        raise RuntimeError(f"{len(batch.errors)} of {len(jobs)} jobs failed; the first, {jobs[first]!r:.120}: "
+                           f"{batch.errors[first]}")
+    return batch.results
