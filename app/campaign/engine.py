@@ -213,11 +213,11 @@ def run_jobs(fn: Callable[[Any], Any], jobs: list, engine: Engine, describe: Cal
     return Batch(results, errors)
 
 
-def run_pool(fn: Callable[[Any], Any], jobs: list, workers: int, describe: Callable[[Any], str],
-             log: Callable[[str], None] = lambda s: print(s, file=sys.stderr), engine: Engine | None = None) -> list:
-    """fn over jobs on `workers` local processes (or the engine given), a progress line per job, the results in
+def run_pool(fn: Callable[[Any], Any], jobs: list, workers: int | Engine, describe: Callable[[Any], str],
+             log: Callable[[str], None] = lambda s: print(s, file=sys.stderr)) -> list:
+    """fn over jobs on `workers` local processes (or on the engine given), a progress line per job, the results in
     the jobs' order. A job that raised is an error here, as it was before engines: the caller has no row for it."""
-    batch = run_jobs(fn, jobs, engine or LocalEngine(workers), describe, log)
+    batch = run_jobs(fn, jobs, LocalEngine(workers) if isinstance(workers, int) else workers, describe, log)
     if batch.errors:
         first = min(batch.errors)
         raise RuntimeError(f"{len(batch.errors)} of {len(jobs)} jobs failed; the first, {jobs[first]!r:.120}: "

@@ -11,9 +11,10 @@ import json
 import sys
 from pathlib import Path
 
+from app.campaign.commands import engine_from
 from app.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput
 from app.planner.commands import add_planner_options, collect_planner, eval_planner, train_planner
-from app.verbs import ByTarget, Handler, Subparsers, int_in
+from app.verbs import ByTarget, Handler, Subparsers, add_engine_arguments, int_in
 
 
 def register(sub: Subparsers) -> dict[str, Handler]:
@@ -22,7 +23,7 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     col.add_argument("what", choices=["force", "planner"])
     col.add_argument("--out", type=Path, required=True, help="data set directory (resumes if it exists)")
     col.add_argument("--episodes", type=int_in(1, 1_000_000), help="collect only the protocol's first N episodes")
-    col.add_argument("--workers", type=int_in(1, 64), default=2, help="parallel cells")
+    add_engine_arguments(col)
     col.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0, help="protocol order and episode seeds")
     col.add_argument("--suite", default="seed000", choices=["seed000", "fragile"],
                      help="seed000: the OriGripNet paper's objects, both designs; fragile: the fragile suite, origami3")
@@ -65,7 +66,7 @@ def _collect(args: argparse.Namespace) -> int:
     if args.workers < 1 or (args.episodes is not None and args.episodes < 1):
         raise BadInput("--workers and --episodes must be at least 1")
     try:
-        report = collect(args.out, args.episodes, args.workers, args.seed, suite=args.suite)
+        report = collect(args.out, args.episodes, args.workers, args.seed, suite=args.suite, engine=engine_from(args))
     except DatasetError as err:
         raise BadInput(str(err)) from None
     except KeyboardInterrupt:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.campaign.commands import engine_from
 from app.campaign.engine import run_pool
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
@@ -161,7 +162,7 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
             check_names(_scenario(o, sources[0]))
     except ScenarioError as err:
         raise BadInput(str(err)) from None
-    report = bench_fragile(objects, sources, args.seeds, args.workers)
+    report = bench_fragile(objects, sources, args.seeds, engine_from(args))
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "fragile.json").write_text(json.dumps(report, indent=1))
     (args.out / "fragile.md").write_text(f"# gripcell bench fragile --seeds {args.seeds}\n\n{report['machine']}, "

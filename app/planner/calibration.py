@@ -22,11 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
+from app.campaign.commands import engine_from
 from app.campaign.engine import run_pool
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.planner.data import GRIPPER_NAMES
-from app.verbs import int_in
+from app.verbs import add_engine_arguments, int_in
 
 CALIBRATION_SEED_BASE = 20_000  # calibration poses: apart from the label poses (0, 1) and the evaluation's (10 000+)
 FOLDS = 5  # cross-validation folds for the refit's reported log loss
@@ -200,7 +201,7 @@ def calibrate_command(args: argparse.Namespace) -> int:
     todo = [j for j in jobs if (j.object, j.trial) not in earlier]
     if len(todo) < len(jobs):
         print(f"{len(jobs) - len(todo)} of {len(jobs)} poses reused from {args.reuse}", file=sys.stderr)
-    tried = iter(run_pool(calibration_pose, todo, args.workers, _describe) if todo else [])
+    tried = iter(run_pool(calibration_pose, todo, engine_from(args), _describe) if todo else [])
     poses = [earlier.get((j.object, j.trial)) or next(tried) for j in jobs]
     for p in poses:  # "before": the shipped calibration, for new poses and those tried under an earlier one
         for g in GRIPPER_NAMES:
@@ -241,7 +242,7 @@ def add_calibrate_command(sub: argparse._SubParsersAction) -> None:
     cal.add_argument("what", choices=["planner"])
     cal.add_argument("--poses", type=int_in(1, 100), default=3, help="fresh random poses per held-out training object")
     cal.add_argument("--objects", type=int_in(0, 10_000), default=0, help="only the first N held-out objects (0: all)")
-    cal.add_argument("--workers", type=int_in(1, 64), default=2, help="parallel cells")
+    add_engine_arguments(cal)
     cal.add_argument("--dry-run", dest="write", action="store_false", help="report the fit, leave the weights")
     cal.add_argument("--out", type=Path, default=Path("reports/planner"), help="where calibration.{json,png} go")
     cal.add_argument("--reuse", type=Path, default=None,

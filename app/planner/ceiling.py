@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from app.campaign.commands import engine_from
 from app.campaign.engine import run_pool
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
@@ -32,7 +33,7 @@ from app.planner.evaluation import (
     grippable_probe,
     grippable_share,
 )
-from app.verbs import int_in
+from app.verbs import add_engine_arguments, int_in
 
 
 @dataclass(frozen=True)
@@ -131,7 +132,7 @@ def ceiling_command(args: argparse.Namespace) -> int:
     print(f"{len(jobs)} ungrippable (pose, gripper) pairs in {args.report}: {args.rects} more rectangles each",
           file=sys.stderr)
     start = time.perf_counter()
-    results = run_pool(probe_pose, jobs, args.workers, _describe) if jobs else []
+    results = run_pool(probe_pose, jobs, engine_from(args), _describe) if jobs else []
     after = probed(poses, results)
     s = ceiling_summary(poses, after)
     s.update({"report": str(args.report), "rects": args.rects, "rects_in_eval": GRIPPABLE_RECTS,
@@ -158,7 +159,7 @@ def add_probe_command(sub: argparse._SubParsersAction) -> None:
                     help="planner: an eval planner report (planner.json)")
     pr.add_argument("--rects", type=int_in(1, 1000), default=20, help="planner: more random rectangles per ungrippable pose "
                     "(2 s holds)")
-    pr.add_argument("--workers", type=int_in(1, 64), default=2, help="parallel cells")
+    add_engine_arguments(pr)
     pr.add_argument("--out", type=Path, default=Path("reports/planner"), help="where ceiling.{json,md} or "
                     "flat.{json,md,png} go")
     pr.add_argument("--json", action="store_true")

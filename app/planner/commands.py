@@ -13,12 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
+from app.campaign.commands import engine_from
 from app.errors import EXIT_INTERRUPTED, EXIT_OK, BadInput
 from app.planner.calibration import add_calibrate_command, calibrate_command
 from app.planner.ceiling import add_probe_command, ceiling_command
 from app.planner.flat_probe import flat_command
 from app.run.recording_file import RecordingFile, RecordingTargetError, reserve
-from app.verbs import ByTarget, Handler, Subparsers, int_in, number_in
+from app.verbs import ByTarget, Handler, Subparsers, add_engine_arguments, int_in, number_in
 
 
 def register(sub: Subparsers) -> dict[str, Handler]:
@@ -47,7 +48,9 @@ def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParse
     ev.add_argument("--objects", type=int_in(0, 10_000), default=30, help="planner: objects spread over random_urdfs 500-699")
     ev.add_argument("--trials", type=int_in(1, 1000), default=3, help="planner: random poses per object")
     ev.add_argument("--hold-s", type=number_in(0, 600.0, True), default=15.0, help="planner: Grasp-and-Hold time (s)")
-    ev.add_argument("--workers", type=int_in(1, 64), default=2, help="planner: parallel cells")
+    add_engine_arguments(ev)
+    ev.add_argument("--resume", action="store_true", help="planner: keep the poses already in OUT/eval_runs.sqlite "
+                    "(an interrupted evaluation goes on where it stopped)")
     ev.add_argument("--no-shapes", action="store_true", help="planner: leave out the cell's evaluation shapes")
     ev.add_argument("--labels", type=Path, default=None, help="planner: the rectangle metric on this label folder's "
                     "held-out images (default: the set shipped with the rankers)")
@@ -67,8 +70,8 @@ def collect_planner(args: argparse.Namespace) -> int:
         raise BadInput(str(err)) from None
     shapes = [o for o in objects if o.startswith("shape-")]
     try:
-        report = collect_labels(shapes, args.poses, trials, args.hold_s, args.out, args.workers)
-        more = collect_labels([o for o in objects if o not in shapes], 1, trials, args.hold_s, args.out, args.workers)
+        report = collect_labels(shapes, args.poses, trials, args.hold_s, args.out, engine_from(args))
+        more = collect_labels([o for o in objects if o not in shapes], 1, trials, args.hold_s, args.out, engine_from(args))
     except KeyboardInterrupt:
         print("gripcell: collection interrupted; finished images are kept, run the same command to resume",
               file=sys.stderr)

@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from app.campaign.engine import run_pool
+from app.campaign.engine import Engine, LocalEngine, run_jobs
+from app.campaign.store import ResultStore
 from app.planner.data import (
     CATEGORIES,
     GRIPPER_NAMES,
@@ -275,11 +276,18 @@ def rectangle_accuracy(images: list[dict], models: dict) -> dict:
     return out
 
 
-def run_evaluation(objects: list[str], trials: int, hold_s: float, workers: int,
-                   log=lambda s: print(s, file=sys.stderr)) -> list[dict]:  # noqa: ANN001
-    """Every pose of every object on `workers` processes, with progress."""
-    return run_pool(evaluate_pose, [EvalJob(o, t, hold_s) for o in objects for t in range(trials)], workers,
-                    describe_pose, log)
+def run_evaluation(objects: list[str], trials: int, hold_s: float, engine: Engine | int,
+                   log=lambda s: print(s, file=sys.stderr), store: ResultStore | None = None) -> list[dict]:  # noqa: ANN001
+    """Every pose of every object on the engine (or that many local processes), with progress; with a store,
+    each pose is kept as it ends and the poses already there are not tried again."""
+    engine = LocalEngine(engine) if isinstance(engine, int) else engine
+    jobs = [EvalJob(o, t, hold_s) for o in objects for t in range(trials)]
+    batch = run_jobs(evaluate_pose, jobs, engine, describe_pose, log, store=store)
+    if batch.errors:
+        first = min(batch.errors)
+        raise RuntimeError(f"{len(batch.errors)} poses could not be evaluated; the first, {jobs[first]}: "
+                           f"{batch.errors[first]}")
+    return batch.results
 
 
 def describe_pose(p: dict) -> str:

@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from app.errors import EXIT_OK, BadInput
+from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.machine import machine
 from app.planner.data import CATEGORIES, CATEGORY_TITLES, GRIPPER_NAMES, evaluation_objects, held_out_images
 from app.planner.evaluation import (
@@ -123,12 +124,12 @@ def examples(poses: list[dict], path: Path) -> None:
 
 def evaluate_command(args: argparse.Namespace) -> int:
     """Run the evaluation; print the table (or JSON) and write report, plots and recording to --out."""
+    from app.campaign.commands import engine_from
+    from app.campaign.store import ResultStore
     from app.run.recorder import save_planner_report
     from perception.grasp.weights import PlannerWeightsError, load_weights
 
     out = args.out if args.out != Path("reports/force") else Path("reports/planner")
-    if args.objects < 0 or args.trials < 1 or args.hold_s <= 0 or args.workers < 1:
-        raise BadInput("--objects must be at least 0, --trials and --workers at least 1, --hold-s positive")
     try:
         load_weights(GRIPPER_NAMES)
     except PlannerWeightsError as err:
@@ -138,7 +139,18 @@ def evaluate_command(args: argparse.Namespace) -> int:
         raise BadInput("nothing to evaluate: --objects 0 with --no-shapes")
     held_out = held_out_images(args.labels)  # a bad set fails before the long part, not after
     start = time.perf_counter()
-    poses = run_evaluation(objects, args.trials, args.hold_s, args.workers)
+    out.mkdir(parents=True, exist_ok=True)
+    runs = out / "eval_runs.sqlite"  # each pose as it ends: --resume goes on from here
+    if runs.exists() and not args.resume:
+        runs.unlink()
+    store = ResultStore(runs)
+    try:
+        poses = run_evaluation(objects, args.trials, args.hold_s, engine_from(args), store=store)
+    except RuntimeError as err:  # Ray missing or unreachable, or poses that failed to run (kept for --resume)
+        print(f"gripcell: {err}", file=sys.stderr)
+        return EXIT_FAILED
+    finally:
+        store.close()
     urdf = [p for p in poses if not p["object"].startswith("shape-")]
     shapes = [p for p in poses if p["object"].startswith("shape-")]
     result = summary(urdf)

@@ -19,7 +19,7 @@ from app.fragile.bench import bench_fragile_command
 from app.run.pick_bench import add_bench_pick_arguments, bench_pick_command
 from app.run.recording_file import RecordingFile, RecordingTargetError, reserve
 from app.run.slip_bench import add_bench_slip_arguments, bench_slip_command
-from app.verbs import ByTarget, Handler, Subparsers, int_in
+from app.verbs import ByTarget, Handler, Subparsers, add_engine_arguments, int_in
 from sim_cell.errors import ObjectDataError
 from sim_cell.faults import FAULTS
 from sim_cell.grippers import GRIPPERS
@@ -73,7 +73,7 @@ def _add_bench(sub: Subparsers) -> None:
     bench.add_argument("--sources", default="oracle,origripnet,open-loop", help="fragile: force sources to compare")
     bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite); "
                        "pick: how many of the evaluation set's random_urdfs (default 30)")
-    bench.add_argument("--workers", type=int_in(1, 64), default=2, help="fragile: parallel cells")
+    add_engine_arguments(bench)
     bench.add_argument("--out", type=Path, default=None, help="fragile, pick, slip: where the report goes (default "
                        "results/<target>, ignored by git; the shipped ones: --out reports/<target>)")
     add_bench_pick_arguments(bench)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.campaign.commands import engine_from
 from app.campaign.engine import run_pool
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
@@ -181,7 +182,7 @@ def bench_pick_command(args: argparse.Namespace) -> int:
         tmp.replace(runs_dir / f"{job.key}.json")  # whole or not at all
         return f"{row['object']} pose {row['pose']}: {row['outcome']} with {row['gripper']}"
 
-    for row in run_pool(_one, todo, args.workers, keep):
+    for row in run_pool(_one, todo, engine_from(args), keep):
         done[next(j.key for j in todo if j.object == row["object"] and j.pose == row["pose"])] = row
     runs = [done[j.key] for j in jobs]
     s = summary(runs)

@@ -18,6 +18,7 @@ import sys
 
 import numpy as np
 
+from app.campaign.commands import engine_from
 from app.campaign.engine import run_pool
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
@@ -89,7 +90,7 @@ def bench_slip_command(args: argparse.Namespace) -> int:
         raise BadInput("--runs and --workers must be 1 or more, --pull positive")
     jobs = [(g, sc, seed, force, PULL_S) for g, sc, pull in CASES for seed in range(args.runs)
             for force in (args.pull or pull, 0.0)]
-    runs = run_pool(_one, jobs, args.workers,
+    runs = run_pool(_one, jobs, engine_from(args),
                     lambda r: f"{r['gripper']} seed {r['seed']} {'pulled' if r['pull_n'] else 'quiet'}: "
                               f"{'seen' if r['seen'] else '-'} {r['outcome']}")
     s = summary(runs)
