@@ -141,8 +141,11 @@ class RayEngine:
         started = not ray.is_initialized()
         if started:
             local = {"num_cpus": self.workers} if self.address is None else {}
+            handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
             ray.init(address=self.address, include_dashboard=False, log_to_driver=False, logging_level="ERROR",
                      configure_logging=True, **local)
+            for s, handler in handlers.items():  # ray.init installs its own: SIGINT/SIGTERM stay the command's
+                signal.signal(s, handler)
         try:
             self._run(ray, fn, jobs, on_done)
         finally:

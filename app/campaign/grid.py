@@ -15,6 +15,7 @@ run's scenario goes through the same validation as `gripcell run` before the cam
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,8 +61,13 @@ class CampaignRun:
 
 
 def load_campaign(path: Path) -> CampaignSpec:
-    """The campaign file; ScenarioError names the file and the field."""
-    return from_mapping(CampaignSpec, read_mapping(path), str(path))
+    """The campaign file; ScenarioError names the file and the field. A relative scenario path is read beside the
+    campaign file when it is there (so a campaign and its scenario travel together)."""
+    spec = from_mapping(CampaignSpec, read_mapping(path), str(path))
+    beside = path.parent / spec.scenario
+    if not Path(spec.scenario).is_absolute() and spec.scenario.endswith((".yaml", ".yml", ".toml")) and beside.is_file():
+        spec = dataclasses.replace(spec, scenario=str(beside.resolve()))
+    return spec
 
 
 def expand(spec: CampaignSpec, out: Path) -> list[CampaignRun]:

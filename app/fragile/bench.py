@@ -17,8 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from app.campaign.commands import engine_from
-from app.campaign.engine import run_pool
-from app.errors import EXIT_OK, BadInput
+from app.campaign.engine import Engine, LocalEngine, run_jobs
+from app.campaign.store import ResultStore
+from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.machine import machine
 
 
@@ -75,12 +76,19 @@ def _describe(r: dict) -> str:
             f"peak {r['peak_force_true_n']:.2f} N of {r['force_limit_n']:.2f}")
 
 
-def bench_fragile(objects: list[str], sources: list[str], seeds: int, workers: int,
-                  log=lambda s: print(s, file=sys.stderr)) -> dict:  # noqa: ANN001
-    """Run the suite with every source and seed on `workers` processes; the report as a dict."""
+def bench_fragile(objects: list[str], sources: list[str], seeds: int, workers: int | Engine,
+                  log=lambda s: print(s, file=sys.stderr), store: ResultStore | None = None) -> dict:  # noqa: ANN001
+    """Run the suite with every source and seed on `workers` processes (or an engine); the report as a dict. With
+    a store, each run is kept as it ends and the runs already there are not run again."""
     jobs = [(o, s, seed) for s in sources for o in objects for seed in range(seeds)]
     start = time.perf_counter()
-    runs = run_pool(_one, jobs, workers, _describe, log)  # in the jobs' order
+    engine = LocalEngine(workers) if isinstance(workers, int) else workers
+    batch = run_jobs(_one, jobs, engine, _describe, log, store=store)  # in the jobs' order
+    if batch.errors:
+        first = min(batch.errors)
+        raise RuntimeError(f"{len(batch.errors)} fragile runs failed to run; the first, {jobs[first]}: "
+                           f"{batch.errors[first]}")
+    runs = batch.results
     return {"sources": aggregate(runs), "objects": objects, "seeds": seeds, "runs": runs,
             "wall_s": time.perf_counter() - start, "machine": machine()}
 
@@ -162,8 +170,18 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
             check_names(_scenario(o, sources[0]))
     except ScenarioError as err:
         raise BadInput(str(err)) from None
-    report = bench_fragile(objects, sources, args.seeds, engine_from(args))
     args.out.mkdir(parents=True, exist_ok=True)
+    kept = args.out / "fragile_runs.sqlite"  # each run as it ends: --resume goes on from here
+    if kept.exists() and not args.resume:
+        kept.unlink()
+    store = ResultStore(kept)
+    try:
+        report = bench_fragile(objects, sources, args.seeds, engine_from(args), store=store)
+    except RuntimeError as err:  # runs that failed to run (kept for --resume), or Ray missing
+        print(f"gripcell: {err}", file=sys.stderr)
+        return EXIT_FAILED
+    finally:
+        store.close()
     (args.out / "fragile.json").write_text(json.dumps(report, indent=1))
     (args.out / "fragile.md").write_text(f"# gripcell bench fragile --seeds {args.seeds}\n\n{report['machine']}, "
                                          f"{report['wall_s']:.0f} s\n\n{table(report)}\n")

@@ -13,6 +13,7 @@ import sys
 import tempfile
 from pathlib import Path
 
+from app.campaign.scaling import bench_campaign
 from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.force.commands import bench_force
 from app.fragile.bench import bench_fragile_command
@@ -28,8 +29,8 @@ from sim_cell.grippers import GRIPPERS
 def register(sub: Subparsers) -> dict[str, Handler]:
     """Add the `run`, `inspect`, `view` and `bench` verbs; their handlers."""
     _add_run(sub)
-    ins = sub.add_parser("inspect", help="summarise a recording")
-    ins.add_argument("file", type=Path)
+    ins = sub.add_parser("inspect", help="summarise a recording, or compare a folder of them side by side")
+    ins.add_argument("file", type=Path, help="a .rrd recording, or a folder of them")
     ins.add_argument("--json", action="store_true")
     view = sub.add_parser("view", help="open a recording in the Rerun viewer")
     view.add_argument("file", type=Path)
@@ -38,7 +39,7 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     _add_bench(sub)
     return {"run": _run, "inspect": _inspect, "view": _view,
             "bench": ByTarget({"loop": _bench_loop, "force": bench_force, "fragile": bench_fragile_command,
-                               "pick": bench_pick_command, "slip": bench_slip_command})}
+                               "pick": bench_pick_command, "slip": bench_slip_command, "campaign": bench_campaign})}
 
 
 def _add_run(sub: Subparsers) -> None:
@@ -65,7 +66,7 @@ def _add_run(sub: Subparsers) -> None:
 def _add_bench(sub: Subparsers) -> None:
     """One `bench` verb with every target's flags (several are shared: --objects, --out, --workers, --gripper)."""
     bench = sub.add_parser("bench", help="benchmarks: the loop's real-time factor, the force networks' latency")
-    bench.add_argument("what", choices=["loop", "force", "fragile", "pick", "slip"])
+    bench.add_argument("what", choices=["loop", "force", "fragile", "pick", "slip", "campaign"])
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--force-source", default=None)
     bench.add_argument("--scenario", default=None, help="loop: a built-in scenario or a scenario file (default: pick-and-place)")
@@ -74,6 +75,7 @@ def _add_bench(sub: Subparsers) -> None:
     bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite); "
                        "pick: how many of the evaluation set's random_urdfs (default 30)")
     add_engine_arguments(bench)
+    bench.add_argument("--resume", action="store_true", help="fragile: keep the runs already in OUT/fragile_runs.sqlite")
     bench.add_argument("--out", type=Path, default=None, help="fragile, pick, slip: where the report goes (default "
                        "results/<target>, ignored by git; the shipped ones: --out reports/<target>)")
     add_bench_pick_arguments(bench)
@@ -154,11 +156,38 @@ def _commit(recording: RecordingFile) -> Path:
 def _inspect(args: argparse.Namespace) -> int:
     from app.run.inspect_rrd import RecordingError, summarise
 
+    if args.file.is_dir():
+        return _inspect_folder(args)
     try:
         summary = summarise(args.file)
     except RecordingError as err:
         raise BadInput(str(err)) from None
     print(json.dumps(dataclasses.asdict(summary)) if args.json else summary.text())
+    return EXIT_OK
+
+
+def _inspect_folder(args: argparse.Namespace) -> int:
+    """Every recording in a folder (a campaign's recordings/), side by side: one row each, unreadable ones named."""
+    from app.run.inspect_rrd import RecordingError, summarise, table_row
+
+    files = sorted(args.file.glob("*.rrd"))
+    if not files:
+        raise BadInput(f"{args.file}: no .rrd recordings in this folder")
+    rows, bad = [], []
+    for f in files:
+        try:
+            rows.append((f.name, summarise(f)))
+        except RecordingError as err:
+            bad.append(str(err))
+    if args.json:
+        print(json.dumps({"recordings": {n: dataclasses.asdict(s) for n, s in rows}, "unreadable": bad}))
+        return EXIT_OK
+    print("| recording | gripper | outcome | sim (s) | peak force (N) | limit (N) | slips | reason |")
+    print("|---|---|---|---|---|---|---|---|")
+    for name, s in rows:
+        print(table_row(name, s))
+    for line in bad:
+        print(f"unreadable: {line}")
     return EXIT_OK
 
 

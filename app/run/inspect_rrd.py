@@ -163,3 +163,11 @@ def _state_times(rows: list[tuple[float | None, Any]], end: float) -> dict[str, 
     for (t, state), nxt in zip(entries, entries[1:] + [(end, None)]):
         states[state] += max(nxt[0] - t, 0.0)
     return dict(states)
+
+
+def table_row(name: str, s: RecordingSummary) -> str:
+    """One recording as a Markdown table row, for a folder compared side by side."""
+    limit = f"{s.force_limit_n:.2f}" if np.isfinite(s.force_limit_n) else "-"
+    outcome = s.outcome if s.finished else f"{s.outcome} (UNFINISHED)"
+    return (f"| {name} | {s.gripper or '?'} | {outcome} | {s.sim_time_s:.1f} | {s.peak_force_true_n:.2f} | {limit} | "
+            f"{s.slips} | {s.reason[:60]} |")
