@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 from app.campaign.store import ResultStore
+from app.errors import Interrupted
 
 MAX_ATTEMPTS = 2  # a run whose worker dies is tried once more, then recorded as failed
 
@@ -78,28 +79,43 @@ class LocalEngine:
         self.workers = workers
 
     def run(self, fn: Callable[[Any], Any], jobs: list, on_done: Callable[[Done], None]) -> None:
+        """All jobs on `workers` processes. When a worker dies, the jobs that were in flight are run again one at a
+        time, so that a second death names the job that causes it: that job is failed, the others go on."""
         todo, attempts = list(range(len(jobs))), [0] * len(jobs)
         while todo:
-            todo = self._until_broken(fn, jobs, todo, attempts, on_done)
+            lost, todo = self._until_broken(fn, jobs, todo, self.workers, attempts, on_done)
+            for i in lost:  # the suspects, each alone
+                if self._until_broken(fn, jobs, [i], 1, attempts, on_done)[0]:
+                    on_done(Done(i, None, f"its worker process died ({attempts[i]} tries, the last one alone)",
+                                 attempts[i], 0.0))
 
-    def _until_broken(self, fn: Callable, jobs: list, todo: list[int], attempts: list[int],
-                      on_done: Callable[[Done], None]) -> list[int]:
-        """Run `todo` on one pool until it is done or a worker dies; the jobs left to run on a fresh pool."""
+    def _until_broken(self, fn: Callable, jobs: list, todo: list[int], width: int, attempts: list[int],
+                      on_done: Callable[[Done], None]) -> tuple[list[int], list[int]]:
+        """Run `todo`, `width` at a time, on one pool until they are done or a worker dies: the jobs that were in
+        flight when it died, and those not started."""
         queue, running = list(todo), {}  # type: ignore[var-annotated]
-        with ProcessPoolExecutor(self.workers, mp_context=mp.get_context("spawn"), initializer=quiet_worker) as pool:
+        pool = ProcessPoolExecutor(width, mp_context=mp.get_context("spawn"), initializer=quiet_worker)
+        try:
             while queue or running:
-                while queue and len(running) < self.workers:
+                while queue and len(running) < width:
                     i = queue.pop(0)
                     attempts[i] += 1
                     running[pool.submit(timed, fn, jobs[i])] = i
                 finished, _ = wait(running, return_when=FIRST_COMPLETED)
-                broken = self._collect(finished, running, attempts, on_done)
+                broken = self._collect(finished, running, on_done, attempts)
                 if broken:
-                    return self._after_crash(list(running.values()) + broken, attempts, on_done) + queue
-        return []
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    return broken + list(running.values()), queue
+        except BaseException:  # interrupted: stop the runs in flight now rather than wait for them to end
+            for process in list((getattr(pool, "_processes", None) or {}).values()):
+                process.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown()
+        return [], []
 
     @staticmethod
-    def _collect(finished: set[Future], running: dict, attempts: list[int], on_done: Callable[[Done], None]) -> list[int]:
+    def _collect(finished: set[Future], running: dict, on_done: Callable[[Done], None], attempts: list[int]) -> list[int]:
         broken = []
         for future in finished:
             i = running.pop(future)
@@ -112,17 +128,6 @@ class LocalEngine:
                 result, wall_s = future.result()
                 on_done(Done(i, result, None, attempts[i], wall_s))
         return broken
-
-    @staticmethod
-    def _after_crash(lost: list[int], attempts: list[int], on_done: Callable[[Done], None]) -> list[int]:
-        """A worker died: the jobs that were running go again, or are failed once tried MAX_ATTEMPTS times."""
-        again = []
-        for i in lost:
-            if attempts[i] >= MAX_ATTEMPTS:
-                on_done(Done(i, None, f"its worker process died {attempts[i]} times", attempts[i], 0.0))
-            else:
-                again.append(i)
-        return again
 
 
 class RayEngine:
@@ -146,13 +151,17 @@ class RayEngine:
                      configure_logging=True, **local)
             for s, handler in handlers.items():  # ray.init installs its own: SIGINT/SIGTERM stay the command's
                 signal.signal(s, handler)
+        stop: list[int] = []  # a signal seen while Ray waits: raised from Python, never inside Ray's own C code
+        handlers = {s: signal.signal(s, lambda signum, frame: stop.append(signum)) for s in (signal.SIGINT, signal.SIGTERM)}
         try:
-            self._run(ray, fn, jobs, on_done)
+            self._run(ray, fn, jobs, on_done, stop)
         finally:
+            for s, handler in handlers.items():
+                signal.signal(s, handler)
             if started:
                 ray.shutdown()
 
-    def _run(self, ray: Any, fn: Callable, jobs: list, on_done: Callable[[Done], None]) -> None:
+    def _run(self, ray: Any, fn: Callable, jobs: list, on_done: Callable[[Done], None], stop: list[int]) -> None:
         task = ray.remote(num_cpus=1, max_retries=MAX_ATTEMPTS - 1, retry_exceptions=False)(timed)
         slots = max(1, int(ray.cluster_resources().get("CPU", self.workers)))
         queue, running = list(range(len(jobs))), {}
@@ -160,7 +169,11 @@ class RayEngine:
             while queue and len(running) < slots:
                 i = queue.pop(0)
                 running[task.remote(fn, jobs[i])] = i
-            ready, _ = ray.wait(list(running), num_returns=1)
+            ready, _ = ray.wait(list(running), num_returns=1, timeout=0.2)
+            if stop:
+                raise Interrupted(stop[0])
+            if not ready:
+                continue
             i = running.pop(ready[0])
             try:
                 result, wall_s = ray.get(ready[0])

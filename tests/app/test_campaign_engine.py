@@ -37,7 +37,8 @@ def test_a_dead_worker_costs_only_its_job_which_is_tried_once_more(tmp_path: Pat
     batch = run_jobs(square, jobs, LocalEngine(2), _describe, lines.append)
     assert [r["square"] if r else None for r in batch.results] == [0, 1, 4, 9, 16, 25, 36, None, None]
     assert set(batch.errors) == {7, 8}
-    assert "died 2 times" in batch.errors[7] and "ValueError: job 8 is bad" in batch.errors[8]
+    assert "worker process died" in batch.errors[7] and "the last one alone" in batch.errors[7]
+    assert "ValueError: job 8 is bad" in batch.errors[8]
     assert len(lines) == len(jobs) and "left" in lines[-1] and "to go" in lines[-1]  # progress per job
 
 
