@@ -23,8 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from app.campaign.commands import engine_from
-from app.campaign.engine import run_pool
-from app.errors import EXIT_OK, BadInput
+from app.campaign.engine import run_jobs
+from app.campaign.store import ResultStore
+from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.machine import machine
 from app.planner.data import GRIPPER_NAMES
 from app.verbs import add_engine_arguments, int_in
@@ -201,7 +202,22 @@ def calibrate_command(args: argparse.Namespace) -> int:
     todo = [j for j in jobs if (j.object, j.trial) not in earlier]
     if len(todo) < len(jobs):
         print(f"{len(jobs) - len(todo)} of {len(jobs)} poses reused from {args.reuse}", file=sys.stderr)
-    tried = iter(run_pool(calibration_pose, todo, engine_from(args), _describe) if todo else [])
+    args.out.mkdir(parents=True, exist_ok=True)
+    kept = args.out / "calibration_runs.sqlite"  # each pose as it ends, under these rankers: --resume goes on from here
+    if kept.exists() and not args.resume:
+        kept.unlink()
+    store = ResultStore(kept)
+    try:
+        batch = run_jobs(calibration_pose, todo, engine_from(args), _describe, store=store,
+                         key=lambda j: f"{digest[:16]}:{j!r}")
+    finally:
+        store.close()
+    if batch.errors:
+        first = min(batch.errors)
+        print(f"gripcell: {len(batch.errors)} poses failed to run (the rest are kept for --resume); the first, "
+              f"{todo[first]}: {batch.errors[first]}", file=sys.stderr)
+        return EXIT_FAILED
+    tried = iter(batch.results)
     poses = [earlier.get((j.object, j.trial)) or next(tried) for j in jobs]
     for p in poses:  # "before": the shipped calibration, for new poses and those tried under an earlier one
         for g in GRIPPER_NAMES:
@@ -247,4 +263,6 @@ def add_calibrate_command(sub: argparse._SubParsersAction) -> None:
     cal.add_argument("--out", type=Path, default=Path("reports/planner"), help="where calibration.{json,png} go")
     cal.add_argument("--reuse", type=Path, default=None,
                      help="an earlier calibration.json of the same rankers: its tried poses are kept, not tried again")
+    cal.add_argument("--resume", action="store_true", help="keep the poses an interrupted calibration left in "
+                     "OUT/calibration_runs.sqlite (under the same rankers)")
     cal.add_argument("--json", action="store_true")
