@@ -45,6 +45,13 @@ class Batch:
     results: list[Any]
     errors: dict[int, str]  # job index -> why it failed
 
+    def raise_failures(self, jobs: list, what: str = "jobs") -> None:
+        """RuntimeError naming how many failed and the first of them (with its job), if any did."""
+        if self.errors:
+            first = min(self.errors)
+            raise RuntimeError(f"{len(self.errors)} of {len(jobs)} {what} failed to run; the first, "
+                               f"{jobs[first]!r:.120}: {self.errors[first]}")
+
 
 class Engine(Protocol):
     name: str
@@ -184,6 +191,11 @@ class RayEngine:
                 on_done(Done(i, None, _why(err.cause if err.cause is not None else err), 1, 0.0))
 
 
+def as_engine(workers: int | Engine) -> Engine:
+    """An engine as given, or a local pool of that many workers."""
+    return LocalEngine(workers) if isinstance(workers, int) else workers
+
+
 def make_engine(workers: int, ray_address: str | None = None, use_ray: bool = False) -> Engine:
     """The local pool, or Ray (at `ray_address`, or a local cluster when it is None)."""
     return RayEngine(workers, ray_address) if use_ray else LocalEngine(workers)
@@ -233,9 +245,6 @@ def run_pool(fn: Callable[[Any], Any], jobs: list, workers: int | Engine, descri
              log: Callable[[str], None] = lambda s: print(s, file=sys.stderr)) -> list:
     """fn over jobs on `workers` local processes (or on the engine given), a progress line per job, the results in
     the jobs' order. A job that raised is an error here, as it was before engines: the caller has no row for it."""
-    batch = run_jobs(fn, jobs, LocalEngine(workers) if isinstance(workers, int) else workers, describe, log)
-    if batch.errors:
-        first = min(batch.errors)
-        raise RuntimeError(f"{len(batch.errors)} of {len(jobs)} jobs failed; the first, {jobs[first]!r:.120}: "
-                           f"{batch.errors[first]}")
+    batch = run_jobs(fn, jobs, as_engine(workers), describe, log)
+    batch.raise_failures(jobs)
     return batch.results

@@ -77,6 +77,13 @@ class ResultStore:
         self._db.close()
 
 
+def resumable_store(path: Path, resume: bool) -> ResultStore:
+    """The store a resumable command keeps its runs in: the one left at `path` with `resume`, else a fresh one."""
+    if path.exists() and not resume:
+        path.unlink()
+    return ResultStore(path)
+
+
 def flat_figures(result: Any) -> dict:
     """The scalar fields of a result (a dict or a dataclass's fields), JSON-safe: what reports query."""
     items = result.items() if isinstance(result, dict) else getattr(result, "__dict__", {}).items()

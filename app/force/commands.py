@@ -63,8 +63,6 @@ def _collect(args: argparse.Namespace) -> int:
     from app.force.collect import collect
     from perception.force.dataset import DatasetError
 
-    if args.workers < 1 or (args.episodes is not None and args.episodes < 1):
-        raise BadInput("--workers and --episodes must be at least 1")
     try:
         report = collect(args.out, args.episodes, args.workers, args.seed, suite=args.suite, engine=engine_from(args))
     except DatasetError as err:
@@ -87,12 +85,8 @@ def _train_config(args: argparse.Namespace):  # noqa: ANN202
 
     cfg = TrainConfig(seed=args.seed)
     if args.epochs is not None:
-        if args.epochs < 1:
-            raise BadInput("--epochs must be at least 1")
         cfg = dataclasses.replace(cfg, epochs=args.epochs, joint_epochs=args.epochs, mlp_epochs=args.epochs)
     if args.frame_stride is not None:
-        if args.frame_stride < 1:
-            raise BadInput("--frame-stride must be at least 1")
         cfg = dataclasses.replace(cfg, frame_stride=args.frame_stride)
     return cfg
 

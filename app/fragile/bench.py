@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 
 from app.campaign.commands import engine_from
-from app.campaign.engine import Engine, LocalEngine, run_jobs
-from app.campaign.store import ResultStore
+from app.campaign.engine import Engine, as_engine, run_jobs
+from app.campaign.store import ResultStore, resumable_store
 from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.machine import machine
 
@@ -82,12 +82,8 @@ def bench_fragile(objects: list[str], sources: list[str], seeds: int, workers: i
     a store, each run is kept as it ends and the runs already there are not run again."""
     jobs = [(o, s, seed) for s in sources for o in objects for seed in range(seeds)]
     start = time.perf_counter()
-    engine = LocalEngine(workers) if isinstance(workers, int) else workers
-    batch = run_jobs(_one, jobs, engine, _describe, log, store=store)  # in the jobs' order
-    if batch.errors:
-        first = min(batch.errors)
-        raise RuntimeError(f"{len(batch.errors)} fragile runs failed to run; the first, {jobs[first]}: "
-                           f"{batch.errors[first]}")
+    batch = run_jobs(_one, jobs, as_engine(workers), _describe, log, store=store)  # in the jobs' order
+    batch.raise_failures(jobs, "fragile runs")
     runs = batch.results
     return {"sources": aggregate(runs), "objects": objects, "seeds": seeds, "runs": runs,
             "wall_s": time.perf_counter() - start, "machine": machine()}
@@ -159,8 +155,6 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
     args.out = args.out or Path("results/fragile")
     sources = [s for s in args.sources.split(",") if s]
     objects = args.objects.split(",") if args.objects else list(FRAGILE_SUITE)
-    if args.seeds < 1 or args.workers < 1:
-        raise BadInput("--seeds and --workers must be at least 1")
     if not sources or not objects:
         raise BadInput("--sources and --objects must name at least one each")
     try:
@@ -171,10 +165,7 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
     except ScenarioError as err:
         raise BadInput(str(err)) from None
     args.out.mkdir(parents=True, exist_ok=True)
-    kept = args.out / "fragile_runs.sqlite"  # each run as it ends: --resume goes on from here
-    if kept.exists() and not args.resume:
-        kept.unlink()
-    store = ResultStore(kept)
+    store = resumable_store(args.out / "fragile_runs.sqlite", args.resume)  # each run as it ends
     try:
         report = bench_fragile(objects, sources, args.seeds, engine_from(args), store=store)
     except RuntimeError as err:  # runs that failed to run (kept for --resume), or Ray missing

@@ -24,7 +24,7 @@ import numpy as np
 
 from app.campaign.commands import engine_from
 from app.campaign.engine import run_jobs
-from app.campaign.store import ResultStore
+from app.campaign.store import resumable_store
 from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.machine import machine
 from app.planner.data import GRIPPER_NAMES
@@ -187,8 +187,6 @@ def calibrate_command(args: argparse.Namespace) -> int:
     """`gripcell calibrate planner`: refit each gripper's confidence on its top picks of held-out training objects."""
     from perception.grasp.weights import WEIGHTS_DIR, PlannerWeightsError, held_out_objects, load_weights
 
-    if args.poses < 1 or args.workers < 1 or args.objects < 0:
-        raise BadInput("--poses and --workers must be at least 1, --objects at least 0")
     try:
         models = load_weights(GRIPPER_NAMES)
         digest = rankers_digest(models)
@@ -203,19 +201,16 @@ def calibrate_command(args: argparse.Namespace) -> int:
     if len(todo) < len(jobs):
         print(f"{len(jobs) - len(todo)} of {len(jobs)} poses reused from {args.reuse}", file=sys.stderr)
     args.out.mkdir(parents=True, exist_ok=True)
-    kept = args.out / "calibration_runs.sqlite"  # each pose as it ends, under these rankers: --resume goes on from here
-    if kept.exists() and not args.resume:
-        kept.unlink()
-    store = ResultStore(kept)
+    store = resumable_store(args.out / "calibration_runs.sqlite", args.resume)  # each pose, keyed by these rankers
     try:
         batch = run_jobs(calibration_pose, todo, engine_from(args), _describe, store=store,
                          key=lambda j: f"{digest[:16]}:{j!r}")
     finally:
         store.close()
-    if batch.errors:
-        first = min(batch.errors)
-        print(f"gripcell: {len(batch.errors)} poses failed to run (the rest are kept for --resume); the first, "
-              f"{todo[first]}: {batch.errors[first]}", file=sys.stderr)
+    try:
+        batch.raise_failures(todo, "poses")
+    except RuntimeError as err:  # the rest are kept for --resume
+        print(f"gripcell: {err}", file=sys.stderr)
         return EXIT_FAILED
     tried = iter(batch.results)
     poses = [earlier.get((j.object, j.trial)) or next(tried) for j in jobs]

@@ -124,8 +124,6 @@ def ceiling_markdown(s: dict, command: str) -> str:
 
 def ceiling_command(args: argparse.Namespace) -> int:
     """`gripcell probe planner --report planner.json [--rects N]`: the grippable shares with more tries."""
-    if args.rects < 1 or args.workers < 1:
-        raise BadInput("--rects and --workers must be at least 1")
     poses = load_poses(args.report)
     jobs = [ProbeJob(p["object"], int(p["trial"]), g, args.rects) for p in poses for g in GRIPPER_NAMES
             if not p[f"{g}_grippable"]]

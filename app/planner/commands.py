@@ -61,8 +61,6 @@ def collect_planner(args: argparse.Namespace) -> int:
     from app.planner.data import collect_labels, training_objects
     from perception.grasp.weights import PlannerWeightsError, held_out_objects
 
-    if min(args.urdfs, args.poses, args.trials, args.parallel_trials, args.workers) < 1 or args.hold_s <= 0:
-        raise BadInput("--urdfs, --poses, --trials, --parallel-trials and --workers must be at least 1, --hold-s positive")
     trials = {"jamming": args.trials, "parallel": args.parallel_trials}
     try:
         objects = held_out_objects() if args.held_out else training_objects(args.urdfs, args.seed)
@@ -195,8 +193,6 @@ def plan_command(args: argparse.Namespace) -> int:
     grippers = GRIPPER_NAMES if args.gripper == "auto" else (args.gripper,)
     if args.gripper != "auto" and args.gripper not in GRIPPER_NAMES:
         raise BadInput(f"unknown gripper {args.gripper!r} for the planner (known: auto, {', '.join(GRIPPER_NAMES)})")
-    if args.top < 1 or args.hold_s <= 0:
-        raise BadInput("--top must be at least 1 and --hold-s positive")
     try:
         resolve_object(args.object)
         models = load_weights(grippers)

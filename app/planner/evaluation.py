@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from app.campaign.engine import Engine, LocalEngine, run_jobs
+from app.campaign.engine import Engine, as_engine, run_jobs
 from app.campaign.store import ResultStore
 from app.planner.data import (
     CATEGORIES,
@@ -280,13 +280,9 @@ def run_evaluation(objects: list[str], trials: int, hold_s: float, engine: Engin
                    log=lambda s: print(s, file=sys.stderr), store: ResultStore | None = None) -> list[dict]:  # noqa: ANN001
     """Every pose of every object on the engine (or that many local processes), with progress; with a store,
     each pose is kept as it ends and the poses already there are not tried again."""
-    engine = LocalEngine(engine) if isinstance(engine, int) else engine
     jobs = [EvalJob(o, t, hold_s) for o in objects for t in range(trials)]
-    batch = run_jobs(evaluate_pose, jobs, engine, describe_pose, log, store=store)
-    if batch.errors:
-        first = min(batch.errors)
-        raise RuntimeError(f"{len(batch.errors)} poses could not be evaluated; the first, {jobs[first]}: "
-                           f"{batch.errors[first]}")
+    batch = run_jobs(evaluate_pose, jobs, as_engine(engine), describe_pose, log, store=store)
+    batch.raise_failures(jobs, "poses")
     return batch.results
 
 

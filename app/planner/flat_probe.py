@@ -148,8 +148,6 @@ def flat_command(args: argparse.Namespace) -> int:
     materials = tuple(args.materials.split(","))
     if not set(materials) <= set(FLAT_MATERIALS):
         raise BadInput(f"--materials: each one of {', '.join(FLAT_MATERIALS)}, got {args.materials!r}")
-    if args.poses < 1 or args.workers < 1 or not args.hold_s > 0:
-        raise BadInput("--poses and --workers must be at least 1, --hold-s positive")
     try:
         load_weights(GRIPPER_NAMES)
     except PlannerWeightsError as err:

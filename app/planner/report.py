@@ -125,7 +125,7 @@ def examples(poses: list[dict], path: Path) -> None:
 def evaluate_command(args: argparse.Namespace) -> int:
     """Run the evaluation; print the table (or JSON) and write report, plots and recording to --out."""
     from app.campaign.commands import engine_from
-    from app.campaign.store import ResultStore
+    from app.campaign.store import resumable_store
     from app.run.recorder import save_planner_report
     from perception.grasp.weights import PlannerWeightsError, load_weights
 
@@ -140,10 +140,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
     held_out = held_out_images(args.labels)  # a bad set fails before the long part, not after
     start = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
-    runs = out / "eval_runs.sqlite"  # each pose as it ends: --resume goes on from here
-    if runs.exists() and not args.resume:
-        runs.unlink()
-    store = ResultStore(runs)
+    store = resumable_store(out / "eval_runs.sqlite", args.resume)  # each pose as it ends: --resume goes on from here
     try:
         poses = run_evaluation(objects, args.trials, args.hold_s, engine_from(args), store=store)
     except RuntimeError as err:  # Ray missing or unreachable, or poses that failed to run (kept for --resume)
