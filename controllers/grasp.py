@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import enum
 from dataclasses import dataclass, field
+from typing import Annotated
 
 import numpy as np
 
 from controllers.grip import GripConfigs, GripControl, above, make_grip
 from controllers.motion import JointMove, MotionError, MotionLimits, Setpoint
 from perception.force.sources import ForceEstimate
-from sim_cell.bounds import Force, ForceLimit, Fraction, Length, LengthOrZero, PositiveFraction, Seconds, SecondsOrZero, Workspace
+from sim_cell.bounds import Bounds, Force, ForceLimit, Fraction, Length, LengthOrZero, PositiveFraction, Seconds, SecondsOrZero, Workspace
 from sim_cell.interface import Approach, ArmSetpoint, Cell, Command, GraspPlan, Observation, Pose
 
 
@@ -31,6 +32,7 @@ class GraspState(enum.Enum):
     PLACE = "place"
     RELEASE = "release"
     RETREAT = "retreat"
+    REGRASP = "regrasp"  # a grasp failed before the object left the table: open, clear the camera's view, plan again
     DONE = "done"
     FAILED = "failed"
 
@@ -53,6 +55,7 @@ class StateTimeouts:
     place: Seconds = 6.0
     release: Seconds = 3.0
     retreat: Seconds = 4.0
+    regrasp: Seconds = 8.0  # open, rise and go home (then the loop plans again)
 
     def of(self, state: GraspState) -> float:
         return float(getattr(self, state.value))
@@ -98,6 +101,9 @@ class GraspConfig:
         default_factory=lambda: MotionLimits(velocity_rad_s=0.03, acceleration_rad_s2=0.6, jerk_rad_s3=6.0)
     )
     place_above_m: LengthOrZero = 0.004  # set down this far above the height it was gripped at (m)
+    attempts: Annotated[int, Bounds(1, 10)] = 3  # grasps tried: one that fails before the object has left the table
+    # (the head came down on it, the grip did not close, the lift left it behind) is let go of and planned again
+    # on a fresh overhead frame, away from the grasps that failed
     grip: GripConfigs = field(default_factory=GripConfigs)
 
 
@@ -147,20 +153,28 @@ class GraspStateMachine:
     def __init__(self, cell: Cell, config: GraspConfig, start: Observation, plan: GraspPlan) -> None:
         self.cell = cell
         self.config = config
-        self.plan = plan
         self.force_limit_n = config.force_limit_n
-        self.grip: GripControl = make_grip(cell.gripper, config.grip, self.force_limit_n)
-        self.target_force_n = self.grip.reachable_target(  # what GRIP regulates to
-            min(self.grip.hold_target(config.target_force_n), config.target_fraction_of_limit * self.force_limit_n))
         self.state = GraspState.APPROACH
         self.transitions: list[Transition] = []
         self.failure_reason = ""
-        self.events: list[tuple[float, str, str]] = []  # (sim time (s), kind: "slip" or "fault", what)
+        self.events: list[tuple[float, str, str]] = []  # (sim time (s), kind: "slip", "fault", "press" or "regrasp", what)
         self.fault: str | None = None  # the first sensing fault seen
-        self.hold_pressure_pa: float | None = None  # the pressure when the grip settled (Pa)
         self.moves: list[JointMove] = []
+        self.tried: list[GraspPlan] = []  # the plans of the grasps that failed and were let go of
+        self._home_q = start.arm_q.copy()  # where the arm clears the overhead camera's view
         self._entered_s = start.stamp_s
         self._setpoint = Setpoint(start.arm_q.copy(), np.zeros(cell.arm_dof), np.zeros(cell.arm_dof))
+        self._begin(plan, start.arm_q)
+        self._enter(GraspState.APPROACH, start.stamp_s, "start")
+
+    def _begin(self, plan: GraspPlan, seed_q: np.ndarray) -> None:
+        """The state of one grasp, on `plan`: a fresh grip phase, its target and its poses."""
+        self.plan = plan
+        self.grip: GripControl = make_grip(self.cell.gripper, self.config.grip, self.force_limit_n)
+        self.target_force_n = self.grip.reachable_target(  # what GRIP regulates to
+            min(self.grip.hold_target(self.config.target_force_n),
+                self.config.target_fraction_of_limit * self.force_limit_n))
+        self.hold_pressure_pa: float | None = None  # the pressure when the grip settled (Pa)
         self._move: JointMove | None = None
         self._settled_since: float | None = None
         self._no_contact_since: float | None = None
@@ -168,10 +182,21 @@ class GraspStateMachine:
         self._setting_down = False  # PLACE is in its slow, guarded last stretch
         self._pressing = False  # GRIP is in a guarded press (the bed)
         self._braking = False  # ... and the arm is stopping before the bed jams
+        self._homing = False  # REGRASP is on its way home, clear of the overhead camera
         self._carried_n = 0.0
         self.grip_width_m = plan.width_m
-        self._grasp_pose, self._place_pose = self._plan_poses(start.arm_q)
-        self._enter(GraspState.APPROACH, start.stamp_s, "start")
+        self._grasp_pose, self._place_pose = self._plan_poses(seed_q)
+
+    @property
+    def wants_plan(self) -> bool:
+        """REGRASP is home, out of the overhead camera's view: the loop plans again and calls `replan`."""
+        return self.state is GraspState.REGRASP and self._homing and self._move_done()
+
+    def replan(self, plan: GraspPlan, obs: Observation) -> None:
+        """Try again on `plan`, made on a fresh overhead frame away from the grasps in `tried`."""
+        self._begin(plan, obs.arm_q)
+        self._enter(GraspState.APPROACH, obs.stamp_s,
+                    f"grasp {len(self.tried) + 1} of at most {self.config.attempts}, planned on a fresh overhead frame")
 
     # ----- geometry ------------------------------------------------------------------------
     def _plan_poses(self, seed_q: np.ndarray) -> tuple[Pose, Pose]:
@@ -210,6 +235,8 @@ class GraspStateMachine:
             GraspState.TRANSPORT: self._above(self._place_pose, self.config.lift_height_m),
             GraspState.PLACE: self._above(self._place_pose, self.config.set_down_m),
             GraspState.RETREAT: self._above(self._place_pose, self.config.approach_height_m),
+            GraspState.REGRASP: self._above(self._grasp_pose, max(self.config.approach_height_m,
+                                                                   self.config.lift_height_m)),
         }
         self._move = None
         if state is GraspState.FAILED and np.any(self._setpoint.qd != 0.0):
@@ -224,7 +251,7 @@ class GraspStateMachine:
                 self._pressing = True
                 pose = Pose((self._grasp_pose.position[0], self._grasp_pose.position[1], press), self._grasp_pose.orientation)
                 self._start_move(pose, now, self.config.press_motion)
-        elif state in (GraspState.RELEASE, GraspState.FAILED):
+        elif state in (GraspState.RELEASE, GraspState.FAILED, GraspState.REGRASP):
             self.grip.vent()
 
     @property
@@ -247,8 +274,14 @@ class GraspStateMachine:
         self._move = JointMove(self._setpoint, q, limits, self.cell.control_dt_s)
         self.moves.append(self._move)
 
-    def fail(self, now: float, reason: str) -> None:
-        """End in FAILED with a reason (vents the gripper)."""
+    def fail(self, now: float, reason: str, retry: bool = False) -> None:
+        """End in FAILED with a reason (vents the gripper); or, for a grasp that failed before the object left the
+        table (`retry`), let go and plan again while attempts remain. The side grasp is one plan: nothing to retry."""
+        if retry and self._top_down and self.fault is None and len(self.tried) + 1 < self.config.attempts:
+            self.tried.append(self.plan)
+            self.events.append((now, "regrasp", f"grasp {len(self.tried)} failed: {reason}"))
+            self._enter(GraspState.REGRASP, now, reason)
+            return
         self.failure_reason = reason
         self._enter(GraspState.FAILED, now, reason)
 
@@ -262,7 +295,9 @@ class GraspStateMachine:
             if self.state not in TERMINAL and now - self._entered_s > self.config.timeouts.of(self.state):
                 held = self.grip.margin_held_s
                 why = f" (the estimate's margin under the limit held the pressure back for {held:.1f} s)" if held > 0.1 else ""
-                self.fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s{why}")
+                untouched = self.state in (GraspState.DESCEND, GraspState.GRIP, GraspState.HOLD) and not why
+                self.fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s{why}",
+                          retry=untouched)
         grip = self.grip.update(estimate, self.cell.control_dt_s, obs)
         return Command(arm=arm, grip=grip)
 
@@ -296,7 +331,7 @@ class GraspStateMachine:
         elif s is GraspState.DESCEND and est.bump:
             height = obs.tcp_pose.position[2] - self._grasp_pose.position[2]
             self.fail(now, f"the head came down on something {100 * height:.1f} cm above its grasp height "
-                           "(its wrist sensor felt the push)")
+                           "(its wrist sensor felt the push)", retry=True)
         elif s is GraspState.DESCEND and self._move_done():
             self._enter(GraspState.GRIP, now, "at grasp height")
         elif s is GraspState.GRIP:
@@ -310,6 +345,10 @@ class GraspStateMachine:
                 self._enter(GraspState.RETREAT, now, "released")
         elif s is GraspState.RETREAT and self._move_done():
             self._enter(GraspState.DONE, now, "retreated")
+        elif s is GraspState.REGRASP and self._move_done() and not self._homing:
+            self._homing = True  # up, then home: out of the overhead camera's view of the object
+            self._move = JointMove(self._setpoint, self._home_q, self.config.motion, self.cell.control_dt_s)
+            self.moves.append(self._move)
 
     def _on_fault(self, fault: str, now: float) -> bool:
         """A sensing fault: before the object is lifted, vent and abort (it stays on the table); once lifted,
@@ -364,7 +403,7 @@ class GraspStateMachine:
             self._gripped_at(obs.tcp_pose.position[2])
             self._enter(GraspState.HOLD, now, why)
         elif (missed := self.grip.missed(obs)) is not None:
-            self.fail(now, missed)
+            self.fail(now, missed, retry=True)
 
     def _gripped_at(self, z_m: float) -> None:
         """Lift from, and set down at, the height the grip was made (the bed's press stops where its force says)."""
@@ -405,7 +444,7 @@ class GraspStateMachine:
                 return
             if now - self._no_contact_since >= self.config.contact_lost_s:
                 self.fail(now, f"object lost during {self.state.value}: no contact for "
-                           f"{self.config.contact_lost_s:.2f} s")
+                           f"{self.config.contact_lost_s:.2f} s", retry=self.state is GraspState.LIFT)
             return
         self._no_contact_since = None
         if self.state is GraspState.LIFT:

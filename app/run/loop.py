@@ -19,9 +19,9 @@ from perception.force import make_pipeline, source_for
 from perception.force.dataset import CONTACT_FORCE_N
 from perception.force.keypoints import quat_matrix
 from perception.force.sources import ForceEstimate
-from perception.grasp.choice import Choice, PlanOptions, plan
+from perception.grasp.choice import Choice, NothingToGrasp, PlanOptions, plan
 from sim_cell.grippers import GRIPPERS, gripper_specs
-from sim_cell.interface import ACTUATOR_UNITS, Approach, Cell, Observation, actuator_measured
+from sim_cell.interface import ACTUATOR_UNITS, Approach, CameraFrame, Cell, GraspPlan, Observation, actuator_measured
 from sim_cell.world import SimCell
 
 AUTO = "auto"  # the gripper the planner chooses
@@ -64,7 +64,8 @@ class RunResult:
     target_force_n: float
     broken: bool
     dropped: bool
-    placed_error_m: float | None  # object centre distance from the place goal at the end (m)
+    placed_error_m: float | None  # how far the object's centre ended from where the grasp, carried to the goal,
+    # puts it: the goal plus the centre's offset from the tool as the lift began (m, horizontal)
     grip_range: tuple[float, float]  # the actuator's command and reading, lowest to highest, in `grip_unit`
     grip_unit: str  # kPa (pressure, vacuum) or N (jaw force)
     sim_time_s: float
@@ -91,6 +92,8 @@ class RunResult:
     # touching (true force > TOUCH_FORCE_N): true/false positives and negatives
     contact_frames_data_set: dict[str, int] = field(default_factory=dict)  # ... against the data set's 0.1 N
     events: list[tuple[float, str, str]] = field(default_factory=list)  # (sim time, kind, what): slips and faults
+    attempts: int = 1  # grasps tried: each one that failed before the object left the table was planned again
+    regrasps: list[str] = field(default_factory=list)  # why each grasp before the last failed
 
     def to_json(self) -> dict:
         """As a JSON-ready dict; a limit that was not given (infinite) is null."""
@@ -111,9 +114,13 @@ class _Tracker:
     p_max: float = -np.inf
     carry_offset_m: float | None = None
     dropped: bool = False
-    grasped_local_m: np.ndarray | None = None  # the gripped point in the object's frame (judge only)
+    carried_offset_m: np.ndarray | None = None  # the object's centre less the tool's, in xy, as the lift began (judge only)
     pull_local_m: np.ndarray | None = None  # the object's position in the tool frame as the pull began (judge only)
     slipped_m: float | None = None  # how far the object moved against the gripper within a second of the pull (m)
+
+    def new_grasp(self) -> None:
+        """A regrasp: the carry is judged afresh (the failed grasp's lift left the object on or near the table)."""
+        self.carry_offset_m, self.carried_offset_m, self.dropped = None, None, False
 
     def track_pull(self, obs: Observation, pulled_at_s: float | None) -> None:
         """The object's motion in the tool frame from the pull on (truth: it judges whether a slip was induced)."""
@@ -138,8 +145,8 @@ class _Tracker:
         gap = obs.tcp_pose.position[2] - obs.object_pose.position[2]  # truth: judging a drop
         if state is GraspState.LIFT and self.carry_offset_m is None:
             self.carry_offset_m = gap
-            rot = quat_matrix(obs.object_pose.orientation)  # truth: the gripped point, to judge where it ends
-            self.grasped_local_m = rot.T @ (np.array(obs.tcp_pose.position) - np.array(obs.object_pose.position))
+            # truth: where the object sits against the tool, to judge where it ends
+            self.carried_offset_m = np.array(obs.object_pose.position[:2]) - np.array(obs.tcp_pose.position[:2])
         if state in (GraspState.LIFT, GraspState.TRANSPORT) and self.carry_offset_m is not None:
             self.dropped |= abs(gap - self.carry_offset_m) > 0.03
 
@@ -176,16 +183,35 @@ def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | Non
     return result
 
 
-def _choose(cell: Cell, scenario: Scenario, wanted: str, squeeze_long_side: bool) -> Choice:
-    """Plan on the cell's own overhead frame: every gripper for auto, else the one asked for."""
+def _choose(cell: Cell, scenario: Scenario, wanted: str, squeeze_long_side: bool, avoid: tuple[GraspPlan, ...] = (),
+            frame: CameraFrame | None = None) -> Choice:
+    """Plan on the cell's own overhead frame (a fresh one unless given): every gripper for auto, else the one asked
+    for; away from the grasps in `avoid`."""
     from perception.grasp.weights import load_weights
 
     specs = gripper_specs() if wanted == AUTO else {wanted: cell.gripper}
     tops = tuple(n for n, s in specs.items() if s.approach is Approach.TOP)
     models = load_weights(tops) if tops else {}
-    frame = cell.observe(wrist=False, overhead=True).overhead
-    options = PlanOptions(force_limit_n=scenario.grasp.force_limit_n, squeeze_long_side=squeeze_long_side)
+    frame = frame if frame is not None else cell.observe(wrist=False, overhead=True).overhead
+    options = PlanOptions(force_limit_n=scenario.grasp.force_limit_n, squeeze_long_side=squeeze_long_side, avoid=avoid)
     return plan(frame, specs, models, options)
+
+
+def _regrasp(cell: Cell, scenario: Scenario, fsm: GraspStateMachine, obs: Observation, recorder: Recorder | None,
+             tick: int) -> None:
+    """The state machine let go of a failed grasp and is home: plan again for the same head on a fresh overhead frame
+    (the object may have moved), away from the grasps that failed."""
+    frame = cell.observe(wrist=False, overhead=True).overhead
+    try:
+        choice = _choose(cell, scenario, cell.config.gripper, declared(scenario).squeeze_long_side, tuple(fsm.tried),
+                         frame)
+    except NothingToGrasp as err:
+        why = next(t.reason for t in reversed(fsm.transitions) if t.target is GraspState.REGRASP)
+        fsm.fail(obs.stamp_s, f"{why}; nothing else to try ({err})")
+        return
+    fsm.replan(choice.plan, obs)
+    if recorder:
+        recorder.log_plan(choice, frame, tick)
 
 
 def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, recorder: Recorder | None,
@@ -208,6 +234,11 @@ def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, record
         with timer.section("control"):
             cmd = fsm.tick(obs, estimate)
             command = cmd.grip
+            if fsm.wants_plan:
+                _regrasp(cell, scenario, fsm, obs, recorder, tick)
+                source = make_pipeline(scenario.force_source, cfg.seed, spec, cell.control_dt_s, scenario.perception,
+                                       scenario.grasp.force_limit_n)  # a fresh estimate for a fresh grasp
+                tracker.new_grasp()
         tracker.track_pull(obs, cell.pulled_at_s)
         tracker.update(obs, fsm.state, command, actuator_measured(obs, spec.actuator), estimate,
                        fsm.grip.effective_target_n)
@@ -247,8 +278,10 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
     goal = np.array(scenario.grasp.place_xy_m)
     end_pose = obs.object_pose  # truth: the judge's
     point = np.array(end_pose.position)
-    if tracker.grasped_local_m is not None:  # the gripper carries the gripped point to the goal
-        point = point + quat_matrix(end_pose.orientation) @ tracker.grasped_local_m
+    if tracker.carried_offset_m is not None:  # the tool goes to the goal: the object's centre, as gripped, beside it.
+        goal = goal + tracker.carried_offset_m  # (Judged on the centre, not on a point of the tool's carried along
+        # with the object: the tool's frame sits 7 cm above what the jaws hold, so an object that settled onto a face
+        # once let go moved that point by up to 6 cm, its centre by 1.5.)
     placed_error = float(np.linalg.norm(point[:2] - goal))
     resting = cell.object_resting()  # truth: the judge's
     reasons = _failures(scenario, cell, fsm, tracker, placed_error, resting)
@@ -292,6 +325,8 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
         contact_frames=dict(tracker.contact),
         contact_frames_data_set=dict(tracker.contact_data_set),
         events=list(fsm.events),
+        attempts=len(fsm.tried) + (fsm.state is not GraspState.REGRASP),
+        regrasps=[t.reason for t in fsm.transitions if t.target is GraspState.REGRASP],
     )
 
 

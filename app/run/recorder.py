@@ -122,17 +122,21 @@ class Recorder:
             if obs.overhead.depth is not None:
                 rec.log("cameras/overhead/depth", rr.DepthImage(obs.overhead.depth, meter=1.0))
 
-    def log_plan(self, choice: Any, overhead: CameraFrame | None) -> None:
+    def log_plan(self, choice: Any, overhead: CameraFrame | None, tick: int = 0) -> None:
         """The plan on the overhead frame it was made on: each gripper's top rectangles with their scores, the side
-        grasp as its squeeze line, and each gripper's verdict (a `perception.grasp.choice.Choice`)."""
+        grasp as its squeeze line, and each gripper's verdict (a `perception.grasp.choice.Choice`). A regrasp's plan
+        (tick > 0) goes on the same timeline, its verdict into the state log."""
         if overhead is None:
             return
-        self.rec.set_time("tick", sequence=0)
+        self.rec.set_time("tick", sequence=tick)
         self.rec.set_time("sim_time", duration=overhead.stamp_s)
         rects = {name: c.rects for name, c in choice.candidates.items() if c.rects}
         log_plan(self.rec, "cameras/overhead/plan", overhead.rgb, rects)
         lines = [f"chosen: {choice.plan.gripper} (P {choice.plan.confidence:.2f}), planned in {choice.plan_s:.2f} s"]
         lines += [f"- {name}: {c.why}" for name, c in choice.candidates.items()]
+        if tick > 0:
+            self.rec.log("state", rr.TextLog("regrasp " + "; ".join(lines), level=rr.TextLogLevel.INFO))
+            return
         self.rec.log("plan/choice", rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
         p = choice.plan
         self.rec.log("world/plan", rr.Arrows3D(origins=[[p.x_m, p.y_m, p.top_z_m + 0.01]],

@@ -34,6 +34,8 @@ SIDE_RULE_MAX_P = 0.5  # the fit rule is not calibrated on tried grasps as the r
 # than this, so the jaws win the choice wherever they fit (calibrated on pick and place through the one loop:
 # 0.78 on average) and the origami takes what they cannot, ahead of the bed (0.33, whatever its score)
 SIDE_TOP_PERCENTILE = 98.0  # the object's top: this percentile of its heights (the frame's noise aside)
+AVOID_RADIUS_M = 0.015  # a grasp this near one that failed (centres, m) ...
+AVOID_YAW_RAD = 0.35  # ... and this near its squeeze axis (rad) is the same grasp: not tried again
 
 
 @dataclass(frozen=True)
@@ -43,6 +45,7 @@ class PlanOptions:
     force_limit_n: float | None = None  # the grip-force limit the user gives (N); None: none given
     squeeze_long_side: bool = False  # the side grasp squeezes the long side (a test object's load-cell axis)
     max_object_height_m: float = 0.25  # nothing higher is the object: the arm and the head at home are (m)
+    avoid: tuple[GraspPlan, ...] = ()  # grasps that failed on this object: plan away from them
 
 
 @dataclass(frozen=True)
@@ -100,14 +103,22 @@ def _candidate(scene: planner.Scene, spec: GripperSpec, model, options: PlanOpti
     if not ranked.rects:
         return Candidate(spec.name, None, 0.0, False, "ruled out: no rectangle on the object")
     rects = list(zip(ranked.rects, (float(s) for s in ranked.scores)))
-    scored = [(p, s) for p, s in ((_top_plan(scene, r, spec, options, float(model.confidence(s))), s) for r, s in rects)
-              if p is not None]
+    planned = [(p, s) for p, s in ((_top_plan(scene, r, spec, options, float(model.confidence(s))), s) for r, s in rects)
+               if p is not None]
+    scored = [(p, s) for p, s in planned if not any(_same_grasp(p, q) for q in options.avoid)]
     if not scored:
-        return Candidate(spec.name, None, 0.0, False, f"ruled out: the open jaws straddle none of its {len(rects)} best "
-                         "rectangles", rects)
+        why = (f"the open jaws straddle none of its {len(rects)} best rectangles" if not planned else
+               "every grasp of its best rectangles that fits was tried and failed")
+        return Candidate(spec.name, None, 0.0, False, f"ruled out: {why}", rects)
     best, score = _least_torque(scene, scored) if spec.fingers else scored[0]
     why = f"in: best rectangle P(success) {best.confidence:.2f}" + (f", force limit {limit:.2f} N" if limit else "")
     return Candidate(spec.name, best, best.confidence, True, why, rects, score)
+
+
+def _same_grasp(a: GraspPlan, b: GraspPlan) -> bool:
+    """Two plans at nearly the same centre and squeeze axis (the axis taken modulo half a turn)."""
+    turn = abs((a.yaw_rad - b.yaw_rad + np.pi / 2) % np.pi - np.pi / 2)
+    return bool(np.hypot(a.x_m - b.x_m, a.y_m - b.y_m) < AVOID_RADIUS_M and turn < AVOID_YAW_RAD)
 
 
 def _least_torque(scene: planner.Scene, plans: list[tuple[GraspPlan, float]]) -> tuple[GraspPlan, float]:

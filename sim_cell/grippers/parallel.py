@@ -28,6 +28,7 @@ class ParallelJawDesign:
     grip_force_n: float = 25.0  # force limit of each jaw's drive (N)
     close_speed_m_s: float = 0.05  # closing speed of each jaw (m/s)
     friction: float = 1.0  # plate friction coefficient
+    spin_friction_m: float = 0.004  # torsional friction of a pad's contact patch (m): mu * 2/3 * its radius (~6 mm)
     palm_mass_kg: float = 0.3  # (kg)
     jaw_mass_kg: float = 0.05  # (kg)
     effort_noise_n: float = 0.05  # sigma of the drive-force reading (N): motor-current noise
@@ -96,7 +97,8 @@ class ParallelJawHead:
         pb.changeConstraint(self.constraint, maxForce=3000.0, physicsClientId=c)
         for link in (-1, 0, 1):
             pb.setCollisionFilterGroupMask(self.body, link, PIN_GROUP, WORLD_GROUP, physicsClientId=c)
-            pb.changeDynamics(self.body, link, lateralFriction=d.friction, frictionAnchor=True, physicsClientId=c)
+            pb.changeDynamics(self.body, link, lateralFriction=d.friction, frictionAnchor=True,
+                              spinningFriction=d.spin_friction_m if link >= 0 else 0.0, physicsClientId=c)
         for j in (0, 1):
             pb.changeDynamics(self.body, j, jointLowerLimit=0.0, jointUpperLimit=d.max_opening_m / 2,
                               physicsClientId=c)

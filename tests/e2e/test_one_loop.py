@@ -118,3 +118,51 @@ def test_the_executed_arm_path_stays_within_the_motion_limits(scenario_name: str
     assert velocity <= 1.1 * limits.velocity_rad_s
     assert acceleration <= 1.1 * limits.acceleration_rad_s2
     assert jerk <= 1.1 * limits.jerk_rad_s3, f"executed jerk {jerk:.1f} rad/s^3"
+
+
+def test_the_planner_steers_clear_of_grasps_that_failed() -> None:
+    """Planned again with its first plan marked as failed, the jaws take another grasp; with every grasp that fits
+    marked, nothing is left and the planner says why."""
+    from app.run.loop import _choose
+    from perception.grasp.choice import AVOID_RADIUS_M, AVOID_YAW_RAD, NothingToGrasp
+    from sim_cell.world import SimCell
+
+    scenario = load_scenario(scenario_path("pick-top"))
+    with SimCell(dataclasses.replace(scenario.cell, gripper="parallel")) as cell:
+        frame = cell.observe(wrist=False, overhead=True).overhead
+        first = _choose(cell, scenario, "parallel", False, frame=frame).plan
+        second = _choose(cell, scenario, "parallel", False, (first,), frame).plan
+        turn = abs((first.yaw_rad - second.yaw_rad + np.pi / 2) % np.pi - np.pi / 2)
+        assert np.hypot(first.x_m - second.x_m, first.y_m - second.y_m) >= AVOID_RADIUS_M or turn >= AVOID_YAW_RAD
+        tried = [first, second]
+        with pytest.raises(NothingToGrasp, match="tried and failed"):
+            for _ in range(40):
+                tried.append(_choose(cell, scenario, "parallel", False, tuple(tried), frame).plan)
+
+
+@pytest.mark.slow
+def test_a_grasp_that_closed_on_nothing_is_planned_again_on_a_fresh_frame() -> None:
+    """The test's hand moves the object 8 cm while the arm approaches it: the jaws close on nothing, the machine
+    lets go, goes home out of the camera's view and plans again; the second grasp follows the object and places it."""
+    from sim_cell._pybullet import pb
+
+    scenario = load_scenario(scenario_path("pick-top"))
+    scenario = dataclasses.replace(scenario, cell=dataclasses.replace(scenario.cell, gripper="parallel"))
+
+    def hand(cell) -> None:  # noqa: ANN001 - the test's hand in the cell, once, during the approach
+        step = cell.step
+
+        def stepping() -> None:
+            step()
+            if cell._sim_time >= 1.0 and not cell.__dict__.get("moved"):
+                pos, orn = pb.getBasePositionAndOrientation(cell._object, physicsClientId=cell._client)
+                pb.resetBasePositionAndOrientation(cell._object, (pos[0], pos[1] - 0.08, pos[2]), orn,
+                                                   physicsClientId=cell._client)
+                cell.moved = True
+        cell.step = stepping
+
+    result = run_scenario(scenario, "", None, before_plan=hand)
+    assert result.attempts == 2 and len(result.regrasps) == 1
+    assert "closed on nothing" in result.regrasps[0]
+    assert list(result.states)[:4] == ["approach", "descend", "grip", "regrasp"]
+    assert result.outcome == "success", result.reason
