@@ -18,7 +18,18 @@ import numpy as np
 from controllers.grip import GripConfigs, GripControl, above, make_grip
 from controllers.motion import JointMove, MotionError, MotionLimits, Setpoint
 from perception.force.sources import ForceEstimate
-from sim_cell.bounds import Bounds, Force, ForceLimit, Fraction, Length, LengthOrZero, PositiveFraction, Seconds, SecondsOrZero, Workspace
+from sim_cell.bounds import (
+    Bounds,
+    Force,
+    ForceLimit,
+    Fraction,
+    Length,
+    LengthOrZero,
+    PositiveFraction,
+    Seconds,
+    SecondsOrZero,
+    Workspace,
+)
 from sim_cell.interface import Approach, ArmSetpoint, Cell, Command, GraspPlan, Observation, Pose
 
 

@@ -30,7 +30,8 @@ OUTSIDE = ("objects/mug.urdf", "duck_vhacd.urdf", "teddy_vhacd.urdf", "cube_smal
            "lego/lego.urdf", "jenga/jenga.urdf", "domino/domino.urdf", "soccerball.urdf", "block.urdf")
 FRESH_URDFS = range(700, 1000)  # random_urdfs outside the training (000-499) and evaluation (500-699) sets
 KEYS = ("outcome", "reason", "gripper", "confidence", "broken", "dropped", "placed_error_m", "peak_force_true_n",
-        "force_limit_n", "sim_time_s", "real_time_factor", "slips", "press_peak_n", "target_force_n")
+        "force_limit_n", "sim_time_s", "real_time_factor", "slips", "press_peak_n", "target_force_n", "attempts",
+        "regrasps")
 PRESS_TOLERANCE = 0.15  # the bed's press settles within this fraction of its target
 
 
@@ -91,7 +92,8 @@ def _one(job: PickJob) -> dict:
     except NothingToGrasp as err:
         row |= {"outcome": "failure", "reason": str(err), "gripper": "none", "confidence": {}, "broken": False,
                 "dropped": False, "placed_error_m": None, "peak_force_true_n": 0.0, "force_limit_n": None,
-                "sim_time_s": 0.0, "real_time_factor": 0.0, "slips": 0, "press_peak_n": None, "target_force_n": None}
+                "sim_time_s": 0.0, "real_time_factor": 0.0, "slips": 0, "press_peak_n": None, "target_force_n": None,
+                "attempts": 0, "regrasps": []}
     row["category"] = category(extents["half"]) if "half" in extents else "?"
     return row
 
@@ -105,6 +107,8 @@ def summary(runs: list[dict]) -> dict:
     for s in dict.fromkeys(r["set"] for r in runs):
         rs = [r for r in runs if r["set"] == s]
         out["sets"][s] = rate(rs) | {
+            "first_grasp": float(np.mean([r["outcome"] == "success" and r.get("attempts", 1) == 1 for r in rs])),
+            "regrasps": int(sum(len(r.get("regrasps", [])) for r in rs)),
             "breaks": int(sum(r["broken"] for r in rs)), "drops": int(sum(r["dropped"] for r in rs)),
             "over_limit": int(sum(r["force_limit_n"] is not None and r["peak_force_true_n"] > r["force_limit_n"] for r in rs))}
         out["categories"][s] = {c: rate([r for r in rs if r["category"] == c]) for c in sorted({r["category"] for r in rs})}
@@ -127,10 +131,11 @@ def _press(runs: list[dict]) -> dict:
 
 def markdown(s: dict, header: str) -> str:
     lines = [f"# Pick and place with the planner's choice\n\n{header}\n",
-             "| set | runs | success | breaks | drops | over the limit |",
-             "|---|---|---|---|---|---|"]
+             "| set | runs | success | ... at the first grasp | regrasps | breaks | drops | over the limit |",
+             "|---|---|---|---|---|---|---|---|"]
     for name, v in s["sets"].items():
-        lines.append(f"| {name} | {v['runs']} | {100 * v['success']:.1f} % | {v['breaks']} | {v['drops']} | {v['over_limit']} |")
+        lines.append(f"| {name} | {v['runs']} | {100 * v['success']:.1f} % | {100 * v['first_grasp']:.1f} % | "
+                     f"{v['regrasps']} | {v['breaks']} | {v['drops']} | {v['over_limit']} |")
     for title, key in (("category", "categories"), ("gripper", "grippers")):
         lines += [f"\n| set | {title} | runs | success |", "|---|---|---|---|"]
         for name, rows in s[key].items():

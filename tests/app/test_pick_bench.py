@@ -17,15 +17,17 @@ def test_fresh_objects_are_in_no_training_or_evaluation_set() -> None:
 
 
 def test_the_summary_counts_success_breaks_and_drops_per_set_and_gripper() -> None:
-    def run(s: str, g: str, ok: bool, broken: bool = False) -> dict:
+    def run(s: str, g: str, ok: bool, broken: bool = False, regrasps: int = 0) -> dict:
         return {"set": s, "gripper": g, "category": "big", "outcome": "success" if ok else "failure", "broken": broken,
                 "dropped": not ok, "peak_force_true_n": 2.0, "force_limit_n": 1.0 if broken else None,
-                "object": "o", "pose": 0, "reason": "r"}
+                "object": "o", "pose": 0, "reason": "r", "attempts": 1 + regrasps, "regrasps": ["lost"] * regrasps}
     runs = [run("evaluation", "parallel", True), run("evaluation", "jamming", False, broken=True),
-            run("fresh", "parallel", True), run("fresh", "parallel", False)]
+            run("fresh", "parallel", True, regrasps=2), run("fresh", "parallel", False)]
     s = summary(runs)
-    assert s["sets"]["evaluation"] == {"runs": 2, "success": 0.5, "breaks": 1, "drops": 1, "over_limit": 1}
+    assert s["sets"]["evaluation"] == {"runs": 2, "success": 0.5, "first_grasp": 0.5, "regrasps": 0, "breaks": 1,
+                                       "drops": 1, "over_limit": 1}
     assert s["sets"]["fresh"]["success"] == 0.5 and s["grippers"]["fresh"]["parallel"]["runs"] == 2
+    assert s["sets"]["fresh"]["first_grasp"] == 0.0 and s["sets"]["fresh"]["regrasps"] == 2  # placed at the third
     assert len(s["failures"]) == 2
 
 
