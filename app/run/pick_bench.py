@@ -43,18 +43,18 @@ class PickJob:
     pose: int  # seeds the yaw and the placement
     scenario: str  # a built-in scenario or a file
     gripper: str
-    set: str  # "evaluation" or "outside"
+    set: str  # "evaluation", "outside", "fresh" or "train"
 
     @property
     def key(self) -> str:
         return f"{self.object.replace('/', '_')}-p{self.pose}-{self.gripper}"
 
 
-def fresh_objects(count: int) -> list[str]:
-    """`count` random_urdfs spread evenly over 700 to 999."""
+def fresh_objects(count: int, urdfs: range = FRESH_URDFS) -> list[str]:
+    """`count` random_urdfs spread evenly over `urdfs` (700 to 999 unless given)."""
     if count <= 0:
         return []
-    ids = np.linspace(FRESH_URDFS.start, FRESH_URDFS.stop - 1, min(count, len(FRESH_URDFS))).round().astype(int)
+    ids = np.linspace(urdfs.start, urdfs.stop - 1, min(count, len(urdfs))).round().astype(int)
     return [f"random_urdfs/{i:03d}/{i:03d}.urdf" for i in dict.fromkeys(ids)]
 
 
@@ -152,7 +152,7 @@ def markdown(s: dict, header: str) -> str:
 
 def bench_pick_command(args: argparse.Namespace) -> int:
     """`gripcell bench pick`: the one loop's pick and place over the evaluation set (and --outside objects), resumable."""
-    from app.planner.data import evaluation_objects
+    from app.planner.data import TRAIN_URDFS, evaluation_objects
 
     try:
         args.objects = int(args.objects or 30)
@@ -164,8 +164,10 @@ def bench_pick_command(args: argparse.Namespace) -> int:
     evaluation = [o for o in evaluation_objects(args.objects) if o.startswith("random_urdfs")][:args.objects]
     outside = list(OUTSIDE) if args.outside else []
     fresh = fresh_objects(args.fresh)
+    train = fresh_objects(args.train, TRAIN_URDFS)
     gripper = args.gripper or "auto"
-    sets = {**{o: "evaluation" for o in evaluation}, **{o: "outside" for o in outside}, **{o: "fresh" for o in fresh}}
+    sets = {**{o: "evaluation" for o in evaluation}, **{o: "outside" for o in outside}, **{o: "fresh" for o in fresh},
+            **{o: "train" for o in train}}
     jobs = [PickJob(o, p, args.scenario or "pick-top", gripper, name) for o, name in sets.items()
             for p in range(args.poses)]
     runs_dir = args.out / "runs"
@@ -191,7 +193,8 @@ def bench_pick_command(args: argparse.Namespace) -> int:
         done[next(j.key for j in todo if j.object == row["object"] and j.pose == row["pose"])] = row
     runs = [done[j.key] for j in jobs]
     s = summary(runs)
-    flags = (" --outside" if args.outside else "") + (f" --fresh {args.fresh}" if args.fresh else "")
+    flags = (" --outside" if args.outside else "") + (f" --fresh {args.fresh}" if args.fresh else "") + (
+        f" --train {args.train}" if args.train else "")
     header = (f"`gripcell bench pick --objects {args.objects} --poses {args.poses}{flags}`"
               f" ({args.scenario or 'pick-top'}, --gripper {gripper}) on {machine()}")
     (args.out / "pick.json").write_text(json.dumps({"header": header, "summary": s, "runs": runs}, indent=1))
@@ -204,4 +207,6 @@ def add_bench_pick_arguments(bench: argparse.ArgumentParser) -> None:
     bench.add_argument("--poses", type=int_in(1, 100), default=3, help="pick: poses per object")
     bench.add_argument("--outside", action="store_true", help="pick: also the pybullet_data objects outside both sets")
     bench.add_argument("--fresh", type=int_in(0, 300), default=0, help="pick: also N random_urdfs of 700 to 999, outside every set")
+    bench.add_argument("--train", type=int_in(0, 500), default=0,
+                       help="pick: also N of the planner's training random_urdfs (000 to 499): where to tune, not to judge")
     bench.add_argument("--gripper", default=None, help="pick, loop: the gripper (pick's default: auto, the planner's choice)")
