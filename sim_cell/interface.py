@@ -155,6 +155,7 @@ class GripperSpec:
     # rules the gripper out of the choice
     head_depth_m: float = 0.0  # a top-down head: from the tool frame down to its lowest point at rest (m)
     press_travel_m: float = 0.0  # the jamming bed: how far its pins can be pushed up (m)
+    head_mass_kg: float = 0.0  # a top-down head's mass below its wrist sensor (kg): what its inertia adds to the reading
     plate_m: tuple[float, float] = (0.0, 0.0)  # the jaws: a plate's thickness along the squeeze and width across it (m)
     chain: FingerChain | None = None  # the fingers' kinematics by design, for joint angles from keypoints; None:
     # no markers to fit (a rigid head)

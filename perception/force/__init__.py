@@ -29,16 +29,16 @@ class Pipeline(Protocol):
 class SourceEntry:
     """How to build a force source for a gripper, which actuator it serves, and how to check it beforehand."""
 
-    make: Callable[[int, str, float], ForceSource | Pipeline]  # (seed, gripper name, the user's force limit (N))
+    make: Callable[[int, GripperSpec, float], ForceSource | Pipeline]  # (seed, the mounted gripper, the user's force limit (N))
     serves: Actuator = Actuator.PRESSURE
     whole: bool = False  # it is a whole pipeline (a rigid head's sensors), not a source behind the Kalman filter
     check: Callable[[str], None] = lambda gripper: None  # raises WeightsError if it cannot be built
 
 
-def _make_origripnet(seed: int, gripper: str, force_limit_n: float) -> ForceSource:  # noqa: ARG001
+def _make_origripnet(seed: int, spec: GripperSpec, force_limit_n: float) -> ForceSource:  # noqa: ARG001
     from perception.force.origripnet import OriGripNetSource  # torch loads only when it is asked for
 
-    return OriGripNetSource(gripper)
+    return OriGripNetSource(spec.name)
 
 
 def _check_origripnet(gripper: str) -> None:
@@ -48,11 +48,12 @@ def _check_origripnet(gripper: str) -> None:
 
 
 FORCE_SOURCES: dict[str, SourceEntry] = {
-    "oracle": SourceEntry(lambda seed, gripper, limit: OracleForceSource(seed=seed)),
+    "oracle": SourceEntry(lambda seed, spec, limit: OracleForceSource(seed=seed)),
     "origripnet": SourceEntry(_make_origripnet, check=_check_origripnet),
-    "open-loop": SourceEntry(lambda seed, gripper, limit: OpenLoopSource(limit)),
-    "jaw-effort": SourceEntry(lambda seed, gripper, limit: JawEffortPipeline(), Actuator.JAW_FORCE, whole=True),
-    "wrist-ft": SourceEntry(lambda seed, gripper, limit: WristForcePipeline(), Actuator.VACUUM, whole=True),
+    "open-loop": SourceEntry(lambda seed, spec, limit: OpenLoopSource(limit)),
+    "jaw-effort": SourceEntry(lambda seed, spec, limit: JawEffortPipeline(), Actuator.JAW_FORCE, whole=True),
+    "wrist-ft": SourceEntry(lambda seed, spec, limit: WristForcePipeline(head_mass_kg=spec.head_mass_kg),
+                            Actuator.VACUUM, whole=True),
 }
 
 __all__ = ["FORCE_SOURCES", "ForceEstimate", "ForceSource", "Pipeline", "check_force_source", "make_pipeline",
@@ -80,5 +81,5 @@ def make_pipeline(name: str, seed: int, spec: GripperSpec, dt_s: float, config: 
 
     A learned source raises `perception.force.errors.WeightsError` if its weights are unusable."""
     entry = FORCE_SOURCES[source_for(name, spec)]
-    source = entry.make(seed, spec.name, force_limit_n)
+    source = entry.make(seed, spec, force_limit_n)
     return source if entry.whole else ForcePipeline(source, spec, dt_s, config)

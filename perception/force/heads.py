@@ -136,18 +136,37 @@ class WristForcePipeline:
 
     name = "wrist-ft"
 
-    def __init__(self, config: WristSensingConfig | None = None) -> None:
+    def __init__(self, config: WristSensingConfig | None = None, head_mass_kg: float = 0.0) -> None:
         self.config = config or WristSensingConfig()
+        self.head_mass_kg = head_mass_kg  # the head's own inertia in the reading, taken out with the arm's acceleration
         self._value = 0.0
         self._evidence_s: float | None = None
         self._peak_load_n = 0.0
+        self._heights: list[tuple[float, float]] = []  # the tool's last (stamp, height) from the arm's encoders
+        self._readings: list[float] = []  # ... and the wrist sensor's last two readings (N)
         self.image_slip = SlipDetector(self.config.image)
+
+    def _without_inertia(self, obs: Observation, reading_n: float) -> float:
+        """The last tick's reading less what the head's inertia put in it (N): its acceleration then is the second
+        difference of the tool's height around it (so the estimate is one tick, 1/60 s, behind the sensor)."""
+        self._heights = (self._heights + [(obs.stamp_s, obs.tcp_pose.position[2])])[-3:]
+        self._readings = (self._readings + [reading_n])[-2:]
+        if len(self._heights) < 3:
+            return reading_n
+        (t0, z0), (t1, z1), (t2, z2) = self._heights
+        if min(t1 - t0, t2 - t1) <= 0.0:
+            return reading_n
+        acceleration = ((z2 - z1) / (t2 - t1) - (z1 - z0) / (t1 - t0)) / ((t2 - t0) / 2)
+        return self._readings[0] + self.head_mass_kg * float(acceleration)
 
     def update(self, obs: Observation, command: float) -> ForceEstimate:
         c, r = self.config, obs.head
         if r is None:
             return ForceEstimate(float("nan"), np.inf, False, obs.stamp_s, fault="no wrist reading")
-        self._value += c.smoothing * (r.wrist_force_n - self._value)
+        # the arm speeding the head up pulls its mount as a hanging load would: 0.8 N on the bed's 0.94 kg, which
+        # kept a lost object's contact alive through the lift
+        reading = self._without_inertia(obs, r.wrist_force_n)
+        self._value += c.smoothing * (reading - self._value)
         jammed = command > 0.0
         load = -self._value
         seen = self._value > c.press_on_n or (jammed and load > c.load_on_n)

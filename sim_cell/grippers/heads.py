@@ -95,7 +95,7 @@ class JammingGripper(TopHead):
         return GripperSpec(name="jamming", pressure_max_pa=full, fingers=0, joints_per_finger=0, opening_m=d.head_width_m,
                            approach=Approach.TOP, actuator=Actuator.VACUUM, force_source="wrist-ft",
                            force_floor_n=40.0, head_depth_m=d.pin_span_m,
-                           press_travel_m=d.travel_m)
+                           press_travel_m=d.travel_m, head_mass_kg=d.mass_kg)
 
     def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:
         self._rng = rng

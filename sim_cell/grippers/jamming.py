@@ -69,6 +69,7 @@ class JammingDesign:
     suction_gap_m: float = 0.002  # suction still pulls across a gap this small (m): the membrane stretches
     friction: float = 1.2  # membrane friction coefficient
     row_mass_kg: float = 0.05  # each row's rail (kg)
+    slider_mass_kg: float = 0.002  # each pin's radial slider (kg)
     rail_drop_m: float = 0.006  # radial sliders below the rail (m)
     slider_gap_m: float = 0.002  # from a radial slider to the top of its pin (m)
 
@@ -76,6 +77,11 @@ class JammingDesign:
     def suction_force_n(self) -> float:
         """Pull of one sealed pin at the settled vacuum (N): derived, the force law uses the head's vacuum."""
         return self.seal_vacuum_pa * self.pitch_m**2
+
+    @property
+    def mass_kg(self) -> float:
+        """The whole bed below its mount (kg): rails, sliders and pins."""
+        return self.pins * (self.row_mass_kg + self.pins * (self.slider_mass_kg + self.pin_mass_kg))
 
     @property
     def head_width_m(self) -> float:
@@ -174,7 +180,7 @@ class JammingHead:
             n = np.linalg.norm(radial)
             radial = radial / n if n > 1e-9 else np.array([0.0, 0.0, 0.0])
             # radial slider on the rail at the pin's place (axis (0,0,0) for the centre pin: a fixed link)
-            masses.append(0.002)
+            masses.append(d.slider_mass_kg)
             cols.append(-1)
             viss.append(-1)
             poss.append((x, y - row_y, -d.rail_drop_m))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from perception.force.heads import JawEffortPipeline, WristForcePipeline
@@ -100,6 +102,28 @@ def test_the_bed_sees_a_drop_when_the_hanging_load_goes() -> None:
         t += DT
         contact.append(_bed(pipe, t, 0.0, 1600.0).contact)
     assert contact[0] and not contact[-1]  # held over for its holdover, then lost
+
+
+def test_the_bed_tells_its_own_inertia_from_a_load_as_the_arm_lifts_it() -> None:
+    """An empty jammed bed of 0.94 kg lifted by a jerk-limited move reads -M a on its wrist sensor, as much as a
+    hanging 80 g object: with the arm's acceleration (the tool's height from the encoders) taken out it is no load,
+    and the contact goes after its holdover; a real load through the same move stays in contact."""
+    mass = 0.94
+
+    def lift(load_n: float) -> list[bool]:
+        pipe, contact = WristForcePipeline(head_mass_kg=mass), []
+        for k in range(120):  # up 15 cm in 1 s with a smooth acceleration profile, then 1 s at rest
+            t = k * DT
+            z = 0.15 * (t - np.sin(2 * np.pi * t) / (2 * np.pi)) if t < 1 else 0.15
+            acc = 0.15 * 2 * np.pi * np.sin(2 * np.pi * t) if t < 1 else 0.0
+            obs = _obs(t, HeadReading(wrist_force_n=-load_n - (mass + load_n / 9.81) * acc))
+            obs = dataclasses.replace(obs, tcp_pose=Pose((0.5, 0.0, 0.1 + z)))
+            contact.append(pipe.update(obs, 1600.0).contact)
+        return contact
+
+    assert 0.15 * 2 * np.pi * mass > 0.8  # uncompensated, the inertia would read as an 80 g load at its peak
+    assert not any(lift(0.0)[60:])  # empty: gone after its holdover (0.5 s), never seen again through the lift
+    assert all(lift(0.8)[5:])  # 80 g hanging on it: held throughout
 
 
 def test_the_bed_sees_a_slip_when_the_hanging_load_falls_by_a_share() -> None:
