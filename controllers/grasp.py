@@ -281,7 +281,7 @@ class GraspStateMachine:
             self.fail(now, f"no path in {self.state.value}: {err}")
             return
         carrying = self.state in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE)
-        limits = limits or (self.config.carry_motion if carrying else self.config.motion)
+        limits = limits or ((self.grip.carry_motion or self.config.carry_motion) if carrying else self.config.motion)
         self._move = JointMove(self._setpoint, q, limits, self.cell.control_dt_s)
         self.moves.append(self._move)
 

@@ -10,11 +10,12 @@ Every controller keeps its actuator under the gripper's own limit and the grip f
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
+from controllers.motion import MotionLimits
 from controllers.pressure import ForceTarget, PressureConfig, PressureController, PressureMode
 from perception.force.sources import ForceEstimate
 from sim_cell.bounds import Force, Fraction, LengthOrZero, NonNegative, Positive, PositiveFraction, SecondsOrZero
@@ -35,6 +36,7 @@ class GripControl(Protocol):
     set_down_below_m: float  # after a slip, the guarded set-down goes this far below the place height looking for the
     # table (m)
     press_peak_n: float | None  # the highest press read before the grip closed (N); None: a grip without a press
+    carry_motion: MotionLimits | None  # the moves with the object held (lift, transport, place); None: the scenario's
 
     @property
     def command(self) -> float: ...  # the actuator setpoint last given, in its unit
@@ -83,6 +85,7 @@ class _Squeeze:
 
     set_down_below_m = 0.0  # the fingers feel the table only through the grip force: no lower than planned
     press_peak_n: float | None = None  # they squeeze where they descend to: no press
+    carry_motion: MotionLimits | None = None  # a regulated squeeze answers a slip: the scenario's carry
 
     def descend_height(self, plan: GraspPlan) -> float:
         return plan.grasp_z_m
@@ -239,6 +242,10 @@ class BedConfig:
     # sensor feels the table (m): none, as its pins meeting the table jolted the arm past its jerk limit (51 rad/s^3)
     touchdown_rise_n: Force = 2.0  # the wrist sensor rising this far over the carried load is touchdown (N): the head's
     # own inertia (0.94 kg) moves the reading by up to 0.8 N as the arm speeds up and slows down
+    carry_motion: MotionLimits = field(  # a jammed bed's hold (suction and a fixed squeeze) cannot be raised when the
+        # object slips: it carries gently, near the 10 cm/s lift its planner's grasps were labelled with; at the
+        # scenario's carry (up to 30 cm/s) the L fell out in the lift in 7 of 10 seeds
+        default_factory=lambda: MotionLimits(velocity_rad_s=0.3, acceleration_rad_s2=0.6, jerk_rad_s3=4.0))
 
 
 class BedGrip:
@@ -256,6 +263,7 @@ class BedGrip:
         self._vented = True
         self._settled_since: float | None = None
         self.press_peak_n = 0.0  # the highest press read before jamming (N)
+        self.carry_motion = config.carry_motion
         self._last: tuple[float, float] | None = None  # (stamp (s), press (N)) of the last reading
         self._rate_n_s = 0.0  # the press's rise (N/s), smoothed
 

@@ -42,6 +42,17 @@ PIN_GROUP = 0b100
 WORLD_GROUP = 0b011
 
 
+def ignore_carrier(pb: Any, client: int, bodies: list[int], carrier: int) -> None:
+    """No collisions between a head's bodies and the arm that carries it: the head's housing keeps its pins and
+    jaws off the arm, and a pin pushed up into the wrist's link pressed on it with 1.8 N, read by the wrist
+    sensor as a load still hanging on a bed that had lost its object."""
+    carrier_links = range(-1, pb.getNumJoints(carrier, physicsClientId=client))
+    for body in bodies:
+        for link in range(-1, pb.getNumJoints(body, physicsClientId=client)):
+            for other in carrier_links:
+                pb.setCollisionFilterPair(carrier, body, other, link, 0, physicsClientId=client)
+
+
 @dataclass(frozen=True)
 class JammingDesign:
     """Geometry and forces of the pin bed."""
@@ -142,6 +153,8 @@ class JammingHead:
             self.rows.append(body)
             self.constraints.append(cid)
         self._setup_joints()
+        if carrier >= 0:
+            ignore_carrier(pb, c, self.rows, carrier)
 
     def _row_pose(self, row: int, pose: tuple[tuple, tuple]) -> tuple[tuple, tuple]:
         rail = (0.0, (row - (self.design.pins - 1) / 2) * self.design.pitch_m, 0.0)

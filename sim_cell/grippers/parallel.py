@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from sim_cell.grippers.jamming import PIN_GROUP, WORLD_GROUP
+from sim_cell.grippers.jamming import PIN_GROUP, WORLD_GROUP, ignore_carrier
 
 
 @dataclass(frozen=True)
@@ -95,6 +95,8 @@ class ParallelJawHead:
             self.constraint = pb.createConstraint(self.body, -1, -1, -1, pb.JOINT_FIXED, (0, 0, 0), (0, 0, 0),
                                                   pose[0], childFrameOrientation=pose[1], physicsClientId=c)
         pb.changeConstraint(self.constraint, maxForce=3000.0, physicsClientId=c)
+        if carrier >= 0:
+            ignore_carrier(pb, c, [self.body], carrier)
         for link in (-1, 0, 1):
             pb.setCollisionFilterGroupMask(self.body, link, PIN_GROUP, WORLD_GROUP, physicsClientId=c)
             pb.changeDynamics(self.body, link, lateralFriction=d.friction, frictionAnchor=True,
