@@ -87,3 +87,28 @@ def test_charger_is_held_by_its_plug_and_not_by_its_cable():
         on_cable = cell.try_grasp("jamming", TopGrasp(far[0], far[1], 0.008, yaw), hold_s=1.0)
     assert at_plug.held
     assert not on_cable.lifted
+
+
+@pytest.mark.parametrize(("gripper", "slide_m"), [("jamming", 0.025), ("jamming", 0.044), ("parallel", 0.04)])
+def test_a_head_on_the_arm_never_touches_the_arm_that_carries_it(gripper: str, slide_m: float) -> None:
+    """Every pin of the bed pushed up (as over a tall object), or the jaws closed, meets nothing of the arm: pins
+    pushed up 23 mm pressed on the wrist link, read on the wrist sensor as a load still hanging on a bed that had
+    lost its object."""
+    import dataclasses
+
+    from app.run.scenario import load_scenario, scenario_path
+    from sim_cell.world import SimCell
+
+    scenario = load_scenario(scenario_path("pick-top"))
+    with SimCell(dataclasses.replace(scenario.cell, gripper=gripper, object="test-flat-20")) as cell:
+        model, c = cell.gripper_model, cell._client
+        bodies = model.bodies() if hasattr(model, "bodies") else []
+        assert bodies
+        for body in bodies:
+            for j in range(pb.getNumJoints(body, physicsClientId=c)):
+                info = pb.getJointInfo(body, j, physicsClientId=c)
+                if info[2] == pb.JOINT_PRISMATIC and (gripper == "parallel" or info[13][2] == 1.0):  # the pins' sliders
+                    pb.resetJointState(body, j, slide_m, physicsClientId=c)
+        pb.performCollisionDetection(physicsClientId=c)
+        touching = [p for body in bodies for p in pb.getContactPoints(bodyA=body, bodyB=cell._robot, physicsClientId=c)]
+        assert touching == []
