@@ -127,10 +127,13 @@ def gripper_fit(picks: list[dict]) -> tuple[tuple[float, float], dict]:
     s = np.array([p["score"] for p in picks])
     y = np.array([float(p["held"]) for p in picks])
     before = np.array([p["confidence"] for p in picks])
-    platt = fit_platt(s, y)
-    after = cross_validated(s, y)
+    if len(set(y)) < 2:  # every pick one way: no curve in the score can be told, only the rate (rule of succession)
+        rate = (y.sum() + 1.0) / (len(y) + 2.0)
+        platt, after, auc = (0.0, float(np.log(rate / (1.0 - rate)))), np.full(len(y), rate), None
+    else:
+        platt, after, auc = fit_platt(s, y), cross_validated(s, y), score_auc(s, y)
     metrics = {"picks": len(picks), "held_rate": float(y.mean()), "platt": list(platt),
-               "top_score_auc": score_auc(s, y),  # does a higher top score hold more often? 0.5: it says nothing
+               "top_score_auc": auc,  # does a higher top score hold more often? 0.5: it says nothing; None: one outcome
                "mean_confidence_before": float(before.mean()), "mean_confidence_after_cv": float(after.mean()),
                "log_loss_before": log_loss(before, y), "log_loss_after_cv": log_loss(after, y),
                "brier_before": float(np.mean((before - y) ** 2)), "brier_after_cv": float(np.mean((after - y) ** 2))}
@@ -221,8 +224,11 @@ def calibrate_command(args: argparse.Namespace) -> int:
     platts, metrics = {}, {}
     for g in GRIPPER_NAMES:
         picks = [p[g] for p in poses if p[g]]
-        if len(picks) < 2 * FOLDS or len({q["held"] for q in picks}) < 2:
-            raise BadInput(f"{g}: {len(picks)} top picks, not enough (or all one outcome) to calibrate")
+        if len(picks) < 2 * FOLDS:
+            raise BadInput(f"{g}: {len(picks)} top picks, not enough to calibrate (at least {2 * FOLDS})")
+        if len({q["held"] for q in picks}) < 2:
+            print(f"calibrate planner: {g}: all {len(picks)} picks {'placed' if picks[0]['held'] else 'failed'}: a flat "
+                  "calibration at (placed + 1) / (picks + 2); the score's slope needs both outcomes", file=sys.stderr)
         platts[g], metrics[g] = gripper_fit(picks)
     metrics.update({"objects": len(objects), "poses_per_object": args.poses, "protocol": PROTOCOL,
                     "wall_s": time.perf_counter() - start, "reused_poses": len(jobs) - len(todo), "machine": machine()})
@@ -241,7 +247,8 @@ def calibrate_command(args: argparse.Namespace) -> int:
             print(f"{g:<9} {m['picks']} picks, placed {100 * m['held_rate']:.1f} %: mean confidence "
                   f"{m['mean_confidence_before']:.3f} -> {m['mean_confidence_after_cv']:.3f} (cross-validated), log "
                   f"loss {m['log_loss_before']:.3f} -> {m['log_loss_after_cv']:.3f}, Brier {m['brier_before']:.3f} -> "
-                  f"{m['brier_after_cv']:.3f}; top score AUC {m['top_score_auc']:.3f}")
+                  f"{m['brier_after_cv']:.3f}; top score AUC "
+                  + ("- (one outcome)" if m["top_score_auc"] is None else f"{m['top_score_auc']:.3f}"))
         where = f"written to {WEIGHTS_DIR}" if args.write else "not written (--dry-run)"
         print(f"{metrics['wall_s']:.0f} s on {machine()}; calibration {where}; report in {args.out}/calibration.{{json,png}}")
     return EXIT_OK

@@ -82,6 +82,9 @@ class JammingGripper(TopHead):
         self.ft_noise_n = ft_noise_n  # wrist force-torque sensor noise (N)
         self.eject_push_n = 1.0  # each pin's push on release, the puff (N): the springs alone (0.3 N) let the object
         # come up with the bed, wedged between pins
+        self.eject_s = 0.2  # the puff lasts this long (s), then the springs alone: a bed still puffing as it rose left
+        # the table with 33 N of pins' push gone in one step, and jolted the arm to 57 rad/s^3
+        self._puff_left_s = 0.0
         self.head: JammingHead | None = None
         self._tare_n = 0.0
         self._command = 0.0
@@ -118,9 +121,14 @@ class JammingGripper(TopHead):
             self.head.jam(grip, tau_s=self.vacuum_tau_s)
         elif grip <= 0.0 and self._command > 0.0:
             self.head.soften(push_n=self.eject_push_n)  # vent with a puff: the pins push the object out
+            self._puff_left_s = self.eject_s
         self._command = grip
 
     def on_step(self, h: float, obj: int) -> None:
+        if self._puff_left_s > 0.0:
+            self._puff_left_s -= h
+            if self._puff_left_s <= 0.0 and not self.head.jammed:
+                self.head.soften()  # the puff is over: the springs alone
         self.head.apply_suction(obj, dt_s=h)
 
     def measured_pressure_pa(self) -> float:

@@ -35,6 +35,16 @@ def test_the_refit_matches_the_held_rate_of_top_picks_where_the_old_fit_overstat
     assert 0.6 < m["top_score_auc"] < 0.9  # higher scores held more often, not perfectly
 
 
+def test_picks_that_all_held_give_a_flat_calibration_at_the_rule_of_succession() -> None:
+    """A gripper that placed every pick cannot show how its score bears on success: the confidence is the rate,
+    (placed + 1) / (picks + 2), the same for every score, and no AUC is claimed."""
+    picks = [{"score": float(v), "held": True, "confidence": 0.7} for v in np.linspace(0.0, 2.0, 12)]
+    (a, b), m = gripper_fit(picks)
+    assert a == 0.0 and abs(_sigmoid(np.array(b)) - 13 / 14) < 1e-9
+    assert m["top_score_auc"] is None and m["held_rate"] == 1.0
+    assert abs(m["mean_confidence_after_cv"] - 13 / 14) < 1e-9
+
+
 def test_a_score_that_falls_with_success_is_not_read_backwards() -> None:
     s = np.linspace(0, 1, 50)
     a, b = fit_platt(s, s < 0.5)  # in a small set a higher score held less often
