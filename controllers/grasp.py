@@ -203,6 +203,16 @@ class GraspStateMachine:
         """REGRASP is home, out of the overhead camera's view: the loop plans again and calls `replan`."""
         return self.state is GraspState.REGRASP and self._homing and self._move_done()
 
+    @property
+    def regrasps(self) -> list[str]:
+        """Why each grasp that was let go of failed, in order."""
+        return [t.reason for t in self.transitions if t.target is GraspState.REGRASP]
+
+    @property
+    def attempts(self) -> int:
+        """Grasps tried so far: those let go of, and the one under way (none while waiting for a new plan)."""
+        return len(self.tried) + (self.state is not GraspState.REGRASP)
+
     def replan(self, plan: GraspPlan, obs: Observation) -> None:
         """Try again on `plan`, made on a fresh overhead frame away from the grasps in `tried`."""
         self._begin(plan, obs.arm_q)

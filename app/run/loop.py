@@ -15,7 +15,7 @@ import numpy as np
 from app.run.recorder import Recorder
 from app.run.scenario import Scenario, declared
 from controllers.grasp import TERMINAL, GraspState, GraspStateMachine
-from perception.force import make_pipeline, source_for
+from perception.force import Pipeline, make_pipeline, source_for
 from perception.force.dataset import CONTACT_FORCE_N
 from perception.force.keypoints import quat_matrix
 from perception.force.sources import ForceEstimate
@@ -206,8 +206,7 @@ def _regrasp(cell: Cell, scenario: Scenario, fsm: GraspStateMachine, obs: Observ
         choice = _choose(cell, scenario, cell.config.gripper, declared(scenario).squeeze_long_side, tuple(fsm.tried),
                          frame)
     except NothingToGrasp as err:
-        why = next(t.reason for t in reversed(fsm.transitions) if t.target is GraspState.REGRASP)
-        fsm.fail(obs.stamp_s, f"{why}; nothing else to try ({err})")
+        fsm.fail(obs.stamp_s, f"{fsm.regrasps[-1]}; nothing else to try ({err})")
         return
     fsm.replan(choice.plan, obs)
     if recorder:
@@ -219,8 +218,11 @@ def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, record
     cfg, spec = scenario.cell, cell.gripper
     wrist_every = max(1, round(cfg.control_hz / cfg.wrist.rate_hz))
     overhead_every = max(1, round(cfg.control_hz / cfg.overhead.rate_hz))
-    source = make_pipeline(scenario.force_source, cfg.seed, spec, cell.control_dt_s, scenario.perception,
-                           scenario.grasp.force_limit_n)
+    def pipeline() -> Pipeline:  # the force estimate of one grasp
+        return make_pipeline(scenario.force_source, cfg.seed, spec, cell.control_dt_s, scenario.perception,
+                             scenario.grasp.force_limit_n)
+
+    source = pipeline()
     obs = cell.observe(wrist=True, overhead=True, frames=True)
     fsm = GraspStateMachine(cell, scenario.grasp, obs, choice.plan)
     if recorder:
@@ -236,8 +238,7 @@ def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, record
             command = cmd.grip
             if fsm.wants_plan:
                 _regrasp(cell, scenario, fsm, obs, recorder, tick)
-                source = make_pipeline(scenario.force_source, cfg.seed, spec, cell.control_dt_s, scenario.perception,
-                                       scenario.grasp.force_limit_n)  # a fresh estimate for a fresh grasp
+                source = pipeline()  # a fresh estimate for a fresh grasp
                 tracker.new_grasp()
         tracker.track_pull(obs, cell.pulled_at_s)
         tracker.update(obs, fsm.state, command, actuator_measured(obs, spec.actuator), estimate,
@@ -325,8 +326,8 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
         contact_frames=dict(tracker.contact),
         contact_frames_data_set=dict(tracker.contact_data_set),
         events=list(fsm.events),
-        attempts=len(fsm.tried) + (fsm.state is not GraspState.REGRASP),
-        regrasps=[t.reason for t in fsm.transitions if t.target is GraspState.REGRASP],
+        attempts=fsm.attempts,
+        regrasps=fsm.regrasps,
     )
 
 

@@ -11,6 +11,7 @@ Neither reads the simulator's truth: `Observation.head` is what the head's senso
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -142,15 +143,15 @@ class WristForcePipeline:
         self._value = 0.0
         self._evidence_s: float | None = None
         self._peak_load_n = 0.0
-        self._heights: list[tuple[float, float]] = []  # the tool's last (stamp, height) from the arm's encoders
-        self._readings: list[float] = []  # ... and the wrist sensor's last two readings (N)
+        self._heights: deque[tuple[float, float]] = deque(maxlen=3)  # the tool's last (stamp, height), from the encoders
+        self._readings: deque[float] = deque(maxlen=2)  # ... and the wrist sensor's last two readings (N)
         self.image_slip = SlipDetector(self.config.image)
 
     def _without_inertia(self, obs: Observation, reading_n: float) -> float:
         """The last tick's reading less what the head's inertia put in it (N): its acceleration then is the second
         difference of the tool's height around it (so the estimate is one tick, 1/60 s, behind the sensor)."""
-        self._heights = (self._heights + [(obs.stamp_s, obs.tcp_pose.position[2])])[-3:]
-        self._readings = (self._readings + [reading_n])[-2:]
+        self._heights.append((obs.stamp_s, obs.tcp_pose.position[2]))
+        self._readings.append(reading_n)
         if len(self._heights) < 3:
             return reading_n
         (t0, z0), (t1, z1), (t2, z2) = self._heights
