@@ -49,8 +49,16 @@ class GraspState(enum.Enum):
 
 
 TERMINAL = (GraspState.DONE, GraspState.FAILED)
+CARRYING = (GraspState.HOLD, GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE)  # a slip here means the grip gave
 CARRY_NEXT = {GraspState.LIFT: GraspState.TRANSPORT, GraspState.TRANSPORT: GraspState.PLACE,
               GraspState.PLACE: GraspState.RELEASE}  # where each carrying state leads once its move is done
+
+
+class Task(enum.Enum):
+    """What a grasp is for."""
+
+    PICK_PLACE = "pick-and-place"  # carry the object to `place_xy_m`, set it down and let go
+    GRASP_HOLD = "grasp-and-hold"  # the seed's test: grasp, lift, hold it lifted `hold_lifted_s`; done, still held
 
 
 @dataclass(frozen=True)
@@ -76,6 +84,7 @@ class StateTimeouts:
 class GraspConfig:
     """A pick-and-place task and how to grip."""
 
+    task: Task = Task.PICK_PLACE  # pick and place, or the seed's grasp-and-hold test (`gripcell eval planner`)
     place_xy_m: tuple[Workspace, Workspace] = (0.55, 0.22)  # where the object goes (m, world)
     approach_height_m: Length = 0.12  # TCP above the grasp point before descending (m)
     lift_height_m: Length = 0.15  # how far the object is lifted (m)
@@ -112,6 +121,8 @@ class GraspConfig:
         default_factory=lambda: MotionLimits(velocity_rad_s=0.03, acceleration_rad_s2=0.6, jerk_rad_s3=6.0)
     )
     place_above_m: LengthOrZero = 0.004  # set down this far above the height it was gripped at (m)
+    hold_lifted_s: SecondsOrZero = 0.0  # the object stays lifted this long before the transport (s): the seed's
+    # Grasp-and-Hold test (`gripcell eval planner`) holds it 15 s
     attempts: Annotated[int, Bounds(1, 10)] = 3  # grasps tried: one that fails before the object has left the table
     # (the head came down on it, the grip did not close, the lift left it behind) is let go of and planned again
     # on a fresh overhead frame, away from the grasps that failed
@@ -195,6 +206,7 @@ class GraspStateMachine:
         self._braking = False  # ... and the arm is stopping before the bed jams
         self._homing = False  # REGRASP is on its way home, clear of the overhead camera
         self._carried_n = 0.0
+        self._lifted_since: float | None = None  # LIFT's move ended: the lifted hold runs from here
         self.grip_width_m = plan.width_m
         self._grasp_pose, self._place_pose = self._plan_poses(seed_q)
 
@@ -249,6 +261,7 @@ class GraspStateMachine:
         self._entered_s = now
         self._settled_since = None
         self._no_contact_since = None
+        self._lifted_since = None
         targets = {
             GraspState.APPROACH: self._above(self._grasp_pose, self.config.approach_height_m),
             GraspState.DESCEND: self._grasp_pose,
@@ -313,14 +326,18 @@ class GraspStateMachine:
         arm = self._advance_motion(now)
         if self.state not in TERMINAL:
             self._guard(obs, estimate, now)
-            if self.state not in TERMINAL and now - self._entered_s > self.config.timeouts.of(self.state):
+            if self.state not in TERMINAL and now - self._entered_s > self._timeout(self.state):
                 held = self.grip.margin_held_s
                 why = f" (the estimate's margin under the limit held the pressure back for {held:.1f} s)" if held > 0.1 else ""
                 untouched = self.state in (GraspState.DESCEND, GraspState.GRIP, GraspState.HOLD) and not why
-                self.fail(now, f"timeout in {self.state.value} after {self.config.timeouts.of(self.state):.1f} s{why}",
+                self.fail(now, f"timeout in {self.state.value} after {self._timeout(self.state):.1f} s{why}",
                           retry=untouched)
         grip = self.grip.update(estimate, self.cell.control_dt_s, obs)
         return Command(arm=arm, grip=grip)
+
+    def _timeout(self, state: GraspState) -> float:
+        """How long the machine may stay in a state (s): LIFT's own and the lifted hold."""
+        return self.config.timeouts.of(state) + (self.config.hold_lifted_s if state is GraspState.LIFT else 0.0)
 
     def _advance_motion(self, now: float) -> ArmSetpoint | None:
         if self._move is None:
@@ -339,7 +356,9 @@ class GraspStateMachine:
         s = self.state
         if est.fault is not None and self._on_fault(est.fault, now):
             return
-        if est.slip and s in (GraspState.HOLD, GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE):
+        # in the guarded set-down the table takes the object's weight: the load falling (or the object pushed in the
+        # grip) is the touchdown, not a slip
+        if est.slip and s in CARRYING and not self._setting_down:
             raised = self.grip.on_slip()
             self.events.append((now, "slip", f"slip in {s.value}: target {'raised to' if raised else 'already at'} "
                                              f"{self.grip.target_n:.2f} N"))
@@ -479,11 +498,22 @@ class GraspStateMachine:
             self._enter(GraspState.RELEASE, now, f"touchdown: force rose to {est.value_n:.2f} N")
             self._brake(now)
             return
-        if self._move_done():
+        if self._move_done() and not self._holding_lifted(now):
             self._advance_carry(now)
 
+    def _holding_lifted(self, now: float) -> bool:
+        """LIFT's move is done but the lifted hold (`hold_lifted_s`) has not run its time yet."""
+        if self.state is not GraspState.LIFT or self.config.hold_lifted_s <= 0.0:
+            return False
+        self._lifted_since = now if self._lifted_since is None else self._lifted_since
+        return now - self._lifted_since < self.config.hold_lifted_s
+
     def _advance_carry(self, now: float, note: str = "") -> None:
-        """A carrying move is done: on to the next state, except that PLACE first sets down, slowly."""
+        """A carrying move is done: on to the next state, except that PLACE first sets down, slowly (and a
+        grasp-and-hold test ends once lifted and held)."""
+        if self.state is GraspState.LIFT and self.config.task is Task.GRASP_HOLD:
+            self._enter(GraspState.DONE, now, f"held lifted for {self.config.hold_lifted_s:.1f} s")
+            return
         if self.state is GraspState.PLACE and not self._setting_down:
             self._setting_down = True  # the guarded last stretch
             # after a slip the object sits lower in the fingers by an unknown amount: from higher, and on below the

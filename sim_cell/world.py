@@ -486,10 +486,22 @@ class SimCell:
         self._show_arm(True)
         return frame
 
+    @staticmethod
+    def _overhead_view() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eye, target and up of the overhead camera: straight down on the pick area, image top towards -x."""
+        return np.array([*OVERHEAD_CENTRE_XY, OVERHEAD_HEIGHT_M]), np.array([*OVERHEAD_CENTRE_XY, 0.0]), \
+            np.array([-1.0, 0, 0])
+
     def _render_overhead(self) -> CameraFrame:
-        eye = np.array([*OVERHEAD_CENTRE_XY, OVERHEAD_HEIGHT_M])
-        target = np.array([*OVERHEAD_CENTRE_XY, 0.0])
-        return cameras.render(pb, self._client, self.config.overhead, eye, target, np.array([-1.0, 0, 0]), self._sim_time)
+        return cameras.render(pb, self._client, self.config.overhead, *self._overhead_view(), self._sim_time)
+
+    def true_overhead_mask(self) -> np.ndarray:
+        """The object's true pixels (H, W) in the overhead view. Truth: for judging a plan (`eval planner`) only."""
+        return cameras.segmentation(pb, self._client, self.config.overhead, *self._overhead_view()) == self._object
+
+    def object_aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        """The object's world bounding box over all its links (m). Truth: for judging and reports only."""
+        return self._aabb(self._object)
 
     def _show_arm(self, visible: bool) -> None:
         """TinyRenderer draws every triangle; the arm's meshes are hidden (alpha 0) from the wrist camera."""

@@ -64,7 +64,8 @@ def _describe(r: dict) -> str:
 def load_poses(path: Path) -> list[dict]:
     """The pose results of an `eval planner` report (planner.json); BadInput if it is not one."""
     try:
-        poses = json.loads(path.read_text())["pose_results"]
+        report = json.loads(path.read_text())
+        poses = report["pose_results"]
         for p in poses:
             p["object"], int(p["trial"]), p["category"], p["methods"]["jamming_centroid"]["gh"]
             for g in GRIPPER_NAMES:
@@ -73,6 +74,10 @@ def load_poses(path: Path) -> list[dict]:
         raise BadInput(f"--report {path}: not an eval planner report with pose results ({err!r})") from None
     if not poses:
         raise BadInput(f"--report {path}: no poses")
+    if report.get("through") == "loop":
+        raise BadInput(f"--report {path}: its poses ran through the one loop; the probe tries rectangles in the "
+                       "grasp-trial cell, whose poses are not these (give it a report made there, "
+                       "reports/planner/planner.json)")
     return poses
 
 

@@ -52,6 +52,8 @@ def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParse
     ev.add_argument("--resume", action="store_true", help="planner: keep the poses already in OUT/eval_runs.sqlite "
                     "(an interrupted evaluation goes on where it stopped)")
     ev.add_argument("--no-shapes", action="store_true", help="planner: leave out the cell's evaluation shapes")
+    ev.add_argument("--against", type=Path, default=None, help="planner: an earlier report's planner.json, compared on "
+                    "the same objects and pose indices (e.g. reports/planner/planner.json)")
     ev.add_argument("--labels", type=Path, default=None, help="planner: the rectangle metric on this label folder's "
                     "held-out images (default: the set shipped with the rankers)")
 

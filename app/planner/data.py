@@ -90,7 +90,7 @@ def label_image(job: LabelJob) -> dict:
     rows = []
     with GraspTrialCell(TrialConfig(object=job.object, seed=job.seed)) as cell:
         frame, true_mask = cell.overhead(with_mask=True)
-        category = object_category(cell, job.object)  # at rest, before any trial moves it
+        category = object_category(cell.aabb(), job.object)  # at rest, before any trial moves it
         scene = planner.prepare(frame, TABLE_RGB)
         for g, gripper in enumerate(GRIPPER_NAMES):
             cands = planner.candidates(scene.mask, gripper)
@@ -121,12 +121,12 @@ def label_image(job: LabelJob) -> dict:
             "good": {n: int(sum(r[2] for r in tried if r[0] == g)) for g, n in enumerate(GRIPPER_NAMES)}}
 
 
-def object_category(cell: object, name: str) -> str:
+def object_category(aabb: tuple[np.ndarray, np.ndarray], name: str) -> str:
     """The seed's Table I categories, from the object's resting shape (the jamming head is the size standard).
 
     deformable: articulated (a cable, tongs); flat: under 1.2 cm tall; unstable: taller than 1.3 times its
     narrowest side (tips under a vertical press); small: fits under the 7.65 cm head; else big."""
-    lo, hi = cell.aabb()
+    lo, hi = aabb
     ext = hi - lo - 0.002  # AABBs carry a 1 mm margin each side
     if name.startswith("shape-cable") or name.startswith("shape-tongs"):
         return "deformable"

@@ -1,10 +1,13 @@
 """`gripcell eval planner`: the seed's Table I in the cell, the Cornell rectangle metric, planning time.
 
-Per evaluation object, `trials` random poses. In each pose the overhead frame is planned once for
-both grippers; the cell then tries the jamming gripper at the learned rectangle and at the centroid,
-and the parallel gripper at its learned rectangle, each held `hold_s` (the seed's 15 s). `auto`
-is the gripper the calibrated choice picks in that pose, with that gripper's outcome; the
-always-* rows are the learned rectangles of one gripper everywhere.
+Per evaluation object, `trials` random poses (the object dropped from a seeded random orientation). Each method
+runs through the one loop (`app/run/loop.py`) as the seed's grasp-and-hold test, in a fresh cell at the pose's seed:
+the planner plans on that cell's own overhead frame, the state machine grasps once (no regrasp), lifts, and holds
+the object lifted `hold_s` (the seed's 15 s); Grasp-and-Hold is the object still in the grip when the hold ends
+(the judge's truth). The methods: the bed at the ranker's best rectangle and at the centroid (`planner.grasp_at:
+centroid`), the jaws at theirs. `auto` is the gripper the loop's own choice over every gripper picks on the pose's
+frame, with that gripper's outcome (the origami's side grasp runs once more when it is chosen); the always-* rows
+are the learned rectangles of one gripper everywhere.
 
 Pred is the seed's "prediction correctness" without a human: a jamming rectangle is correct when
 its centre is on the object and it covers the object over at least half of the smaller of the two
@@ -12,16 +15,16 @@ areas; a parallel one when its centre is on the object and both plates, where th
 outside the rectangle's ends), land mostly (75 %) off it.
 
 The seed's Table I leaves out (its dashes) the objects a gripper cannot grasp at all. Here a pose is
-grippable by a gripper when one of its tried grasps (the learned one; for the bed also the centroid)
-held, or else one of 10 random rectangles on the object holds for 2 s. The G/H on the grippable poses
-is reported beside the G/H over all of them; the grippable share estimates, from below, what any
-planner could reach with that gripper.
+grippable by a gripper when one of its tried grasps (the learned one; for the bed also the centroid) held. The
+G/H on the grippable poses is reported beside the G/H over all of them. (The reports made in the grasp-trial
+cell, `reports/planner/planner.json`, also tried 10 random rectangles where none held; `grippable_probe`, which
+`gripcell probe planner` runs on such a report, still does so in that cell.)
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
-import time
 from dataclasses import dataclass
 
 import cv2
@@ -36,6 +39,11 @@ from app.planner.data import (
     label_frame,
     object_category,
 )
+from app.run.loop import run_scenario
+from app.run.scenario import Scenario, load_scenario, scenario_path
+from controllers.grasp import Task
+from perception.grasp.choice import GraspAt, NothingToGrasp, PlannerConfig
+from sim_cell.interface import Approach, CameraFrame
 
 METHODS = ("jamming_learning", "jamming_centroid", "parallel_learning")
 METHOD_GRIPPER = {"jamming_learning": "jamming", "jamming_centroid": "jamming", "parallel_learning": "parallel"}
@@ -83,44 +91,89 @@ def prediction_correct(rect, gripper: str, true_mask: np.ndarray, metres_per_px:
 
 
 def evaluate_pose(job: EvalJob) -> dict:
-    """Plan one random pose for both grippers and try the three methods in the cell."""
-    from perception.grasp import planner
+    """One random pose, tried through the one loop with each method: a fresh cell per method, the same pose (its seed),
+    the loop planning on that cell's own overhead frame; the true mask and the object's box only judge."""
+    from perception.grasp.choice import PlanOptions, plan
     from perception.grasp.weights import load_weights
-    from sim_cell.grasp_trial import GraspTrialCell, TrialConfig
+    from sim_cell.grippers import gripper_specs
 
-    models = load_weights(GRIPPER_NAMES)
-    with GraspTrialCell(TrialConfig(object=job.object, seed=POSE_SEED_BASE + job.trial, hold_s=job.hold_s)) as cell:
-        frame, true_mask = cell.overhead(with_mask=True)
-        category, extent = object_category(cell, job.object), np.subtract(*cell.aabb()[::-1])  # at rest, before any trial
-        start = time.perf_counter()
-        scene = planner.prepare(frame, TABLE_RGB)
-        ranked = {g: planner.rank(scene, g, models[g]) for g in GRIPPER_NAMES}
-        plan_s = time.perf_counter() - start
-        chosen = planner.choose(list(ranked.values())).gripper if scene.mask.any() else "jamming"
-        picks = {"jamming_learning": ranked["jamming"].rects[:1],
-                 "jamming_centroid": [r for r in [planner.centroid_rect(scene.mask, "jamming")] if r],
-                 "parallel_learning": ranked["parallel"].rects[:1]}
-        rows = {}
-        for method, rects in picks.items():
-            gripper = METHOD_GRIPPER[method]
-            if not rects:
-                rows[method] = {"pred": False, "gh": False, "held_s": 0.0, "rect": None}
-                continue
-            out = cell.try_grasp(gripper, planner.to_grasp(scene, rects[0], gripper))
-            r = rects[0]
-            rows[method] = {"pred": bool(prediction_correct(r, gripper, true_mask, planner.metres_per_px(scene))),
-                            "gh": bool(out.held),
-                            "held_s": out.held_s, "rect": [r.cx, r.cy, r.angle_rad, r.width_px, r.height_px]}
-        grippable = {g: any(rows[m]["gh"] for m in METHODS if METHOD_GRIPPER[m] == g)
-                     or grippable_probe(cell, scene, g, job.trial) for g in GRIPPER_NAMES}
-        return {"object": job.object, "trial": job.trial, "category": category,
-                "plan_s": plan_s, "chosen": chosen, "auto_gh": rows[f"{chosen}_learning"]["gh"],
-                "confidence": {g: ranked[g].confidence for g in GRIPPER_NAMES},
-                "top_score": {g: float(ranked[g].scores[0]) if ranked[g].rects else None for g in GRIPPER_NAMES},
-                "extent_m": [float(v) for v in extent],
-                **{f"{g}_grippable": bool(grippable[g]) for g in GRIPPER_NAMES},
-                "centroid_on_object": bool(_centroid_on(scene.mask, true_mask)), "methods": rows,
-                "rgb": frame.rgb}
+    judged: dict = {}
+
+    def judge(cell) -> None:  # noqa: ANN001 - a SimCell; truth: the plan's judge and the report's category
+        if "mask" not in judged:
+            lo, hi = cell.object_aabb()
+            judged.update(mask=cell.true_overhead_mask(), category=object_category((lo, hi), job.object),
+                          extent=[float(v) for v in hi - lo])
+
+    rows, confidence, top_score, plan_s, frame = {}, {}, {}, [], None
+    for method in METHODS:
+        gripper, seen = METHOD_GRIPPER[method], {}
+        try:
+            result = run_scenario(eval_scenario(job, method), "", None, before_plan=judge,
+                                  on_plan=lambda choice, f, seen=seen: seen.update(choice=choice, frame=f))
+        except NothingToGrasp as err:  # no grasp planned: the pose counts as lost for the method
+            result = None
+            rows[method] = {"pred": False, "gh": False, "held_s": 0.0, "reason": str(err), "rect": None}
+            continue
+        cand = seen["choice"].candidates[gripper]
+        frame = frame if frame is not None else seen.get("frame")
+        if method.endswith("_learning") and cand is not None:
+            confidence[gripper], top_score[gripper] = cand.confidence, cand.score
+            plan_s.append(result.plan_s)
+        rect = cand.rect
+        rows[method] = {"pred": rect is not None and bool(prediction_correct(rect, gripper, judged["mask"],
+                                                                             _metres_per_px(frame))),
+                        "gh": bool(result.held_lifted), "held_s": result.states.get("lift", 0.0),
+                        "reason": result.reason,
+                        "rect": None if rect is None else [rect.cx, rect.cy, rect.angle_rad, rect.width_px, rect.height_px]}
+    # auto: what the loop's own choice over every gripper picks on this frame, with that gripper's outcome
+    specs = gripper_specs()
+    models = load_weights(tuple(n for n, sp in specs.items() if sp.approach is Approach.TOP))
+    try:
+        chosen = plan(frame, specs, models, PlanOptions(force_limit_n=float("inf"))).plan.gripper if frame else "jamming"
+    except NothingToGrasp:
+        chosen = "jamming"
+    auto_gh = rows[f"{chosen}_learning"]["gh"] if chosen in GRIPPER_NAMES else _auto_other(job, chosen)
+    grippable = {g: any(rows[m]["gh"] for m in METHODS if METHOD_GRIPPER[m] == g) for g in GRIPPER_NAMES}
+    centroid_on = frame is not None and _centroid_on(planner_mask(frame), judged["mask"])
+    return {"object": job.object, "trial": job.trial, "category": judged["category"],
+            "plan_s": float(np.median(plan_s)) if plan_s else 0.0, "chosen": chosen, "auto_gh": bool(auto_gh),
+            "confidence": {g: confidence.get(g, 0.0) for g in GRIPPER_NAMES},
+            "top_score": {g: top_score.get(g) for g in GRIPPER_NAMES}, "extent_m": judged["extent"],
+            **{f"{g}_grippable": bool(grippable[g]) for g in GRIPPER_NAMES},
+            "centroid_on_object": bool(centroid_on), "methods": rows,
+            # no method planned a grasp: a blank image for the report
+            "rgb": frame.rgb if frame is not None else np.zeros((*judged["mask"].shape, 3), np.uint8)}
+
+
+def eval_scenario(job: EvalJob, method: str) -> Scenario:
+    """The pick-top scenario for one pose and method as the seed's grasp-and-hold test: the object dropped at the
+    pose's seed, one grasp (no regrasp), lifted and held `hold_s`."""
+    base = load_scenario(scenario_path("pick-top"))
+    cell = dataclasses.replace(base.cell, object=job.object, seed=POSE_SEED_BASE + job.trial, object_drop=True,
+                               gripper=METHOD_GRIPPER.get(method, method))
+    grasp = dataclasses.replace(base.grasp, attempts=1, hold_lifted_s=job.hold_s, task=Task.GRASP_HOLD)
+    at = GraspAt.CENTROID if method == "jamming_centroid" else GraspAt.BEST
+    return dataclasses.replace(base, name="eval-planner", cell=cell, grasp=grasp, planner=PlannerConfig(at),
+                               max_sim_time_s=base.max_sim_time_s + job.hold_s)
+
+
+def _auto_other(job: EvalJob, gripper: str) -> bool:
+    """The choice took a gripper outside Table I's two (the origami's side grasp): its own run."""
+    return bool(run_scenario(eval_scenario(job, gripper), "", None).held_lifted)
+
+
+def _metres_per_px(frame: CameraFrame) -> float:
+    from perception.grasp import planner
+
+    return planner.metres_per_px(planner.prepare(frame, TABLE_RGB))
+
+
+def planner_mask(frame: CameraFrame) -> np.ndarray:
+    """The planner's object mask of a frame (what the centroid baseline grasps at)."""
+    from perception.grasp import planner
+
+    return planner.prepare(frame, TABLE_RGB).mask
 
 
 def _centroid_on(mask: np.ndarray, true_mask: np.ndarray) -> bool:
@@ -280,7 +333,7 @@ def run_evaluation(objects: list[str], trials: int, hold_s: float, engine: Engin
                    log=lambda s: print(s, file=sys.stderr), store: ResultStore | None = None) -> list[dict]:  # noqa: ANN001
     """Every pose of every object on the engine (or that many local processes), with progress; with a store,
     each pose is kept as it ends and the poses already there are not tried again."""
-    jobs = [EvalJob(o, t, hold_s) for o in objects for t in range(trials)]
+    jobs = [EvalJob(o, t, hold_s) for t in range(trials) for o in objects]  # every object's first pose first
     batch = run_jobs(evaluate_pose, jobs, as_engine(engine), describe_pose, log, store=store)
     batch.raise_failures(jobs, "poses")
     return batch.results

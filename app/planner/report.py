@@ -138,6 +138,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
     if not objects:
         raise BadInput("nothing to evaluate: --objects 0 with --no-shapes")
     held_out = held_out_images(args.labels)  # a bad set fails before the long part, not after
+    earlier = earlier_poses(args.against) if args.against is not None else None  # ... and so does a bad --against
     start = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     store = resumable_store(out / "eval_runs.sqlite", args.resume)  # each pose as it ends: --resume goes on from here
@@ -159,7 +160,9 @@ def evaluate_command(args: argparse.Namespace) -> int:
     result["combined"] = summary(poses)  # the evaluation set and the cell's shapes together
     result["by_category"] = category_margins(combined_table)
     result.update({"hold_s": args.hold_s, "trials": args.trials, "wall_s": time.perf_counter() - start,
-                   "machine": machine()})
+                   "machine": machine(), "through": "loop"})  # every method ran through the one loop
+    if earlier is not None:
+        result["against"] = against(urdf, earlier, args.against)
     out.mkdir(parents=True, exist_ok=True)
     urdf_table, shape_table = aggregate(urdf), aggregate(shapes)
     report = (f"# gripcell eval planner --objects {args.objects} --trials {args.trials} --hold-s {args.hold_s:g}\n\n"
@@ -169,6 +172,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
               f"{per_object_markdown(shapes)}\n\n## Both together, by category (the seed's comparison)\n\n"
               f"{table_markdown(combined_table)}\n\n{margins_markdown(result['by_category'])}\n\n"
               f"{paired_markdown(result['paired'])}\n\n"
+              f"{against_markdown(result.get('against'))}"
               f"## Summary\n\n```json\n"
               f"{json.dumps({k: v for k, v in result.items() if k not in ('shapes', 'combined')}, indent=1)}\n```\n\n"
               f"## Every evaluation object\n\n{per_object_markdown(urdf)}\n")
@@ -192,4 +196,40 @@ def evaluate_command(args: argparse.Namespace) -> int:
               f"{result['wall_s']:.0f} s on {machine()}; report in {out}/planner.{{md,json,png,rrd}}")
         print(margins_markdown(result["by_category"]))
         print(paired_markdown(result["paired"]))
+        print(against_markdown(result.get("against")))
     return EXIT_OK
+
+
+AGAINST_KEYS = ("jamming_learning_gh", "jamming_centroid_gh", "parallel_learning_gh", "auto_gh")
+
+
+def earlier_poses(path: Path) -> list[dict]:
+    """An earlier report's pose results (its planner.json); BadInput when it is not one."""
+    try:
+        poses = json.loads(path.read_text())["pose_results"]
+        if not all(isinstance(p, dict) and {"object", "trial", "methods", "auto_gh"} <= p.keys() for p in poses):
+            raise ValueError("a pose result lacks its object, trial, methods or auto_gh")
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise BadInput(f"--against {path}: not a planner report with pose results ({err})") from None
+    return poses
+
+
+def against(poses: list[dict], earlier: list[dict], path: Path) -> dict:
+    """This run's Grasp-and-Hold beside an earlier report's on the same (object, pose index) pairs of the
+    evaluation set: the earlier report's poses come from its own `pose_results`."""
+    keys = {(p["object"], p["trial"]) for p in poses}
+    same = [p for p in earlier if (p["object"], p["trial"]) in keys and not p["object"].startswith("shape-")]
+    now, then = summary(poses), summary(same)
+    return {"file": str(path), "poses": len(same), "this_run": {k: now[k] for k in AGAINST_KEYS},
+            "earlier": {k: then[k] for k in AGAINST_KEYS}}
+
+
+def against_markdown(a: dict | None) -> str:
+    if not a:
+        return ""
+    lines = [f"## Beside `{a['file']}` on the same {a['poses']} evaluation poses (object and pose index)\n",
+             "| Grasp-and-Hold | this run | earlier | difference |", "|---|---|---|---|"]
+    for k in AGAINST_KEYS:
+        lines.append(f"| {k.removesuffix('_gh').replace('_', ', ')} | {a['this_run'][k]:.1f} % | {a['earlier'][k]:.1f} % "
+                     f"| {a['this_run'][k] - a['earlier'][k]:+.1f} |")
+    return "\n".join(lines) + "\n\n"

@@ -14,7 +14,7 @@ import numpy as np
 
 from app.run.recorder import Recorder
 from app.run.scenario import Scenario, declared
-from controllers.grasp import TERMINAL, GraspState, GraspStateMachine
+from controllers.grasp import TERMINAL, GraspState, GraspStateMachine, Task
 from perception.force import Pipeline, make_pipeline, source_for
 from perception.force.dataset import CONTACT_FORCE_N
 from perception.force.keypoints import quat_matrix
@@ -86,6 +86,9 @@ class RunResult:
     broken_at_s: float | None = None
     pulled_at_s: float | None = None  # when the cell's configured pull on the held object began (truth, for benches)
     slipped_m: float | None = None  # how far the pull moved the object against the gripper within PULL_WINDOW_S (m)
+    moved_in_grip_m: float | None = None  # the most the object moved against the gripper while carried (m, truth)
+    held_lifted: bool = False  # the object was still in the grip when the lift and its hold ended: the seed's
+    # Grasp-and-Hold (truth, the judge's)
     scores: dict[str, float] = field(default_factory=dict)  # each ranked candidate's raw score of its plan (calibration)
     press_peak_n: float | None = None  # a pressing head (the bed): the highest press its wrist sensor read (N)
     contact_frames: dict[str, int] = field(default_factory=dict)  # contact detection per tick against the fingers
@@ -117,17 +120,31 @@ class _Tracker:
     carried_offset_m: np.ndarray | None = None  # the object's centre less the tool's, in xy, as the lift began (judge only)
     pull_local_m: np.ndarray | None = None  # the object's position in the tool frame as the pull began (judge only)
     slipped_m: float | None = None  # how far the object moved against the gripper within a second of the pull (m)
+    carry_local_m: np.ndarray | None = None  # the object's position in the tool frame as the lift began (judge only)
+    moved_in_grip_m: float | None = None  # the most the object moved against the gripper while carried, any grasp (m)
+    held_lifted: bool | None = None  # still in the grip as the lift (and its hold) ended (None: it never ended)
+    last_state: GraspState | None = None
 
     def new_grasp(self) -> None:
         """A regrasp: the carry is judged afresh (the failed grasp's lift left the object on or near the table)."""
-        self.carry_offset_m, self.carried_offset_m, self.dropped = None, None, False
+        self.carry_offset_m, self.carried_offset_m, self.dropped, self.carry_local_m = None, None, False, None
+        self.held_lifted = None
+
+    def track_carry(self, obs: Observation, state: GraspState) -> None:
+        """The object's motion in the tool frame while carried (truth: whether a slip really happened)."""
+        if state not in (GraspState.LIFT, GraspState.TRANSPORT):
+            return
+        local = _in_tool(obs)
+        if self.carry_local_m is None:
+            self.carry_local_m = local
+        moved = float(np.linalg.norm(local - self.carry_local_m))
+        self.moved_in_grip_m = max(self.moved_in_grip_m or 0.0, moved)
 
     def track_pull(self, obs: Observation, pulled_at_s: float | None) -> None:
         """The object's motion in the tool frame from the pull on (truth: it judges whether a slip was induced)."""
         if pulled_at_s is None or obs.stamp_s > pulled_at_s + PULL_WINDOW_S:
             return
-        rot = quat_matrix(obs.tcp_pose.orientation)  # truth: the object against the gripper
-        local = rot.T @ (np.array(obs.object_pose.position) - np.array(obs.tcp_pose.position))
+        local = _in_tool(obs)
         if self.pull_local_m is None:
             self.pull_local_m, self.slipped_m = local, 0.0
         self.slipped_m = max(self.slipped_m or 0.0, float(np.linalg.norm(local - self.pull_local_m)))
@@ -149,13 +166,25 @@ class _Tracker:
             self.carried_offset_m = np.array(obs.object_pose.position[:2]) - np.array(obs.tcp_pose.position[:2])
         if state in (GraspState.LIFT, GraspState.TRANSPORT) and self.carry_offset_m is not None:
             self.dropped |= abs(gap - self.carry_offset_m) > 0.03
+        if self.last_state is GraspState.LIFT and state in (GraspState.TRANSPORT, GraspState.DONE):
+            self.held_lifted = not self.dropped
+        self.last_state = state
+
+
+def _in_tool(obs: Observation) -> np.ndarray:
+    """The object's position in the tool frame (m). Truth: only the judge reads it."""
+    rot = quat_matrix(obs.tcp_pose.orientation)  # truth: the object against the gripper
+    return rot.T @ (np.array(obs.object_pose.position) - np.array(obs.tcp_pose.position))
 
 
 def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | None,
-                 before_plan: Callable[[SimCell], None] | None = None, record_as: Path | None = None) -> RunResult:
+                 before_plan: Callable[[SimCell], None] | None = None, record_as: Path | None = None,
+                 on_plan: Callable[[Choice, CameraFrame], None] | None = None) -> RunResult:
     """Run one grasp as a closed loop in a fresh cell; records to record_path when given.
 
-    before_plan: called with the cell once it is built, before the first overhead frame (tests move the object)."""
+    before_plan: called with the cell once it is built, before the first overhead frame (tests move the object,
+    `eval planner` takes the true mask to judge the plan by).
+    on_plan: called with the first plan and the overhead frame it was made on (`eval planner` keeps both)."""
     timer = SectionTimer()
     wall_start = time.perf_counter()
     given = declared(scenario)
@@ -168,7 +197,10 @@ def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | Non
         recorder = Recorder(record_path, scenario.name, scenario_text, record_as) if record_path else None
         finished = False
         try:
-            choice = _choose(cell, scenario, wanted, given.squeeze_long_side)
+            frame = cell.observe(wrist=False, overhead=True).overhead
+            choice = _choose(cell, scenario, wanted, given.squeeze_long_side, frame=frame)
+            if on_plan is not None:
+                on_plan(choice, frame)
             cell.change_gripper(choice.plan.gripper)  # the tool changer: the object stays where the camera saw it
             result = _loop(cell, scenario, choice, wanted, recorder, timer)
             result.wall_time_s = time.perf_counter() - wall_start
@@ -193,7 +225,8 @@ def _choose(cell: Cell, scenario: Scenario, wanted: str, squeeze_long_side: bool
     tops = tuple(n for n, s in specs.items() if s.approach is Approach.TOP)
     models = load_weights(tops) if tops else {}
     frame = frame if frame is not None else cell.observe(wrist=False, overhead=True).overhead
-    options = PlanOptions(force_limit_n=scenario.grasp.force_limit_n, squeeze_long_side=squeeze_long_side, avoid=avoid)
+    options = PlanOptions(force_limit_n=scenario.grasp.force_limit_n, squeeze_long_side=squeeze_long_side, avoid=avoid,
+                          grasp_at=scenario.planner.grasp_at)
     return plan(frame, specs, models, options)
 
 
@@ -241,6 +274,7 @@ def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, record
                 source = pipeline()  # a fresh estimate for a fresh grasp
                 tracker.new_grasp()
         tracker.track_pull(obs, cell.pulled_at_s)
+        tracker.track_carry(obs, fsm.state)
         tracker.update(obs, fsm.state, command, actuator_measured(obs, spec.actuator), estimate,
                        fsm.grip.effective_target_n)
         with timer.section("recording"):
@@ -262,7 +296,9 @@ def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, record
         tick += 1
         with timer.section("rendering"):
             wrist = tick % wrist_every == 0
-            obs = cell.observe(wrist=wrist, overhead=tick % overhead_every == 0, frames=wrist)
+            # the overhead camera plans once per grasp (its own fresh frame): its stream is for the recording only
+            overhead = recorder is not None and tick % overhead_every == 0
+            obs = cell.observe(wrist=wrist, overhead=overhead, frames=wrist)
     if fsm.state not in TERMINAL:
         fsm.fail(obs.stamp_s, f"run stopped at {scenario.max_sim_time_s:.0f} s of sim time in {fsm.state.value}")
         if recorder:
@@ -290,7 +326,8 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
     return RunResult(
         scenario=scenario.name,
         outcome="failure" if reasons else "success",
-        reason="; ".join(reasons) if reasons else "placed within tolerance, force within the limit"
+        reason="; ".join(reasons) if reasons else ("placed within tolerance" if scenario.grasp.task is Task.PICK_PLACE
+                                                    else "held lifted") + ", force within the limit"
         + (f"; sensing fault ({fsm.fault}): carried on the last safe pressure" if fsm.fault else ""),
         gripper=cell.config.gripper,
         chosen_by="planner" if wanted == AUTO else "user",
@@ -321,6 +358,8 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
         broken_at_s=cell.broken_at_s,
         pulled_at_s=cell.pulled_at_s,
         slipped_m=tracker.slipped_m,
+        moved_in_grip_m=tracker.moved_in_grip_m,
+        held_lifted=bool(tracker.held_lifted),
         scores={n: c.score for n, c in choice.candidates.items() if c.score is not None},
         press_peak_n=fsm.grip.press_peak_n,
         contact_frames=dict(tracker.contact),
@@ -343,7 +382,8 @@ def _failures(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker
         reasons.append("object broke")
     if tracker.dropped:
         reasons.append("object dropped while carried")
-    if fsm.state is GraspState.DONE and not (placed_error <= scenario.place_tolerance_m and resting):
+    placing = scenario.grasp.task is Task.PICK_PLACE
+    if fsm.state is GraspState.DONE and placing and not (placed_error <= scenario.place_tolerance_m and resting):
         reasons.append(f"object ended {placed_error * 100:.1f} cm from the goal"
                        f"{'' if resting else ', not resting on the table'}")
     return reasons

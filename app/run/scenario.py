@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import enum
 import reprlib
 import types
 import typing
@@ -13,6 +14,7 @@ from typing import Any
 from app.run.scenario_text import ScenarioError, read_mapping
 from controllers.grasp import GraspConfig
 from perception.force.observer import PipelineConfig
+from perception.grasp.choice import PlannerConfig
 from sim_cell.bounds import ANY_FLOAT, FileName, Length, Seconds, SecondsOrZero
 from sim_cell.world import CellConfig
 
@@ -46,6 +48,7 @@ class Scenario:
     cell: CellConfig = field(default_factory=CellConfig)
     grasp: GraspConfig = field(default_factory=GraspConfig)
     perception: PipelineConfig = field(default_factory=PipelineConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
 
 
 def load_scenario(path: Path) -> Scenario:
@@ -107,6 +110,11 @@ def _convert(hint: Any, value: Any, where: str, dotted: str) -> Any:
         if len(items) != len(value):
             raise ScenarioError(f"{where}: field '{dotted}': expected {len(items)} values, got {len(value)}")
         return tuple(_convert(a, v, where, f"{dotted}[{i}]") for i, (a, v) in enumerate(zip(items, value)))
+    if isinstance(hint, type) and issubclass(hint, enum.Enum):
+        names = [m.value for m in hint]
+        if value not in names:
+            raise ScenarioError(f"{where}: field '{dotted}': got {_short(value)}, expected one of {', '.join(names)}")
+        return hint(value)
     if hint is float and isinstance(value, int | float) and not isinstance(value, bool):
         return _checked(float(value), ANY_FLOAT, where, dotted)
     if hint in (int, str, bool) and type(value) is hint:

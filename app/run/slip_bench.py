@@ -6,7 +6,8 @@ than the origami fingers). A slip is induced when the truth says the object move
 SLIP_INDUCED_M within a second of the pull; it is seen when the controller reported a slip in that second (and
 answered it: the grip target raised, or already at its top). A pull that tears the object out may be seen as a drop
 instead (the controller ends the carry with "object lost"); the report counts both. A run without a pull that reports
-a slip is a false alarm.
+a slip while the object did not move in the grip (truth: 2 mm) is a false alarm; one where it did move (a weak grip
+that let go by itself) is counted apart.
 """
 
 from __future__ import annotations
@@ -50,6 +51,8 @@ def _one(job: tuple[str, str, int, float, float]) -> dict:
             "slips": len(slips), "seen": bool(after), "lost_seen": r.reason.startswith("object lost during"),
             "answered": bool(after) and any(
                 "raised to" in e[2] or "already at" in e[2] for e in after),
+            "moved_in_grip_m": r.moved_in_grip_m,
+            "really_slipped": r.moved_in_grip_m is not None and r.moved_in_grip_m > SLIP_INDUCED_M,
             "outcome": r.outcome, "reason": r.reason, "dropped": r.dropped}
 
 
@@ -64,7 +67,10 @@ def summary(runs: list[dict]) -> dict:
                   "slips_seen": int(sum(r["seen"] for r in induced)), "answered": int(sum(r["answered"] for r in induced)),
                   "seen_or_lost": int(sum(r["seen"] or r.get("lost_seen", False) for r in induced)),
                   "success_pulled": float(np.mean([r["outcome"] == "success" for r in pulled])) if pulled else float("nan"),
-                  "quiet_runs": len(quiet), "false_alarms": int(sum(r["slips"] > 0 for r in quiet)),
+                  "quiet_runs": len(quiet), "quiet_slipped": int(sum(r["really_slipped"] for r in quiet)),
+                  "quiet_reporting": int(sum(r["slips"] > 0 for r in quiet)),
+                  # a report in a quiet run where the object did not move in the grip (truth) is a false alarm
+                  "false_alarms": int(sum(r["slips"] > 0 and not r["really_slipped"] for r in quiet)),
                   "success_quiet": float(np.mean([r["outcome"] == "success" for r in quiet])) if quiet else float("nan")}
     return out
 
@@ -72,11 +78,13 @@ def summary(runs: list[dict]) -> dict:
 def markdown(s: dict, header: str) -> str:
     lines = [f"# Slips induced against slips seen\n\n{header}\n",
              "| gripper | pull | pulls | slips induced | seen | answered | seen as a slip or a drop | success, pulled "
-             "| runs without a pull | ... reporting a slip | success, no pull |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| runs without a pull | ... slipped anyway | ... reporting a slip | false alarms | success, no pull |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for g, v in s.items():
         lines.append(f"| {g} | {v['pull_n']:.0f} N | {v['pulls_asked']} | {v['slips_induced']} | {v['slips_seen']} | "
                      f"{v['answered']} | {v['seen_or_lost']} | "
-                     f"{100 * v['success_pulled']:.0f} % | {v['quiet_runs']} | {v['false_alarms']} | "
+                     f"{100 * v['success_pulled']:.0f} % | {v['quiet_runs']} | {v['quiet_slipped']} | "
+                     f"{v['quiet_reporting']} | {v['false_alarms']} | "
                      f"{100 * v['success_quiet']:.0f} % |")
     return "\n".join(lines) + "\n"
 

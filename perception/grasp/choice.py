@@ -11,6 +11,7 @@ Nothing here reads the simulator: the plan comes from the frame, the gripper spe
 
 from __future__ import annotations
 
+import enum
 import time
 from dataclasses import dataclass, field
 
@@ -38,6 +39,20 @@ AVOID_RADIUS_M = 0.015  # a grasp this near one that failed (centres, m) ...
 AVOID_YAW_RAD = 0.35  # ... and this near its squeeze axis (rad) is the same grasp: not tried again
 
 
+class GraspAt(enum.Enum):
+    """Where a top-down head grasps."""
+
+    BEST = "best"  # the learned ranker's best rectangle (the product)
+    CENTROID = "centroid"  # the seed's baseline: the object's centroid, no orientation (`gripcell eval planner`)
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """The planner's part of a scenario."""
+
+    grasp_at: GraspAt = GraspAt.BEST  # the top-down heads' grasp: the ranker's best, or the seed's centroid baseline
+
+
 @dataclass(frozen=True)
 class PlanOptions:
     """What the user tells the planner (scenario fields), never what the simulator knows."""
@@ -46,6 +61,7 @@ class PlanOptions:
     squeeze_long_side: bool = False  # the side grasp squeezes the long side (a test object's load-cell axis)
     max_object_height_m: float = 0.25  # nothing higher is the object: the arm and the head at home are (m)
     avoid: tuple[GraspPlan, ...] = ()  # grasps that failed on this object: plan away from them
+    grasp_at: GraspAt = GraspAt.BEST  # the ranker's best rectangles, or the centroid baseline's one
 
 
 @dataclass(frozen=True)
@@ -59,6 +75,7 @@ class Candidate:
     why: str  # why it was ruled in or out
     rects: list[tuple[GraspRect, float]] = field(default_factory=list)  # its top rectangles and scores, for drawing
     score: float | None = None  # the ranker's raw score of its plan (what the calibration refits); None: no ranker
+    rect: GraspRect | None = None  # the rectangle its plan grasps (None: no rectangle, the side grasp)
 
 
 @dataclass(frozen=True)
@@ -99,20 +116,30 @@ def _candidate(scene: planner.Scene, spec: GripperSpec, model, options: PlanOpti
                          f"control honours limits from {spec.force_floor_n:.1f} N")
     if spec.approach is Approach.SIDE:
         return _side_candidate(scene, spec, options)
-    ranked = planner.rank(scene, spec.name, model, top=JAW_RECTS if spec.fingers else 5)
-    if not ranked.rects:
+    rects = _rects(scene, spec, model, options)
+    if not rects:
         return Candidate(spec.name, None, 0.0, False, "ruled out: no rectangle on the object")
-    rects = list(zip(ranked.rects, (float(s) for s in ranked.scores)))
-    planned = [(p, s) for p, s in ((_top_plan(scene, r, spec, options, float(model.confidence(s))), s) for r, s in rects)
-               if p is not None]
-    scored = [(p, s) for p, s in planned if not any(_same_grasp(p, q) for q in options.avoid)]
+    planned = [(p, s, r) for p, s, r in ((_top_plan(scene, r, spec, options, float(model.confidence(s))), s, r)
+                                         for r, s in rects) if p is not None]
+    scored = [(p, s, r) for p, s, r in planned if not any(_same_grasp(p, q) for q in options.avoid)]
     if not scored:
         why = (f"the open jaws straddle none of its {len(rects)} best rectangles" if not planned else
                "every grasp of its best rectangles that fits was tried and failed")
         return Candidate(spec.name, None, 0.0, False, f"ruled out: {why}", rects)
-    best, score = _least_torque(scene, scored) if spec.fingers else scored[0]
+    best, score, rect = _least_torque(scene, scored) if spec.fingers else scored[0]
     why = f"in: best rectangle P(success) {best.confidence:.2f}" + (f", force limit {limit:.2f} N" if limit else "")
-    return Candidate(spec.name, best, best.confidence, True, why, rects, score)
+    return Candidate(spec.name, best, best.confidence, True, why, rects, score, rect)
+
+
+def _rects(scene: planner.Scene, spec: GripperSpec, model, options: PlanOptions) -> list[tuple[GraspRect, float]]:  # noqa: ANN001
+    """A top-down head's rectangles to plan on, best first, with the ranker's scores."""
+    if options.grasp_at is GraspAt.CENTROID:
+        rect = planner.centroid_rect(scene.mask, spec.name)
+        if rect is None:
+            return []
+        return [(rect, float(planner.LinearScorer(scene.features, model.weights, model.bias).score([rect])[0]))]
+    ranked = planner.rank(scene, spec.name, model, top=JAW_RECTS if spec.fingers else 5)
+    return list(zip(ranked.rects, (float(s) for s in ranked.scores)))
 
 
 def _same_grasp(a: GraspPlan, b: GraspPlan) -> bool:
@@ -121,14 +148,15 @@ def _same_grasp(a: GraspPlan, b: GraspPlan) -> bool:
     return bool(np.hypot(a.x_m - b.x_m, a.y_m - b.y_m) < AVOID_RADIUS_M and turn < AVOID_YAW_RAD)
 
 
-def _least_torque(scene: planner.Scene, plans: list[tuple[GraspPlan, float]]) -> tuple[GraspPlan, float]:
+def _least_torque(scene: planner.Scene, plans: list[tuple[GraspPlan, float, GraspRect]]
+                  ) -> tuple[GraspPlan, float, GraspRect]:
     """Among the jaws' plans nearly as likely as the best, the one whose squeeze axis passes nearest the object's
     centre as seen from above (the centre of mass's proxy): two plates hold an object on a line, and its weight's
     lever about that line swung held objects round until they met the table on the way down."""
     xy = scene.pixels.points[scene.mask][:, :2].mean(axis=0)
-    near = [(p, s) for p, s in plans if p.confidence >= plans[0][0].confidence - JAW_CONFIDENCE_SLACK]
+    near = [t for t in plans if t[0].confidence >= plans[0][0].confidence - JAW_CONFIDENCE_SLACK]
 
-    def lever(plan: tuple[GraspPlan, float]) -> float:
+    def lever(plan: tuple[GraspPlan, float, GraspRect]) -> float:
         p = plan[0]
         return abs(float(np.dot(xy - (p.x_m, p.y_m), (-np.sin(p.yaw_rad), np.cos(p.yaw_rad)))))
     return min(near, key=lever)

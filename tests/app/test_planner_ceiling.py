@@ -53,6 +53,9 @@ def test_a_file_that_is_not_an_eval_report_is_refused_in_one_line(tmp_path: Path
     bad.write_text(json.dumps({"poses": [{"object": "x"}]}))  # a calibration report, say
     _one_line_exit_2(gripcell("probe", "planner", "--report", str(bad)), "not an eval planner report")
     _one_line_exit_2(gripcell("probe", "planner", "--report", str(tmp_path / "none.json")), "not an eval planner")
+    shipped = json.loads(Path("reports/planner/planner.json").read_text())
+    bad.write_text(json.dumps({"pose_results": shipped["pose_results"][:3], "through": "loop"}))
+    _one_line_exit_2(gripcell("probe", "planner", "--report", str(bad)), "its poses ran through the one loop")
 
 
 def test_a_flat_plate_is_named_by_its_size_in_millimetres() -> None:

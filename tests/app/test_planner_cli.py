@@ -71,7 +71,7 @@ def test_planner_bad_input_is_one_line(tmp_path: Path) -> None:
 @pytest.mark.slow  # CI's slow step runs it
 def test_eval_planner_json_has_the_keys_and_writes_the_report(tmp_path: Path) -> None:
     proc = gripcell("eval", "planner", "--objects", "1", "--trials", "1", "--hold-s", "1", "--no-shapes",
-                    "--workers", "1", "--out", str(tmp_path), "--json")
+                    "--workers", "1", "--out", str(tmp_path), "--json", "--against", "reports/planner/planner.json")
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
     keys = ("jamming_learning_gh", "jamming_centroid_gh", "parallel_learning_gh", "auto_gh", "always_jamming_gh",
@@ -84,6 +84,13 @@ def test_eval_planner_json_has_the_keys_and_writes_the_report(tmp_path: Path) ->
     assert margins["jamming_learning_minus_centroid"] == result["jamming_learning_gh"] - result["jamming_centroid_gh"]
     assert 0 < result["plan_time_s"] < 2.0
     assert "[1/1] random_urdfs/500/500.urdf" in proc.stderr  # progress per pose
+    pose = json.loads((tmp_path / "planner.json").read_text())["pose_results"][0]
+    for method, row in pose["methods"].items():  # each method ran as a grasp-and-hold through the one loop
+        assert row["gh"] == ("held lifted" in row["reason"]), (method, row["reason"])
+    shipped = json.loads(Path("reports/planner/planner.json").read_text())["pose_results"]
+    then = next(p for p in shipped if (p["object"], p["trial"]) == ("random_urdfs/500/500.urdf", 0))
+    assert result["against"]["poses"] == 1
+    assert result["against"]["earlier"]["jamming_learning_gh"] == 100.0 * then["methods"]["jamming_learning"]["gh"]
     for name in ("planner.md", "planner.json", "planner.png", "planner.rrd", "examples.png"):
         assert (tmp_path / name).stat().st_size > 0
     # the rectangle metric on the held-out images shipped with the rankers, as recorded when they were packed
@@ -100,6 +107,10 @@ def test_eval_planner_names_a_label_folder_it_cannot_use_before_the_long_part(tm
     proc = gripcell("eval", "planner", "--objects", "200", "--labels", str(tmp_path / "labels"), "--out",
                     str(tmp_path))
     _one_line_exit_2(proc, "corrupt label file")
+    (tmp_path / "old.json").write_text('{"pose_results": [{"object": "x"}]}')
+    proc = gripcell("eval", "planner", "--objects", "200", "--against", str(tmp_path / "old.json"), "--out",
+                    str(tmp_path))
+    _one_line_exit_2(proc, "not a planner report with pose results")
 
 
 @pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)

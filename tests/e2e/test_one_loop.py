@@ -42,6 +42,8 @@ def test_every_gripper_runs_the_same_loop_and_records_the_same_streams(gripper: 
     assert result["gripper"] in GRIPPERS and result["chosen_by"] == ("planner" if gripper == "auto" else "user")
     assert list(result["states"])[-1] == "done" and "grip" in result["states"] and "hold" in result["states"]
     assert result["force_limit_n"] is None or result["peak_force_true_n"] <= result["force_limit_n"]
+    # nothing pulled on the object: no slip reported (the bed's set-down unloading its wrist sensor is the table)
+    assert not [e for e in result["events"] if e[1] == "slip"], result["events"]
     data = read_recording(Path(result["recording"]))
     assert STREAMS <= set(data), STREAMS - set(data)
     summary = summarise(Path(result["recording"]))
@@ -166,3 +168,38 @@ def test_a_grasp_that_closed_on_nothing_is_planned_again_on_a_fresh_frame() -> N
     assert "closed on nothing" in result.regrasps[0]
     assert list(result.states)[:4] == ["approach", "descend", "grip", "regrasp"]
     assert result.outcome == "success", result.reason
+
+
+def test_a_grasp_and_hold_run_holds_the_object_lifted_for_its_time_and_ends_there() -> None:
+    """The seed's Grasp-and-Hold test through the one loop (what `eval planner` runs): one grasp, lifted and held for
+    `hold_lifted_s`, then done with the object still in the jaws; judged held, with no placement asked."""
+    from controllers.grasp import Task
+
+    scenario = load_scenario(scenario_path("pick-top"))
+    grasp = dataclasses.replace(scenario.grasp, task=Task.GRASP_HOLD, hold_lifted_s=2.0, attempts=1)
+    scenario = dataclasses.replace(scenario, cell=dataclasses.replace(scenario.cell, gripper="parallel"), grasp=grasp)
+    result = run_scenario(scenario, "", None)
+    assert result.outcome == "success", result.reason
+    assert result.held_lifted and not result.dropped and "held lifted" in result.reason
+    assert list(result.states)[-2:] == ["lift", "done"] and "transport" not in result.states
+    assert result.states["lift"] >= 2.0
+
+
+def test_the_centroid_baseline_grasps_at_the_masks_centroid_unrotated() -> None:
+    """`planner.grasp_at: centroid` (the seed's baseline in `eval planner`): the bed's plan sits on the object mask's
+    centroid with the rectangle's angle 0, where the ranker's best on the L is elsewhere."""
+    from app.run.loop import _choose
+    from perception.grasp import planner
+    from perception.grasp.choice import GraspAt, PlannerConfig
+    from sim_cell.world import SimCell
+
+    scenario = load_scenario(scenario_path("pick-top"))
+    with SimCell(dataclasses.replace(scenario.cell, gripper="jamming")) as cell:
+        frame = cell.observe(wrist=False, overhead=True).overhead
+        best = _choose(cell, scenario, "jamming", False, frame=frame).candidates["jamming"]
+        centroid = dataclasses.replace(scenario, planner=PlannerConfig(GraspAt.CENTROID))
+        base = _choose(cell, centroid, "jamming", False, frame=frame).candidates["jamming"]
+    mask = planner.prepare(frame, planner.TABLE_RGB).mask
+    ys, xs = np.nonzero(mask)
+    assert (base.rect.cx, base.rect.cy, base.rect.angle_rad) == pytest.approx((xs.mean(), ys.mean(), 0.0))
+    assert np.hypot(best.rect.cx - base.rect.cx, best.rect.cy - base.rect.cy) > 2.0
