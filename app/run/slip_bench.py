@@ -25,7 +25,7 @@ from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.verbs import int_in, number_in
 
-CASES = (("origami3", "pick-and-place", 5.0), ("parallel", "pick-and-place", 5.0), ("jamming", "pick-top", 40.0))
+CASES = (("origami3", "pick-and-place", 4.0), ("parallel", "pick-and-place", 5.0), ("jamming", "pick-top", 40.0))
 # (gripper, scenario, pull (N) for PULL_S)
 PULL_S = 0.05  # how long each pull lasts (s)
 SLIP_INDUCED_M = 0.002  # the object moved this far against the gripper (truth): the pull made it slip (m)

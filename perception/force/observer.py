@@ -79,6 +79,9 @@ class SlipConfig:
     # plates' axis, which is no slip
     min_response: Fraction = 0.0  # a phase correlation weaker than this (0..1) matched nothing: no evidence either way;
     # 0 takes every match
+    changed_by: Fraction = 0.0  # the match weakening by this share of its first one since the reference: the patch
+    # changed, a slip the shift misses (a plain object sliding between the fingers shows its edges, not its face, and
+    # the fingers' own edges hold the shift near zero); 0: off
 
 
 @dataclass(frozen=True)
@@ -103,7 +106,8 @@ class PipelineConfig:
 
     observer: ObserverConfig = field(default_factory=ObserverConfig)
     contact: ContactConfig = field(default_factory=ContactConfig)
-    slip: SlipConfig = field(default_factory=SlipConfig)
+    slip: SlipConfig = field(default_factory=lambda: SlipConfig(changed_by=0.2))  # quiet carries hold the match at
+    # 0.90 to 0.95; a 6 mm slip of a plain box between the fingers dropped it to 0.6 with its shift under a pixel
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
 
 
@@ -240,11 +244,12 @@ class SlipDetector:
         self._reference: np.ndarray | None = None
         self._window: np.ndarray | None = None  # Hanning window of the patch's size
         self._contact_since: float | None = None
+        self._first_response: float | None = None  # the first match's strength against the reference
         self.events = 0
 
     def update(self, rgb: np.ndarray | None, contact: bool, now_s: float) -> bool:
         if not contact:
-            self._reference, self._contact_since = None, None
+            self._reference, self._contact_since, self._first_response = None, None, None
             return False
         self._contact_since = now_s if self._contact_since is None else self._contact_since
         if rgb is None or now_s - self._contact_since < self.config.settle_s:
@@ -254,11 +259,13 @@ class SlipDetector:
             self._reference = patch
             return False
         (dx, dy), response = cv2.phaseCorrelate(self._reference, patch, self._window)
-        if self.config.min_response > 0 and response < self.config.min_response:
+        first = self._first_response = response if self._first_response is None else self._first_response
+        changed = self.config.changed_by > 0 and response < (1.0 - self.config.changed_by) * first
+        if not changed and self.config.min_response > 0 and response < self.config.min_response:
             return False
         shift = dy if self.config.down_only else np.hypot(dx, dy)
-        if shift > self.config.shift_px:
-            self._reference = patch
+        if shift > self.config.shift_px or changed:
+            self._reference, self._first_response = patch, None
             self.events += 1
             return True
         return False

@@ -203,3 +203,25 @@ def test_the_centroid_baseline_grasps_at_the_masks_centroid_unrotated() -> None:
     ys, xs = np.nonzero(mask)
     assert (base.rect.cx, base.rect.cy, base.rect.angle_rad) == pytest.approx((xs.mean(), ys.mean(), 0.0))
     assert np.hypot(best.rect.cx - base.rect.cx, best.rect.cy - base.rect.cy) > 2.0
+
+
+@pytest.mark.parametrize(("gripper", "scenario_name", "pull_n", "seed"), [
+    ("origami3", "pick-and-place", 3.7, 3),  # a 6 mm slip whose image shift stays under a pixel: the match weakens
+    ("parallel", "pick-and-place", 5.0, 0),
+    pytest.param("jamming", "pick-top", 40.0, 0, marks=pytest.mark.slow)])
+def test_a_pull_on_the_held_object_is_seen_as_a_slip_and_answered(gripper: str, scenario_name: str, pull_n: float,
+                                                                  seed: int) -> None:
+    """A pull on the lifted object (the cell's disturbance, truth) makes it slip; the gripper's own signals see it
+    within the bench's window and the controller answers (the grip target raised, or already at its top)."""
+    from app.run.loop import PULL_WINDOW_S
+    from sim_cell.disturbance import PullConfig
+
+    scenario = load_scenario(scenario_path(scenario_name))
+    cell = dataclasses.replace(scenario.cell, gripper=gripper, seed=seed, pull=PullConfig(force_n=pull_n, duration_s=0.05))
+    result = run_scenario(dataclasses.replace(scenario, cell=cell), "", None)
+    assert result.pulled_at_s is not None and result.slipped_m > 0.002  # truth: it did slip
+    seen = [e for e in result.events if e[1] == "slip" and 0 <= e[0] - result.pulled_at_s <= PULL_WINDOW_S]
+    assert seen, result.events
+    assert "raised to" in seen[0][2] or "already at" in seen[0][2]
+    if gripper != "jamming":  # the bed cannot squeeze harder; the others hold on and place it
+        assert result.outcome == "success", result.reason
