@@ -75,7 +75,8 @@ def _add_bench(sub: Subparsers) -> None:
     bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite); "
                        "pick: how many of the evaluation set's random_urdfs (default 30)")
     add_engine_arguments(bench)
-    bench.add_argument("--resume", action="store_true", help="fragile: keep the runs already in OUT/fragile_runs.sqlite")
+    bench.add_argument("--resume", action="store_true", help="fragile: keep the runs already in OUT/fragile_runs.sqlite; "
+                       "pick: the runs already in OUT/runs/ (a stopped bench goes on)")
     bench.add_argument("--out", type=Path, default=None, help="fragile, pick, slip: where the report goes (default "
                        "results/<target>, ignored by git; the shipped ones: --out reports/<target>)")
     add_bench_pick_arguments(bench)

@@ -86,7 +86,7 @@ class RunResult:
     broken_at_s: float | None = None
     pulled_at_s: float | None = None  # when the cell's configured pull on the held object began (truth, for benches)
     slipped_m: float | None = None  # how far the pull moved the object against the gripper within PULL_WINDOW_S (m)
-    moved_in_grip_m: float | None = None  # the most the object moved against the gripper while carried (m, truth)
+    sank_in_grip_m: float | None = None  # the most the object sank in the grip while carried (m, truth)
     held_lifted: bool = False  # the object was still in the grip when the lift and its hold ended: the seed's
     # Grasp-and-Hold (truth, the judge's)
     scores: dict[str, float] = field(default_factory=dict)  # each ranked candidate's raw score of its plan (calibration)
@@ -120,25 +120,22 @@ class _Tracker:
     carried_offset_m: np.ndarray | None = None  # the object's centre less the tool's, in xy, as the lift began (judge only)
     pull_local_m: np.ndarray | None = None  # the object's position in the tool frame as the pull began (judge only)
     slipped_m: float | None = None  # how far the object moved against the gripper within a second of the pull (m)
-    carry_local_m: np.ndarray | None = None  # the object's position in the tool frame as the lift began (judge only)
-    moved_in_grip_m: float | None = None  # the most the object moved against the gripper while carried, any grasp (m)
+    sank_in_grip_m: float | None = None  # the most the object sank in the grip while carried, any grasp (m): its drop
+    # against the tool since the lift began (a swing about a two-plate grip's axis moves its centre, not this)
     held_lifted: bool | None = None  # still in the grip as the lift (and its hold) ended (None: it never ended)
     last_state: GraspState | None = None
 
     def new_grasp(self) -> None:
         """A regrasp: the carry is judged afresh (the failed grasp's lift left the object on or near the table)."""
-        self.carry_offset_m, self.carried_offset_m, self.dropped, self.carry_local_m = None, None, False, None
+        self.carry_offset_m, self.carried_offset_m, self.dropped = None, None, False
         self.held_lifted = None
 
     def track_carry(self, obs: Observation, state: GraspState) -> None:
-        """The object's motion in the tool frame while carried (truth: whether a slip really happened)."""
-        if state not in (GraspState.LIFT, GraspState.TRANSPORT):
+        """How far the object sank in the grip while carried (truth: whether a slip really happened)."""
+        if state not in (GraspState.LIFT, GraspState.TRANSPORT) or self.carry_offset_m is None:
             return
-        local = _in_tool(obs)
-        if self.carry_local_m is None:
-            self.carry_local_m = local
-        moved = float(np.linalg.norm(local - self.carry_local_m))
-        self.moved_in_grip_m = max(self.moved_in_grip_m or 0.0, moved)
+        gap = obs.tcp_pose.position[2] - obs.object_pose.position[2]  # truth: judging a slip
+        self.sank_in_grip_m = max(self.sank_in_grip_m or 0.0, gap - self.carry_offset_m)
 
     def track_pull(self, obs: Observation, pulled_at_s: float | None) -> None:
         """The object's motion in the tool frame from the pull on (truth: it judges whether a slip was induced)."""
@@ -274,9 +271,9 @@ def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, record
                 source = pipeline()  # a fresh estimate for a fresh grasp
                 tracker.new_grasp()
         tracker.track_pull(obs, cell.pulled_at_s)
-        tracker.track_carry(obs, fsm.state)
         tracker.update(obs, fsm.state, command, actuator_measured(obs, spec.actuator), estimate,
                        fsm.grip.effective_target_n)
+        tracker.track_carry(obs, fsm.state)  # after update: the carry's offset is set on the lift's first tick
         with timer.section("recording"):
             if recorder:
                 recorder.log_tick(tick, obs, estimate, cmd, fsm.state, fsm.grip.effective_target_n)
@@ -358,7 +355,7 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
         broken_at_s=cell.broken_at_s,
         pulled_at_s=cell.pulled_at_s,
         slipped_m=tracker.slipped_m,
-        moved_in_grip_m=tracker.moved_in_grip_m,
+        sank_in_grip_m=tracker.sank_in_grip_m,
         held_lifted=bool(tracker.held_lifted),
         scores={n: c.score for n, c in choice.candidates.items() if c.score is not None},
         press_peak_n=fsm.grip.press_peak_n,

@@ -6,7 +6,7 @@ training, evaluation or tuning of this project has used: the honest test of what
 nobody looked at. Each object is tried in several poses (a seeded yaw and placement). Every run is
 `gripcell run pick-top --gripper auto` (or the scenario given): success means placed within tolerance,
 resting, unbroken, the true force within the limit. Each run's result is a file under the report's `runs/`
-as soon as it ends, so an interrupted bench resumes where it stopped.
+as soon as it ends, so an interrupted bench resumes where it stopped with `--resume` (without it, it starts afresh).
 """
 
 from __future__ import annotations
@@ -172,6 +172,9 @@ def bench_pick_command(args: argparse.Namespace) -> int:
             for p in range(args.poses)]
     runs_dir = args.out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
+    if not args.resume:  # a bench measures the code as it is: runs kept from another commit would hide a change
+        for old in runs_dir.glob("*.json"):
+            old.unlink()
     done = {}
     for job in jobs:
         path = runs_dir / f"{job.key}.json"

@@ -6,8 +6,8 @@ than the origami fingers). A slip is induced when the truth says the object move
 SLIP_INDUCED_M within a second of the pull; it is seen when the controller reported a slip in that second (and
 answered it: the grip target raised, or already at its top). A pull that tears the object out may be seen as a drop
 instead (the controller ends the carry with "object lost"); the report counts both. A run without a pull that reports
-a slip while the object did not move in the grip (truth: 2 mm) is a false alarm; one where it did move (a weak grip
-that let go by itself) is counted apart.
+a slip while the object did not sink in the grip (truth: 2 mm down against the tool) is a false alarm; one where it did
+(a weak grip that let go by itself) is counted apart.
 """
 
 from __future__ import annotations
@@ -51,8 +51,8 @@ def _one(job: tuple[str, str, int, float, float]) -> dict:
             "slips": len(slips), "seen": bool(after), "lost_seen": r.reason.startswith("object lost during"),
             "answered": bool(after) and any(
                 "raised to" in e[2] or "already at" in e[2] for e in after),
-            "moved_in_grip_m": r.moved_in_grip_m,
-            "really_slipped": r.moved_in_grip_m is not None and r.moved_in_grip_m > SLIP_INDUCED_M,
+            "sank_in_grip_m": r.sank_in_grip_m,
+            "really_slipped": r.sank_in_grip_m is not None and r.sank_in_grip_m > SLIP_INDUCED_M,
             "outcome": r.outcome, "reason": r.reason, "dropped": r.dropped}
 
 
@@ -69,8 +69,9 @@ def summary(runs: list[dict]) -> dict:
                   "success_pulled": float(np.mean([r["outcome"] == "success" for r in pulled])) if pulled else float("nan"),
                   "quiet_runs": len(quiet), "quiet_slipped": int(sum(r["really_slipped"] for r in quiet)),
                   "quiet_reporting": int(sum(r["slips"] > 0 for r in quiet)),
-                  # a report in a quiet run where the object did not move in the grip (truth) is a false alarm
+                  # a report in a quiet run where the object did not sink in the grip (truth) is a false alarm
                   "false_alarms": int(sum(r["slips"] > 0 and not r["really_slipped"] for r in quiet)),
+                  "quiet_missed": int(sum(r["slips"] == 0 and r["really_slipped"] for r in quiet)),  # sank unseen
                   "success_quiet": float(np.mean([r["outcome"] == "success" for r in quiet])) if quiet else float("nan")}
     return out
 
@@ -78,13 +79,13 @@ def summary(runs: list[dict]) -> dict:
 def markdown(s: dict, header: str) -> str:
     lines = [f"# Slips induced against slips seen\n\n{header}\n",
              "| gripper | pull | pulls | slips induced | seen | answered | seen as a slip or a drop | success, pulled "
-             "| runs without a pull | ... slipped anyway | ... reporting a slip | false alarms | success, no pull |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| runs without a pull | ... sank 2 mm anyway | ... reporting a slip | false alarms | sank unreported "
+             "| success, no pull |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for g, v in s.items():
         lines.append(f"| {g} | {v['pull_n']:.0f} N | {v['pulls_asked']} | {v['slips_induced']} | {v['slips_seen']} | "
                      f"{v['answered']} | {v['seen_or_lost']} | "
                      f"{100 * v['success_pulled']:.0f} % | {v['quiet_runs']} | {v['quiet_slipped']} | "
-                     f"{v['quiet_reporting']} | {v['false_alarms']} | "
+                     f"{v['quiet_reporting']} | {v['false_alarms']} | {v['quiet_missed']} | "
                      f"{100 * v['success_quiet']:.0f} % |")
     return "\n".join(lines) + "\n"
 

@@ -14,9 +14,11 @@ def test_a_quiet_run_that_let_its_object_slip_is_not_a_false_alarm() -> None:
     runs = [_run(40.0, True, True, 1, True), _run(40.0, False, False, 0, False),
             _run(0.0, False, False, 1, True, "failure"),  # the grip gave by itself, and the report said so
             _run(0.0, False, False, 2, False),  # a report with the object still: the false alarm
-            _run(0.0, False, False, 0, False)]
+            _run(0.0, False, False, 0, False),
+            _run(0.0, False, False, 0, True)]  # sank in the grip with nothing reported: a miss
     s = summary(runs)["jamming"]
     assert (s["pulls_asked"], s["slips_induced"], s["slips_seen"]) == (2, 1, 1)
-    assert (s["quiet_runs"], s["quiet_slipped"], s["quiet_reporting"], s["false_alarms"]) == (3, 1, 2, 1)
+    assert (s["quiet_runs"], s["quiet_slipped"], s["quiet_reporting"], s["false_alarms"], s["quiet_missed"]) == \
+        (4, 2, 2, 1, 1)
     row = markdown(summary(runs), "header").splitlines()[-1]
-    assert row.startswith("| jamming | 40 N | 2 | 1 | 1 |") and "| 3 | 1 | 2 | 1 |" in row
+    assert row.startswith("| jamming | 40 N | 2 | 1 | 1 |") and "| 4 | 2 | 2 | 1 | 1 |" in row
