@@ -97,35 +97,17 @@ def evaluate_pose(job: EvalJob) -> dict:
     from perception.grasp.weights import load_weights
     from sim_cell.grippers import gripper_specs
 
-    judged: dict = {}
-
-    def judge(cell) -> None:  # noqa: ANN001 - a SimCell; truth: the plan's judge and the report's category
-        if "mask" not in judged:
-            lo, hi = cell.object_aabb()
-            judged.update(mask=cell.true_overhead_mask(), category=object_category((lo, hi), job.object),
-                          extent=[float(v) for v in hi - lo])
-
+    judge = _Judge(job.object)
     rows, confidence, top_score, plan_s, frame = {}, {}, {}, [], None
     for method in METHODS:
-        gripper, seen = METHOD_GRIPPER[method], {}
-        try:
-            result = run_scenario(eval_scenario(job, method), "", None, before_plan=judge,
-                                  on_plan=lambda choice, f, seen=seen: seen.update(choice=choice, frame=f))
-        except NothingToGrasp as err:  # no grasp planned: the pose counts as lost for the method
-            result = None
-            rows[method] = {"pred": False, "gh": False, "held_s": 0.0, "reason": str(err), "rect": None}
+        rows[method], seen = _try_method(job, method, judge)
+        if not seen:
             continue
-        cand = seen["choice"].candidates[gripper]
-        frame = frame if frame is not None else seen.get("frame")
-        if method.endswith("_learning") and cand is not None:
-            confidence[gripper], top_score[gripper] = cand.confidence, cand.score
-            plan_s.append(result.plan_s)
-        rect = cand.rect
-        rows[method] = {"pred": rect is not None and bool(prediction_correct(rect, gripper, judged["mask"],
-                                                                             _metres_per_px(frame))),
-                        "gh": bool(result.held_lifted), "held_s": result.states.get("lift", 0.0),
-                        "reason": result.reason,
-                        "rect": None if rect is None else [rect.cx, rect.cy, rect.angle_rad, rect.width_px, rect.height_px]}
+        frame = frame if frame is not None else seen["frame"]
+        if method.endswith("_learning"):
+            cand = seen["choice"].candidates[METHOD_GRIPPER[method]]
+            confidence[cand.gripper], top_score[cand.gripper] = cand.confidence, cand.score
+            plan_s.append(seen["choice"].plan_s)
     # auto: what the loop's own choice over every gripper picks on this frame, with that gripper's outcome
     specs = gripper_specs()
     models = load_weights(tuple(n for n, sp in specs.items() if sp.approach is Approach.TOP))
@@ -135,15 +117,47 @@ def evaluate_pose(job: EvalJob) -> dict:
         chosen = "jamming"
     auto_gh = rows[f"{chosen}_learning"]["gh"] if chosen in GRIPPER_NAMES else _auto_other(job, chosen)
     grippable = {g: any(rows[m]["gh"] for m in METHODS if METHOD_GRIPPER[m] == g) for g in GRIPPER_NAMES}
-    centroid_on = frame is not None and _centroid_on(planner_mask(frame), judged["mask"])
-    return {"object": job.object, "trial": job.trial, "category": judged["category"],
+    centroid_on = frame is not None and _centroid_on(planner_mask(frame), judge.mask)
+    return {"object": job.object, "trial": job.trial, "category": judge.category,
             "plan_s": float(np.median(plan_s)) if plan_s else 0.0, "chosen": chosen, "auto_gh": bool(auto_gh),
             "confidence": {g: confidence.get(g, 0.0) for g in GRIPPER_NAMES},
-            "top_score": {g: top_score.get(g) for g in GRIPPER_NAMES}, "extent_m": judged["extent"],
+            "top_score": {g: top_score.get(g) for g in GRIPPER_NAMES}, "extent_m": judge.extent,
             **{f"{g}_grippable": bool(grippable[g]) for g in GRIPPER_NAMES},
             "centroid_on_object": bool(centroid_on), "methods": rows,
             # no method planned a grasp: a blank image for the report
-            "rgb": frame.rgb if frame is not None else np.zeros((*judged["mask"].shape, 3), np.uint8)}
+            "rgb": frame.rgb if frame is not None else np.zeros((*judge.mask.shape, 3), np.uint8)}
+
+
+class _Judge:
+    """Called with each method's cell before its first frame; keeps, from the first, what judges the pose (truth):
+    the object's true pixels in the overhead view, its category and its box."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+        self.mask: np.ndarray | None = None
+        self.category, self.extent = "", [0.0, 0.0, 0.0]
+
+    def __call__(self, cell) -> None:  # noqa: ANN001 - a SimCell; truth: the plan's judge and the report's category
+        if self.mask is None:
+            lo, hi = cell.object_aabb()
+            self.mask, self.category = cell.true_overhead_mask(), object_category((lo, hi), self.name)
+            self.extent = [float(v) for v in hi - lo]
+
+
+def _try_method(job: EvalJob, method: str, judge: _Judge) -> tuple[dict, dict]:
+    """One method's grasp-and-hold through the loop: its row, and the plan and frame it was made on ({} when the
+    planner found no grasp: the pose counts as lost for the method)."""
+    gripper, seen = METHOD_GRIPPER[method], {}
+    try:
+        result = run_scenario(eval_scenario(job, method), "", None, before_plan=judge,
+                              on_plan=lambda choice, frame: seen.update(choice=choice, frame=frame))
+    except NothingToGrasp as err:
+        return {"pred": False, "gh": False, "held_s": 0.0, "reason": str(err), "rect": None}, {}
+    rect = seen["choice"].candidates[gripper].rect
+    pred = rect is not None and prediction_correct(rect, gripper, judge.mask, _metres_per_px(seen["frame"]))
+    return {"pred": bool(pred), "gh": bool(result.held_lifted), "held_s": result.states.get("lift", 0.0),
+            "reason": result.reason,
+            "rect": None if rect is None else [rect.cx, rect.cy, rect.angle_rad, rect.width_px, rect.height_px]}, seen
 
 
 def eval_scenario(job: EvalJob, method: str) -> Scenario:
