@@ -43,7 +43,7 @@ from app.run.loop import run_scenario
 from app.run.scenario import Scenario, load_scenario, scenario_path
 from controllers.grasp import Task
 from perception.grasp.choice import GraspAt, NothingToGrasp, PlannerConfig
-from sim_cell.interface import Approach, CameraFrame
+from sim_cell.interface import Approach
 
 METHODS = ("jamming_learning", "jamming_centroid", "parallel_learning")
 METHOD_GRIPPER = {"jamming_learning": "jamming", "jamming_centroid": "jamming", "parallel_learning": "parallel"}
@@ -93,21 +93,27 @@ def prediction_correct(rect, gripper: str, true_mask: np.ndarray, metres_per_px:
 def evaluate_pose(job: EvalJob) -> dict:
     """One random pose, tried through the one loop with each method: a fresh cell per method, the same pose (its seed),
     the loop planning on that cell's own overhead frame; the true mask and the object's box only judge."""
+    from perception.grasp import planner
     from perception.grasp.choice import PlanOptions, plan
     from perception.grasp.weights import load_weights
     from sim_cell.grippers import gripper_specs
 
     judge = _Judge(job.object)
-    rows, confidence, top_score, plan_s, frame = {}, {}, {}, [], None
+    rows, rects, confidence, top_score, plan_s, frame = {}, {}, {}, {}, [], None
     for method in METHODS:
         rows[method], seen = _try_method(job, method, judge)
         if not seen:
             continue
-        frame = frame if frame is not None else seen["frame"]
+        frame = frame if frame is not None else seen["frame"]  # every method's cell shows the pose alike
+        cand = seen["choice"].candidates[METHOD_GRIPPER[method]]
+        rects[method] = cand.rect
         if method.endswith("_learning"):
-            cand = seen["choice"].candidates[METHOD_GRIPPER[method]]
             confidence[cand.gripper], top_score[cand.gripper] = cand.confidence, cand.score
             plan_s.append(seen["choice"].plan_s)
+    scene = planner.prepare(frame, TABLE_RGB) if frame is not None else None  # the pose's mask and pixel size, once
+    for method, rect in rects.items():
+        rows[method]["pred"] = rect is not None and bool(
+            prediction_correct(rect, METHOD_GRIPPER[method], judge.mask, planner.metres_per_px(scene)))
     # auto: what the loop's own choice over every gripper picks on this frame, with that gripper's outcome
     specs = gripper_specs()
     models = load_weights(tuple(n for n, sp in specs.items() if sp.approach is Approach.TOP))
@@ -117,7 +123,7 @@ def evaluate_pose(job: EvalJob) -> dict:
         chosen = "jamming"
     auto_gh = rows[f"{chosen}_learning"]["gh"] if chosen in GRIPPER_NAMES else _auto_other(job, chosen)
     grippable = {g: any(rows[m]["gh"] for m in METHODS if METHOD_GRIPPER[m] == g) for g in GRIPPER_NAMES}
-    centroid_on = frame is not None and _centroid_on(planner_mask(frame), judge.mask)
+    centroid_on = scene is not None and _centroid_on(scene.mask, judge.mask)
     return {"object": job.object, "trial": job.trial, "category": judge.category,
             "plan_s": float(np.median(plan_s)) if plan_s else 0.0, "chosen": chosen, "auto_gh": bool(auto_gh),
             "confidence": {g: confidence.get(g, 0.0) for g in GRIPPER_NAMES},
@@ -145,8 +151,9 @@ class _Judge:
 
 
 def _try_method(job: EvalJob, method: str, judge: _Judge) -> tuple[dict, dict]:
-    """One method's grasp-and-hold through the loop: its row, and the plan and frame it was made on ({} when the
-    planner found no grasp: the pose counts as lost for the method)."""
+    """One method's grasp-and-hold through the loop: its row (its "pred" judged by `evaluate_pose` on the pose's
+    one scene), and the plan and frame it was made on ({} when the planner found no grasp: the pose counts as lost
+    for the method)."""
     gripper, seen = METHOD_GRIPPER[method], {}
     try:
         result = run_scenario(eval_scenario(job, method), "", None, before_plan=judge,
@@ -154,8 +161,7 @@ def _try_method(job: EvalJob, method: str, judge: _Judge) -> tuple[dict, dict]:
     except NothingToGrasp as err:
         return {"pred": False, "gh": False, "held_s": 0.0, "reason": str(err), "rect": None}, {}
     rect = seen["choice"].candidates[gripper].rect
-    pred = rect is not None and prediction_correct(rect, gripper, judge.mask, _metres_per_px(seen["frame"]))
-    return {"pred": bool(pred), "gh": bool(result.held_lifted), "held_s": result.states.get("lift", 0.0),
+    return {"pred": False, "gh": bool(result.held_lifted), "held_s": result.states.get("lift", 0.0),
             "reason": result.reason,
             "rect": None if rect is None else [rect.cx, rect.cy, rect.angle_rad, rect.width_px, rect.height_px]}, seen
 
@@ -175,19 +181,6 @@ def eval_scenario(job: EvalJob, method: str) -> Scenario:
 def _auto_other(job: EvalJob, gripper: str) -> bool:
     """The choice took a gripper outside Table I's two (the origami's side grasp): its own run."""
     return bool(run_scenario(eval_scenario(job, gripper), "", None).held_lifted)
-
-
-def _metres_per_px(frame: CameraFrame) -> float:
-    from perception.grasp import planner
-
-    return planner.metres_per_px(planner.prepare(frame, TABLE_RGB))
-
-
-def planner_mask(frame: CameraFrame) -> np.ndarray:
-    """The planner's object mask of a frame (what the centroid baseline grasps at)."""
-    from perception.grasp import planner
-
-    return planner.prepare(frame, TABLE_RGB).mask
 
 
 def _centroid_on(mask: np.ndarray, true_mask: np.ndarray) -> bool:

@@ -130,13 +130,6 @@ class _Tracker:
         self.carry_offset_m, self.carried_offset_m, self.dropped = None, None, False
         self.held_lifted = None
 
-    def track_carry(self, obs: Observation, state: GraspState) -> None:
-        """How far the object sank in the grip while carried (truth: whether a slip really happened)."""
-        if state not in (GraspState.LIFT, GraspState.TRANSPORT) or self.carry_offset_m is None:
-            return
-        gap = obs.tcp_pose.position[2] - obs.object_pose.position[2]  # truth: judging a slip
-        self.sank_in_grip_m = max(self.sank_in_grip_m or 0.0, gap - self.carry_offset_m)
-
     def track_pull(self, obs: Observation, pulled_at_s: float | None) -> None:
         """The object's motion in the tool frame from the pull on (truth: it judges whether a slip was induced)."""
         if pulled_at_s is None or obs.stamp_s > pulled_at_s + PULL_WINDOW_S:
@@ -163,6 +156,7 @@ class _Tracker:
             self.carried_offset_m = np.array(obs.object_pose.position[:2]) - np.array(obs.tcp_pose.position[:2])
         if state in (GraspState.LIFT, GraspState.TRANSPORT) and self.carry_offset_m is not None:
             self.dropped |= abs(gap - self.carry_offset_m) > 0.03
+            self.sank_in_grip_m = max(self.sank_in_grip_m or 0.0, gap - self.carry_offset_m)  # a slip really happened
         if self.last_state is GraspState.LIFT and state in (GraspState.TRANSPORT, GraspState.DONE):
             self.held_lifted = not self.dropped
         self.last_state = state
@@ -273,7 +267,6 @@ def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, record
         tracker.track_pull(obs, cell.pulled_at_s)
         tracker.update(obs, fsm.state, command, actuator_measured(obs, spec.actuator), estimate,
                        fsm.grip.effective_target_n)
-        tracker.track_carry(obs, fsm.state)  # after update: the carry's offset is set on the lift's first tick
         with timer.section("recording"):
             if recorder:
                 recorder.log_tick(tick, obs, estimate, cmd, fsm.state, fsm.grip.effective_target_n)

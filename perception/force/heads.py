@@ -42,8 +42,7 @@ class JawSensingConfig:
     # down between the jaws, in the wrist image (it hangs below the palm there; its swing about the plates' axis is
     # sideways). A match under 0.1 matched nothing: the L swinging in the jaws gave matches as weak as 0.02 whose
     # "shift" read 2 to 10 px down (0.07 at one of two false slips in the pick-top default, the object 0.5 mm from
-    # where it sat)
-    # (0.3 missed 2 of the slip bench's 10 slips, 0.15 one, 0.1 none)
+    # where it sat); 0.3 missed 2 of the slip bench's 10 slips, 0.15 one, 0.1 none
     touchdown_rise_n: float = 1.5  # the wrist sensor rising this far over the load it carried: the object is set down (N)
     carried_tau_s: float = 0.5  # ... the carried load being the wrist reading averaged over this time (s)
     bump_n: float = 3.0  # the wrist sensor pushed this far over what it carries: the jaws, or what they hold, came down
