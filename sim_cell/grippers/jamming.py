@@ -294,8 +294,12 @@ class JammingHead:
         self._advance_vacuum(dt_s)
         force_n = self.vacuum_pa * d.pitch_m**2  # the sealed patch a pin's membrane covers
         sealed = self._sealed_contacts(obj)
-        for contact in sealed:
+        for row, contact in sealed:
             pb.applyExternalForce(obj, -1, (0.0, 0.0, force_n), contact[5], pb.WORLD_FRAME, physicsClientId=c)
+            # and its reaction on the membrane: the patch pulls the pin down as hard as it pulls the object up.
+            # Without it the bed never carried a suction-held object's weight: a wrist sensor on an arm read the
+            # object pressed up into the pins (+0.5 N for a lifted T) and the loop called it lost
+            pb.applyExternalForce(row, contact[4], (0.0, 0.0, -force_n), contact[6], pb.WORLD_FRAME, physicsClientId=c)
         self._sealed_pins, self._suction_n = len(sealed), len(sealed) * force_n
         return self._sealed_pins
 
@@ -307,23 +311,23 @@ class JammingHead:
         alpha = 1.0 - math.exp(-dt_s / self._vacuum_tau_s)
         self.vacuum_pa += (self._vacuum_setpoint_pa - self.vacuum_pa) * alpha
 
-    def _sealed_contacts(self, obj: int) -> list[tuple]:
-        """One contact per sealed pin: touching an upward face of the object, its four neighbours touching it."""
+    def _sealed_contacts(self, obj: int) -> list[tuple[int, tuple]]:
+        """(row body, contact) per sealed pin: touching an upward face of the object, its four neighbours touching it."""
         pb, c, d = self._pb, self._c, self.design
         touching: dict[tuple[int, int], tuple] = {}
         for r, body in enumerate(self.rows):
             for contact in pb.getContactPoints(bodyA=obj, bodyB=body, physicsClientId=c):
                 link = contact[4]
                 if link % 2 == 1 and contact[8] < d.suction_gap_m:
-                    touching[(r, link // 2)] = contact
+                    touching[(r, link // 2)] = (body, contact)
         sealed = []
-        for (r, col), contact in touching.items():
+        for (r, col), (body, contact) in touching.items():
             # the normal on the pin points at the object: down when the pin sits on an upward face
             if -contact[7][2] < d.suction_normal_z:
                 continue
             neighbours = ((r + 1, col), (r - 1, col), (r, col + 1), (r, col - 1))
             if all(n in touching for n in neighbours):
-                sealed.append(contact)
+                sealed.append((body, contact))
         return sealed
 
     # ----- sensors ------------------------------------------------------------------------
