@@ -25,7 +25,10 @@ from sim_cell.regulator import PressureRegulator, RegulatorConfig
 BROKEN_RGBA = (0.35, 0.05, 0.05, 1.0)  # what a broken object looks like
 BACKGROUNDS = {"white": (0.93, 0.93, 0.93, 1.0), "green": (0.15, 0.6, 0.25, 1.0), "black": (0.04, 0.04, 0.04, 1.0)}
 URDF_FLAGS = pb.URDF_USE_INERTIA_FROM_FILE  # the padded finger inertias must be used as written
-HOME_TCP = Pose((0.45, 0.20, 0.35), (1.0, 0.0, 0.0, 0.0))  # gripper pointing down, beside the overhead camera's view
+# Home: the gripper pointing down beside the overhead camera's view, where the planner's frame is taken. Above the
+# pick area's edge (0.45, 0) the top heads hung in that view (the bed's pins filled 739 pixels the planner took for
+# the object)
+HOME_TCP = Pose((0.45, 0.20, 0.35), (1.0, 0.0, 0.0, 0.0))
 WRIST_EYE_PALM = np.array([0.0, -0.12, -0.05])  # wrist camera in the palm frame (m)
 WRIST_TARGET_PALM = np.array([0.0, 0.0, 0.075])  # what it looks at: the fingers' middle (m)
 OVERHEAD_CENTRE_XY = (0.55, 0.0)  # the overhead camera looks straight down on the pick area (m)

@@ -225,3 +225,23 @@ def test_a_pull_on_the_held_object_is_seen_as_a_slip_and_answered(gripper: str, 
     assert "raised to" in seen[0][2] or "already at" in seen[0][2]
     if gripper != "jamming":  # the bed cannot squeeze harder; the others hold on and place it
         assert result.outcome == "success", result.reason
+
+
+@pytest.mark.parametrize("gripper", list(GRIPPERS))
+def test_at_home_the_overhead_camera_sees_the_object_and_no_part_of_the_robot(gripper: str) -> None:
+    """The planner's frame is taken with the arm at home: the head must be out of the camera's view. At the old home
+    the jamming bed's pins filled 739 pixels at the image's top, the planner took them for part of the object, and
+    its grasps on a random_urdfs object landed 6 cm from where the trial cell's went on the same pose."""
+    from perception.grasp import planner
+    from sim_cell import cameras
+    from sim_cell._pybullet import pb
+    from sim_cell.world import SimCell
+
+    scenario = load_scenario(scenario_path("pick-top"))
+    with SimCell(dataclasses.replace(scenario.cell, gripper=gripper)) as cell:
+        frame = cell.observe(wrist=False, overhead=True).overhead
+        seen = np.unique(cameras.segmentation(pb, cell._client, cell.config.overhead, *cell._overhead_view()))
+        true_mask = cell.true_overhead_mask()
+        assert set(seen.tolist()) == {cell._table, cell._object}
+    mask = planner.prepare(frame, planner.TABLE_RGB).mask
+    assert (mask & ~true_mask).sum() <= 0.05 * true_mask.sum()

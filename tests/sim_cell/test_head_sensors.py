@@ -188,6 +188,37 @@ def test_suction_per_sealed_pin_is_the_vacuum_over_its_patch_and_lifts_a_plate_o
     assert z < 0.01 and sealed == 0
 
 
+def _mount_n(c: int, head: JammingHead) -> float:
+    """What the bed's rows pass on to what carries them (N, world z), as the arm's wrist sensor sums it."""
+    return sum(pb.getConstraintState(cid, physicsClientId=c)[2] for cid in head.constraints)
+
+
+def test_a_plate_held_by_suction_alone_hangs_its_weight_on_the_mount():
+    """The suction pulls the membrane down as hard as it pulls the plate up: what carries the bed feels the plate's
+    weight, hanging. Without the reaction the plate, sucked up into the pins, pushed the bed up by the suction less
+    its weight (+3.9 N here), and the loop took a lifted object for a lost one."""
+    with _world() as c:
+        half, mass_kg = (0.06, 0.06, 0.003), 0.2
+        plate = _box(c, half, mass_kg)
+        d = JammingDesign()
+        head = JammingHead(d, pb, c)
+        z_low = 2 * half[2] + d.pin_span_m - 0.004
+        head.build(((0, 0, z_low + 0.05), (0, 0, 0, 1)))
+        _suck_steps(c, head, plate, 48)
+        free_n = _mount_n(c, head)  # hanging in free air: the tare
+        _move(c, head, plate, z_low, 24)
+        _suck_steps(c, head, plate, 24)
+        press_n = _mount_n(c, head) - free_n  # the pins' springs on the plate push the bed up
+        head.jam()
+        _suck_steps(c, head, plate, 24)
+        _move(c, head, plate, z_low + 0.03, 72)
+        _suck_steps(c, head, plate, 48)
+        assert pb.getBasePositionAndOrientation(plate, physicsClientId=c)[0][2] > 0.025  # lifted by suction
+        held_n = _mount_n(c, head) - free_n
+    assert np.sign(held_n) == -np.sign(press_n)  # hanging, not pressing
+    assert abs(held_n) == pytest.approx(mass_kg * G, rel=0.1)
+
+
 def test_wrist_force_rises_with_the_press_and_is_near_zero_in_free_air():
     with _world() as c:
         box = _box(c, (BOX_HALF_M,) * 3, 0.1)
