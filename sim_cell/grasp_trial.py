@@ -53,6 +53,22 @@ class TrialConfig:
     camera_height_m: float = 0.62  # (m) above the table, looking straight down
 
 
+@dataclass(frozen=True)
+class RestPose:
+    """Where a dropped object came to rest in the trial cell, about the cell's centre (the camera's axis)."""
+
+    position: tuple[float, float, float]  # the base's position (m), the table's top at z = 0
+    orientation: tuple[float, float, float, float]  # the base's orientation (x, y, z, w quaternion)
+    joints: tuple[tuple[int, tuple, tuple], ...]  # every moving joint: index, position (rad or m), zero velocity
+
+
+def dropped_rest(object_name: str, object_scale: float, seed: int) -> RestPose:
+    """How the trial cell's drop at `seed` leaves the object: one random pose generator for the planner's labels,
+    its evaluation and every cell that drops an object (`SimCell` places it so), so that their poses pair."""
+    with GraspTrialCell(TrialConfig(object=object_name, object_scale=object_scale, seed=seed)) as cell:
+        return cell.rest
+
+
 class GraspTrialCell:
     """The trial world. Use as a context manager; every trial starts from the same settled object."""
 
@@ -103,6 +119,12 @@ class GraspTrialCell:
             pb.resetBasePositionAndOrientation(self.object, pos, orn, physicsClientId=c)
         self._settled_joints = self._joint_states()
         return pos, orn
+
+    @property
+    def rest(self) -> RestPose:
+        """The settled pose every trial starts from."""
+        pos, orn = self._settled
+        return RestPose(tuple(float(v) for v in pos), tuple(float(v) for v in orn), tuple(self._settled_joints))
 
     def _joint_states(self) -> list[tuple[int, tuple, tuple]]:
         """Every moving joint's index, position (rad or m; a quaternion for a ball joint) and a zero velocity:

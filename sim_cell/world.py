@@ -16,6 +16,7 @@ from sim_cell.cameras import CameraConfig
 from sim_cell.disturbance import PullConfig
 from sim_cell.errors import ObjectDataError
 from sim_cell.faults import FaultConfig, FaultInjector
+from sim_cell.grasp_trial import dropped_rest
 from sim_cell.grippers import make_gripper
 from sim_cell.interface import Actuator, CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, VisualShape
 from sim_cell.load_cell import squeeze_force
@@ -46,7 +47,8 @@ class CellConfig:
     object_jitter_m: LengthOrZero = 0.005  # seeded random offset of the placement (m)
     object_scale: Scale = 1.0  # global scale for URDF objects
     object_drop: bool = False  # drop it from a seeded random orientation and let it come to rest, as the planner's
-    # trial cell does (its labels and calibration saw objects so); else it stands as its file defines it, at the yaw
+    # trial cell does at this seed (its labels and reports saw objects so; the drop's own 2 cm replace the jitter,
+    # the yaw is the drop's); else it stands as its file defines it, at the yaw
     object_mass_kg: Mass | None = None  # overrides the object's mass (kg); None keeps its own
     break_force_n: Force | None = None  # makes the object fragile: it breaks above this true force (N)
     background: str = "white"  # table colour seen behind the fingers: white, green, black
@@ -193,7 +195,7 @@ class SimCell:
                 share = m / total if total > 0 else float(link == -1)
                 pb.changeDynamics(body, link, mass=share * cfg.object_mass_kg, physicsClientId=c)
         if cfg.object_drop:
-            xy, half, orn = self._drop(body, xy)
+            xy, half, orn = self._drop(body)
         spec = ObjectSpec(
             name=odef.name,
             half_extents_m=tuple(float(v) for v in half),
@@ -204,30 +206,19 @@ class SimCell:
         )
         return body, spec
 
-    def _drop(self, body: int, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple]:
-        """Drop the object from a seeded random orientation 5 mm above the table at xy, until it rests (4 s at most);
-        put it back at xy if it rolled away. Returns where it rests: the box centre's xy, half extents, orientation."""
-        c = self._client
-        orn = pb.getQuaternionFromEuler(tuple(self._rng.uniform(-np.pi, np.pi, 3)))
-        pb.resetBasePositionAndOrientation(body, (*xy, 0.5), orn, physicsClientId=c)
-        lo, hi = self._aabb(body)
-        base = np.array(pb.getBasePositionAndOrientation(body, physicsClientId=c)[0])
-        pb.resetBasePositionAndOrientation(body, (*(base[:2] + xy - (lo + hi)[:2] / 2), base[2] - lo[2] + 0.005), orn,
+    def _drop(self, body: int) -> tuple[np.ndarray, np.ndarray, tuple]:
+        """The object at rest as the planner's grasp-trial cell drops it at this cell's seed (a seeded random
+        orientation, within 2 cm of the centre), moved to the placement: the labels, the planner's evaluation and
+        its earlier reports in that cell see the same poses. Returns the box centre's xy, half extents, orientation."""
+        c, cfg = self._client, self.config
+        rest = dropped_rest(cfg.object, cfg.object_scale, cfg.seed)
+        x, y, z = rest.position
+        pb.resetBasePositionAndOrientation(body, (x + cfg.object_xy_m[0], y + cfg.object_xy_m[1], z), rest.orientation,
                                            physicsClientId=c)
-        still = 0
-        for _ in range(int(4.0 * self.config.physics_hz)):
-            pb.stepSimulation(physicsClientId=c)
-            v, w = pb.getBaseVelocity(body, physicsClientId=c)
-            still = still + 1 if np.linalg.norm(v) < 2e-3 and np.linalg.norm(w) < 2e-2 else 0
-            if still > 48:  # 0.2 s at rest
-                break
+        for j, q, qd in rest.joints:
+            pb.resetJointStateMultiDof(body, j, targetValue=list(q), targetVelocity=list(qd), physicsClientId=c)
         lo, hi = self._aabb(body)
-        pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
-        centre = (lo + hi)[:2] / 2
-        if np.linalg.norm(centre - xy) > 0.1:  # rolled away: back in view, lying as it lies
-            pb.resetBasePositionAndOrientation(body, (*(np.array(pos[:2]) + xy - centre), pos[2]), orn, physicsClientId=c)
-            lo, hi = self._aabb(body)
-        return (lo + hi)[:2] / 2, (hi - lo) / 2, tuple(orn)
+        return (lo + hi)[:2] / 2, (hi - lo) / 2, rest.orientation
 
     def _aabb(self, body: int) -> tuple[np.ndarray, np.ndarray]:
         c = self._client

@@ -1,7 +1,9 @@
 """`gripcell eval planner`: the seed's Table I in the cell, the Cornell rectangle metric, planning time.
 
-Per evaluation object, `trials` random poses (the object dropped from a seeded random orientation). Each method
-runs through the one loop (`app/run/loop.py`) as the seed's grasp-and-hold test, in a fresh cell at the pose's seed:
+Per evaluation object, `trials` random poses (the object dropped from a seeded random orientation, as the grasp-trial
+cell drops it at the pose's seed: the same poses as the reports made in that cell, so `--against` compares pose by
+pose). Each method runs through the one loop (`app/run/loop.py`) as the seed's grasp-and-hold test, in a fresh cell
+at the pose's seed:
 the planner plans on that cell's own overhead frame, the state machine grasps once (no regrasp), lifts, and holds
 the object lifted `hold_s` (the seed's 15 s); Grasp-and-Hold is the object still in the grip when the hold ends
 (the judge's truth). The methods: the bed at the ranker's best rectangle and at the centroid (`planner.grasp_at:
@@ -237,7 +239,7 @@ def aggregate(poses: list[dict]) -> dict:
     return table
 
 
-def _outcome(pose: dict, method: str) -> bool:
+def pose_outcome(pose: dict, method: str) -> bool:
     return bool(pose["auto_gh"]) if method == "auto" else bool(pose["methods"][method]["gh"])
 
 
@@ -252,8 +254,8 @@ def paired(poses: list[dict], a: str, b: str) -> dict:
     the other way (lost), and the two-sided sign test's p on those (a margin the poses could give by chance)."""
     from scipy.stats import binomtest
 
-    won = sum(_outcome(p, a) and not _outcome(p, b) for p in poses)
-    lost = sum(_outcome(p, b) and not _outcome(p, a) for p in poses)
+    won = sum(pose_outcome(p, a) and not pose_outcome(p, b) for p in poses)
+    lost = sum(pose_outcome(p, b) and not pose_outcome(p, a) for p in poses)
     return {"won": won, "lost": lost, "sign_test_p": float(binomtest(won, won + lost).pvalue) if won + lost else 1.0}
 
 
@@ -270,7 +272,7 @@ def summary(urdf_poses: list[dict]) -> dict:
         **{f"{g}_grippable": _rate(urdf_poses, lambda r, g=g: r[f"{g}_grippable"]) for g in GRIPPER_NAMES},
         "auto_gh": t["auto_gh"], "always_jamming_gh": t["jamming_learning"]["gh"],
         # the choice's ceiling: the poses where either gripper's learned pick held
-        "either_gh": _rate(urdf_poses, lambda r: _outcome(r, "jamming_learning") or _outcome(r, "parallel_learning")),
+        "either_gh": _rate(urdf_poses, lambda r: pose_outcome(r, "jamming_learning") or pose_outcome(r, "parallel_learning")),
         "always_parallel_gh": t["parallel_learning"]["gh"],
         "jamming_learning_pred": t["jamming_learning"]["pred"], "jamming_centroid_pred": t["jamming_centroid"]["pred"],
         "parallel_learning_pred": t["parallel_learning"]["pred"],

@@ -23,6 +23,7 @@ from app.planner.evaluation import (
     PAIRS,
     aggregate,
     category_margins,
+    pose_outcome,
     pose_records,
     rectangle_accuracy,
     run_evaluation,
@@ -216,20 +217,38 @@ def earlier_poses(path: Path) -> list[dict]:
 
 def against(poses: list[dict], earlier: list[dict], path: Path) -> dict:
     """This run's Grasp-and-Hold beside an earlier report's on the same (object, pose index) pairs of the
-    evaluation set: the earlier report's poses come from its own `pose_results`."""
-    keys = {(p["object"], p["trial"]) for p in poses}
-    same = [p for p in earlier if (p["object"], p["trial"]) in keys and not p["object"].startswith("shape-")]
-    now, then = summary(poses), summary(same)
+    evaluation set: the earlier report's poses come from its own `pose_results`. The cells drop an object as the
+    trial cell does at the pose's seed, so a pair is one pose: per method, the poses this run held and the earlier
+    lost (won), the other way (lost), and those whose rectangle is the earlier's (the same plan)."""
+    mine = {(p["object"], p["trial"]): p for p in poses}
+    same = [p for p in earlier if (p["object"], p["trial"]) in mine and not p["object"].startswith("shape-")]
+    now, then = summary([mine[(p["object"], p["trial"])] for p in same]), summary(same)
+    by_pose = {}
+    for k in AGAINST_KEYS:
+        m = k.removesuffix("_gh")
+        pairs = [(mine[(p["object"], p["trial"])], p) for p in same]
+        by_pose[k] = {"won": sum(pose_outcome(a, m) and not pose_outcome(b, m) for a, b in pairs),
+                      "lost": sum(pose_outcome(b, m) and not pose_outcome(a, m) for a, b in pairs),
+                      "same_rect": None if m == "auto" else sum(_same_rect(a, b, m) for a, b in pairs)}
     return {"file": str(path), "poses": len(same), "this_run": {k: now[k] for k in AGAINST_KEYS},
-            "earlier": {k: then[k] for k in AGAINST_KEYS}}
+            "earlier": {k: then[k] for k in AGAINST_KEYS}, "by_pose": by_pose}
+
+
+def _same_rect(a: dict, b: dict, method: str) -> bool:
+    """The two runs planned the same rectangle for the method (within a tenth of a pixel and a milliradian)."""
+    ra, rb = a["methods"][method].get("rect"), b["methods"][method].get("rect")
+    return ra is not None and rb is not None and bool(np.allclose(ra, rb, atol=1e-1, rtol=0.0))
 
 
 def against_markdown(a: dict | None) -> str:
     if not a:
         return ""
     lines = [f"## Beside `{a['file']}` on the same {a['poses']} evaluation poses (object and pose index)\n",
-             "| Grasp-and-Hold | this run | earlier | difference |", "|---|---|---|---|"]
+             "| Grasp-and-Hold | this run | earlier | difference | held here, lost there | lost here, held there "
+             "| same rectangle |", "|---|---|---|---|---|---|---|"]
     for k in AGAINST_KEYS:
+        p = a.get("by_pose", {}).get(k, {})
+        same = "-" if p.get("same_rect") is None else f"{p['same_rect']} of {a['poses']}"
         lines.append(f"| {k.removesuffix('_gh').replace('_', ', ')} | {a['this_run'][k]:.1f} % | {a['earlier'][k]:.1f} % "
-                     f"| {a['this_run'][k] - a['earlier'][k]:+.1f} |")
+                     f"| {a['this_run'][k] - a['earlier'][k]:+.1f} | {p.get('won', '-')} | {p.get('lost', '-')} | {same} |")
     return "\n".join(lines) + "\n\n"

@@ -51,3 +51,27 @@ def test_a_trial_leaves_no_trace_on_an_articulated_object(name: str) -> None:
     differ = np.count_nonzero(np.any(after.rgb != before.rgb, axis=-1))
     assert differ <= 2, f"{differ} pixels of the overhead image changed"
     assert np.abs(after.depth - before.depth).max() < 1e-4
+
+
+@pytest.mark.parametrize("name", ["random_urdfs/612/612.urdf", "shape-cable-0"])
+def test_a_dropping_cell_rests_the_object_as_the_trial_cell_does_so_their_overhead_frames_agree(name: str) -> None:
+    """The planner's evaluation through the one loop is compared pose by pose with the reports made in the trial
+    cell: the same seed must give the same resting object, every link, and so the same overhead depth image."""
+    from sim_cell.world import CellConfig, SimCell
+
+    with GraspTrialCell(TrialConfig(object=name, seed=10_003)) as trial:
+        want = _link_positions(trial)
+        trial_depth = trial.overhead()[0].depth
+    with SimCell(CellConfig(gripper="jamming", object=name, seed=10_003, object_drop=True,
+                            object_xy_m=(0.55, 0.0))) as cell:
+        c, body = cell._client, cell._object
+        base = pb.getBasePositionAndOrientation(body, physicsClientId=c)[0]
+        links = [pb.getLinkState(body, j, computeForwardKinematics=True, physicsClientId=c)[0]
+                 for j in range(pb.getNumJoints(body, physicsClientId=c))]
+        got = np.array([base, *links]) - np.array([0.55, 0.0, 0.0])
+        cell_depth = cell.observe(wrist=False, overhead=True).overhead.depth
+    assert np.abs(got - want).max() < 5e-4  # every link within half a millimetre, after the cell's own settling
+    on_object = trial_depth < np.median(trial_depth) - 0.003
+    assert on_object.sum() > 20  # the object is in view
+    same = np.abs(cell_depth - trial_depth)[on_object] < 1e-3  # a pixel on an edge may flip between the two
+    assert same.mean() > 0.98
