@@ -42,6 +42,7 @@ from app.planner.data import (
     object_category,
 )
 from app.run.loop import run_scenario
+from app.run.pick_bench import press_settling
 from app.run.scenario import Scenario, load_scenario, scenario_path
 from controllers.grasp import Task
 from perception.grasp.choice import GraspAt, NothingToGrasp, PlannerConfig
@@ -161,10 +162,11 @@ def _try_method(job: EvalJob, method: str, judge: _Judge) -> tuple[dict, dict]:
         result = run_scenario(eval_scenario(job, method), "", None, before_plan=judge,
                               on_plan=lambda choice, frame: seen.update(choice=choice, frame=frame))
     except NothingToGrasp as err:
-        return {"pred": False, "gh": False, "held_s": 0.0, "reason": str(err), "rect": None}, {}
+        return {"pred": False, "gh": False, "held_s": 0.0, "reason": str(err), "rect": None, "press_peak_n": None}, {}
     rect = seen["choice"].candidates[gripper].rect
     return {"pred": False, "gh": bool(result.held_lifted), "held_s": result.states.get("lift", 0.0),
-            "reason": result.reason,
+            "reason": result.reason, "press_peak_n": result.press_peak_n, "target_force_n": result.target_force_n,
+            "peak_force_true_n": result.peak_force_true_n, "force_limit_n": result.force_limit_n,
             "rect": None if rect is None else [rect.cx, rect.cy, rect.angle_rad, rect.width_px, rect.height_px]}, seen
 
 
@@ -280,7 +282,21 @@ def summary(urdf_poses: list[dict]) -> dict:
         "plan_time_max_s": float(np.max(plan)) if plan else float("nan"),
         "poses": len(urdf_poses), "objects": len({p["object"] for p in urdf_poses}),
         "paired": {key: paired(urdf_poses, a, b) for key, (a, b, _) in PAIRS.items()},
+        "closed_loop": closed_loop(urdf_poses),
     }
+
+
+def closed_loop(poses: list[dict]) -> dict:
+    """The rigid heads' force loops over the runs: the bed's presses against their target (`press_settling`), and
+    the jaws' highest true grip force against the limit and how many runs went over it. Reports made before the
+    runs kept these figures have none (their presses count 0)."""
+    bed = [p["methods"][m] for p in poses for m in METHODS if METHOD_GRIPPER[m] == "jamming"]
+    jaws = [p["methods"][m] for p in poses for m in METHODS if METHOD_GRIPPER[m] == "parallel"
+            if p["methods"][m].get("peak_force_true_n") is not None]
+    return {"bed": press_settling(bed),
+            "jaws_runs": len(jaws), "jaws_peak_true_n": max((r["peak_force_true_n"] for r in jaws), default=None),
+            "jaws_limit_n": max((r["force_limit_n"] for r in jaws), default=None),
+            "jaws_over_limit": sum(r["peak_force_true_n"] > r["force_limit_n"] for r in jaws)}
 
 
 def category_margins(table: dict) -> dict:

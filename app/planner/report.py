@@ -64,6 +64,16 @@ def paired_markdown(pairs: dict) -> str:
         f"{v['sign_test_p']:.2g})" for k, v in pairs.items()) + "."
 
 
+def closed_loop_markdown(c: dict) -> str:
+    """The rigid heads' force loops (`closed_loop`), one sentence."""
+    bed, worst = c["bed"], c["bed"]["worst_pct"]
+    jaws = "no jaws' run kept its forces" if c["jaws_peak_true_n"] is None else (
+        f"the jaws' highest true grip force {c['jaws_peak_true_n']:.1f} N against their {c['jaws_limit_n']:.1f} N limit "
+        f"({c['jaws_over_limit']} of {c['jaws_runs']} runs over it)")
+    return (f"The force loops: the bed's press settled within 15 % of its target in {bed['within']} of its "
+            f"{bed['presses']} presses (worst {'-' if worst is None else f'{worst:.0f} %'}); {jaws}.")
+
+
 def per_object_markdown(poses: list[dict]) -> str:
     """Per object: G/H of each method over its poses, the centroid on or off the object, the choice."""
     lines = ["| object | category | " + " | ".join(METHOD_TITLES[m] for m in METHODS) +
@@ -172,7 +182,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
               f"## The cell's evaluation shapes (sizes never trained on)\n\n{table_markdown(shape_table)}\n\n"
               f"{per_object_markdown(shapes)}\n\n## Both together, by category (the seed's comparison)\n\n"
               f"{table_markdown(combined_table)}\n\n{margins_markdown(result['by_category'])}\n\n"
-              f"{paired_markdown(result['paired'])}\n\n"
+              f"{paired_markdown(result['paired'])}\n\n{closed_loop_markdown(result['closed_loop'])}\n\n"
               f"{against_markdown(result.get('against'))}"
               f"## Summary\n\n```json\n"
               f"{json.dumps({k: v for k, v in result.items() if k not in ('shapes', 'combined')}, indent=1)}\n```\n\n"
@@ -197,6 +207,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
               f"{result['wall_s']:.0f} s on {machine()}; report in {out}/planner.{{md,json,png,rrd}}")
         print(margins_markdown(result["by_category"]))
         print(paired_markdown(result["paired"]))
+        print(closed_loop_markdown(result["closed_loop"]))
         print(against_markdown(result.get("against")))
     return EXIT_OK
 

@@ -113,7 +113,7 @@ def summary(runs: list[dict]) -> dict:
             "over_limit": int(sum(r["force_limit_n"] is not None and r["peak_force_true_n"] > r["force_limit_n"] for r in rs))}
         out["categories"][s] = {c: rate([r for r in rs if r["category"] == c]) for c in sorted({r["category"] for r in rs})}
         out["grippers"][s] = {g: rate([r for r in rs if r["gripper"] == g]) for g in sorted({r["gripper"] for r in rs})}
-    out["press"] = {s: _press([r for r in runs if r["set"] == s]) for s in out["sets"]}
+    out["press"] = {s: press_settling([r for r in runs if r["set"] == s]) for s in out["sets"]}
     out["jaws_peak_true_n"] = {s: max((r["peak_force_true_n"] for r in runs if r["set"] == s and r["gripper"] == "parallel"),
                                       default=None) for s in out["sets"]}
     out["failures"] = [f"{r['object']} pose {r['pose']} ({r['gripper']}): {r['reason']}" for r in runs
@@ -121,7 +121,7 @@ def summary(runs: list[dict]) -> dict:
     return out
 
 
-def _press(runs: list[dict]) -> dict:
+def press_settling(runs: list[dict]) -> dict:
     """The bed's presses: how many pressed, and how many of those settled within PRESS_TOLERANCE of the target."""
     pressed = [r for r in runs if r.get("press_peak_n") and r.get("target_force_n")]
     within = [r for r in pressed if abs(r["press_peak_n"] / r["target_force_n"] - 1.0) <= PRESS_TOLERANCE]
