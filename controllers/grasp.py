@@ -67,7 +67,8 @@ class StateTimeouts:
 
     approach: Seconds = 6.0
     descend: Seconds = 4.0
-    grip: Seconds = 10.0  # the touch ramp is slow under a low force limit
+    grip: Seconds = 14.0  # the touch ramp is slow under a low force limit, and so is the bed's press once it has met
+    # the object (5.5 to 8.6 s on five evaluation poses)
     hold: Seconds = 4.0
     lift: Seconds = 4.0
     transport: Seconds = 6.0
@@ -119,6 +120,11 @@ class GraspConfig:
     press_motion: MotionLimits = field(  # the bed's guarded press onto the object: slow, so that it stops within
         # a millimetre or two once the wrist sensor reads the target
         default_factory=lambda: MotionLimits(velocity_rad_s=0.03, acceleration_rad_s2=0.6, jerk_rad_s3=6.0)
+    )
+    press_touch_motion: MotionLimits = field(  # ... slower once it has met the object (the grip's `touched`): at the
+        # press speed the pins' push rose at up to 140 N/s, and a stop anticipated at that rate ended at 18 to 21 N
+        # against a 25 N target, too little pressed to hold (lost in the lift where the trial cell held)
+        default_factory=lambda: MotionLimits(velocity_rad_s=0.01, acceleration_rad_s2=0.6, jerk_rad_s3=6.0)
     )
     place_above_m: LengthOrZero = 0.004  # set down this far above the height it was gripped at (m)
     hold_lifted_s: SecondsOrZero = 0.0  # the object stays lifted this long before the transport (s): the seed's
@@ -203,6 +209,8 @@ class GraspStateMachine:
         self._uncertain_since: float | None = None
         self._setting_down = False  # PLACE is in its slow, guarded last stretch
         self._pressing = False  # GRIP is in a guarded press (the bed)
+        self._press_pose: Pose | None = None  # ... down to here
+        self._press_slowed = False  # ... slowed to its touch motion once it met the object
         self._braking = False  # ... and the arm is stopping before the bed jams
         self._homing = False  # REGRASP is on its way home, clear of the overhead camera
         self._carried_n = 0.0
@@ -282,9 +290,10 @@ class GraspStateMachine:
             self.grip.ramp(self.target_force_n)
             press = self.grip.press_height(self.plan)
             if press is not None:  # the bed: a slow guarded press down onto the object
-                self._pressing = True
-                pose = Pose((self._grasp_pose.position[0], self._grasp_pose.position[1], press), self._grasp_pose.orientation)
-                self._start_move(pose, now, self.config.press_motion)
+                self._pressing, self._press_slowed = True, False
+                self._press_pose = Pose((self._grasp_pose.position[0], self._grasp_pose.position[1], press),
+                                        self._grasp_pose.orientation)
+                self._start_move(self._press_pose, now, self.config.press_motion)
         elif state in (GraspState.RELEASE, GraspState.FAILED, GraspState.REGRASP):
             self.grip.vent()
 
@@ -426,8 +435,13 @@ class GraspStateMachine:
 
     def _guard_grip(self, obs: Observation, est: ForceEstimate, now: float) -> None:
         if self._pressing:
-            if self.grip.pressed(est) or self._move_done():
-                how = f"press read {est.value_n:.1f} N" if self.grip.pressed(est) else "press reached its lowest height"
+            pressed = self.grip.pressed(est)
+            if not pressed and not self._press_slowed and self.grip.touched(est):  # the same press, slower: a Ruckig
+                self._press_slowed = True  # move from the arm's state, on to the same depth
+                self._start_move(self._press_pose, now, self.config.press_touch_motion)
+                return
+            if pressed or self._move_done():
+                how = f"press read {est.value_n:.1f} N" if pressed else "press reached its lowest height"
                 self._pressing = False
                 self._braking = True
                 self._brake(now)

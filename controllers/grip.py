@@ -66,6 +66,8 @@ class GripControl(Protocol):
 
     def press_height(self, plan: GraspPlan) -> float | None: ...  # a guarded press in GRIP down to here (m); None
 
+    def touched(self, estimate: ForceEstimate) -> bool: ...  # the press has met the object: slow it down
+
     def pressed(self, estimate: ForceEstimate) -> bool: ...  # the press is done: stop the arm
 
     def press_done(self) -> None: ...  # the arm stops pressing: grip (jam)
@@ -92,6 +94,9 @@ class _Squeeze:
 
     def press_height(self, plan: GraspPlan) -> float | None:  # noqa: ARG002
         return None
+
+    def touched(self, estimate: ForceEstimate) -> bool:  # noqa: ARG002
+        return False
 
     def pressed(self, estimate: ForceEstimate) -> bool:  # noqa: ARG002
         return False
@@ -232,8 +237,11 @@ class BedConfig:
     # and stepped to 27.5 N in one tick as the last pins met the table; a target inside the step (20 N) was
     # passed by a third
     above_top_m: LengthOrZero = 0.01  # DESCEND ends with the pins this far above the object's top (m)
-    stop_lead_s: SecondsOrZero = 0.35  # the press stops when its reading, run on at its rate for this long (s), meets the
-    # target: the brake and the reading's lag let it rise a third past the target when it stopped on the reading
+    touch_n: Force = 2.0  # the press has met the object once the wrist sensor reads this (N): it slows down
+    # (`GraspConfig.press_touch_motion`)
+    stop_lead_s: SecondsOrZero = 0.15  # the press stops when its reading, run on at its rate for this long (s), meets the
+    # target: the brake and the reading's lag let it rise past the target when it stopped on the reading (a third,
+    # at the press's full speed); 0.35 s at full speed stopped it at 18 to 21 N
     rate_smoothing: PositiveFraction = 0.3  # low-pass weight of a new press-rate sample
     lead_from: Fraction = 0.7  # ... the lead counted once the press reads this fraction of its target
     vacuum_settled: PositiveFraction = 0.9  # the vacuum is settled above this fraction of its setpoint ...
@@ -321,6 +329,9 @@ class BedGrip:
 
     def press_height(self, plan: GraspPlan) -> float | None:
         return plan.grasp_z_m
+
+    def touched(self, estimate: ForceEstimate) -> bool:
+        return estimate.value_n >= self.config.touch_n
 
     def pressed(self, estimate: ForceEstimate) -> bool:
         """The press will reach its target once the arm has stopped: the reading now, plus its rise over the time
