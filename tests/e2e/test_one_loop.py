@@ -144,7 +144,8 @@ def test_the_planner_steers_clear_of_grasps_that_failed() -> None:
 
 @pytest.mark.slow
 def test_a_grasp_that_closed_on_nothing_is_planned_again_on_a_fresh_frame() -> None:
-    """The test's hand moves the object 8 cm while the arm approaches it: the jaws close on nothing, the machine
+    """The test's hand moves the object 8 cm along x while the arm approaches it (along y an arm of the L stayed
+    under the jaws): the jaws close on nothing, the machine
     lets go, goes home out of the camera's view and plans again; the second grasp follows the object and places it."""
     from sim_cell._pybullet import pb
 
@@ -158,7 +159,7 @@ def test_a_grasp_that_closed_on_nothing_is_planned_again_on_a_fresh_frame() -> N
             step()
             if cell._sim_time >= 1.0 and not cell.__dict__.get("moved"):
                 pos, orn = pb.getBasePositionAndOrientation(cell._object, physicsClientId=cell._client)
-                pb.resetBasePositionAndOrientation(cell._object, (pos[0], pos[1] - 0.08, pos[2]), orn,
+                pb.resetBasePositionAndOrientation(cell._object, (pos[0] + 0.08, pos[1], pos[2]), orn,
                                                    physicsClientId=cell._client)
                 cell.moved = True
         cell.step = stepping
