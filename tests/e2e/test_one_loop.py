@@ -44,6 +44,9 @@ def test_every_gripper_runs_the_same_loop_and_records_the_same_streams(gripper: 
     assert result["force_limit_n"] is None or result["peak_force_true_n"] <= result["force_limit_n"]
     # nothing pulled on the object: no slip reported (the bed's set-down unloading its wrist sensor is the table)
     assert not [e for e in result["events"] if e[1] == "slip"], result["events"]
+    assert (result["press_peak_n"] is not None) == (result["gripper"] == "jamming")  # only the bed presses ...
+    if result["press_peak_n"] is not None:  # ... and its press settles within 15 % of its target (25 N)
+        assert abs(result["press_peak_n"] / result["target_force_n"] - 1.0) <= 0.15, result["press_peak_n"]
     data = read_recording(Path(result["recording"]))
     assert STREAMS <= set(data), STREAMS - set(data)
     summary = summarise(Path(result["recording"]))
