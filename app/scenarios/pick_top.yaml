@@ -4,7 +4,7 @@
 # Any object: gripcell run pick-top --object random_urdfs/512/512.urdf [--gripper jamming|parallel|origami3]
 name: pick-top
 force_source: oracle
-max_sim_time_s: 40.0
+max_sim_time_s: 60.0  # three grasps of the bed (its press slows once it meets the object: 12 s a grasp) and a carry
 place_tolerance_m: 0.03
 cell:
   gripper: auto
