@@ -293,10 +293,14 @@ def closed_loop(poses: list[dict]) -> dict:
     bed = [p["methods"][m] for p in poses for m in METHODS if METHOD_GRIPPER[m] == "jamming"]
     jaws = [p["methods"][m] for p in poses for m in METHODS if METHOD_GRIPPER[m] == "parallel"
             if p["methods"][m].get("peak_force_true_n") is not None]
+    from sim_cell.grippers import gripper_specs
+
+    drive_n = gripper_specs()["parallel"].pressure_max_pa  # the jaws' drive force: their limit where none is given
+    limits = [min(r["force_limit_n"], drive_n) for r in jaws]
     return {"bed": press_settling(bed),
             "jaws_runs": len(jaws), "jaws_peak_true_n": max((r["peak_force_true_n"] for r in jaws), default=None),
-            "jaws_limit_n": max((r["force_limit_n"] for r in jaws), default=None),
-            "jaws_over_limit": sum(r["peak_force_true_n"] > r["force_limit_n"] for r in jaws)}
+            "jaws_limit_n": max(limits, default=None),
+            "jaws_over_limit": sum(r["peak_force_true_n"] > lim for r, lim in zip(jaws, limits))}
 
 
 def category_margins(table: dict) -> dict:
