@@ -313,12 +313,11 @@ class GraspStateMachine:
             self.fail(now, f"no path in {self.state.value}: {err}")
             return
         carrying = self.state in (GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE)
-        # a head with its own carry (the bed) also leaves the object gently: its pins push on it until they unload,
+        # a head with its own carry (the bed) also leaves the object at it: its pins push on it until they unload,
         # and a full-speed retreat off them jolted the arm past its jerk limit (17 rad/s^3 executed)
         leaving = self.state is GraspState.RETREAT and self.grip.carry_motion is not None
-        if limits is None and leaving:
-            limits = self.grip.carry_motion
-        limits = limits or ((self.grip.carry_motion or self.config.carry_motion) if carrying else self.config.motion)
+        gentle = carrying or leaving
+        limits = limits or ((self.grip.carry_motion or self.config.carry_motion) if gentle else self.config.motion)
         self._move = JointMove(self._setpoint, q, limits, self.cell.control_dt_s)
         self.moves.append(self._move)
 

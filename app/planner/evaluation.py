@@ -290,11 +290,11 @@ def closed_loop(poses: list[dict]) -> dict:
     """The rigid heads' force loops over the runs: the bed's presses against their target (`press_settling`), and
     the jaws' highest true grip force against the limit and how many runs went over it. Reports made before the
     runs kept these figures have none (their presses count 0)."""
+    from sim_cell.grippers import gripper_specs
+
     bed = [p["methods"][m] for p in poses for m in METHODS if METHOD_GRIPPER[m] == "jamming"]
     jaws = [p["methods"][m] for p in poses for m in METHODS if METHOD_GRIPPER[m] == "parallel"
             if p["methods"][m].get("peak_force_true_n") is not None]
-    from sim_cell.grippers import gripper_specs
-
     drive_n = gripper_specs()["parallel"].pressure_max_pa  # the jaws' drive force: their limit where none is given
     limits = [min(r["force_limit_n"], drive_n) for r in jaws]
     return {"bed": press_settling(bed),

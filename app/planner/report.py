@@ -233,11 +233,11 @@ def against(poses: list[dict], earlier: list[dict], path: Path) -> dict:
     lost (won), the other way (lost), and those whose rectangle is the earlier's (the same plan)."""
     mine = {(p["object"], p["trial"]): p for p in poses}
     same = [p for p in earlier if (p["object"], p["trial"]) in mine and not p["object"].startswith("shape-")]
-    now, then = summary([mine[(p["object"], p["trial"])] for p in same]), summary(same)
+    pairs = [(mine[(p["object"], p["trial"])], p) for p in same]  # (this run's pose, the earlier one's)
+    now, then = summary([a for a, _ in pairs]), summary(same)
     by_pose = {}
     for k in AGAINST_KEYS:
         m = k.removesuffix("_gh")
-        pairs = [(mine[(p["object"], p["trial"])], p) for p in same]
         by_pose[k] = {"won": sum(pose_outcome(a, m) and not pose_outcome(b, m) for a, b in pairs),
                       "lost": sum(pose_outcome(b, m) and not pose_outcome(a, m) for a, b in pairs),
                       "same_rect": None if m == "auto" else sum(_same_rect(a, b, m) for a, b in pairs)}
