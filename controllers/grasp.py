@@ -198,7 +198,7 @@ class GraspStateMachine:
     def _begin(self, plan: GraspPlan, seed_q: np.ndarray) -> None:
         """The state of one grasp, on `plan`: a fresh grip phase, its target and its poses."""
         self.plan = plan
-        self.grip: GripControl = make_grip(self.cell.gripper, self.config.grip, self.force_limit_n)
+        self.grip: GripControl = make_grip(self.cell.gripper, self.config.grip, self.force_limit_n, plan)
         self.target_force_n = self.grip.reachable_target(  # what GRIP regulates to
             min(self.grip.hold_target(self.config.target_force_n),
                 self.config.target_fraction_of_limit * self.force_limit_n))

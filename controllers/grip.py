@@ -231,7 +231,10 @@ class JawGrip(_Squeeze, ForceTarget):
 class BedConfig:
     """The jamming bed's press and jam."""
 
-    press_target_n: Force = 25.0  # the press the wrist sensor must read before jamming (N): every pin pushed (the
+    press_target_n: Force = 25.0  # the most the wrist sensor must read before jamming (N), and the target where the
+    # plan predicts no press: its own prediction (`GraspPlan.press_n`, the pins a surface meets at the press's
+    # lowest height) when lower, as a tall object's press ends on the pins' travel with the pins beside it in the
+    # air (8.5 to 21 N, 32 of 80 presses under a fixed 25 N). Every pin pushed (the
     # bed's 24.3 N of springs and 3.2 N of pins read 27.5 N), as the pins beside the object meet the table. The
     # pins' springs push with a constant force, so the press reads a staircase in depth: on the L it sat at 13 N
     # and stepped to 27.5 N in one tick as the last pins met the table; a target inside the step (20 N) was
@@ -259,11 +262,12 @@ class BedConfig:
 class BedGrip:
     """Press under the wrist sensor, jam, hold once the vacuum has settled. The command is the vacuum (Pa)."""
 
-    def __init__(self, config: BedConfig, spec: GripperSpec, force_limit_n: float) -> None:
+    def __init__(self, config: BedConfig, spec: GripperSpec, force_limit_n: float, predicted_n: float = 0.0) -> None:
+        """predicted_n: what the plan predicts the press reads at its lowest height (N); 0: no prediction."""
         self.config = config
         self.spec = spec
         self.force_limit_n = force_limit_n  # a bed cannot regulate its squeeze; the limit is reported, not regulated
-        self.target_n = config.press_target_n
+        self.target_n = min(config.press_target_n, predicted_n) if predicted_n > 0 else config.press_target_n
         self.slips = 0
         self.margin_held_s = 0.0
         self.ceiling_n = np.inf
@@ -288,10 +292,10 @@ class BedGrip:
         return self.target_n
 
     def reachable_target(self, target_n: float) -> float:  # noqa: ARG002
-        return self.config.press_target_n
+        return self.target_n
 
     def hold_target(self, requested_n: float) -> float:  # noqa: ARG002
-        return self.config.press_target_n
+        return self.target_n
 
     def touchdown_rise(self, requested_n: float) -> float:
         return max(requested_n, self.config.touchdown_rise_n)
@@ -341,9 +345,9 @@ class BedGrip:
             self._rate_n_s += self.config.rate_smoothing * (rate - self._rate_n_s)
         self._last = (estimate.stamp_s, estimate.value_n)
         c = self.config
-        near = estimate.value_n >= c.lead_from * c.press_target_n  # the first touch jumps: no rate to run on yet
-        return estimate.value_n >= c.press_target_n or (
-            near and estimate.value_n + max(self._rate_n_s, 0.0) * c.stop_lead_s >= c.press_target_n)
+        near = estimate.value_n >= c.lead_from * self.target_n  # the first touch jumps: no rate to run on yet
+        return estimate.value_n >= self.target_n or (
+            near and estimate.value_n + max(self._rate_n_s, 0.0) * c.stop_lead_s >= self.target_n)
 
     def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:
         if not self.jammed:
@@ -372,12 +376,12 @@ class GripConfigs:
     bed: BedConfig = BedConfig()
 
 
-def make_grip(spec: GripperSpec, configs: GripConfigs, force_limit_n: float) -> GripControl:
-    """The grip phase for the mounted gripper, by its actuator."""
+def make_grip(spec: GripperSpec, configs: GripConfigs, force_limit_n: float, plan: GraspPlan) -> GripControl:
+    """The grip phase for the mounted gripper on one plan, by its actuator."""
     makers = {
         Actuator.PRESSURE: lambda: OrigamiGrip(configs.pressure, spec.pressure_max_pa, force_limit_n),
         Actuator.JAW_FORCE: lambda: JawGrip(configs.jaws, spec.pressure_max_pa, force_limit_n),
-        Actuator.VACUUM: lambda: BedGrip(configs.bed, spec, force_limit_n),
+        Actuator.VACUUM: lambda: BedGrip(configs.bed, spec, force_limit_n, plan.press_n),
     }
     return makers[spec.actuator]()
 

@@ -138,6 +138,16 @@ def actuator_measured(obs: Observation, actuator: Actuator) -> float:
 
 
 @dataclass(frozen=True)
+class PinBed:
+    """A pin bed's layout: what the planner needs to predict its press from a depth image."""
+
+    pins: int  # pins per row and per column, on a square grid centred on the tool axis
+    pitch_m: float  # pin spacing (m)
+    tip_radius_m: float  # the round tip's radius (m)
+    push_n: float  # what one pin that meets a surface adds to the wrist sensor's reading (N): its spring and its weight
+
+
+@dataclass(frozen=True)
 class GripperSpec:
     """What a controller may know about the mounted gripper."""
 
@@ -155,6 +165,7 @@ class GripperSpec:
     # rules the gripper out of the choice
     head_depth_m: float = 0.0  # a top-down head: from the tool frame down to its lowest point at rest (m)
     press_travel_m: float = 0.0  # the jamming bed: how far its pins can be pushed up (m)
+    pin_bed: PinBed | None = None  # the jamming bed: its pins' layout and push; None for other heads
     head_mass_kg: float = 0.0  # a top-down head's mass below its wrist sensor (kg): what its inertia adds to the reading
     plate_m: tuple[float, float] = (0.0, 0.0)  # the jaws: a plate's thickness along the squeeze and width across it (m)
     chain: FingerChain | None = None  # the fingers' kinematics by design, for joint angles from keypoints; None:
@@ -196,6 +207,8 @@ class GraspPlan:
     top_z_m: float  # the highest surface under the gripper (m)
     width_m: float  # the object's width along the squeeze axis (m); 0 for the bed
     confidence: float  # P(success) the planner gave it
+    press_n: float = 0.0  # the bed: what its wrist sensor will read at the press's lowest height (N), from the
+    # depth image; 0 for other heads
 
 
 class Cell(Protocol):

@@ -168,8 +168,11 @@ def _top_plan(scene: planner.Scene, rect: GraspRect, spec: GripperSpec, options:
     grasp = planner.to_grasp(scene, rect, spec.name, head_width_m=spec.opening_m,
                              max_height_m=options.max_object_height_m)
     if not spec.fingers:  # the bed presses onto whatever is under it
-        return GraspPlan(spec.name, grasp.x_m, grasp.y_m, grasp.yaw_rad, bed_grasp_z(spec, grasp.top_z_m),
-                         grasp.top_z_m, 0.0, confidence)
+        z = bed_grasp_z(spec, grasp.top_z_m)
+        points = scene.pixels.points
+        pixel_m = planner.metres_per_px(scene) * (1.0 - points[..., 2] / scene.frame.pose.position[2])
+        press = bed_press_n(points, pixel_m, (grasp.x_m, grasp.y_m), grasp.yaw_rad, z, spec)
+        return GraspPlan(spec.name, grasp.x_m, grasp.y_m, grasp.yaw_rad, z, grasp.top_z_m, 0.0, confidence, press)
     z = scene.pixels.points[..., 2]
     solid = scene.mask | ((z > OBJECT_MIN_HEIGHT_M) & (z < options.max_object_height_m))
     fit = jaw_fit(scene.pixels.points, solid, (grasp.x_m, grasp.y_m), grasp.yaw_rad, spec, planner.metres_per_px(scene))
@@ -184,6 +187,35 @@ def bed_grasp_z(spec: GripperSpec, top_z_m: float) -> float:
     until its pins meet the table beside the object, or those on it reach their travel."""
     return max(spec.head_depth_m - BED_PRESS_BELOW_TABLE_M, top_z_m - spec.press_travel_m + spec.head_depth_m
                + BED_TOP_CLEARANCE_M)
+
+
+def bed_press_n(points: np.ndarray, pixel_m: np.ndarray, xy_m: tuple[float, float], yaw_rad: float,
+                grasp_z_m: float, spec: GripperSpec) -> float:
+    """What the bed's wrist sensor reads (N) at the bottom of its press at grasp_z_m: each pin that a surface under
+    it reaches at that height pushes with its spring and its weight, the others hang free.
+
+    points: (H, W, 3) world points of the overhead frame (m); pixel_m: (H, W) each pixel's footprint on its surface
+    (m): a pixel is a patch of surface, which meets a pin's tip where any of it lies under the tip; the bed centred
+    on xy_m, its rows turned by yaw_rad. Sampled at the pixels' centres alone, the edges under-counted the pins
+    by about 9 %."""
+    bed = spec.pin_bed
+    if bed is None:
+        return 0.0
+    offsets = (np.arange(bed.pins) - (bed.pins - 1) / 2) * bed.pitch_m
+    u, v = (a.ravel() for a in np.meshgrid(offsets, offsets))
+    c, s = np.cos(yaw_rad), np.sin(yaw_rad)
+    pins = np.stack([xy_m[0] + c * u - s * v, xy_m[1] + s * u + c * v], axis=1)  # (pins^2, 2)
+    flat, half = points.reshape(-1, 3), pixel_m.reshape(-1) / 2
+    reach = (np.abs(offsets).max() + bed.tip_radius_m) * np.sqrt(2) + half.max()
+    near = np.all(np.abs(flat[:, :2] - xy_m) <= reach, axis=1)
+    flat, half = flat[near], half[near]
+    # the patch's nearest part to the pin's axis, and the round tip's height there
+    r = np.maximum(np.sqrt(((flat[None, :, :2] - pins[:, None, :]) ** 2).sum(axis=2)) - half[None, :], 0.0)
+    tip_z = grasp_z_m - spec.head_depth_m  # a hanging pin's lowest point at the press's bottom
+    under = r < bed.tip_radius_m
+    surface = tip_z + bed.tip_radius_m - np.sqrt(np.clip(bed.tip_radius_m**2 - r**2, 0.0, None))
+    touching = np.any(under & (flat[None, :, 2] > surface), axis=1)
+    return float(bed.push_n * touching.sum())
 
 
 def _side_candidate(scene: planner.Scene, spec: GripperSpec, options: PlanOptions) -> Candidate:

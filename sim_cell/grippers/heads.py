@@ -18,11 +18,12 @@ from sim_cell.arm import mount_xml
 from sim_cell.grippers.base import Gripper
 from sim_cell.grippers.jamming import JammingDesign, JammingHead
 from sim_cell.grippers.parallel import ParallelJawDesign, ParallelJawHead
-from sim_cell.interface import Actuator, Approach, GripperSpec, HeadReading, Pose, VisualShape
+from sim_cell.interface import Actuator, Approach, GripperSpec, HeadReading, PinBed, Pose, VisualShape
 from sim_cell.load_cell import squeeze_force
 
 FLIP = (1.0, 0.0, 0.0, 0.0)  # the head frame is z up; the palm's tcp z points down
 HEAD_RGBA = (0.3, 0.35, 0.55, 1.0)
+GRAVITY_M_S2 = 9.81  # as the cell sets it
 
 
 class TopHead(Gripper):
@@ -98,7 +99,8 @@ class JammingGripper(TopHead):
         return GripperSpec(name="jamming", pressure_max_pa=full, fingers=0, joints_per_finger=0, opening_m=d.head_width_m,
                            approach=Approach.TOP, actuator=Actuator.VACUUM, force_source="wrist-ft",
                            force_floor_n=40.0, head_depth_m=d.pin_span_m,
-                           press_travel_m=d.travel_m, head_mass_kg=d.mass_kg)
+                           press_travel_m=d.travel_m, head_mass_kg=d.mass_kg,
+                           pin_bed=PinBed(d.pins, d.pitch_m, d.pin_radius_m, d.soft_force_n + d.pin_mass_kg * GRAVITY_M_S2))
 
     def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:
         self._rng = rng

@@ -1,0 +1,62 @@
+"""The bed's press predicted from the depth image: the pins a surface meets at the press's lowest height."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from controllers.grip import BedConfig, BedGrip
+from perception.grasp.choice import bed_grasp_z, bed_press_n
+from sim_cell.grippers import make_gripper
+from sim_cell.interface import GraspPlan
+
+PIXEL_M = 0.002
+SPEC = make_gripper("jamming").spec
+PUSH_N = SPEC.pin_bed.push_n
+
+
+def _table(boxes: list[tuple[float, float, float, float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """World points of a 20 x 20 cm patch of table at PIXEL_M with boxes (x0, x1, y0, y1, height) on it."""
+    xs = np.arange(-0.1, 0.1, PIXEL_M) + PIXEL_M / 2
+    x, y = np.meshgrid(xs, xs)
+    z = np.zeros_like(x)
+    for x0, x1, y0, y1, h in boxes:
+        z[(x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)] = h
+    return np.stack([x, y, z], axis=-1), np.full(x.shape, PIXEL_M)
+
+
+def _press(points: np.ndarray, pixel_m: np.ndarray, xy: tuple[float, float] = (0.0, 0.0), yaw: float = 0.0) -> float:
+    top = float(points[..., 2].max())
+    return bed_press_n(points, pixel_m, xy, yaw, bed_grasp_z(SPEC, top), SPEC)
+
+
+def test_a_low_object_lets_every_pin_meet_it_or_the_table() -> None:
+    points, pixel = _table([(-0.02, 0.02, -0.02, 0.02, 0.02)])  # 2 cm high: the pins beside it reach the table
+    assert _press(points, pixel) == SPEC.pin_bed.pins**2 * PUSH_N
+
+
+def test_a_tall_object_reads_only_the_pins_over_it() -> None:
+    # 10 cm high, 4 cm square: the press ends on the pins' travel, the pins beside it in the air. Pins sit every
+    # 8.5 mm; those at 0, 8.5 and 17 mm from the axis have their 4.2 mm tips over the box's 20 mm half width.
+    points, pixel = _table([(-0.02, 0.02, -0.02, 0.02, 0.10)])
+    assert _press(points, pixel) == 25 * PUSH_N
+    assert _press(points, pixel, yaw=np.pi / 2) == 25 * PUSH_N  # the square bed turned by a right angle
+
+
+def test_a_pixel_is_a_patch_so_a_tip_over_its_edge_meets_it() -> None:
+    # the box's edge at 22 mm; the pins at 25.5 mm reach to 21.3 mm with their tips, so they meet it (all but the
+    # four corner pins, 4.9 mm from its corner: 7 x 7 - 4). The last pixel on it has its centre at 21 mm, 4.5 mm
+    # from their axes, outside the tip: its patch, 1 mm either side, is not
+    points, pixel = _table([(-0.022, 0.022, -0.022, 0.022, 0.10)])
+    assert _press(points, pixel) == 45 * PUSH_N
+    assert _press(points, pixel * 0.0) == 25 * PUSH_N  # seen as points, the tips miss it
+
+
+def test_the_press_target_is_the_plans_prediction_up_to_the_beds_full_press() -> None:
+    config = BedConfig()
+
+    def plan(press_n: float) -> GraspPlan:
+        return GraspPlan("jamming", 0.5, 0.0, 0.0, 0.05, 0.1, 0.0, 0.7, press_n)
+
+    assert BedGrip(config, SPEC, np.inf, plan(8.5).press_n).target_n == 8.5  # a tall object's pins over it
+    assert BedGrip(config, SPEC, np.inf, plan(40.0).press_n).target_n == config.press_target_n  # every pin, capped
+    assert BedGrip(config, SPEC, np.inf, plan(0.0).press_n).target_n == config.press_target_n  # no prediction
