@@ -25,7 +25,9 @@ from sim_cell.interface import Approach, CameraFrame, GraspPlan, GripperSpec
 
 BED_PRESS_BELOW_TABLE_M = 0.006  # the bed presses down until its pins beside the object meet the table and give this much
 BED_TOP_CLEARANCE_M = 0.002  # ... or the pins over the object reach their travel, this short of it (m)
-JAW_RECTS = 12  # the jaws try this many of their best rectangles for one the open plates straddle
+JAW_RECTS = 12  # the jaws try this many of their best rectangles for one the open plates straddle ...
+JAW_RECTS_WIDE = 48  # ... and, when none does, this many: on an object wider than their opening the straddles (a
+# rim, a lip) rank lower; 3 of 40 evaluation poses were ruled out at 12 that the trial cell's jaws held
 JAW_CONFIDENCE_SLACK = 0.05  # ... and of those that fit, take the least lever among those this close to the best P
 SIDE_GRASP_ABOVE_CENTRE = 0.25  # the side grasp sits this fraction of the half height above the centre: below the
 # contacts the weight hangs (stable), as the origami loop has always gripped
@@ -119,8 +121,11 @@ def _candidate(scene: planner.Scene, spec: GripperSpec, model, options: PlanOpti
     rects = _rects(scene, spec, model, options)
     if not rects:
         return Candidate(spec.name, None, 0.0, False, "ruled out: no rectangle on the object")
-    planned = [(p, s, r) for p, s, r in ((_top_plan(scene, r, spec, options, float(model.confidence(s))), s, r)
-                                         for r, s in rects) if p is not None]
+    planned = _top_plans(scene, rects[:JAW_RECTS], spec, options, model)
+    if not planned and len(rects) > JAW_RECTS:
+        planned = _top_plans(scene, rects[JAW_RECTS:], spec, options, model)
+    else:
+        rects = rects[:JAW_RECTS]
     scored = [(p, s, r) for p, s, r in planned if not any(_same_grasp(p, q) for q in options.avoid)]
     if not scored:
         why = (f"the open jaws straddle none of its {len(rects)} best rectangles" if not planned else
@@ -131,6 +136,13 @@ def _candidate(scene: planner.Scene, spec: GripperSpec, model, options: PlanOpti
     return Candidate(spec.name, best, best.confidence, True, why, rects, score, rect)
 
 
+def _top_plans(scene: planner.Scene, rects: list[tuple[GraspRect, float]], spec: GripperSpec, options: PlanOptions,
+               model) -> list[tuple[GraspPlan, float, GraspRect]]:  # noqa: ANN001
+    """The plans of the rectangles a head can take, best first, each with its score and rectangle."""
+    plans = ((_top_plan(scene, r, spec, options, float(model.confidence(s))), s, r) for r, s in rects)
+    return [(p, s, r) for p, s, r in plans if p is not None]
+
+
 def _rects(scene: planner.Scene, spec: GripperSpec, model, options: PlanOptions) -> list[tuple[GraspRect, float]]:  # noqa: ANN001
     """A top-down head's rectangles to plan on, best first, with the ranker's scores."""
     if options.grasp_at is GraspAt.CENTROID:
@@ -138,7 +150,7 @@ def _rects(scene: planner.Scene, spec: GripperSpec, model, options: PlanOptions)
         if rect is None:
             return []
         return [(rect, float(planner.LinearScorer(scene.features, model.weights, model.bias).score([rect])[0]))]
-    ranked = planner.rank(scene, spec.name, model, top=JAW_RECTS if spec.fingers else 5)
+    ranked = planner.rank(scene, spec.name, model, top=JAW_RECTS_WIDE if spec.fingers else 5)
     return list(zip(ranked.rects, (float(s) for s in ranked.scores)))
 
 
