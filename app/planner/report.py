@@ -153,6 +153,7 @@ def evaluate_command(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
     store = resumable_store(out / "eval_runs.sqlite", args.resume)  # each pose as it ends: --resume goes on from here
+    kept = len(store.finished())  # poses an earlier run left for --resume: their time is not this run's
     try:
         poses = run_evaluation(objects, args.trials, args.hold_s, engine_from(args), store=store)
     except RuntimeError as err:  # Ray missing or unreachable, or poses that failed to run (kept for --resume)
@@ -171,13 +172,13 @@ def evaluate_command(args: argparse.Namespace) -> int:
     result["combined"] = summary(poses)  # the evaluation set and the cell's shapes together
     result["by_category"] = category_margins(combined_table)
     result.update({"hold_s": args.hold_s, "trials": args.trials, "wall_s": time.perf_counter() - start,
-                   "machine": machine(), "through": "loop"})  # every method ran through the one loop
+                   "resumed_poses": kept, "machine": machine(), "through": "loop"})  # every method ran through the one loop
     if earlier is not None:
         result["against"] = against(urdf, earlier, args.against)
     out.mkdir(parents=True, exist_ok=True)
     urdf_table, shape_table = aggregate(urdf), aggregate(shapes)
     report = (f"# gripcell eval planner --objects {args.objects} --trials {args.trials} --hold-s {args.hold_s:g}\n\n"
-              f"{machine()}, {result['wall_s']:.0f} s\n\n## Evaluation set: random_urdfs 500-699 "
+              f"{machine()}, {result['wall_s']:.0f} s{_resumed(kept, out)}\n\n## Evaluation set: random_urdfs 500-699 "
               f"({result['objects']} objects, {result['poses']} poses)\n\n{table_markdown(urdf_table)}\n\n"
               f"## The cell's evaluation shapes (sizes never trained on)\n\n{table_markdown(shape_table)}\n\n"
               f"{per_object_markdown(shapes)}\n\n## Both together, by category (the seed's comparison)\n\n"
@@ -263,3 +264,8 @@ def against_markdown(a: dict | None) -> str:
         lines.append(f"| {k.removesuffix('_gh').replace('_', ', ')} | {a['this_run'][k]:.1f} % | {a['earlier'][k]:.1f} % "
                      f"| {a['this_run'][k] - a['earlier'][k]:+.1f} | {p.get('won', '-')} | {p.get('lost', '-')} | {same} |")
     return "\n".join(lines) + "\n\n"
+
+
+def _resumed(kept: int, out: Path) -> str:
+    """The report header's word on poses an earlier, interrupted run left: their time is not in this run's."""
+    return f" (and {kept} poses kept from an earlier run in {out}/eval_runs.sqlite, their time not counted)" if kept else ""
