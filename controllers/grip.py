@@ -239,6 +239,9 @@ class BedConfig:
     # pins' springs push with a constant force, so the press reads a staircase in depth: on the L it sat at 13 N
     # and stepped to 27.5 N in one tick as the last pins met the table; a target inside the step (20 N) was
     # passed by a third
+    beyond: Fraction = 0.15  # a press with a predicted target goes on until it reads this fraction more (or reaches its
+    # lowest height, or the full press): the prediction runs 5 to 12 % low, and a press stopped at the prediction
+    # ended short of its lowest height and lost 2 of 40 evaluation poses it had held from there
     above_top_m: LengthOrZero = 0.01  # DESCEND ends with the pins this far above the object's top (m)
     touch_n: Force = 2.0  # the press has met the object once the wrist sensor reads this (N): it slows down
     # (`GraspConfig.press_touch_motion`)
@@ -268,6 +271,8 @@ class BedGrip:
         self.spec = spec
         self.force_limit_n = force_limit_n  # a bed cannot regulate its squeeze; the limit is reported, not regulated
         self.target_n = min(config.press_target_n, predicted_n) if predicted_n > 0 else config.press_target_n
+        # where the press stops on its reading: past a predicted target by `beyond`, never past the full press
+        self.stop_n = min(config.press_target_n, (1.0 + config.beyond) * predicted_n) if predicted_n > 0 else self.target_n
         self.slips = 0
         self.margin_held_s = 0.0
         self.ceiling_n = np.inf
@@ -345,9 +350,9 @@ class BedGrip:
             self._rate_n_s += self.config.rate_smoothing * (rate - self._rate_n_s)
         self._last = (estimate.stamp_s, estimate.value_n)
         c = self.config
-        near = estimate.value_n >= c.lead_from * self.target_n  # the first touch jumps: no rate to run on yet
-        return estimate.value_n >= self.target_n or (
-            near and estimate.value_n + max(self._rate_n_s, 0.0) * c.stop_lead_s >= self.target_n)
+        near = estimate.value_n >= c.lead_from * self.stop_n  # the first touch jumps: no rate to run on yet
+        return estimate.value_n >= self.stop_n or (
+            near and estimate.value_n + max(self._rate_n_s, 0.0) * c.stop_lead_s >= self.stop_n)
 
     def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None:
         if not self.jammed:

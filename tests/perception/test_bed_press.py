@@ -60,3 +60,20 @@ def test_the_press_target_is_the_plans_prediction_up_to_the_beds_full_press() ->
     assert BedGrip(config, SPEC, np.inf, plan(8.5).press_n).target_n == 8.5  # a tall object's pins over it
     assert BedGrip(config, SPEC, np.inf, plan(40.0).press_n).target_n == config.press_target_n  # every pin, capped
     assert BedGrip(config, SPEC, np.inf, plan(0.0).press_n).target_n == config.press_target_n  # no prediction
+
+
+def test_the_press_goes_on_past_a_predicted_target_to_its_margin_but_never_past_the_full_press() -> None:
+    from perception.force.sources import ForceEstimate
+
+    config = BedConfig()
+
+    def stops_at(predicted_n: float) -> float:
+        grip = BedGrip(config, SPEC, np.inf, predicted_n)
+        for k, value in enumerate(np.arange(0.0, 40.0, 0.01)):  # a slow, steady rise (1 N/s): no lead to speak of
+            if grip.pressed(ForceEstimate(float(value), 0.01, True, k * 0.01)):
+                return float(value)
+        return np.inf
+
+    lead = 1.0 * config.stop_lead_s  # the stop leads the reading by its rise over the brake
+    assert abs(stops_at(10.0) - ((1 + config.beyond) * 10.0 - lead)) < 0.02  # a predicted 10 N: on to 11.5 N (or the bottom)
+    assert abs(stops_at(24.0) - (config.press_target_n - lead)) < 0.02  # ... never past the full press
