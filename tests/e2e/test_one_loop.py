@@ -45,7 +45,7 @@ def test_every_gripper_runs_the_same_loop_and_records_the_same_streams(gripper: 
     # nothing pulled on the object: no slip reported (the bed's set-down unloading its wrist sensor is the table)
     assert not [e for e in result["events"] if e[1] == "slip"], result["events"]
     assert (result["press_peak_n"] is not None) == (result["gripper"] == "jamming")  # only the bed presses ...
-    if result["press_peak_n"] is not None:  # ... and its press settles within 15 % of its target (the plan's prediction, 25 N at most)
+    if result["press_peak_n"] is not None:  # ... and its press settles within 15 % of its target (the plan's, 25 N at most)
         assert abs(result["press_peak_n"] / result["target_force_n"] - 1.0) <= 0.15, result["press_peak_n"]
     data = read_recording(Path(result["recording"]))
     assert STREAMS <= set(data), STREAMS - set(data)
