@@ -270,9 +270,9 @@ class BedGrip:
         self.config = config
         self.spec = spec
         self.force_limit_n = force_limit_n  # a bed cannot regulate its squeeze; the limit is reported, not regulated
-        self.target_n = min(config.press_target_n, predicted_n) if predicted_n > 0 else config.press_target_n
-        # where the press stops on its reading: past a predicted target by `beyond`, never past the full press
-        self.stop_n = min(config.press_target_n, (1.0 + config.beyond) * predicted_n) if predicted_n > 0 else self.target_n
+        full = config.press_target_n
+        self.target_n = min(full, predicted_n) if predicted_n > 0 else full
+        self.stop_n = min(full, (1.0 + config.beyond) * self.target_n)  # where the press stops on its reading
         self.slips = 0
         self.margin_held_s = 0.0
         self.ceiling_n = np.inf

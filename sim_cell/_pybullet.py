@@ -27,6 +27,7 @@ def _quiet_import():  # noqa: ANN202
 
 
 pb = _quiet_import()
+GRAVITY_M_S2 = 9.81  # the gravity every cell sets, and what weights are reckoned with
 
 
 class BoundClient:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim_cell import cameras
-from sim_cell._pybullet import BoundClient, pb
+from sim_cell._pybullet import GRAVITY_M_S2, BoundClient, pb
 from sim_cell.cameras import CameraConfig
 from sim_cell.grippers.jamming import JammingDesign, JammingHead
 from sim_cell.grippers.parallel import ParallelJawDesign, ParallelJawHead
@@ -78,7 +78,7 @@ class GraspTrialCell:
         self._c = pb.connect(pb.DIRECT)
         self._rng = np.random.default_rng(config.seed)
         c = self._c
-        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        pb.setGravity(0, 0, -GRAVITY_M_S2, physicsClientId=c)
         pb.setTimeStep(1.0 / config.physics_hz, physicsClientId=c)
         pb.setPhysicsEngineParameter(numSolverIterations=config.solver_iterations, physicsClientId=c)
         half = (0.4, 0.4, 0.02)

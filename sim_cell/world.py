@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from sim_cell import cameras
-from sim_cell._pybullet import BoundClient, pb
+from sim_cell._pybullet import GRAVITY_M_S2, BoundClient, pb
 from sim_cell.arm import ARM_DOF, ArmKinematics, drive_arm, joint_indices, link_indices, temp_dir, write_robot_urdf
 from sim_cell.bounds import Angle, Force, Hertz, LengthOrZero, Mass, Scale, Seed, Workspace
 from sim_cell.cameras import CameraConfig
@@ -85,7 +85,7 @@ class SimCell:
     def _build(self) -> None:
         c = self._client
         pb.resetSimulation(physicsClientId=c)
-        pb.setGravity(0, 0, -9.81, physicsClientId=c)
+        pb.setGravity(0, 0, -GRAVITY_M_S2, physicsClientId=c)
         pb.setTimeStep(1.0 / self.config.physics_hz, physicsClientId=c)
         pb.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=c)
         self._rng = np.random.default_rng(self.config.seed)

@@ -182,7 +182,7 @@ def _top_plan(scene: planner.Scene, rect: GraspRect, spec: GripperSpec, options:
     if not spec.fingers:  # the bed presses onto whatever is under it
         z = bed_grasp_z(spec, grasp.top_z_m)
         points = scene.pixels.points
-        pixel_m = planner.metres_per_px(scene) * (1.0 - points[..., 2] / scene.frame.pose.position[2])
+        pixel_m = planner.metres_per_px_at(scene, points[..., 2])
         press = bed_press_n(points, pixel_m, (grasp.x_m, grasp.y_m), grasp.yaw_rad, z, spec)
         return GraspPlan(spec.name, grasp.x_m, grasp.y_m, grasp.yaw_rad, z, grasp.top_z_m, 0.0, confidence, press)
     z = scene.pixels.points[..., 2]

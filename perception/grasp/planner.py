@@ -180,9 +180,10 @@ def to_grasp(scene: Scene, rect: GraspRect, gripper: str, head_width_m: float = 
     return TopGrasp(float(centre[0]), float(centre[1]), top, yaw, opening)
 
 
-def metres_per_px_at(scene: Scene, height_m: float) -> float:
-    """Size of one pixel (m) on a horizontal plane at height_m (straight-down camera)."""
-    return float(np.linalg.norm(_pixel_axes(scene.frame)[0]) * (scene.frame.pose.position[2] - height_m))
+def metres_per_px_at(scene: Scene, height_m: float | np.ndarray) -> float | np.ndarray:
+    """Size of one pixel (m) on a horizontal plane at height_m (straight-down camera); an array of heights gives
+    an array of sizes."""
+    return float(np.linalg.norm(_pixel_axes(scene.frame)[0])) * (scene.frame.pose.position[2] - height_m)
 
 
 def metres_per_px(scene: Scene) -> float:

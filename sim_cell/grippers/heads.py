@@ -23,7 +23,6 @@ from sim_cell.load_cell import squeeze_force
 
 FLIP = (1.0, 0.0, 0.0, 0.0)  # the head frame is z up; the palm's tcp z points down
 HEAD_RGBA = (0.3, 0.35, 0.55, 1.0)
-GRAVITY_M_S2 = 9.81  # as the cell sets it
 
 
 class TopHead(Gripper):
@@ -100,7 +99,7 @@ class JammingGripper(TopHead):
                            approach=Approach.TOP, actuator=Actuator.VACUUM, force_source="wrist-ft",
                            force_floor_n=40.0, head_depth_m=d.pin_span_m,
                            press_travel_m=d.travel_m, head_mass_kg=d.mass_kg,
-                           pin_bed=PinBed(d.pins, d.pitch_m, d.pin_radius_m, d.soft_force_n + d.pin_mass_kg * GRAVITY_M_S2))
+                           pin_bed=PinBed(d.pins, d.pitch_m, d.pin_radius_m, d.pin_push_n))
 
     def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:
         self._rng = rng

@@ -36,6 +36,8 @@ from typing import Any
 
 import numpy as np
 
+from sim_cell._pybullet import GRAVITY_M_S2
+
 # Bullet's collision groups: 1 dynamic bodies, 2 static ones (the table). The pins (and the parallel
 # jaws) are a group of their own that meets both but not itself.
 PIN_GROUP = 0b100
@@ -88,6 +90,11 @@ class JammingDesign:
     def suction_force_n(self) -> float:
         """Pull of one sealed pin at the settled vacuum (N): derived, the force law uses the head's vacuum."""
         return self.seal_vacuum_pa * self.pitch_m**2
+
+    @property
+    def pin_push_n(self) -> float:
+        """What one pin pushed up by a surface adds to the wrist sensor's reading (N): its spring and its weight."""
+        return self.soft_force_n + self.pin_mass_kg * GRAVITY_M_S2
 
     @property
     def mass_kg(self) -> float:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from controllers.grip import BedConfig, BedGrip
+from perception.force.sources import ForceEstimate
 from perception.grasp.choice import bed_grasp_z, bed_press_n
 from sim_cell.grippers import make_gripper
 from sim_cell.interface import GraspPlan
@@ -63,8 +64,6 @@ def test_the_press_target_is_the_plans_prediction_up_to_the_beds_full_press() ->
 
 
 def test_the_press_goes_on_past_a_predicted_target_to_its_margin_but_never_past_the_full_press() -> None:
-    from perception.force.sources import ForceEstimate
-
     config = BedConfig()
 
     def stops_at(predicted_n: float) -> float:
