@@ -69,9 +69,12 @@ def tiny_frames() -> Frames:
                   a["keypoints_px"] / CAMERA_PX, a["force_n"], a["contact"], np.zeros(len(a["rgb"]), int), [])
 
 
-@pytest.mark.slow  # 28 s here: CI's slow step runs it
+@pytest.mark.slow  # about a minute here: CI's slow step runs it
 def test_tiny_training_lowers_the_loss(tiny_frames: Frames) -> None:
-    cfg = TrainConfig(epochs=10, batch=16)
+    # 20 epochs and a seeded start: over 10 epochs from an unseeded start the last loss ran 0.33 to 0.59 of the
+    # first (seeds 0 to 5 and one CI run), too close to the bound; over 20 from seeds 0 to 3, 0.18 to 0.31.
+    cfg = TrainConfig(epochs=20, batch=16)
+    torch.manual_seed(0)
     net = ForceNet(Variant.parse("img+p+j"), "compact", K)
     result = train_force(net, tiny_frames, tiny_frames.joints, tiny_frames, tiny_frames.joints, cfg, log=lambda s: None)
     losses = [h["train_loss"] for h in result["history"]]
