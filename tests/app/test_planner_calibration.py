@@ -112,6 +112,7 @@ def test_calibrate_tries_top_picks_of_held_out_training_objects_in_the_cell(tmp_
     assert {p["trial"] for p in extended["poses"]} == {0, 1, 2}
 
 
+@pytest.mark.slow  # among the default run's longest (33 to 53 s beside an evaluation): CI's slow step runs it
 def test_calibrate_refuses_to_reuse_poses_of_other_rankers(tmp_path: Path) -> None:
     other = tmp_path / "calibration.json"
     other.write_text(json.dumps({"rankers_digest": "0" * 64, "hold_s": 15.0, "poses": []}))

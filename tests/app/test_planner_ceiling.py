@@ -48,6 +48,7 @@ def test_probing_a_pose_in_the_cell_finds_the_grasp_the_report_missed(tmp_path: 
     assert "Small and stable | 1 | 0.0 | 100.0" in (tmp_path / "ceiling.md").read_text()
 
 
+@pytest.mark.slow  # among the default run's longest (33 to 53 s beside an evaluation): CI's slow step runs it
 def test_a_file_that_is_not_an_eval_report_is_refused_in_one_line(tmp_path: Path) -> None:
     bad = tmp_path / "planner.json"
     bad.write_text(json.dumps({"poses": [{"object": "x"}]}))  # a calibration report, say

@@ -99,6 +99,7 @@ def test_eval_planner_json_has_the_keys_and_writes_the_report(tmp_path: Path) ->
     assert result["rectangle"]["jamming"]["images"] >= 10 and result["rectangle"]["parallel"]["images"] >= 10
 
 
+@pytest.mark.slow  # among the default run's longest (33 to 53 s beside an evaluation): CI's slow step runs it
 def test_eval_planner_names_a_label_folder_it_cannot_use_before_the_long_part(tmp_path: Path) -> None:
     proc = gripcell("eval", "planner", "--objects", "200", "--labels", str(tmp_path / "none"), "--out", str(tmp_path))
     _one_line_exit_2(proc, "no label files")

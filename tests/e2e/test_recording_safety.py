@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from app.run.inspect_rrd import RecordingError, read_recording
 from tests.conftest import HANG_GUARD_S
 
 
@@ -29,6 +30,18 @@ def _wait_for(condition, proc: subprocess.Popen) -> None:  # noqa: ANN001
         assert proc.poll() is None, f"the run ended first: {proc.communicate()}"
         assert time.monotonic() < deadline, "the run never got there"
         time.sleep(0.05)
+
+
+def _ticks_logged(partial: Path) -> bool:
+    """Whether the recording being written already holds a true-force sample past sim time 0."""
+    # Its size alone was no sign of ticks: on a loaded machine 200 kB of scene and plan were written before the
+    # first tick, and a signal then left a recording with nothing of the loop in it.
+    if not partial.exists() or partial.stat().st_size < 200_000:
+        return False
+    try:
+        return any(t is not None and t > 0 for t, _ in read_recording(partial).get("force/true", []))
+    except RecordingError:  # its first chunk still being written
+        return False
 
 
 def _verifies(path: Path) -> bool:
@@ -56,7 +69,7 @@ def test_a_signal_mid_run_leaves_a_recording_that_verifies_and_says_unfinished(t
     target = tmp_path / "run.rrd"
     partial = tmp_path / ".run.rrd.partial"
     proc = _start("--record", str(target), cwd=tmp_path)
-    _wait_for(lambda: partial.exists() and partial.stat().st_size > 200_000, proc)  # the loop is logging ticks
+    _wait_for(lambda: _ticks_logged(partial), proc)
     proc.send_signal(sig)
     _short_clean_stop(proc, sig)
     assert target.is_file() and not partial.exists()

@@ -86,6 +86,7 @@ def test_episode_follows_its_profile() -> None:
     np.testing.assert_array_equal(frames["contact"], frames["force_n"] > 0.1)
 
 
+@pytest.mark.slow  # among the default run's longest (33 to 53 s beside an evaluation): CI's slow step runs it
 def test_collection_resumes_without_redoing(tmp_path: Path) -> None:
     out = tmp_path / "data"
     first = collect(out, 2, workers=1, log=lambda s: None)

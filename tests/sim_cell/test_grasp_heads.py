@@ -73,6 +73,7 @@ def test_parallel_jaws_hold_a_brick_across_and_press_under_their_limit():
     assert not wrong.held  # beside the brick, the jaws close on air
 
 
+@pytest.mark.slow  # among the default run's longest (33 to 53 s beside an evaluation): CI's slow step runs it
 def test_charger_is_held_by_its_plug_and_not_by_its_cable():
     """The seed's charger: gripped at the plug it comes up with its cable hanging; gripped on the cable
     far from the plug, the cable comes up and the plug stays on the table: not a grasp."""
