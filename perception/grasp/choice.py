@@ -25,6 +25,8 @@ from sim_cell.interface import Approach, CameraFrame, GraspPlan, GripperSpec
 
 BED_PRESS_BELOW_TABLE_M = 0.006  # the bed presses down until its pins beside the object meet the table and give this much
 BED_TOP_CLEARANCE_M = 0.002  # ... or the pins over the object reach their travel, this short of it (m)
+BED_TABLE_MARGIN_M = 0.003  # ... and the pins beside it end at least this far above or below the table (m): at 0.2 mm
+# (the small brick of the shapes) the prediction counted every pin (27.5 N), the press read 13.7 N
 JAW_RECTS = 12  # the jaws try this many of their best rectangles for one the open plates straddle ...
 JAW_RECTS_WIDE = 48  # ... and, when none does, this many: on an object wider than their opening the straddles (a
 # rim, a lip) rank lower; 3 of 40 evaluation poses were ruled out at 12 that the trial cell's jaws held
@@ -196,9 +198,13 @@ def _top_plan(scene: planner.Scene, rect: GraspRect, spec: GripperSpec, options:
 
 def bed_grasp_z(spec: GripperSpec, top_z_m: float) -> float:
     """Tool-frame height (m) at the bottom of the bed's press, from the object's top under it: the bed presses
-    until its pins meet the table beside the object, or those on it reach their travel."""
-    return max(spec.head_depth_m - BED_PRESS_BELOW_TABLE_M, top_z_m - spec.press_travel_m + spec.head_depth_m
-               + BED_TOP_CLEARANCE_M)
+    until its pins meet the table beside the object, or those on it reach their travel. Where the travel leaves
+    the hanging pins' tips within BED_TABLE_MARGIN_M of the table, which of them meet it is a matter of
+    millimetres the depth image does not resolve: the press then stops short, the tips that far above it."""
+    z = max(spec.head_depth_m - BED_PRESS_BELOW_TABLE_M, top_z_m - spec.press_travel_m + spec.head_depth_m
+            + BED_TOP_CLEARANCE_M)
+    tip_z = z - spec.head_depth_m  # a hanging pin's lowest point, the table at 0
+    return spec.head_depth_m + BED_TABLE_MARGIN_M if abs(tip_z) < BED_TABLE_MARGIN_M else z
 
 
 def bed_press_n(points: np.ndarray, pixel_m: np.ndarray, xy_m: tuple[float, float], yaw_rad: float,

@@ -6,7 +6,7 @@ import numpy as np
 
 from controllers.grip import BedConfig, BedGrip
 from perception.force.sources import ForceEstimate
-from perception.grasp.choice import bed_grasp_z, bed_press_n
+from perception.grasp.choice import BED_TABLE_MARGIN_M, BED_TOP_CLEARANCE_M, bed_grasp_z, bed_press_n
 from sim_cell.grippers import make_gripper
 from sim_cell.interface import GraspPlan
 
@@ -41,6 +41,18 @@ def test_a_tall_object_reads_only_the_pins_over_it() -> None:
     points, pixel = _table([(-0.02, 0.02, -0.02, 0.02, 0.10)])
     assert _press(points, pixel) == 25 * PUSH_N
     assert _press(points, pixel, yaw=np.pi / 2) == 25 * PUSH_N  # the square bed turned by a right angle
+
+
+def test_a_press_whose_hanging_pins_would_end_at_the_table_stops_short_of_it() -> None:
+    # 4.5 cm high: at its travel the press would leave the hanging tips 0.5 mm above the table, where which of
+    # them touch is a matter of depth noise; it stops with them 3 mm above it and reads the pins on the box alone
+    top = SPEC.press_travel_m - BED_TOP_CLEARANCE_M + 0.0005
+    points, pixel = _table([(-0.02, 0.02, -0.02, 0.02, top)])
+    assert np.isclose(bed_grasp_z(SPEC, top) - SPEC.head_depth_m, BED_TABLE_MARGIN_M)
+    assert _press(points, pixel) == 25 * PUSH_N
+    for clear in (-0.004, 0.004):  # tips clear of the margin, below or above the table: the travel decides
+        high = SPEC.press_travel_m - BED_TOP_CLEARANCE_M + clear
+        assert np.isclose(bed_grasp_z(SPEC, high) - SPEC.head_depth_m, clear)
 
 
 def test_a_pixel_is_a_patch_so_a_tip_over_its_edge_meets_it() -> None:
