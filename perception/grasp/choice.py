@@ -201,10 +201,9 @@ def bed_grasp_z(spec: GripperSpec, top_z_m: float) -> float:
     until its pins meet the table beside the object, or those on it reach their travel. Where the travel leaves
     the hanging pins' tips within BED_TABLE_MARGIN_M of the table, which of them meet it is a matter of
     millimetres the depth image does not resolve: the press then stops short, the tips that far above it."""
-    z = max(spec.head_depth_m - BED_PRESS_BELOW_TABLE_M, top_z_m - spec.press_travel_m + spec.head_depth_m
-            + BED_TOP_CLEARANCE_M)
-    tip_z = z - spec.head_depth_m  # a hanging pin's lowest point, the table at 0
-    return spec.head_depth_m + BED_TABLE_MARGIN_M if abs(tip_z) < BED_TABLE_MARGIN_M else z
+    tip_z = max(-BED_PRESS_BELOW_TABLE_M, top_z_m - spec.press_travel_m + BED_TOP_CLEARANCE_M)  # a hanging pin's
+    # lowest point at the press's bottom, the table at 0
+    return spec.head_depth_m + (BED_TABLE_MARGIN_M if abs(tip_z) < BED_TABLE_MARGIN_M else tip_z)
 
 
 def bed_press_n(points: np.ndarray, pixel_m: np.ndarray, xy_m: tuple[float, float], yaw_rad: float,
