@@ -487,7 +487,21 @@ class SimCell:
             np.array([-1.0, 0, 0])
 
     def _render_overhead(self) -> CameraFrame:
-        return cameras.render(pb, self._client, self.config.overhead, *self._overhead_view(), self._sim_time)
+        """The overhead frame; the arm's links wholly outside its view are hidden while it renders (TinyRenderer
+        shades every triangle it is given, seen or not: the arm at home cost 5 ms of a 8 ms frame)."""
+        outside = [link for link in self._arm_rgba if not self._in_overhead_view(link)]
+        self._show_arm(False, outside)
+        frame = cameras.render(pb, self._client, self.config.overhead, *self._overhead_view(), self._sim_time)
+        self._show_arm(True, outside)
+        return frame
+
+    def _in_overhead_view(self, link: int) -> bool:
+        """Whether an arm link's box (its collision box, widened by 2 cm for the visual mesh) can fall in the overhead
+        image: the view's square footprint at the box's lowest point is the widest it has there."""
+        lo, hi = (np.array(v) for v in pb.getAABB(self._robot, link, physicsClientId=self._client))
+        half = (OVERHEAD_HEIGHT_M - lo[2]) * np.tan(np.radians(self.config.overhead.fov_deg) / 2) + 0.02
+        centre = np.array(OVERHEAD_CENTRE_XY)
+        return bool(np.all(lo[:2] <= centre + half) and np.all(hi[:2] >= centre - half))
 
     def true_overhead_mask(self) -> np.ndarray:
         """The object's true pixels (H, W) in the overhead view. Truth: for judging a plan (`eval planner`) only."""
@@ -497,9 +511,11 @@ class SimCell:
         """The object's world bounding box over all its links (m). Truth: for judging and reports only."""
         return self._aabb(self._object)
 
-    def _show_arm(self, visible: bool) -> None:
-        """TinyRenderer draws every triangle; the arm's meshes are hidden (alpha 0) from the wrist camera."""
-        for link, rgba in self._arm_rgba.items():
+    def _show_arm(self, visible: bool, links: list[int] | None = None) -> None:
+        """TinyRenderer draws every triangle; the arm's meshes (or the given links of it) are hidden (alpha 0) from the
+        wrist camera."""
+        for link in self._arm_rgba if links is None else links:
+            rgba = self._arm_rgba[link]
             colour = rgba if visible else (*rgba[:3], 0.0)
             pb.changeVisualShape(self._robot, link, rgbaColor=colour, physicsClientId=self._client)
 

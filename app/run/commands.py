@@ -214,7 +214,8 @@ def _bench_loop(args: argparse.Namespace) -> int:
         print(json.dumps(report))
     else:
         print(f"real-time factor {report['real_time_factor']:.2f} (sim {report['sim_time_s']:.1f} s, "
-              f"loop wall {report['loop_wall_s']:.2f} s, outcome {report['outcome']}) on {report['machine']}")
+              f"loop wall {report['loop_wall_s']:.2f} s, {report['loop_to_physics']:.2f} x its physics alone, "
+              f"outcome {report['outcome']}) on {report['machine']}")
         for name, share in report["sections"].items():
             print(f"  {name:<11}{share * 100:5.1f} %  {report['section_seconds'][name]:.3f} s")
     return EXIT_OK

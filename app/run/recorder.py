@@ -56,6 +56,7 @@ class Recorder:
         self.rec.log("run/scenario", rr.TextDocument(scenario_text, media_type="text/plain"), static=True)
         self.rec.log("run/name", rr.TextDocument(scenario_name), static=True)
         self._signals = _SignalBuffer(self.rec)
+        self._frames = _FrameBuffer(self.rec)
 
     def log_setup(self, shapes: list[VisualShape], force_limit_n: float, target_n: float, actuator: Actuator) -> None:
         """Static scene: world axes, the geometry of every frame, series names."""
@@ -110,8 +111,7 @@ class Recorder:
         rec.set_time("tick", sequence=tick)
         rec.set_time("sim_time", duration=obs.stamp_s)
         if obs.frames is not None:
-            for name, pose in obs.frames.items():
-                rec.log(f"world/{name}", _transform(pose))
+            self._frames.add(tick, obs.stamp_s, obs.frames)
         if obs.wrist is not None:
             rec.log("cameras/wrist/rgb", rr.Image(obs.wrist.rgb))  # raw: exact pixels for later training
             if est.keypoints_uv is not None and est.stamp_s == obs.wrist.stamp_s:  # what the joint network saw
@@ -173,6 +173,7 @@ class Recorder:
         if not finished:
             self.rec.log("run/unfinished", rr.TextDocument(UNFINISHED), static=True)
         self._signals.flush()
+        self._frames.flush()
         self.rec.flush()
         self.rec.disconnect()
 
@@ -210,8 +211,39 @@ class _SignalBuffer:
         self._ticks, self._times, self._values = [], [], {}
 
 
-def _transform(pose: Pose) -> rr.Transform3D:
-    return rr.Transform3D(translation=pose.position, quaternion=rr.Quaternion(xyzw=pose.orientation))
+class _FrameBuffer:
+    """Every frame's pose gathered and sent as transform columns every `every` camera ticks: one log per frame and
+    tick cost a fifth of the loop's wall time, the columns about a hundredth (the same transforms on the same
+    timelines)."""
+
+    def __init__(self, rec: rr.RecordingStream, every: int = 30) -> None:
+        self._rec, self._every = rec, every
+        self._ticks: list[int] = []
+        self._times: list[float] = []
+        self._poses: dict[str, list[Pose]] = {}
+
+    def add(self, tick: int, stamp_s: float, frames: dict[str, Pose]) -> None:
+        if self._poses and frames.keys() != self._poses.keys():  # a tool change: another head, other frames
+            self.flush()
+        self._ticks.append(tick)
+        self._times.append(stamp_s)
+        for name, pose in frames.items():
+            self._poses.setdefault(name, []).append(pose)
+        if len(self._ticks) >= self._every:
+            self.flush()
+
+    def flush(self) -> None:
+        if not self._ticks:
+            return
+        indexes = [
+            rr.TimeColumn("tick", sequence=np.array(self._ticks)),
+            rr.TimeColumn("sim_time", duration=np.array(self._times)),
+        ]
+        for name, poses in self._poses.items():
+            columns = rr.Transform3D.columns(translation=np.array([p.position for p in poses]),
+                                             quaternion=np.array([p.orientation for p in poses]))
+            self._rec.send_columns(f"world/{name}", indexes=indexes, columns=columns)
+        self._ticks, self._times, self._poses = [], [], {}
 
 
 def _geometry(s: VisualShape) -> Any:

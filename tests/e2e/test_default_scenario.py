@@ -7,6 +7,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
+from rerun.chunk import RrdReader
+
 from app.run.inspect_rrd import summarise
 from app.run.viewer import rerun_cli
 from tests.conftest import HANG_GUARD_S
@@ -62,3 +65,29 @@ def test_an_unnamed_pybullet_object_reports_an_honest_outcome(tmp_path: Path) ->
         assert result["reason"] and list(result["states"])[-1] == "failed", result
     if "no contact" in result["reason"]:  # the controller says it never touched it: the load cell must agree
         assert result["peak_force_true_n"] < 0.1 and not placed, result
+
+
+def _palm_path(rec: Path) -> tuple[list[int], np.ndarray]:
+    """The gripper palm's logged ticks and positions (m), as the viewer plays them back."""
+    ticks, positions = [], []
+    for chunk in RrdReader(str(rec)).stream():
+        if str(chunk.entity_path) != "/world/gripper/palm" or chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        column = next(n for n in batch.schema.names if n.endswith(":translation"))
+        for tick, xyz in zip(batch.column("tick").to_pylist(), batch.column(column).to_pylist()):
+            if xyz:
+                ticks.append(tick)
+                positions.append(xyz[0])
+    order = np.argsort(ticks)
+    return [ticks[i] for i in order], np.array(positions)[order]
+
+
+def test_frames_move_at_the_wrist_cameras_rate(default_run) -> None:  # noqa: ANN001
+    """The frame tree is recorded at every wrist frame to the run's end (it is sent in batches, the last one when the
+    recording closes): the palm goes down to the object and up in the lift."""
+    result, rec = default_run
+    ticks, xyz = _palm_path(rec)
+    assert len(ticks) == len(set(ticks)) and len(ticks) >= int(result.sim_time_s * 30) - 2, len(ticks)
+    assert np.all(np.diff(ticks) == 2)  # the wrist camera's 30 Hz at the loop's 60 Hz
+    assert xyz[:, 2].max() - xyz[:, 2].min() > 0.05  # it went down and came up
