@@ -126,6 +126,11 @@ class GraspConfig:
         # against a 25 N target, too little pressed to hold (lost in the lift where the trial cell held)
         default_factory=lambda: MotionLimits(velocity_rad_s=0.01, acceleration_rad_s2=0.6, jerk_rad_s3=6.0)
     )
+    press_creep_motion: MotionLimits = field(  # ... and slower again when it came to rest short of its target and
+        # presses on (the grip's `press_on`): from rest, at a third of the touch speed, the push rises slowly enough
+        # for the stop to anticipate it
+        default_factory=lambda: MotionLimits(velocity_rad_s=0.003, acceleration_rad_s2=0.6, jerk_rad_s3=6.0)
+    )
     place_above_m: LengthOrZero = 0.004  # set down this far above the height it was gripped at (m)
     hold_lifted_s: SecondsOrZero = 0.0  # the object stays lifted this long before the transport (s): the seed's
     # Grasp-and-Hold test (`gripcell eval planner`) holds it 15 s
@@ -211,6 +216,7 @@ class GraspStateMachine:
         self._pressing = False  # GRIP is in a guarded press (the bed)
         self._press_pose: Pose | None = None  # ... down to here
         self._press_slowed = False  # ... slowed to its touch motion once it met the object
+        self._press_bottomed = False  # ... and stopped at its lowest height, not on its reading
         self._braking = False  # ... and the arm is stopping before the bed jams
         self._homing = False  # REGRASP is on its way home, clear of the overhead camera
         self._carried_n = 0.0
@@ -447,6 +453,7 @@ class GraspStateMachine:
             if pressed or self._move_done():
                 how = f"press read {est.value_n:.1f} N" if pressed else "press reached its lowest height"
                 self._pressing = False
+                self._press_bottomed = not pressed
                 self._braking = True
                 self._brake(now)
                 self.events.append((now, "press", how))
@@ -454,6 +461,11 @@ class GraspStateMachine:
         if self._braking:  # jam only once the arm is at rest: a locked bed pressed further crushes what it holds
             if self._move_done():
                 self._braking = False
+                if not self._press_bottomed and self.grip.press_on(est):  # at rest short of its target: on, slower
+                    self._pressing = True
+                    self._start_move(self._press_pose, now, self.config.press_creep_motion)
+                    self.events.append((now, "press", f"press at rest read {est.value_n:.1f} N: pressing on slowly"))
+                    return
                 self.grip.press_done()
             return
         why = self.grip.gripped(est, obs)

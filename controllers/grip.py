@@ -18,7 +18,7 @@ import numpy as np
 from controllers.motion import MotionLimits
 from controllers.pressure import ForceTarget, PressureConfig, PressureController, PressureMode
 from perception.force.sources import ForceEstimate
-from sim_cell.bounds import Force, Fraction, LengthOrZero, NonNegative, Positive, PositiveFraction, SecondsOrZero
+from sim_cell.bounds import Count, Force, Fraction, LengthOrZero, NonNegative, Positive, PositiveFraction, SecondsOrZero
 from sim_cell.interface import Actuator, GraspPlan, GripperSpec, Observation, Pose
 
 RELEASE_FORCE_N = 0.05  # fingers or jaws let go below this force (N) ...
@@ -70,6 +70,8 @@ class GripControl(Protocol):
 
     def pressed(self, estimate: ForceEstimate) -> bool: ...  # the press is done: stop the arm
 
+    def press_on(self, estimate: ForceEstimate) -> bool: ...  # the press stopped short of its target: press on slowly
+
     def press_done(self) -> None: ...  # the arm stops pressing: grip (jam)
 
     def gripped(self, estimate: ForceEstimate, obs: Observation) -> str | None: ...  # why the hold may begin
@@ -99,6 +101,9 @@ class _Squeeze:
         return False
 
     def pressed(self, estimate: ForceEstimate) -> bool:  # noqa: ARG002
+        return False
+
+    def press_on(self, estimate: ForceEstimate) -> bool:  # noqa: ARG002
         return False
 
     def press_done(self) -> None:
@@ -248,6 +253,10 @@ class BedConfig:
     stop_lead_s: SecondsOrZero = 0.15  # the press stops when its reading, run on at its rate for this long (s), meets the
     # target: the brake and the reading's lag let it rise past the target when it stopped on the reading (a third,
     # at the press's full speed); 0.35 s at full speed stopped it at 18 to 21 N
+    short: Fraction = 0.1  # a press that came to rest reading more than this fraction under its target presses on,
+    # slower (`GraspConfig.press_creep_motion`): on a wide flat top every pin met it at once, the push rose at 145 N/s
+    # while the press slowed down, the stop anticipated at that rate and the press rested at 18 and 20 N of 25
+    presses: Count = 3  # ... at most this many presses in all (an object that gives way is not chased down)
     rate_smoothing: PositiveFraction = 0.3  # low-pass weight of a new press-rate sample
     lead_from: Fraction = 0.7  # ... the lead counted once the press reads this fraction of its target
     vacuum_settled: PositiveFraction = 0.9  # the vacuum is settled above this fraction of its setpoint ...
@@ -283,6 +292,7 @@ class BedGrip:
         self.carry_motion = config.carry_motion
         self._last: tuple[float, float] | None = None  # (stamp (s), press (N)) of the last reading
         self._rate_n_s = 0.0  # the press's rise (N/s), smoothed
+        self._presses = 1  # the presses made so far
 
     @property
     def command(self) -> float:
@@ -324,6 +334,14 @@ class BedGrip:
     def on_slip(self) -> bool:
         self.slips += 1
         return False  # a jammed bed has nothing more to give
+
+    def press_on(self, estimate: ForceEstimate) -> bool:
+        """Whether the press, at rest, stopped short of its target and has presses left (then it counts one)."""
+        if estimate.value_n >= (1.0 - self.config.short) * self.target_n or self._presses >= self.config.presses:
+            return False
+        self._presses += 1
+        self._rate_n_s = 0.0  # the rise to anticipate is the slower press's from rest, not what the first one left
+        return True
 
     def press_done(self) -> None:
         self.jammed = True  # vacuum on
