@@ -249,3 +249,19 @@ def test_at_home_the_overhead_camera_sees_the_object_and_no_part_of_the_robot(gr
         assert set(seen.tolist()) == {cell._table, cell._object}
     mask = planner.prepare(frame, planner.TABLE_RGB).mask
     assert (mask & ~true_mask).sum() <= 0.05 * true_mask.sum()
+
+
+def test_a_bed_press_at_rest_short_of_its_target_presses_on_to_it() -> None:
+    """random_urdfs/668 at the evaluation's first pose, a wide flat top: every pin meets it at once and the first
+    press comes to rest well under its 25 N; the press goes on slowly from rest and ends within 15 % of its target."""
+    import re
+
+    from app.planner.evaluation import EvalJob, eval_scenario
+
+    result = run_scenario(eval_scenario(EvalJob("random_urdfs/668/668.urdf", trial=0, hold_s=0.5), "jamming_learning"),
+                          "", None)
+    presses = [text for _, kind, text in result.events if kind == "press"]
+    at_rest = [float(m.group(1)) for t in presses if (m := re.match(r"press at rest read ([\d.]+) N", t))]
+    assert at_rest and at_rest[0] < 0.9 * result.target_force_n, presses  # the case this is about
+    assert len(at_rest) <= 2, presses  # three presses at most
+    assert abs(result.press_peak_n - result.target_force_n) <= 0.15 * result.target_force_n, presses
