@@ -18,7 +18,8 @@ import numpy as np
 from controllers.motion import MotionLimits
 from controllers.pressure import ForceTarget, PressureConfig, PressureController, PressureMode
 from perception.force.sources import ForceEstimate
-from sim_cell.bounds import Count, Force, Fraction, LengthOrZero, NonNegative, Positive, PositiveFraction, SecondsOrZero
+from sim_cell.bounds import (Count, Force, Fraction, LengthOrZero, NonNegative, Positive, PositiveFraction, Seconds,
+                             SecondsOrZero)
 from sim_cell.interface import Actuator, GraspPlan, GripperSpec, Observation, Pose
 
 RELEASE_FORCE_N = 0.05  # fingers or jaws let go below this force (N) ...
@@ -253,10 +254,13 @@ class BedConfig:
     stop_lead_s: SecondsOrZero = 0.15  # the press stops when its reading, run on at its rate for this long (s), meets the
     # target: the brake and the reading's lag let it rise past the target when it stopped on the reading (a third,
     # at the press's full speed); 0.35 s at full speed stopped it at 18 to 21 N
-    short: Fraction = 0.1  # a press that came to rest reading more than this fraction under its target presses on,
+    short: Fraction = 0.15  # a press that came to rest reading more than this fraction under its target presses on,
     # slower (`GraspConfig.press_creep_motion`): on a wide flat top every pin met it at once, the push rose at 145 N/s
-    # while the press slowed down, the stop anticipated at that rate and the press rested at 18 and 20 N of 25
+    # while the press slowed down, the stop anticipated at that rate and the press rested at 18 and 20 N of 25.
+    # It stops once it reads within half this fraction of the target: near every pin the reading creeps (24.4 to
+    # 24.7 N in 5 s on random_urdfs/694), and a press on to the target itself ran out GRIP's time
     presses: Count = 3  # ... at most this many presses in all (an object that gives way is not chased down)
+    press_on_s: Seconds = 3.0  # ... each pressing on at most this long (s), then it jams where it is
     rate_smoothing: PositiveFraction = 0.3  # low-pass weight of a new press-rate sample
     lead_from: Fraction = 0.7  # ... the lead counted once the press reads this fraction of its target
     vacuum_settled: PositiveFraction = 0.9  # the vacuum is settled above this fraction of its setpoint ...
@@ -293,6 +297,7 @@ class BedGrip:
         self._last: tuple[float, float] | None = None  # (stamp (s), press (N)) of the last reading
         self._rate_n_s = 0.0  # the press's rise (N/s), smoothed
         self._presses = 1  # the presses made so far
+        self._pressing_on_since: float | None = None  # when the press last went on from rest (s)
 
     @property
     def command(self) -> float:
@@ -340,7 +345,7 @@ class BedGrip:
         if estimate.value_n >= (1.0 - self.config.short) * self.target_n or self._presses >= self.config.presses:
             return False
         self._presses += 1
-        self._rate_n_s = 0.0  # the rise to anticipate is the slower press's from rest, not what the first one left
+        self._pressing_on_since = estimate.stamp_s
         return True
 
     def press_done(self) -> None:
@@ -368,6 +373,10 @@ class BedGrip:
             self._rate_n_s += self.config.rate_smoothing * (rate - self._rate_n_s)
         self._last = (estimate.stamp_s, estimate.value_n)
         c = self.config
+        if self._pressing_on_since is not None:  # pressing on from rest, slowly: into the band, for a limited time,
+            # stopped on the reading itself (the lead, at 10 N/s of the slow press, stopped it at 21.5 N of 25)
+            return estimate.value_n >= (1.0 - c.short / 2.0) * self.target_n or \
+                estimate.stamp_s - self._pressing_on_since >= c.press_on_s
         near = estimate.value_n >= c.lead_from * self.stop_n  # the first touch jumps: no rate to run on yet
         return estimate.value_n >= self.stop_n or (
             near and estimate.value_n + max(self._rate_n_s, 0.0) * c.stop_lead_s >= self.stop_n)

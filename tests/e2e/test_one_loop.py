@@ -262,6 +262,6 @@ def test_a_bed_press_at_rest_short_of_its_target_presses_on_to_it() -> None:
                           "", None)
     presses = [text for _, kind, text in result.events if kind == "press"]
     at_rest = [float(m.group(1)) for t in presses if (m := re.match(r"press at rest read ([\d.]+) N", t))]
-    assert at_rest and at_rest[0] < 0.9 * result.target_force_n, presses  # the case this is about
+    assert at_rest and at_rest[0] < 0.85 * result.target_force_n, presses  # the case this is about
     assert len(at_rest) <= 2, presses  # three presses at most
     assert abs(result.press_peak_n - result.target_force_n) <= 0.15 * result.target_force_n, presses
