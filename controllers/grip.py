@@ -18,8 +18,7 @@ import numpy as np
 from controllers.motion import MotionLimits
 from controllers.pressure import ForceTarget, PressureConfig, PressureController, PressureMode
 from perception.force.sources import ForceEstimate
-from sim_cell.bounds import (Count, Force, Fraction, LengthOrZero, NonNegative, Positive, PositiveFraction, Seconds,
-                             SecondsOrZero)
+from sim_cell.bounds import Count, Force, Fraction, LengthOrZero, NonNegative, Positive, PositiveFraction, Seconds, SecondsOrZero
 from sim_cell.interface import Actuator, GraspPlan, GripperSpec, Observation, Pose
 
 RELEASE_FORCE_N = 0.05  # fingers or jaws let go below this force (N) ...
