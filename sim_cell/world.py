@@ -512,8 +512,8 @@ class SimCell:
         return self._aabb(self._object)
 
     def _show_arm(self, visible: bool, links: list[int] | None = None) -> None:
-        """TinyRenderer draws every triangle; the arm's meshes (or the given links of it) are hidden (alpha 0) from the
-        wrist camera."""
+        """TinyRenderer draws every triangle: the arm's meshes are hidden (alpha 0) from the wrist camera, the given
+        links of it (those out of view) from the overhead one."""
         for link in self._arm_rgba if links is None else links:
             rgba = self._arm_rgba[link]
             colour = rgba if visible else (*rgba[:3], 0.0)

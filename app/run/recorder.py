@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import uuid
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -55,8 +56,8 @@ class Recorder:
         self.rec.save(str(path), default_blueprint=blueprint())
         self.rec.log("run/scenario", rr.TextDocument(scenario_text, media_type="text/plain"), static=True)
         self.rec.log("run/name", rr.TextDocument(scenario_name), static=True)
-        self._signals = _SignalBuffer(self.rec)
-        self._frames = _FrameBuffer(self.rec)
+        self._signals = _ColumnBuffer(self.rec, _scalar_columns)
+        self._frames = _ColumnBuffer(self.rec, _transform_columns, prefix="world/")
 
     def log_setup(self, shapes: list[VisualShape], force_limit_n: float, target_n: float, actuator: Actuator) -> None:
         """Static scene: world axes, the geometry of every frame, series names."""
@@ -178,20 +179,26 @@ class Recorder:
         self.rec.disconnect()
 
 
-class _SignalBuffer:
-    """Per-tick scalars gathered and sent as columns every `every` ticks: far cheaper than a log per value."""
+class _ColumnBuffer:
+    """The same entities' values at each tick, gathered and sent as columns every `every` ticks and on `flush`: far
+    cheaper than a log per entity and tick (one per frame and tick was a fifth of the loop's wall time). A tick with
+    other entities than the ticks before it (a tool change: another head's frames) sends those first."""
 
-    def __init__(self, rec: rr.RecordingStream, every: int = 30) -> None:
-        self._rec, self._every = rec, every
+    def __init__(self, rec: rr.RecordingStream, columns: Callable[[list[Any]], Any], prefix: str = "",
+                 every: int = 30) -> None:
+        """columns: an entity's rows to its component columns; prefix: put before every entity's name."""
+        self._rec, self._columns, self._prefix, self._every = rec, columns, prefix, every
         self._ticks: list[int] = []
         self._times: list[float] = []
-        self._values: dict[str, list] = {}
+        self._rows: dict[str, list[Any]] = {}
 
     def add(self, tick: int, stamp_s: float, values: dict[str, Any]) -> None:
+        if self._rows and values.keys() != self._rows.keys():
+            self.flush()
         self._ticks.append(tick)
         self._times.append(stamp_s)
         for name, v in values.items():
-            self._values.setdefault(name, []).append(np.atleast_1d(np.asarray(v, dtype=float)))
+            self._rows.setdefault(name, []).append(v)
         if len(self._ticks) >= self._every:
             self.flush()
 
@@ -202,48 +209,23 @@ class _SignalBuffer:
             rr.TimeColumn("tick", sequence=np.array(self._ticks)),
             rr.TimeColumn("sim_time", duration=np.array(self._times)),
         ]
-        for name, rows in self._values.items():
-            data = np.stack(rows)
-            columns = rr.Scalars.columns(scalars=data)
-            if data.shape[1] > 1:
-                columns = rr.Scalars.columns(scalars=data.ravel()).partition([data.shape[1]] * len(rows))
-            self._rec.send_columns(name, indexes=indexes, columns=columns)
-        self._ticks, self._times, self._values = [], [], {}
+        for name, rows in self._rows.items():
+            self._rec.send_columns(self._prefix + name, indexes=indexes, columns=self._columns(rows))
+        self._ticks, self._times, self._rows = [], [], {}
 
 
-class _FrameBuffer:
-    """Every frame's pose gathered and sent as transform columns every `every` camera ticks: one log per frame and
-    tick cost a fifth of the loop's wall time, the columns about a hundredth (the same transforms on the same
-    timelines)."""
+def _scalar_columns(rows: list[Any]) -> Any:
+    """A signal's values (each a number or a vector, as long each tick) as scalar columns."""
+    data = np.stack([np.atleast_1d(np.asarray(v, dtype=float)) for v in rows])
+    if data.shape[1] == 1:
+        return rr.Scalars.columns(scalars=data)
+    return rr.Scalars.columns(scalars=data.ravel()).partition([data.shape[1]] * len(rows))
 
-    def __init__(self, rec: rr.RecordingStream, every: int = 30) -> None:
-        self._rec, self._every = rec, every
-        self._ticks: list[int] = []
-        self._times: list[float] = []
-        self._poses: dict[str, list[Pose]] = {}
 
-    def add(self, tick: int, stamp_s: float, frames: dict[str, Pose]) -> None:
-        if self._poses and frames.keys() != self._poses.keys():  # a tool change: another head, other frames
-            self.flush()
-        self._ticks.append(tick)
-        self._times.append(stamp_s)
-        for name, pose in frames.items():
-            self._poses.setdefault(name, []).append(pose)
-        if len(self._ticks) >= self._every:
-            self.flush()
-
-    def flush(self) -> None:
-        if not self._ticks:
-            return
-        indexes = [
-            rr.TimeColumn("tick", sequence=np.array(self._ticks)),
-            rr.TimeColumn("sim_time", duration=np.array(self._times)),
-        ]
-        for name, poses in self._poses.items():
-            columns = rr.Transform3D.columns(translation=np.array([p.position for p in poses]),
-                                             quaternion=np.array([p.orientation for p in poses]))
-            self._rec.send_columns(f"world/{name}", indexes=indexes, columns=columns)
-        self._ticks, self._times, self._poses = [], [], {}
+def _transform_columns(poses: list[Pose]) -> Any:
+    """A frame's poses as transform columns."""
+    return rr.Transform3D.columns(translation=np.array([p.position for p in poses]),
+                                  quaternion=np.array([p.orientation for p in poses]))
 
 
 def _geometry(s: VisualShape) -> Any:
