@@ -54,6 +54,17 @@ class Observation:
 
 
 @dataclass(frozen=True)
+class Shot:
+    """What one camera trigger took: the frames (each stamped with the trigger's sim time) and, as their labels,
+    the markers' true positions at that instant. A cell delivers it later, as a real camera does."""
+
+    stamp_s: float  # sim time of the trigger (s)
+    wrist: CameraFrame | None
+    overhead: CameraFrame | None
+    markers_m: np.ndarray | None = None  # truth: the joint network's labels, (fingers, markers, 3) (m)
+
+
+@dataclass(frozen=True)
 class HeadReading:
     """What a rigid head's own sensors report on one tick (with their noise and resolution)."""
 

@@ -14,11 +14,11 @@ from sim_cell.arm import ARM_DOF, ArmKinematics, drive_arm, joint_indices, link_
 from sim_cell.bounds import Angle, Force, Hertz, LengthOrZero, Mass, Scale, Seed, Workspace
 from sim_cell.cameras import CameraConfig
 from sim_cell.disturbance import PullConfig
-from sim_cell.errors import ObjectDataError
+from sim_cell.errors import ObjectDataError, SceneError
 from sim_cell.faults import FaultConfig, FaultInjector
 from sim_cell.grasp_trial import dropped_rest
 from sim_cell.grippers import make_gripper
-from sim_cell.interface import Actuator, CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, VisualShape
+from sim_cell.interface import Actuator, CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, Shot, VisualShape
 from sim_cell.load_cell import squeeze_force
 from sim_cell.objects import made_fragile, resolve_object
 from sim_cell.regulator import PressureRegulator, RegulatorConfig
@@ -64,6 +64,27 @@ class CellConfig:
     gui: bool = False  # open PyBullet's GUI instead of DIRECT
 
 
+@dataclass(frozen=True)
+class BodyState:
+    """One body as the cameras see it: its base pose and its movable joints' positions."""
+
+    body: int  # PyBullet body id
+    position: tuple[float, float, float]  # base position (m)
+    orientation: tuple[float, float, float, float]  # base orientation (x, y, z, w)
+    joints: tuple[int, ...]  # the movable joints' indices
+    q: tuple[tuple[float, ...], ...]  # each one's position (rad or m; a spherical joint's quaternion)
+
+
+@dataclass(frozen=True)
+class SceneState:
+    """A cell's visible state at one instant: enough for a cell of the same config to render what it saw."""
+
+    stamp_s: float  # sim time (s)
+    gripper: str  # the head on the flange
+    broken: bool  # the object broke (it shows so)
+    bodies: tuple[BodyState, ...]  # every body, by id
+
+
 class SimCell:
     """A PyBullet cell behind the `Cell` protocol. Use as a context manager."""
 
@@ -89,6 +110,7 @@ class SimCell:
         pb.setTimeStep(1.0 / self.config.physics_hz, physicsClientId=c)
         pb.setPhysicsEngineParameter(numSolverIterations=50, physicsClientId=c)
         self._rng = np.random.default_rng(self.config.seed)
+        self._movable: dict[int, tuple[int, ...]] = {}  # body -> its movable joints (`scene`)
         self._table = self._make_table()
         self._load_robot()
         fault = self.config.fault
@@ -110,6 +132,7 @@ class SimCell:
         self._palm = self._links[self._gripper.palm_link]
         self._frame_names = self._name_frames()
         self._arm_rgba = {v[1]: v[7] for v in pb.getVisualShapeData(self._robot, physicsClientId=c) if v[1] < ARM_DOF}
+        self._arm_shown = set(self._arm_rgba)  # the arm's links drawn now (`_show_arm`)
         self._setup_fingers()
         self._home_robot()  # the head is hung on the flange where it will work from, not swung there
         self._gripper.mount(pb, c, self._robot, self._tcp, np.random.default_rng(self.config.seed + 31337))
@@ -125,6 +148,7 @@ class SimCell:
         for body in self._gripper.bodies():
             pb.removeBody(body, physicsClientId=self._client)
         pb.removeBody(self._robot, physicsClientId=self._client)
+        self._movable.clear()  # body ids are handed out again
         self.kinematics.close()
         self.config = dataclasses.replace(self.config, gripper=name)
         self._gripper = gripper
@@ -294,13 +318,16 @@ class SimCell:
         if self.object.break_force_n is not None and self._force_n > self.object.break_force_n and not self.broken:
             self._break()
 
-    def observe(self, wrist: bool, overhead: bool, frames: bool = False) -> Observation:
-        """The cell's state now, with camera frames where asked for."""
+    def observe(self, wrist: bool, overhead: bool, frames: bool = False, shot: Shot | None = None) -> Observation:
+        """The cell's state now, with camera frames where asked for: rendered now, or those of `shot`, taken
+        earlier and delivered now (the loop's cameras, `sim_cell/camera_stream.py`)."""
         c = self._client
         arm = pb.getJointStates(self._robot, self._arm_joints, physicsClientId=c)
         fq, fqd = self._finger_state()
         tcp = pb.getLinkState(self._robot, self._tcp, computeForwardKinematics=True, physicsClientId=c)
         obj_pos, obj_orn = pb.getBasePositionAndOrientation(self._object, physicsClientId=c)
+        if shot is None:
+            shot = self.shoot(wrist, overhead) if wrist or overhead else Shot(self._sim_time, None, None)
         obs = Observation(
             stamp_s=self._sim_time,
             arm_q=np.array([s[0] for s in arm]),
@@ -309,15 +336,57 @@ class SimCell:
             finger_q=fq,
             finger_qd=fqd,
             pressure_measured_pa=self.regulator.measure() if self.regulator is not None else self._gripper.measured_pressure_pa(),
-            wrist=self._render_wrist() if wrist else None,
-            overhead=self._render_overhead() if overhead else None,
+            wrist=shot.wrist,
+            overhead=shot.overhead,
             frames=self._frames() if frames else None,
             load_cell_force_n=self._force_n,
             object_pose=Pose(tuple(obj_pos), tuple(obj_orn)),
-            markers_m=self._markers() if wrist else None,
+            markers_m=shot.markers_m,
             head=self._gripper.reading(),
         )
         return self.faults.apply(obs) if self.faults is not None else obs
+
+    def shoot(self, wrist: bool, overhead: bool) -> Shot:
+        """The cameras' frames of this instant, rendered now, with the markers' true positions beside the wrist's."""
+        return Shot(self._sim_time, self._render_wrist() if wrist else None,
+                    self._render_overhead() if overhead else None, self.markers() if wrist else None)
+
+    def scene(self) -> SceneState:
+        """What the cameras would see now, as a state another cell of the same config can show (`show`)."""
+        c = self._client
+        bodies = []
+        for i in range(pb.getNumBodies(physicsClientId=c)):
+            body = pb.getBodyUniqueId(i, physicsClientId=c)
+            pos, orn = pb.getBasePositionAndOrientation(body, physicsClientId=c)
+            joints = self._movable_joints(body)
+            q = tuple(tuple(s[0]) for s in pb.getJointStatesMultiDof(body, joints, physicsClientId=c)) if joints else ()
+            bodies.append(BodyState(body, tuple(pos), tuple(orn), joints, q))
+        return SceneState(self._sim_time, self.config.gripper, self.broken, tuple(bodies))
+
+    def show(self, scene: SceneState) -> None:
+        """Pose this cell as `scene` was taken, for its cameras only (no physics runs): the head of the scene on the
+        flange, every body's base and joints where they were, the object broken if it was. SceneError when the
+        bodies are not this cell's."""
+        c = self._client
+        self.change_gripper(scene.gripper)
+        ids = tuple(pb.getBodyUniqueId(i, physicsClientId=c) for i in range(pb.getNumBodies(physicsClientId=c)))
+        if ids != tuple(b.body for b in scene.bodies):
+            raise SceneError(f"the scene's bodies {[b.body for b in scene.bodies]} are not this cell's {list(ids)}")
+        for b in scene.bodies:
+            pb.resetBasePositionAndOrientation(b.body, b.position, b.orientation, physicsClientId=c)
+            if b.joints:
+                pb.resetJointStatesMultiDof(b.body, list(b.joints), [list(q) for q in b.q], physicsClientId=c)
+        if scene.broken and not self.broken:
+            self._break()
+        self._sim_time = scene.stamp_s
+
+    def _movable_joints(self, body: int) -> tuple[int, ...]:
+        """The joints of a body that move (fixed ones carry no state)."""
+        if body not in self._movable:
+            n = pb.getNumJoints(body, physicsClientId=self._client)
+            self._movable[body] = tuple(j for j in range(n) if pb.getJointInfo(body, j, physicsClientId=self._client)[2]
+                                        != pb.JOINT_FIXED)
+        return self._movable[body]
 
     def inverse_kinematics(self, tcp_pose: Pose, seed_q: np.ndarray) -> np.ndarray:
         """Arm joint angles (rad) that reach tcp_pose; ValueError if out of reach (> 5 mm)."""
@@ -364,7 +433,7 @@ class SimCell:
             names.update({j: f"gripper/finger{f}/joint{n}" for n, j in enumerate(finger)})
         return names
 
-    def _markers(self) -> np.ndarray | None:
+    def markers(self) -> np.ndarray | None:
         """World positions of the joint markers (fingers, markers, 3) (m): the joint network's labels."""
         points = self._gripper.marker_points()
         if not points:
@@ -475,10 +544,8 @@ class SimCell:
         rot = np.array(pb.getMatrixFromQuaternion(orn)).reshape(3, 3)
         eye = np.array(pos) + rot @ WRIST_EYE_PALM
         target = np.array(pos) + rot @ WRIST_TARGET_PALM
-        self._show_arm(False)
-        frame = cameras.render(pb, c, self.config.wrist, eye, target, -rot[:, 2], self._sim_time)
-        self._show_arm(True)
-        return frame
+        self._show_arm(set())
+        return cameras.render(pb, c, self.config.wrist, eye, target, -rot[:, 2], self._sim_time)
 
     @staticmethod
     def _overhead_view() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -489,11 +556,8 @@ class SimCell:
     def _render_overhead(self) -> CameraFrame:
         """The overhead frame; the arm's links wholly outside its view are hidden while it renders (TinyRenderer
         shades every triangle it is given, seen or not: the arm at home cost 5 ms of a 8 ms frame)."""
-        outside = [link for link in self._arm_rgba if not self._in_overhead_view(link)]
-        self._show_arm(False, outside)
-        frame = cameras.render(pb, self._client, self.config.overhead, *self._overhead_view(), self._sim_time)
-        self._show_arm(True, outside)
-        return frame
+        self._show_arm({link for link in self._arm_rgba if self._in_overhead_view(link)})
+        return cameras.render(pb, self._client, self.config.overhead, *self._overhead_view(), self._sim_time)
 
     def _in_overhead_view(self, link: int) -> bool:
         """Whether an arm link's box (its collision box, widened by 2 cm for the visual mesh) can fall in the overhead
@@ -511,13 +575,19 @@ class SimCell:
         """The object's world bounding box over all its links (m). Truth: for judging and reports only."""
         return self._aabb(self._object)
 
-    def _show_arm(self, visible: bool, links: list[int] | None = None) -> None:
-        """TinyRenderer draws every triangle: the arm's meshes are hidden (alpha 0) from the wrist camera, the given
-        links of it (those out of view) from the overhead one."""
-        for link in self._arm_rgba if links is None else links:
+    def _show_arm(self, links: set[int]) -> None:
+        """TinyRenderer draws every triangle: each camera shows only the arm's links it can see (none to the wrist
+        camera, those in view to the overhead one), the others hidden (alpha 0). Only the links whose visibility
+        changes are touched, and they stay so until the next frame asks otherwise: a changed colour costs the next
+        frame about 1 ms (the wrist's frames, one after another, change none)."""
+        for link in self._arm_rgba:
+            visible = link in links
+            if visible == (link in self._arm_shown):
+                continue
             rgba = self._arm_rgba[link]
-            colour = rgba if visible else (*rgba[:3], 0.0)
-            pb.changeVisualShape(self._robot, link, rgbaColor=colour, physicsClientId=self._client)
+            pb.changeVisualShape(self._robot, link, rgbaColor=rgba if visible else (*rgba[:3], 0.0),
+                                 physicsClientId=self._client)
+        self._arm_shown = set(links)
 
 
 def background_rgba(name: str) -> tuple[float, float, float, float]:

@@ -31,17 +31,18 @@ def _scenario(obj: str, source: str, seed: int = 0):  # noqa: ANN202 - an app.ru
     return dataclasses.replace(base, force_source=source, cell=dataclasses.replace(base.cell, object=obj, seed=seed))
 
 
-def _one(job: tuple[str, str, int]) -> dict:
-    """One run of the fragile scenario (in a worker process): its result as a dict."""
+def _one(job: tuple[str, str, int, bool]) -> dict:
+    """One run of the fragile scenario (in a worker process): its result as a dict. The job's last field: the loop
+    pipelined (its wrist frames rendered by a second process) or sequential."""
     from app.run.loop import run_scenario
 
-    obj, source, seed = job
+    obj, source, seed, pipelined = job
     scenario = _scenario(obj, source, seed)
-    result = run_scenario(scenario, "", None).to_json()
+    result = run_scenario(scenario, "", None, pipelined=pipelined).to_json()
     return {"object": obj, "source": source, "seed": seed} | {k: result[k] for k in (
         "outcome", "reason", "broken", "dropped", "peak_force_true_n", "target_force_n", "force_limit_n",
         "overshoot_pct", "time_to_hold_s", "hold_pressure_kpa", "slips", "contact_frames", "contact_frames_data_set",
-        "real_time_factor")}
+        "real_time_factor", "pipelined")}
 
 
 def aggregate(runs: list[dict]) -> dict:
@@ -77,15 +78,16 @@ def _describe(r: dict) -> str:
 
 
 def bench_fragile(objects: list[str], sources: list[str], seeds: int, workers: int | Engine,
-                  log=lambda s: print(s, file=sys.stderr), store: ResultStore | None = None) -> dict:  # noqa: ANN001
+                  log=lambda s: print(s, file=sys.stderr), store: ResultStore | None = None,  # noqa: ANN001
+                  pipelined: bool = True) -> dict:
     """Run the suite with every source and seed on `workers` processes (or an engine); the report as a dict. With
     a store, each run is kept as it ends and the runs already there are not run again."""
-    jobs = [(o, s, seed) for s in sources for o in objects for seed in range(seeds)]
+    jobs = [(o, s, seed, pipelined) for s in sources for o in objects for seed in range(seeds)]
     start = time.perf_counter()
     batch = run_jobs(_one, jobs, as_engine(workers), _describe, log, store=store)  # in the jobs' order
     batch.raise_failures(jobs, "fragile runs")
     runs = batch.results
-    return {"sources": aggregate(runs), "objects": objects, "seeds": seeds, "runs": runs,
+    return {"sources": aggregate(runs), "objects": objects, "seeds": seeds, "runs": runs, "pipelined": pipelined,
             "wall_s": time.perf_counter() - start, "machine": machine()}
 
 
@@ -167,15 +169,18 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     store = resumable_store(args.out / "fragile_runs.sqlite", args.resume)  # each run as it ends
     try:
-        report = bench_fragile(objects, sources, args.seeds, engine_from(args), store=store)
+        report = bench_fragile(objects, sources, args.seeds, engine_from(args), store=store,
+                               pipelined=not args.sequential)
     except RuntimeError as err:  # runs that failed to run (kept for --resume), or Ray missing
         print(f"gripcell: {err}", file=sys.stderr)
         return EXIT_FAILED
     finally:
         store.close()
     (args.out / "fragile.json").write_text(json.dumps(report, indent=1))
-    (args.out / "fragile.md").write_text(f"# gripcell bench fragile --seeds {args.seeds}\n\n{report['machine']}, "
-                                         f"{report['wall_s']:.0f} s\n\n{table(report)}\n")
+    loop = "sequential" if args.sequential else "pipelined"
+    (args.out / "fragile.md").write_text(f"# gripcell bench fragile --seeds {args.seeds}{' --sequential' * args.sequential}"
+                                         f"\n\n{report['machine']}, {report['wall_s']:.0f} s, the {loop} loop\n\n"
+                                         f"{table(report)}\n")
     plot(report, args.out / "fragile.png")
     save_bench_report(args.out / "fragile.rrd", f"gripcell bench fragile --seeds {args.seeds}", table(report),
                       report["sources"])

@@ -17,6 +17,7 @@ from app.campaign.scaling import bench_campaign
 from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.force.commands import bench_force
 from app.fragile.bench import bench_fragile_command
+from app.planner.speed import add_bench_planner_arguments, bench_planner_command
 from app.run.pick_bench import add_bench_pick_arguments, bench_pick_command
 from app.run.recording_file import RecordingFile, RecordingTargetError, reserve
 from app.run.slip_bench import add_bench_slip_arguments, bench_slip_command
@@ -39,7 +40,8 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     _add_bench(sub)
     return {"run": _run, "inspect": _inspect, "view": _view,
             "bench": ByTarget({"loop": _bench_loop, "force": bench_force, "fragile": bench_fragile_command,
-                               "pick": bench_pick_command, "slip": bench_slip_command, "campaign": bench_campaign})}
+                               "pick": bench_pick_command, "slip": bench_slip_command, "campaign": bench_campaign,
+                               "planner": bench_planner_command})}
 
 
 def _add_run(sub: Subparsers) -> None:
@@ -61,15 +63,18 @@ def _add_run(sub: Subparsers) -> None:
     run.add_argument("--record", type=Path, help="recording path (default recordings/<scenario>-<timestamp>.rrd)")
     run.add_argument("--force", action="store_true", help="replace the --record file if it exists")
     run.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    run.add_argument("--sequential", action="store_true", help="render every camera frame on the control core (the "
+                     "reference loop; by default the wrist frames are rendered on the other core, to the same run)")
 
 
 def _add_bench(sub: Subparsers) -> None:
     """One `bench` verb with every target's flags (several are shared: --objects, --out, --workers, --gripper)."""
     bench = sub.add_parser("bench", help="benchmarks: the loop's real-time factor, the force networks' latency")
-    bench.add_argument("what", choices=["loop", "force", "fragile", "pick", "slip", "campaign"])
+    bench.add_argument("what", choices=["loop", "force", "fragile", "pick", "slip", "campaign", "planner"])
     bench.add_argument("--json", action="store_true")
     bench.add_argument("--force-source", default=None)
-    bench.add_argument("--scenario", default=None, help="loop: a built-in scenario or a scenario file (default: pick-and-place)")
+    bench.add_argument("--scenario", default=None, help="loop: a built-in scenario or a scenario file (default: "
+                       "pick-and-place, fragile and pick-top)")
     bench.add_argument("--seeds", type=int_in(1, 1000), default=3, help="fragile: runs per object and force source")
     bench.add_argument("--sources", default="oracle,origripnet,open-loop", help="fragile: force sources to compare")
     bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite); "
@@ -79,8 +84,11 @@ def _add_bench(sub: Subparsers) -> None:
                        "pick: the runs already in OUT/runs/ (a stopped bench goes on)")
     bench.add_argument("--out", type=Path, default=None, help="fragile, pick, slip: where the report goes (default "
                        "results/<target>, ignored by git; the shipped ones: --out reports/<target>)")
+    bench.add_argument("--sequential", action="store_true", help="loop: the sequential loop only; fragile: run every "
+                       "scenario on the sequential loop (the reference: every camera frame rendered on the control core)")
     add_bench_pick_arguments(bench)
     add_bench_slip_arguments(bench)
+    add_bench_planner_arguments(bench)
 
 
 # Each `run` flag overrides one scenario field and is checked by that field's own rules.
@@ -89,11 +97,13 @@ FLAG_FIELDS = {"gripper": "cell.gripper", "object": "cell.object", "background":
                "force_source": "force_source"}
 
 
-def _scenario(args: argparse.Namespace):  # noqa: ANN202
+def _scenario(args: argparse.Namespace, name: str | None = None):  # noqa: ANN202
+    """The scenario named (default: the one the arguments name, else the default one) with the flags' overrides."""
     from app.run.scenario import DEFAULT_SCENARIO, ScenarioError, check_names, load_scenario, override, scenario_path
 
+    name = name or getattr(args, "scenario", None)
     try:
-        path = scenario_path(args.scenario) if getattr(args, "scenario", None) else DEFAULT_SCENARIO
+        path = scenario_path(name) if name else DEFAULT_SCENARIO
         scenario = load_scenario(path)
         for attr, dotted in FLAG_FIELDS.items():
             if getattr(args, attr, None) is not None:
@@ -121,7 +131,8 @@ def _run(args: argparse.Namespace) -> int:
     scenario, text = _scenario(args)
     recording = _recording(args, scenario.name)
     try:
-        result = run_scenario(scenario, text, recording.partial, record_as=recording.target)
+        result = run_scenario(scenario, text, recording.partial, record_as=recording.target,
+                              pipelined=not args.sequential)
     except (ValueError, ObjectDataError) as err:  # nothing to grasp in the overhead frame, an object PyBullet
         recording.discard()  # cannot load, or unusable planner weights: nothing worth keeping was recorded
         raise BadInput(str(err)) from None
@@ -204,18 +215,24 @@ def _view(args: argparse.Namespace) -> int:
 
 
 def _bench_loop(args: argparse.Namespace) -> int:
-    """`gripcell bench loop`: the scenario with both cameras and recording on; real-time factor and section shares."""
-    from app.run.bench import bench_loop
+    """`gripcell bench loop`: each scenario (the origami default, a fragile grip on the estimate and a top-down pick,
+    or the one given) with both cameras and recording on, pipelined and sequential side by side."""
+    from app.run.bench import LOOP_SCENARIOS, bench_loop
+    from app.run.loop import SECTIONS
 
-    scenario, text = _scenario(args)
+    names = [args.scenario] if args.scenario else list(LOOP_SCENARIOS)
+    scenarios = [_scenario(args, name) for name in names]
     with tempfile.TemporaryDirectory() as tmp:
-        report = bench_loop(scenario, text, Path(tmp) / "bench.rrd")
+        report = bench_loop(scenarios, Path(tmp), sequential_only=args.sequential)
     if args.json:
         print(json.dumps(report))
-    else:
-        print(f"real-time factor {report['real_time_factor']:.2f} (sim {report['sim_time_s']:.1f} s, "
-              f"loop wall {report['loop_wall_s']:.2f} s, {report['loop_to_physics']:.2f} x its physics alone, "
-              f"outcome {report['outcome']}) on {report['machine']}")
-        for name, share in report["sections"].items():
-            print(f"  {name:<11}{share * 100:5.1f} %  {report['section_seconds'][name]:.3f} s")
+        return EXIT_OK
+    print(f"gripcell bench loop on {report['machine']}: both cameras and recording on; shares of the loop's wall time")
+    print(f"{'scenario':<16}{'loop':<12}{'RTF':>6}{'loop/physics':>14}" + "".join(f"{n:>12}" for n in SECTIONS)
+          + "  outcome")
+    for r in report["runs"]:
+        shares = "".join(f"{r['sections'][n] * 100:11.1f}%" for n in SECTIONS)
+        same = "  (NOT the sequential run's outcome)" if r.get("same_as_sequential") is False else ""
+        print(f"{r['scenario']:<16}{r['loop']:<12}{r['real_time_factor']:6.2f}{r['loop_to_physics']:14.2f}{shares}"
+              f"  {r['outcome']}, {r['gripper']} on {r['force_source']}, sim {r['sim_time_s']:.1f} s{same}")
     return EXIT_OK

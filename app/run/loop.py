@@ -20,6 +20,7 @@ from perception.force.dataset import CONTACT_FORCE_N
 from perception.force.keypoints import quat_matrix
 from perception.force.sources import ForceEstimate
 from perception.grasp.choice import Choice, NothingToGrasp, PlanOptions, plan
+from sim_cell.camera_stream import CameraStream
 from sim_cell.grippers import GRIPPERS, gripper_specs
 from sim_cell.interface import ACTUATOR_UNITS, Approach, CameraFrame, Cell, GraspPlan, Observation, actuator_measured
 from sim_cell.world import SimCell
@@ -97,6 +98,10 @@ class RunResult:
     events: list[tuple[float, str, str]] = field(default_factory=list)  # (sim time, kind, what): slips and faults
     attempts: int = 1  # grasps tried: each one that failed before the object left the table was planned again
     regrasps: list[str] = field(default_factory=list)  # why each grasp before the last failed
+    pipelined: bool = True  # the wrist frames were rendered on the other core (else all on the control core)
+    camera_latency_s: float = 0.0  # how old a camera frame is when the controller gets it (s): one wrist period
+    frames_by_worker: int = 0  # wrist frames the worker rendered (pipelined); the rest on the control core
+    frames_dropped: int = 0  # wrist frames lost with a failed worker
 
     def to_json(self) -> dict:
         """As a JSON-ready dict; a limit that was not given (infinite) is null."""
@@ -170,8 +175,11 @@ def _in_tool(obs: Observation) -> np.ndarray:
 
 def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | None,
                  before_plan: Callable[[SimCell], None] | None = None, record_as: Path | None = None,
-                 on_plan: Callable[[Choice, CameraFrame], None] | None = None) -> RunResult:
+                 on_plan: Callable[[Choice, CameraFrame], None] | None = None, pipelined: bool = True) -> RunResult:
     """Run one grasp as a closed loop in a fresh cell; records to record_path when given.
+
+    pipelined: camera frames are rendered on the other core too, by a mirror of the cell (`sim_cell/camera_stream.py`);
+    False: all on this one (the reference: the same frames, the same run).
 
     before_plan: called with the cell once it is built, before the first overhead frame (tests move the object,
     `eval planner` takes the true mask to judge the plan by).
@@ -182,7 +190,9 @@ def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | Non
     scenario = dataclasses.replace(scenario, grasp=dataclasses.replace(scenario.grasp, force_limit_n=given.force_limit_n))
     wanted = scenario.cell.gripper
     first = next(iter(GRIPPERS)) if wanted == AUTO else wanted
-    with SimCell(dataclasses.replace(scenario.cell, gripper=first)) as cell:
+    latency_ticks = max(1, round(scenario.cell.control_hz / scenario.cell.wrist.rate_hz))  # one wrist period
+    with SimCell(dataclasses.replace(scenario.cell, gripper=first)) as cell, \
+            CameraStream(cell, latency_ticks, pipelined) as stream:  # its worker builds while this core plans
         if before_plan is not None:
             before_plan(cell)
         recorder = Recorder(record_path, scenario.name, scenario_text, record_as) if record_path else None
@@ -193,7 +203,7 @@ def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | Non
             if on_plan is not None:
                 on_plan(choice, frame)
             cell.change_gripper(choice.plan.gripper)  # the tool changer: the object stays where the camera saw it
-            result = _loop(cell, scenario, choice, wanted, recorder, timer)
+            result = _loop(cell, stream, scenario, choice, wanted, recorder, timer)
             result.wall_time_s = time.perf_counter() - wall_start
             result.real_time_factor = result.sim_time_s / max(sum(timer.seconds.values()), 1e-9)
             result.sections = {name: timer.seconds.get(name, 0.0) for name in SECTIONS}
@@ -237,10 +247,10 @@ def _regrasp(cell: Cell, scenario: Scenario, fsm: GraspStateMachine, obs: Observ
         recorder.log_plan(choice, frame, tick)
 
 
-def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, recorder: Recorder | None,
-          timer: SectionTimer) -> RunResult:
+def _loop(cell: SimCell, stream: CameraStream, scenario: Scenario, choice: Choice, wanted: str,
+          recorder: Recorder | None, timer: SectionTimer) -> RunResult:
     cfg, spec = scenario.cell, cell.gripper
-    wrist_every = max(1, round(cfg.control_hz / cfg.wrist.rate_hz))
+    wrist_every = stream.latency_ticks
     overhead_every = max(1, round(cfg.control_hz / cfg.overhead.rate_hz))
     def pipeline() -> Pipeline:  # the force estimate of one grasp
         return make_pipeline(scenario.force_source, cfg.seed, spec, cell.control_dt_s, scenario.perception,
@@ -288,12 +298,16 @@ def _loop(cell: SimCell, scenario: Scenario, choice: Choice, wanted: str, record
             wrist = tick % wrist_every == 0
             # the overhead camera plans once per grasp (its own fresh frame): its stream is for the recording only
             overhead = recorder is not None and tick % overhead_every == 0
-            obs = cell.observe(wrist=wrist, overhead=overhead, frames=wrist)
+            shot = stream.deliver(tick)  # the frames triggered a camera period ago (waits for the worker's)
+            stream.trigger(tick, wrist, overhead)
+            obs = cell.observe(wrist=False, overhead=False, frames=wrist, shot=shot)
     if fsm.state not in TERMINAL:
         fsm.fail(obs.stamp_s, f"run stopped at {scenario.max_sim_time_s:.0f} s of sim time in {fsm.state.value}")
         if recorder:
             recorder.log_transition(fsm.transitions[-1])
-    return _result(scenario, cell, choice, wanted, fsm, tracker, obs, tick, recorder)
+    return dataclasses.replace(_result(scenario, cell, choice, wanted, fsm, tracker, obs, tick, recorder),
+                               pipelined=stream.pipelined, camera_latency_s=wrist_every * cell.control_dt_s,
+                               frames_by_worker=stream.rendered_there, frames_dropped=stream.dropped)
 
 
 def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm: GraspStateMachine, tracker: _Tracker,

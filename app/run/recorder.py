@@ -58,6 +58,7 @@ class Recorder:
         self.rec.log("run/name", rr.TextDocument(scenario_name), static=True)
         self._signals = _ColumnBuffer(self.rec, _scalar_columns)
         self._frames = _ColumnBuffer(self.rec, _transform_columns, prefix="world/")
+        self._raw_stamp_s: float | None = None  # the stamp of the last raw estimate logged (s)
 
     def log_setup(self, shapes: list[VisualShape], force_limit_n: float, target_n: float, actuator: Actuator) -> None:
         """Static scene: world axes, the geometry of every frame, series names."""
@@ -103,22 +104,26 @@ class Recorder:
             "arm/joints/setpoint": cmd.arm.q if cmd.arm is not None else np.full(len(obs.arm_q), np.nan),
         })
         rec = self.rec
-        if np.isfinite(est.raw_n) and est.stamp_s == obs.stamp_s:  # a fresh raw estimate, at camera rate
+        if np.isfinite(est.raw_n) and est.stamp_s != self._raw_stamp_s:  # a fresh raw estimate, at camera rate
+            self._raw_stamp_s = est.stamp_s
             rec.set_time("tick", sequence=tick)
-            rec.set_time("sim_time", duration=obs.stamp_s)
+            rec.set_time("sim_time", duration=est.stamp_s)  # when its frame was taken
             rec.log("force/raw", rr.Scalars(est.raw_n))
-        if obs.frames is None and obs.wrist is None and obs.overhead is None:
-            return
-        rec.set_time("tick", sequence=tick)
-        rec.set_time("sim_time", duration=obs.stamp_s)
         if obs.frames is not None:
             self._frames.add(tick, obs.stamp_s, obs.frames)
+        if obs.wrist is None and obs.overhead is None:
+            return
+        # A frame reaches the controller a camera period after it was taken: on `sim_time` it stands at its taking,
+        # on `tick` at the tick the controller got it.
+        rec.set_time("tick", sequence=tick)
         if obs.wrist is not None:
+            rec.set_time("sim_time", duration=obs.wrist.stamp_s)
             rec.log("cameras/wrist/rgb", rr.Image(obs.wrist.rgb))  # raw: exact pixels for later training
             if est.keypoints_uv is not None and est.stamp_s == obs.wrist.stamp_s:  # what the joint network saw
                 h, w = obs.wrist.rgb.shape[:2]
                 rec.log("cameras/wrist/rgb/joints", rr.Points2D(est.keypoints_uv * [w, h], radii=1.5, colors=[255, 255, 255]))
         if obs.overhead is not None:
+            rec.set_time("sim_time", duration=obs.overhead.stamp_s)
             rec.log("cameras/overhead/rgb", rr.Image(obs.overhead.rgb))  # raw: the web viewer decodes JPEG lazily
             if obs.overhead.depth is not None:
                 rec.log("cameras/overhead/depth", rr.DepthImage(obs.overhead.depth, meter=1.0))

@@ -26,7 +26,7 @@ from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 
 from perception.force.joint_angles import JointAngleEstimator, measured_palm
-from perception.force.sources import ForceEstimate, ForceSource
+from perception.force.sources import ForceEstimate, ForceSource, Recent
 from sim_cell.bounds import Count, Fraction, NonNegative, Positive, PositiveFraction, Seconds, SecondsOrZero
 from sim_cell.interface import GripperSpec, Observation
 
@@ -359,10 +359,12 @@ class ForcePipeline:
         self._last_stamp: float | None = None
         self._last_pressure: float | None = None
         self.command_pa = 0.0  # the pressure command last sent, for the sensor checks (Pa)
+        self._recent = Recent()  # the last ticks' readings, for the frame a camera period old
 
     def update(self, obs: Observation, command_pa: float) -> ForceEstimate:
         """This tick's estimate; command_pa: the pressure command last sent (Pa), for the sensor checks."""
         self.command_pa = command_pa
+        self._recent.add(obs)
         raw = self.source.update(obs)
         if raw.pressure_pa is not None:  # an open-loop source: nothing to filter
             return raw
@@ -402,7 +404,8 @@ class ForcePipeline:
         fluidic fingers have no encoders."""
         fresh = raw.keypoints_uv is not None and raw.stamp_s != self._fit_stamp
         if self.joints is not None and fresh and obs.wrist is not None and obs.wrist.stamp_s == raw.stamp_s:
-            palm = measured_palm(obs, self.joints.chain)  # the arm's encoders through its kinematics
+            palm = measured_palm(self._recent.at_frame(obs), self.joints.chain)  # the arm's encoders (through its
+            # kinematics) as the frame was taken
             q, residual_px = self.joints.estimate(raw.keypoints_uv, obs.wrist, palm, self.finger_q)
             if np.isfinite(q).all():  # a frame the network found nothing in keeps the last angles
                 self.finger_q, self.fit_residual_px = q, residual_px

@@ -18,7 +18,7 @@ import torch
 from perception.force.dataset import sha256_file
 from perception.force.nets import ForceNet, JointNet
 from perception.force.preprocess import PRESSURE_SCALE_PA, prepare_image
-from perception.force.sources import ContactHysteresis, ForceEstimate
+from perception.force.sources import ContactHysteresis, ForceEstimate, Recent
 from perception.force.weights import WeightsError, load
 from sim_cell.interface import Observation
 
@@ -129,11 +129,14 @@ class OriGripNetSource:
         self._contact_rule = contact or ContactHysteresis()
         self._last = ForceEstimate(0.0, self.model.variance_n2, False, 0.0)
         self.last_joints: np.ndarray | None = None
+        self._recent = Recent()
 
     def update(self, obs: Observation) -> ForceEstimate:
+        self._recent.add(obs)
         if obs.wrist is None:
             return self._last
-        value, self.last_joints, spread = self.model.estimate(obs.wrist.rgb, obs.pressure_measured_pa)
+        pressure_pa = self._recent.at_frame(obs).pressure_measured_pa  # the reading as the frame was taken
+        value, self.last_joints, spread = self.model.estimate(obs.wrist.rgb, pressure_pa)
         if not np.isfinite(value):  # the pressure controller vents on a NaN estimate
             self._last = ForceEstimate(float("nan"), float("inf"), self._last.contact, obs.wrist.stamp_s)
             return self._last

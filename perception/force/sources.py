@@ -7,7 +7,8 @@ camera-rate estimate from a held one.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
@@ -37,6 +38,25 @@ class ForceEstimate:
     @property
     def sigma_n(self) -> float:
         return float(np.sqrt(self.variance_n2))
+
+
+class Recent:
+    """The last few observations: what the sensors read when a camera frame was taken, for a frame that reaches the
+    estimator a camera period later (the loop's cameras deliver so)."""
+
+    def __init__(self, size: int = 8) -> None:
+        self._obs: deque[Observation] = deque(maxlen=size)  # newest last
+
+    def add(self, obs: Observation) -> None:
+        self._obs.append(obs)
+
+    def at_frame(self, obs: Observation) -> Observation:
+        """The observation of the tick obs's wrist frame was taken at, with that frame; obs itself when the frame is
+        of its own tick, or when that tick is no longer kept."""
+        if obs.wrist is None or obs.wrist.stamp_s >= obs.stamp_s:
+            return obs
+        then = next((o for o in reversed(self._obs) if abs(o.stamp_s - obs.wrist.stamp_s) < 1e-9), None)
+        return obs if then is None else replace(then, wrist=obs.wrist)
 
 
 class ForceSource(Protocol):

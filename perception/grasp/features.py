@@ -138,29 +138,27 @@ def fpfh(points: np.ndarray, normals: np.ndarray, window: int = FPFH_WINDOW) -> 
     h, w = points.shape[:2]
     r = window // 2
     offsets = [(dy, dx) for dy in range(-r, r + 1) for dx in range(-r, r + 1) if (dy, dx) != (0, 0)]
-    pad_p = np.pad(points, ((r, r), (r, r), (0, 0)), mode="edge")
-    pad_n = np.pad(normals, ((r, r), (r, r), (0, 0)), mode="edge")
-    spfh = np.zeros((h * w, FPFH_BINS))
-    dists = []
-    pixel = np.arange(h * w)
-    for dy, dx in offsets:
-        pt = pad_p[r + dy:r + dy + h, r + dx:r + dx + w]
-        nt = pad_n[r + dy:r + dy + h, r + dx:r + dx + w]
-        d = pt - points
-        dist = np.linalg.norm(d, axis=-1)
-        dists.append(dist)
-        ok = (dist > 1e-6).ravel()
-        dn = d / np.maximum(dist, 1e-9)[..., None]
-        u = normals
-        v = np.cross(u, dn)
-        v = v / np.maximum(np.linalg.norm(v, axis=-1), 1e-9)[..., None]
-        wv = np.cross(u, v)
-        alpha = np.sum(v * nt, axis=-1)
-        phi = np.sum(u * dn, axis=-1)
-        theta = np.arctan2(np.sum(wv * nt, axis=-1), np.sum(u * nt, axis=-1))
-        for k, (value, lo, hi) in enumerate(((alpha, -1.0, 1.0), (phi, -1.0, 1.0), (theta, -np.pi, np.pi))):
-            b = np.clip(((value - lo) / (hi - lo) * 11).astype(int), 0, 10).ravel()
-            np.add.at(spfh, (pixel[ok], 11 * k + b[ok]), 1.0)
+    # Components first, (3, K, H, W): each product and sum below is numpy's own over the last axis, term for term
+    p = np.pad(points, ((r, r), (r, r), (0, 0)), mode="edge").transpose(2, 0, 1)
+    n = np.pad(normals, ((r, r), (r, r), (0, 0)), mode="edge").transpose(2, 0, 1)
+    pt = np.stack([p[:, r + dy:r + dy + h, r + dx:r + dx + w] for dy, dx in offsets], axis=1)
+    nt = np.stack([n[:, r + dy:r + dy + h, r + dx:r + dx + w] for dy, dx in offsets], axis=1)
+    u = normals.transpose(2, 0, 1)[:, None]
+    d = pt - points.transpose(2, 0, 1)[:, None]
+    dists = _norm(d)  # (K, H, W)
+    dn = d / np.maximum(dists, 1e-9)
+    v = _cross(u, dn)
+    v = v / np.maximum(_norm(v), 1e-9)
+    wv = _cross(u, v)
+    alpha, phi = _dot(v, nt), _dot(u, dn)
+    theta = np.arctan2(_dot(wv, nt), _dot(u, nt))
+    base = np.arange(h * w).reshape(h, w) * FPFH_BINS
+    ok = dists > 1e-6
+    hits = []
+    for k, (value, lo, hi) in enumerate(((alpha, -1.0, 1.0), (phi, -1.0, 1.0), (theta, -np.pi, np.pi))):
+        b = np.clip(((value - lo) / (hi - lo) * 11).astype(int), 0, 10)
+        hits.append((base + 11 * k + b)[ok])
+    spfh = np.bincount(np.concatenate(hits), minlength=h * w * FPFH_BINS).astype(np.float64).reshape(h * w, FPFH_BINS)
     spfh /= np.maximum(spfh[:, :11].sum(axis=1, keepdims=True), 1.0)
     spfh = spfh.reshape(h, w, FPFH_BINS)
     pad_s = np.pad(spfh, ((r, r), (r, r), (0, 0)), mode="edge")
@@ -173,6 +171,21 @@ def fpfh(points: np.ndarray, normals: np.ndarray, window: int = FPFH_WINDOW) -> 
         weight_sum += weight
     out += neighbour / np.maximum(weight_sum, 1e-9)[..., None]
     return (out / 2.0).astype(np.float32)  # each of the three histograms sums to 1
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b of vectors stored components first (3, ...): numpy's own formula."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a . b of vectors stored components first (3, ...), summed in numpy's order over a last axis of 3."""
+    return (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]
+
+
+def _norm(a: np.ndarray) -> np.ndarray:
+    """|a| of vectors stored components first (3, ...), as np.linalg.norm sums them."""
+    return np.sqrt(_dot(a, a))
 
 
 def fuzzy_memberships(values: np.ndarray, bins: int = BINS) -> np.ndarray:

@@ -124,16 +124,25 @@ def rank(scene: Scene, gripper: str, model: RankModel, top: int = 5) -> Ranked:
     scorer = LinearScorer(scene.features, model.weights, model.bias)
     scores = scorer.score(rects)
     ranking = smoothed(rects, scores, scene.mask.shape, len(GRIPPER_RECTS[gripper]))
-    order = np.argsort(-ranking)
-    kept: list[int] = []
-    for i in order:
-        if all(np.hypot(rects[i].cx - rects[k].cx, rects[i].cy - rects[k].cy) > 4.0 for k in kept):
-            kept.append(int(i))
-        if len(kept) == top:
-            break
+    kept = _spread(np.array([[r.cx, r.cy] for r in rects]), ranking, top)
     best = [rects[i] for i in kept]
     return Ranked(gripper, best, scores[kept], float(model.confidence(scores[kept[0]])), time.perf_counter() - start,
                   ranking[kept])
+
+
+def _spread(centres: np.ndarray, ranking: np.ndarray, top: int, apart_px: float = 4.0) -> list[int]:
+    """The best `top` by ranking, each more than apart_px from every better one kept (greedy non-maximum
+    suppression: the best left, then every candidate near it struck out, and again)."""
+    order = np.argsort(-ranking)
+    alive = np.ones(len(order), bool)
+    ordered = centres[order]
+    kept: list[int] = []
+    while len(kept) < top and alive.any():
+        first = int(np.argmax(alive))
+        kept.append(int(order[first]))
+        gap = ordered - ordered[first]
+        alive &= np.hypot(gap[:, 0], gap[:, 1]) > apart_px
+    return kept
 
 
 def smoothed(rects: list[GraspRect], scores: np.ndarray, shape: tuple[int, int], sizes: int,

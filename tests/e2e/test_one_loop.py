@@ -107,8 +107,8 @@ def test_the_executed_arm_path_stays_within_the_motion_limits(scenario_name: str
     path: list[np.ndarray] = []
     observe = SimCell.observe
 
-    def recording(self, wrist: bool, overhead: bool, frames: bool = False):  # noqa: ANN001, ANN202
-        obs = observe(self, wrist, overhead, frames)
+    def recording(self, wrist: bool, overhead: bool, frames: bool = False, shot=None):  # noqa: ANN001, ANN202
+        obs = observe(self, wrist, overhead, frames, shot)
         path.append(obs.arm_q.copy())
         return obs
 

@@ -14,6 +14,7 @@ from sim_cell.world import CellConfig, SimCell
 
 def _fully_drawn(cell: SimCell) -> tuple[np.ndarray, np.ndarray]:
     """The overhead frame with every link of the arm handed to the renderer."""
+    cell._show_arm(set(cell._arm_rgba))
     frame = cameras.render(pb, cell._client, cell.config.overhead, *cell._overhead_view(), 0.0)
     return frame.rgb, frame.depth
 
@@ -30,7 +31,6 @@ def test_overhead_frame_hides_only_links_it_cannot_see(gripper: str) -> None:
     """At home and with the tool down over the pick area, the frame is pixel for pixel the fully drawn one, and the
     shortcut really leaves links out (at home) and really keeps the ones in view (over the object)."""
     with SimCell(CellConfig(gripper=gripper, object="test-flat-20")) as cell:
-        before = [v[7][3] for v in pb.getVisualShapeData(cell._robot, physicsClientId=cell._client)]
         for tcp, some_hidden in (((0.45, 0.20, 0.35), True), ((0.55, 0.0, 0.15), False)):
             _arm_at(cell, tcp)
             outside = [link for link in range(-1, ARM_DOF) if not cell._in_overhead_view(link)]
@@ -43,5 +43,15 @@ def test_overhead_frame_hides_only_links_it_cannot_see(gripper: str) -> None:
             rgb, depth = _fully_drawn(cell)
             assert np.array_equal(frame.rgb, rgb), f"tool at {tcp}: {np.sum(frame.rgb != rgb)} values differ"
             assert np.array_equal(frame.depth, depth)
-            alphas = [v[7][3] for v in pb.getVisualShapeData(cell._robot, physicsClientId=cell._client)]
-            assert alphas == before, "the links left out were not shown again"
+
+
+def test_a_wrist_frame_after_an_overhead_frame_hides_the_whole_arm() -> None:
+    """Each camera sets the arm's visibility it needs: a wrist frame taken after an overhead one (which left the links
+    in its view shown) is the wrist frame of a cell whose arm was never shown."""
+    with SimCell(CellConfig()) as cell, SimCell(CellConfig()) as fresh:
+        _arm_at(cell, (0.55, 0.0, 0.15))
+        _arm_at(fresh, (0.55, 0.0, 0.15))
+        cell._render_overhead()
+        assert cell._arm_shown, "the overhead frame showed no link: the test would prove nothing"
+        fresh._show_arm(set())
+        assert np.array_equal(cell._render_wrist().rgb, fresh._render_wrist().rgb)
