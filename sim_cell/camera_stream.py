@@ -98,7 +98,7 @@ class CameraStream:
         self.latency_ticks = latency_ticks
         self.pipelined = pipelined
         self._pending: deque[_Pending] = deque()
-        self._worker = _Worker(cell.config) if pipelined else None
+        self._worker = _start_worker(cell.config) if pipelined else None
         self.rendered_here = 0  # frames rendered on the control core
         self.rendered_there = 0  # ... by the worker
         self.dropped = 0  # frames lost with a failed worker
@@ -109,7 +109,12 @@ class CameraStream:
             return
         there = ("overhead" if overhead else "wrist") if self._worker_free() else None
         if there is not None:
-            self._worker.submit(self._cell.scene(), there == "wrist", there == "overhead")
+            try:
+                self._worker.submit(self._cell.scene(), there == "wrist", there == "overhead")
+            except OSError as err:  # it died since it said it was free: this core renders it
+                self._worker.busy = False
+                self._drop_worker(err)
+                there = None
         here = self._cell.shoot(wrist and there != "wrist", overhead and there != "overhead")
         if there == "wrist":
             here = dataclasses.replace(here, markers_m=self._cell.markers())
@@ -160,6 +165,15 @@ class CameraStream:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _start_worker(config: CellConfig) -> _Worker | None:
+    """A render worker for a cell of this config; None (with one line) where no process can be started."""
+    try:
+        return _Worker(config)
+    except (OSError, ValueError) as err:
+        print(f"gripcell: no camera worker ({err}); rendering on the control core", file=sys.stderr)
+        return None
 
 
 def _without(shot: Shot, lost: str | None) -> Shot:

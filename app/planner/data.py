@@ -206,7 +206,7 @@ def label_set(images: list[dict], files: list[Path] | None = None) -> LabelSet:
     for i, d in enumerate(images):
         for k in ("held", "tried", "gripper", "rects"):
             parts[k].append(d[k])
-        scene = planner.prepare(label_frame(d), TABLE_RGB)
+        scene = planner.prepare(label_frame(d), TABLE_RGB, anywhere=True)  # a label set's rectangles may lie anywhere
         parts["features"].append(scene.features.of([GraspRect(*r) for r in d["rects"]]))
         parts["image"].append(np.full(len(d["held"]), i))
     cat = {k: np.concatenate(v) for k, v in parts.items()}

@@ -59,6 +59,8 @@ class Recorder:
         self._signals = _ColumnBuffer(self.rec, _scalar_columns)
         self._frames = _ColumnBuffer(self.rec, _transform_columns, prefix="world/")
         self._raw_stamp_s: float | None = None  # the stamp of the last raw estimate logged (s)
+        self._images = {path: _ImageColumns(self.rec, path) for path in
+                        ("cameras/wrist/rgb", "cameras/overhead/rgb", "cameras/overhead/depth")}
 
     def log_setup(self, shapes: list[VisualShape], force_limit_n: float, target_n: float, actuator: Actuator) -> None:
         """Static scene: world axes, the geometry of every frame, series names."""
@@ -111,22 +113,20 @@ class Recorder:
             rec.log("force/raw", rr.Scalars(est.raw_n))
         if obs.frames is not None:
             self._frames.add(tick, obs.stamp_s, obs.frames)
-        if obs.wrist is None and obs.overhead is None:
-            return
         # A frame reaches the controller a camera period after it was taken: on `sim_time` it stands at its taking,
-        # on `tick` at the tick the controller got it.
-        rec.set_time("tick", sequence=tick)
+        # on `tick` at the tick the controller got it. Raw pixels (exact, for later training; the web viewer would
+        # decode JPEG lazily), sent as columns like the signals.
         if obs.wrist is not None:
-            rec.set_time("sim_time", duration=obs.wrist.stamp_s)
-            rec.log("cameras/wrist/rgb", rr.Image(obs.wrist.rgb))  # raw: exact pixels for later training
+            self._images["cameras/wrist/rgb"].add(tick, obs.wrist.stamp_s, obs.wrist.rgb)
             if est.keypoints_uv is not None and est.stamp_s == obs.wrist.stamp_s:  # what the joint network saw
+                rec.set_time("tick", sequence=tick)
+                rec.set_time("sim_time", duration=obs.wrist.stamp_s)
                 h, w = obs.wrist.rgb.shape[:2]
                 rec.log("cameras/wrist/rgb/joints", rr.Points2D(est.keypoints_uv * [w, h], radii=1.5, colors=[255, 255, 255]))
         if obs.overhead is not None:
-            rec.set_time("sim_time", duration=obs.overhead.stamp_s)
-            rec.log("cameras/overhead/rgb", rr.Image(obs.overhead.rgb))  # raw: the web viewer decodes JPEG lazily
+            self._images["cameras/overhead/rgb"].add(tick, obs.overhead.stamp_s, obs.overhead.rgb)
             if obs.overhead.depth is not None:
-                rec.log("cameras/overhead/depth", rr.DepthImage(obs.overhead.depth, meter=1.0))
+                self._images["cameras/overhead/depth"].add(tick, obs.overhead.stamp_s, obs.overhead.depth)
 
     def log_plan(self, choice: Any, overhead: CameraFrame | None, tick: int = 0) -> None:
         """The plan on the overhead frame it was made on: each gripper's top rectangles with their scores, the side
@@ -178,8 +178,8 @@ class Recorder:
         """Flush and end the file (its footer is what `rerun rrd verify` checks); an unfinished run is marked so."""
         if not finished:
             self.rec.log("run/unfinished", rr.TextDocument(UNFINISHED), static=True)
-        self._signals.flush()
-        self._frames.flush()
+        for buffer in (self._signals, self._frames, *self._images.values()):
+            buffer.flush()
         self.rec.flush()
         self.rec.disconnect()
 
@@ -217,6 +217,32 @@ class _ColumnBuffer:
         for name, rows in self._rows.items():
             self._rec.send_columns(self._prefix + name, indexes=indexes, columns=self._columns(rows))
         self._ticks, self._times, self._rows = [], [], {}
+
+
+class _ImageColumns:
+    """One camera's images, sent as columns every 30 frames (a log per image cost 0.8 ms, a column 0.1 ms a frame):
+    the image format (and a depth image's metres) logged once, static, each frame's raw buffer a row."""
+
+    def __init__(self, rec: rr.RecordingStream, path: str) -> None:
+        self._rec, self._path = rec, path
+        self._shape: tuple[int, ...] | None = None
+        self._buffer = _ColumnBuffer(rec, lambda rows: rr.Image.columns(buffer=np.stack(rows).reshape(len(rows), -1)))
+
+    def add(self, tick: int, stamp_s: float, image: np.ndarray) -> None:
+        if image.shape != self._shape:  # the first frame (or another size): its format, for every row after it
+            self._buffer.flush()
+            self._shape = image.shape
+            h, w = image.shape[:2]
+            if image.dtype == np.uint8:
+                fmt = rr.components.ImageFormat(width=w, height=h, color_model="RGB", channel_datatype="U8")
+                self._rec.log(self._path, rr.Image.from_fields(format=fmt), static=True)
+            else:
+                fmt = rr.components.ImageFormat(width=w, height=h, channel_datatype="F32")
+                self._rec.log(self._path, rr.DepthImage.from_fields(format=fmt, meter=1.0), static=True)
+        self._buffer.add(tick, stamp_s, {self._path: np.ascontiguousarray(image, dtype=image.dtype)})
+
+    def flush(self) -> None:
+        self._buffer.flush()
 
 
 def _scalar_columns(rows: list[Any]) -> Any:

@@ -111,6 +111,16 @@ class PipelineConfig:
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
 
 
+@dataclass
+class _Tick:
+    """One control tick of the observer: its stamp (s), the model's input (N/Pa times Pa), its estimate then."""
+
+    stamp_s: float
+    u: float
+    x: np.ndarray
+    P: np.ndarray
+
+
 class ForceObserver:
     """Kalman filter on [force (N), force rate (N/s)], predicted every tick, updated on fresh frames."""
 
@@ -127,6 +137,7 @@ class ForceObserver:
         self.kf = kf
         self.rejects = 0
         self.rejected_total = 0
+        self._ticks: deque[_Tick] = deque(maxlen=16)  # the last ticks' inputs and estimates, for late measurements
 
     @property
     def value_n(self) -> float:
@@ -136,13 +147,39 @@ class ForceObserver:
     def variance_n2(self) -> float:
         return float(self.kf.P[0, 0])
 
-    def predict(self, pressure_step_pa: float, in_contact: bool) -> None:
-        """One control tick of the motion model; in contact the force follows the pressure change (Pa)."""
-        self.kf.predict(u=np.array([[pressure_step_pa if in_contact else 0.0]]))
+    def predict(self, pressure_step_pa: float, in_contact: bool, stamp_s: float | None = None) -> None:
+        """One control tick of the motion model; in contact the force follows the pressure change (Pa). With the
+        tick's stamp (s), the tick is kept for a measurement of it that arrives later (`update`)."""
+        u = pressure_step_pa if in_contact else 0.0
+        self.kf.predict(u=np.array([[u]]))
         self._clamp()
+        if stamp_s is not None:
+            self._ticks.append(_Tick(stamp_s, u, self.kf.x.copy(), self.kf.P.copy()))
 
-    def update(self, z_n: float, variance_n2: float) -> bool:
-        """Fuse one measurement (N) of the given variance (N^2); False if it was gated out."""
+    def update(self, z_n: float, variance_n2: float, stamp_s: float | None = None) -> bool:
+        """Fuse one measurement (N) of the given variance (N^2); False if it was gated out.
+
+        stamp_s: when it was measured (s). A measurement of a tick kept by `predict` before the last (a camera frame
+        is a period old when it arrives) is fused into the estimate of that tick, and the ticks since are predicted
+        again from it, with the pressure steps they had: the delay does not lag the estimate."""
+        ticks = self._ticks
+        back = next((i for i in range(len(ticks) - 2, -1, -1) if abs(ticks[i].stamp_s - stamp_s) < 1e-9), None) \
+            if stamp_s is not None and ticks and stamp_s < ticks[-1].stamp_s else None
+        if back is None:
+            fused = self._fuse(z_n, variance_n2)
+            if ticks:
+                ticks[-1].x, ticks[-1].P = self.kf.x.copy(), self.kf.P.copy()
+            return fused
+        self.kf.x, self.kf.P = ticks[back].x.copy(), ticks[back].P.copy()
+        fused = self._fuse(z_n, variance_n2)
+        ticks[back].x, ticks[back].P = self.kf.x.copy(), self.kf.P.copy()
+        for tick in list(ticks)[back + 1:]:
+            self.kf.predict(u=np.array([[tick.u]]))
+            self._clamp()
+            tick.x, tick.P = self.kf.x.copy(), self.kf.P.copy()
+        return fused
+
+    def _fuse(self, z_n: float, variance_n2: float) -> bool:
         if not (np.isfinite(z_n) and np.isfinite(variance_n2)):
             self._reject()
             return False
@@ -377,9 +414,9 @@ class ForcePipeline:
         pressure = self.monitor.expected_pa
         step = 0.0 if self._last_pressure is None else pressure - self._last_pressure
         self._last_pressure = pressure
-        self.observer.predict(step, self.contact.contact)
+        self.observer.predict(step, self.contact.contact, obs.stamp_s)
         if fresh and fault is None:
-            self.observer.update(raw.value_n, raw.variance_n2)
+            self.observer.update(raw.value_n, raw.variance_n2, raw.stamp_s)
         self._last_stamp = raw.stamp_s
         value, variance = self.observer.value_n, self.observer.variance_n2
         if self.config.observer.floor_at_measurement and np.isfinite(raw.variance_n2):

@@ -215,17 +215,42 @@ class PixelFeatures:
     points: np.ndarray  # (H, W, 3) world points (m)
 
 
-def pixel_features(frame: CameraFrame, table_z_m: float = 0.0) -> PixelFeatures:
-    """All per-pixel features of an RGB-D frame."""
-    points = point_cloud(frame)
+def pixel_features(frame: CameraFrame, table_z_m: float = 0.0, fpfh_box: tuple[int, int, int, int] | None = None,
+                   points: np.ndarray | None = None) -> PixelFeatures:
+    """All per-pixel features of an RGB-D frame (points: its point cloud, when already made).
+
+    fpfh_box: (row0, row1, col0, col1): the FPFH (the costliest map) only inside it, zero outside; sums over
+    rectangles that lie inside the box are the same as with the whole map."""
+    points = point_cloud(frame) if points is None else points
     depth, normals = depth_channels(points, table_z_m)
-    return PixelFeatures(np.concatenate([image_channels(frame.rgb), depth], axis=-1), fpfh(points, normals), points)
+    hist = np.concatenate([image_channels(frame.rgb), depth], axis=-1)
+    return PixelFeatures(hist, fpfh(points, normals) if fpfh_box is None else fpfh_within(points, normals, fpfh_box),
+                         points)
+
+
+def fpfh_within(points: np.ndarray, normals: np.ndarray, box: tuple[int, int, int, int],
+                window: int = FPFH_WINDOW) -> np.ndarray:
+    """`fpfh` inside box (row0, row1, col0, col1), zero outside (H, W, 33): each pixel's value there is the whole map's.
+
+    A pixel's FPFH reads its neighbours' SPFH, each of which reads its own neighbours: computed on the box widened
+    by twice the window's reach, the widened part's values (wrong where the widening stops short of the image's
+    edge) are dropped."""
+    h, w = points.shape[:2]
+    r0, r1, c0, c1 = box
+    reach = 2 * (window // 2)
+    a0, a1, b0, b1 = max(r0 - reach, 0), min(r1 + reach, h), max(c0 - reach, 0), min(c1 + reach, w)
+    out = np.zeros((h, w, FPFH_BINS), dtype=np.float32)
+    if r1 > r0 and c1 > c0:
+        part = fpfh(points[a0:a1, b0:b1], normals[a0:a1, b0:b1], window)
+        out[r0:r1, c0:c1] = part[r0 - a0:r1 - a0, c0 - b0:c1 - b0]
+    return out
 
 
 def _integral(maps: np.ndarray) -> np.ndarray:
     """Integral image (H+1, W+1, C) of (H, W, C) maps."""
     out = np.zeros((maps.shape[0] + 1, maps.shape[1] + 1, maps.shape[2]), dtype=np.float64)
-    out[1:, 1:] = maps.cumsum(axis=0).cumsum(axis=1)
+    out[1:, 1:] = maps.cumsum(axis=0, dtype=np.float64).cumsum(axis=1)  # in float64: float32 running sums rounded
+    # each box's sum by what lay far from it
     return out
 
 

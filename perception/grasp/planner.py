@@ -21,6 +21,7 @@ from perception.grasp.features import (
     PixelFeatures,
     RectangleFeatures,
     pixel_features,
+    point_cloud,
 )
 from perception.grasp.ranker import RankModel
 from perception.grasp.rect import GraspRect
@@ -50,16 +51,31 @@ class Scene:
 
 
 def prepare(frame: CameraFrame, table_rgb: tuple[int, int, int], table_z_m: float = 0.0,
-            max_height_m: float = np.inf) -> Scene:
+            max_height_m: float = np.inf, anywhere: bool = False) -> Scene:
     """Per-pixel features and the object mask of an RGB-D frame of the table; nothing higher than max_height_m
-    above the table is the object (the arm passing over the cell is not)."""
+    above the table is the object (the arm passing over the cell is not).
+
+    The FPFH map is made only where a candidate rectangle can reach (`candidate_reach`); anywhere: over the whole
+    frame, for rectangles that are not candidates (a label set's)."""
     if frame.depth is None:
         raise ValueError("the planner needs a depth image")
     if not np.all(np.isfinite(frame.depth)):
         raise ValueError("the depth image has NaN or infinite values")
-    pixels = pixel_features(frame, table_z_m)
-    mask = object_mask(frame, pixels.points, table_rgb, table_z_m, max_height_m)
+    points = point_cloud(frame)
+    mask = object_mask(frame, points, table_rgb, table_z_m, max_height_m)
+    pixels = pixel_features(frame, table_z_m, None if anywhere else candidate_reach(mask), points)
     return Scene(frame, pixels, mask, RectangleFeatures(pixels))
+
+
+def candidate_reach(mask: np.ndarray) -> tuple[int, int, int, int]:
+    """The box (row0, row1, col0, col1) that holds every candidate rectangle of every gripper: the mask's box widened by
+    the largest rectangle's half diagonal, and 2 px for the rotated maps' interpolation and the strips' rounding."""
+    if not mask.any():
+        return (0, 0, 0, 0)
+    ys, xs = np.nonzero(mask)
+    m = int(np.ceil(max(np.hypot(w, h) / 2 for sizes in GRIPPER_RECTS.values() for w, h in sizes))) + 2
+    h, w = mask.shape
+    return max(ys.min() - m, 0), min(ys.max() + 1 + m, h), max(xs.min() - m, 0), min(xs.max() + 1 + m, w)
 
 
 def object_mask(frame: CameraFrame, points: np.ndarray, table_rgb: tuple[int, int, int],

@@ -91,3 +91,23 @@ def test_frames_move_at_the_wrist_cameras_rate(default_run) -> None:  # noqa: AN
     assert len(ticks) == len(set(ticks)) and len(ticks) >= int(result.sim_time_s * 30) - 2, len(ticks)
     assert np.all(np.diff(ticks) == 2)  # the wrist camera's 30 Hz at the loop's 60 Hz
     assert xyz[:, 2].max() - xyz[:, 2].min() > 0.05  # it went down and came up
+
+
+def test_each_wrist_frame_is_recorded_at_its_taking_a_period_before_the_controller_got_it(default_run) -> None:  # noqa: ANN001
+    """The wrist images (sent as columns, the last batch when the recording closes): one per wrist period to the
+    run's end, raw 128 x 128 RGB, each on `sim_time` at its taking, one wrist period before its `tick`."""
+    result, rec = default_run
+    rows = []
+    for chunk in RrdReader(str(rec)).stream():
+        if str(chunk.entity_path) != "/cameras/wrist/rgb" or chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        column = next(n for n in batch.schema.names if n.endswith(":buffer"))
+        times_ns = batch.column("sim_time").cast("int64").to_pylist()
+        for tick, t, buffer in zip(batch.column("tick").to_pylist(), times_ns, batch.column(column).to_pylist()):
+            rows.append((tick, t / 1e9, len(buffer[0])))
+    rows.sort()
+    assert len(rows) >= int(result.sim_time_s * 30) - 2, len(rows)
+    assert {size for _, _, size in rows} == {128 * 128 * 3}
+    ages = [tick / 60 - t for tick, t, _ in rows[1:]]  # the first is the loop's start, taken then
+    assert np.allclose(ages, 1 / 30, atol=1e-6), sorted(set(np.round(ages, 5)))

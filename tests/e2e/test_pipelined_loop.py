@@ -46,7 +46,8 @@ def test_pipelined_and_sequential_loops_run_the_same_grasp(name: str, monkeypatc
     piped, seen = _run(name, True, monkeypatch)
     sequential, seen_sequential = _run(name, False, monkeypatch)
     assert piped["outcome"] == "success", piped["reason"]
-    assert piped["frames_by_worker"] > 0.9 * len(seen) and sequential["frames_by_worker"] == 0
+    assert piped["frames_by_worker"] > 0.5 * len(seen) and sequential["frames_by_worker"] == 0  # the first frames
+    # are rendered here while the worker builds its cell
     assert {k: v for k, v in piped.items() if k not in TIMING} == {k: v for k, v in sequential.items()
                                                                    if k not in TIMING}
     assert seen == seen_sequential

@@ -44,6 +44,27 @@ def test_filter_converges_on_a_steady_force_and_its_variance_shrinks() -> None:
     assert kf.variance_n2 < 0.1**2  # better than one measurement
 
 
+def test_a_measurement_a_camera_period_late_gives_the_estimate_it_would_have_on_time() -> None:
+    """A frame measured at tick k reaches the filter at k + 2 (the loop's cameras): fused into tick k's estimate and
+    predicted on with the pressure steps since, it gives what the same frames fused on time give; taken as if
+    measured when it arrived, the estimate lags the rising force."""
+    on_time, late, lagging = (ForceObserver(ObserverConfig(gain_n_per_pa=1e-4), DT) for _ in range(3))
+    steps = [150.0 * np.sin(k / 9) + 80.0 for k in range(120)]  # a grip that rises, with the pressure wavering
+    truth = np.cumsum(np.array(steps) * 1e-4) + 0.5
+    for k, step in enumerate(steps):
+        stamp = k * DT
+        for kf in (on_time, late, lagging):
+            kf.predict(step, True, stamp)
+        if k % 2 == 0 and k <= 116:  # the frames the late filter has had by the end (118's arrives at 120)
+            on_time.update(truth[k], 0.02**2, stamp)
+        if k % 2 == 0 and k >= 2:
+            late.update(truth[k - 2], 0.02**2, stamp - 2 * DT)
+            lagging.update(truth[k - 2], 0.02**2)
+    assert late.value_n == pytest.approx(on_time.value_n, abs=1e-9)
+    assert late.variance_n2 == pytest.approx(on_time.variance_n2, rel=1e-9)
+    assert abs(late.value_n - truth[-1]) < abs(lagging.value_n - truth[-1])
+
+
 def test_prediction_alone_grows_the_variance_and_follows_the_pressure_in_contact() -> None:
     kf = ForceObserver(ObserverConfig(gain_n_per_pa=1e-4), DT)
     for _ in range(5):  # a jump from the open gripper's 0 N is gated, then taken up
