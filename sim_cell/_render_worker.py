@@ -2,6 +2,7 @@
 
 import os
 import signal
+import sys
 
 
 def main() -> None:
@@ -9,9 +10,13 @@ def main() -> None:
     # closes the channel, which ends this process
     channel = os.dup(1)  # the frames go back on the process's stdout ...
     os.dup2(2, 1)  # ... and what PyBullet prints there as it loads goes to stderr, before it is imported
-    from sim_cell.camera_stream import serve
+    try:
+        from sim_cell.camera_stream import serve
 
-    serve(channel)
+        serve(channel)
+    except Exception as err:  # noqa: BLE001 - one line: the loop says the worker is gone and renders on
+        print(f"gripcell: camera worker: {type(err).__name__}: {err}", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ import sys
 from collections import deque
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
+from pathlib import Path
 
 from sim_cell.interface import Shot
 from sim_cell.world import CellConfig, SimCell
@@ -35,15 +36,21 @@ class _Worker:
     """A render process holding a mirror of the cell; one request in flight at a time."""
 
     def __init__(self, config: CellConfig) -> None:
+        root = str(Path(__file__).resolve().parent.parent)  # this checkout's sim_cell, wherever the loop runs from
+        env = {**os.environ, "PYTHONPATH": os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)}
         self._proc = subprocess.Popen([sys.executable, "-m", "sim_cell._render_worker"], stdin=subprocess.PIPE,
-                                      stdout=subprocess.PIPE)
+                                      stdout=subprocess.PIPE, cwd=root, env=env)
         self._send = Connection(os.dup(self._proc.stdin.fileno()), readable=False)
         self._recv = Connection(os.dup(self._proc.stdout.fileno()), writable=False)
         self._proc.stdin.close()
         self._proc.stdout.close()
-        self._send.send(dataclasses.replace(config, fault=None, pull=None, gui=False))
         self.ready = False
         self.busy = False
+        try:
+            self._send.send(dataclasses.replace(config, fault=None, pull=None, gui=False))
+        except Exception:
+            self.close()
+            raise
 
     def idle(self) -> bool:
         """Built and not rendering (checks for the ready message without waiting)."""
@@ -62,14 +69,16 @@ class _Worker:
         if not self._recv.poll(WORKER_TIMEOUT_S):
             raise TimeoutError(f"the render worker sent no frame in {WORKER_TIMEOUT_S:.0f} s")
         answer = self._recv.recv()
-        self.busy = False
-        if isinstance(answer, str):
+        if isinstance(answer, str):  # its frame is lost: still counted busy, as a dropped frame
             raise RuntimeError(f"the render worker failed: {answer}")
+        self.busy = False
         return answer
 
     def close(self) -> None:
+        """End the worker now: it holds nothing worth waiting for (a frame in flight is not wanted any more)."""
         for conn in (self._send, self._recv):
             conn.close()
+        self._proc.terminate()
         try:
             self._proc.wait(timeout=5.0)
         except subprocess.TimeoutExpired:
@@ -171,7 +180,7 @@ def _start_worker(config: CellConfig) -> _Worker | None:
     """A render worker for a cell of this config; None (with one line) where no process can be started."""
     try:
         return _Worker(config)
-    except (OSError, ValueError) as err:
+    except Exception as err:  # noqa: BLE001 - no worker is no failure: this core renders
         print(f"gripcell: no camera worker ({err}); rendering on the control core", file=sys.stderr)
         return None
 

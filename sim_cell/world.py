@@ -348,8 +348,11 @@ class SimCell:
 
     def shoot(self, wrist: bool, overhead: bool) -> Shot:
         """The cameras' frames of this instant, rendered now, with the markers' true positions beside the wrist's."""
-        return Shot(self._sim_time, self._render_wrist() if wrist else None,
+        shot = Shot(self._sim_time, self._render_wrist() if wrist else None,
                     self._render_overhead() if overhead else None, self.markers() if wrist else None)
+        if self.config.gui:  # the GUI draws what the cameras hid: the whole arm again for it
+            self._show_arm(set(self._arm_rgba))
+        return shot
 
     def scene(self) -> SceneState:
         """What the cameras would see now, as a state another cell of the same config can show (`show`)."""
@@ -569,6 +572,8 @@ class SimCell:
 
     def true_overhead_mask(self) -> np.ndarray:
         """The object's true pixels (H, W) in the overhead view. Truth: for judging a plan (`eval planner`) only."""
+        self._show_arm(set(self._arm_rgba))  # a hidden link is left out of the segmentation too: the arm covers what
+        # it covers
         return cameras.segmentation(pb, self._client, self.config.overhead, *self._overhead_view()) == self._object
 
     def object_aabb(self) -> tuple[np.ndarray, np.ndarray]:

@@ -281,7 +281,7 @@ def _loop(cell: SimCell, stream: CameraStream, scenario: Scenario, choice: Choic
             if recorder:
                 recorder.log_tick(tick, obs, estimate, cmd, fsm.state, fsm.grip.effective_target_n)
                 for t in fsm.transitions[logged:]:
-                    recorder.log_transition(t)
+                    recorder.log_transition(t, tick)
                 for event in fsm.events[events:]:
                     recorder.log_event(*event, estimate.value_n)
                 if cell.broken_at_s is not None and not break_logged:
@@ -304,7 +304,7 @@ def _loop(cell: SimCell, stream: CameraStream, scenario: Scenario, choice: Choic
     if fsm.state not in TERMINAL:
         fsm.fail(obs.stamp_s, f"run stopped at {scenario.max_sim_time_s:.0f} s of sim time in {fsm.state.value}")
         if recorder:
-            recorder.log_transition(fsm.transitions[-1])
+            recorder.log_transition(fsm.transitions[-1], tick)
     return dataclasses.replace(_result(scenario, cell, choice, wanted, fsm, tracker, obs, tick, recorder),
                                pipelined=stream.pipelined, camera_latency_s=wrist_every * cell.control_dt_s,
                                frames_by_worker=stream.rendered_there, frames_dropped=stream.dropped)

@@ -165,7 +165,10 @@ class Recorder:
         self.rec.log("world/object/broken", rr.Points3D([[0, 0, 0]], radii=0.03, colors=[[90, 13, 13, 200]],
                                                          labels=["broken"]))
 
-    def log_transition(self, t: Transition) -> None:
+    def log_transition(self, t: Transition, tick: int) -> None:
+        """A state change, at its own time and tick (the signals go out as columns and set no time of their own)."""
+        self.rec.set_time("tick", sequence=tick)
+        self.rec.set_time("sim_time", duration=t.stamp_s)
         level = rr.TextLogLevel.ERROR if t.target is GraspState.FAILED else rr.TextLogLevel.INFO
         text = f"{t.source.value} -> {t.target.value}: {t.reason}"
         self.rec.log("state", rr.TextLog(text, level=level))
@@ -226,7 +229,13 @@ class _ImageColumns:
     def __init__(self, rec: rr.RecordingStream, path: str) -> None:
         self._rec, self._path = rec, path
         self._shape: tuple[int, ...] | None = None
-        self._buffer = _ColumnBuffer(rec, lambda rows: rr.Image.columns(buffer=np.stack(rows).reshape(len(rows), -1)))
+        self._buffer = _ColumnBuffer(rec, self._columns)
+        self._archetype: Any = rr.Image
+
+    def _columns(self, rows: list[np.ndarray]) -> Any:
+        """Each image's bytes as one row (a float depth image's four bytes a value: viewed, not converted)."""
+        data = np.stack(rows)
+        return self._archetype.columns(buffer=data.view(np.uint8).reshape(len(rows), -1))
 
     def add(self, tick: int, stamp_s: float, image: np.ndarray) -> None:
         if image.shape != self._shape:  # the first frame (or another size): its format, for every row after it
@@ -235,11 +244,14 @@ class _ImageColumns:
             h, w = image.shape[:2]
             if image.dtype == np.uint8:
                 fmt = rr.components.ImageFormat(width=w, height=h, color_model="RGB", channel_datatype="U8")
+                self._archetype = rr.Image
                 self._rec.log(self._path, rr.Image.from_fields(format=fmt), static=True)
             else:
                 fmt = rr.components.ImageFormat(width=w, height=h, channel_datatype="F32")
+                self._archetype = rr.DepthImage
                 self._rec.log(self._path, rr.DepthImage.from_fields(format=fmt, meter=1.0), static=True)
-        self._buffer.add(tick, stamp_s, {self._path: np.ascontiguousarray(image, dtype=image.dtype)})
+        dtype = np.uint8 if image.dtype == np.uint8 else np.float32
+        self._buffer.add(tick, stamp_s, {self._path: np.ascontiguousarray(image, dtype=dtype)})
 
     def flush(self) -> None:
         self._buffer.flush()

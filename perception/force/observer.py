@@ -137,7 +137,8 @@ class ForceObserver:
         self.kf = kf
         self.rejects = 0
         self.rejected_total = 0
-        self._ticks: deque[_Tick] = deque(maxlen=16)  # the last ticks' inputs and estimates, for late measurements
+        self._ticks: deque[_Tick] = deque(maxlen=32)  # the last ticks' inputs and estimates, for late measurements
+        # (half a second at 60 Hz; an older one is fused as if it were of now)
 
     @property
     def value_n(self) -> float:

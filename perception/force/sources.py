@@ -44,7 +44,8 @@ class Recent:
     """The last few observations: what the sensors read when a camera frame was taken, for a frame that reaches the
     estimator a camera period later (the loop's cameras deliver so)."""
 
-    def __init__(self, size: int = 8) -> None:
+    def __init__(self, size: int = 32) -> None:  # half a second at 60 Hz: a frame older than that is paired with
+        # the readings of now
         self._obs: deque[Observation] = deque(maxlen=size)  # newest last
 
     def add(self, obs: Observation) -> None:

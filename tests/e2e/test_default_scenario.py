@@ -111,3 +111,21 @@ def test_each_wrist_frame_is_recorded_at_its_taking_a_period_before_the_controll
     assert {size for _, _, size in rows} == {128 * 128 * 3}
     ages = [tick / 60 - t for tick, t, _ in rows[1:]]  # the first is the loop's start, taken then
     assert np.allclose(ages, 1 / 30, atol=1e-6), sorted(set(np.round(ages, 5)))
+
+
+def test_the_overhead_depth_is_recorded_in_metres(default_run) -> None:  # noqa: ANN001
+    """The depth images (float32 bytes in the recording's rows, the format and the metre once, static) read back as
+    the table's and the object's distances from the camera 0.62 m above the table."""
+    _, rec = default_run
+    depths = []
+    for chunk in RrdReader(str(rec)).stream():
+        if str(chunk.entity_path) != "/cameras/overhead/depth" or chunk.is_static:
+            continue
+        batch = chunk.to_record_batch()
+        column = next(n for n in batch.schema.names if n.endswith(":buffer"))
+        assert "DepthImage" in column, column  # the depth archetype's rows, under its static format
+        for row in batch.column(column).to_pylist():
+            depths.append(np.frombuffer(bytes(row[0]), dtype=np.float32))
+    assert len(depths) > 10 and {d.size for d in depths} == {128 * 128}
+    table = np.median(np.concatenate(depths))
+    assert abs(table - 0.62) < 0.02, table  # most pixels see the table

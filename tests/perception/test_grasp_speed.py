@@ -57,6 +57,24 @@ def test_the_reach_holds_every_candidate_of_an_object_at_the_frames_edge() -> No
     assert (r0, r1) == (0, 10 + 21) and (c0, c1) == (100 - 21, 128)
 
 
+def test_every_candidate_scores_the_same_with_the_fpfh_made_everywhere() -> None:
+    """On held-out images, both heads' candidates: the FPFH made only where they reach gives the scores of the
+    FPFH made over the whole frame."""
+    from app.planner.data import label_frame
+    from perception.grasp import planner
+    from perception.grasp.features import LinearScorer
+    from perception.grasp.weights import load_weights
+
+    models = load_weights(("jamming", "parallel"))
+    for d in held_out_images(None)[:3]:
+        near, whole = (planner.prepare(label_frame(d), planner.TABLE_RGB, anywhere=a) for a in (False, True))
+        for name, model in models.items():
+            rects = planner.candidates(near.mask, name) + [planner.centroid_rect(near.mask, name)]
+            a = LinearScorer(near.features, model.weights, model.bias).score(rects)
+            b = LinearScorer(whole.features, model.weights, model.bias).score(rects)
+            assert len(rects) > 50 and np.array_equal(a, b), (name, np.abs(a - b).max())
+
+
 def test_the_planner_ranks_the_held_out_images_as_the_reference_does() -> None:
     """The first eight of the shipped held-out images (`gripcell bench planner` checks all 38): every rectangle of
     both heads' rankings, in order, with its score."""

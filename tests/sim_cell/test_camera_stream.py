@@ -4,6 +4,7 @@ frames one camera period later, the same whichever core rendered them."""
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 import pytest
@@ -14,6 +15,16 @@ from sim_cell.interface import ArmSetpoint, Command, Pose, Shot
 from sim_cell.world import CellConfig, SimCell
 
 LATENCY = 2  # ticks: the default wrist camera (30 Hz) at the default control rate (60 Hz)
+BUILD_GUARD_S = 600  # a guard against a worker that never builds, never a speed check
+
+
+def _wait_for_worker(stream: CameraStream) -> None:
+    """Until the worker has built its cell (it then takes every trigger it is free for)."""
+    deadline = time.monotonic() + BUILD_GUARD_S
+    while not stream._worker_free():
+        assert stream._worker is not None, "the worker was dropped"
+        assert time.monotonic() < deadline, "the worker never built its cell"
+        time.sleep(0.01)
 
 
 def _same(a: Shot, b: Shot) -> None:
@@ -21,7 +32,8 @@ def _same(a: Shot, b: Shot) -> None:
         fa, fb = getattr(a, name), getattr(b, name)
         assert (fa is None) == (fb is None), name
         if fa is not None:
-            assert fa.stamp_s == fb.stamp_s, name
+            assert fa.stamp_s == fb.stamp_s and fa.pose == fb.pose, name
+            assert np.array_equal(fa.intrinsics, fb.intrinsics), name
             assert np.array_equal(fa.rgb, fb.rgb), f"{name}: {np.sum(fa.rgb != fb.rgb)} values differ"
             assert (fa.depth is None and fb.depth is None) or np.array_equal(fa.depth, fb.depth), name
 
@@ -73,8 +85,7 @@ def _stream(pipelined: bool, ticks: int = 40) -> tuple[list[tuple[int, Shot]], C
     out = []
     with SimCell(CellConfig()) as cell, CameraStream(cell, LATENCY, pipelined) as stream:
         if pipelined:
-            while not stream._worker_free():  # the worker built: every trigger below may go to it
-                pass
+            _wait_for_worker(stream)  # every trigger below may go to it
         for tick in range(ticks):
             shot = stream.deliver(tick)
             if shot is not None:
@@ -87,7 +98,8 @@ def _stream(pipelined: bool, ticks: int = 40) -> tuple[list[tuple[int, Shot]], C
 def test_frames_arrive_a_camera_period_after_their_trigger_whoever_renders_them() -> None:
     """Pipelined (the worker rendering) and sequential deliver the same frames at the same ticks, each stamped with its
     trigger's time, one camera period before the tick it arrives at."""
-    dt = SimCell(CellConfig()).control_dt_s
+    with SimCell(CellConfig()) as cell:
+        dt = cell.control_dt_s
     piped, stream = _stream(pipelined=True)
     sequential, reference = _stream(pipelined=False)
     assert stream.rendered_there > 0 and reference.rendered_there == 0
@@ -103,8 +115,7 @@ def test_a_worker_that_dies_costs_its_frame_and_the_stream_goes_on(capfd: pytest
     """Killed mid-run, the worker's frame is lost (a dropped frame, which the controller's checks see), one line says
     so, and the control core renders every frame after it."""
     with SimCell(CellConfig()) as cell, CameraStream(cell, LATENCY, pipelined=True) as stream:
-        while not stream._worker_free():
-            pass
+        _wait_for_worker(stream)
         stream.trigger(0, wrist=True, overhead=False)
         stream._worker._proc.kill()
         stream._worker._proc.wait()
@@ -116,8 +127,7 @@ def test_a_worker_that_dies_costs_its_frame_and_the_stream_goes_on(capfd: pytest
         later = stream.deliver(2 * LATENCY)
     assert later is not None and later.wrist is not None and later.markers_m is not None
     err = capfd.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "camera worker dropped" in err[0], err
-    assert "Traceback" not in capfd.readouterr().err
+    assert len(err) == 1 and "camera worker dropped" in err[0], err  # one line, no traceback
 
 
 def test_the_ticks_above_change_what_the_cameras_see() -> None:
