@@ -79,7 +79,7 @@ def _describe(r: dict) -> str:
 
 def bench_fragile(objects: list[str], sources: list[str], seeds: int, workers: int | Engine,
                   log=lambda s: print(s, file=sys.stderr), store: ResultStore | None = None,  # noqa: ANN001
-                  pipelined: bool = True) -> dict:
+                  pipelined: bool = False) -> dict:
     """Run the suite with every source and seed on `workers` processes (or an engine); the report as a dict. With
     a store, each run is kept as it ends and the runs already there are not run again."""
     jobs = [(o, s, seed, pipelined) for s in sources for o in objects for seed in range(seeds)]

@@ -175,11 +175,12 @@ def _in_tool(obs: Observation) -> np.ndarray:
 
 def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | None,
                  before_plan: Callable[[SimCell], None] | None = None, record_as: Path | None = None,
-                 on_plan: Callable[[Choice, CameraFrame], None] | None = None, pipelined: bool = True) -> RunResult:
+                 on_plan: Callable[[Choice, CameraFrame], None] | None = None, pipelined: bool = False) -> RunResult:
     """Run one grasp as a closed loop in a fresh cell; records to record_path when given.
 
-    pipelined: camera frames are rendered on the other core too, by a mirror of the cell (`sim_cell/camera_stream.py`);
-    False: all on this one (the reference: the same frames, the same run).
+    pipelined: camera frames are rendered on the other core too, by a mirror of the cell (`sim_cell/camera_stream.py`),
+    as `gripcell run` does; False: all on this one (the reference: the same frames, the same run), for callers that
+    run many loops side by side on their own processes (evaluations, campaigns, tests).
 
     before_plan: called with the cell once it is built, before the first overhead frame (tests move the object,
     `eval planner` takes the true mask to judge the plan by).
