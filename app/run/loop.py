@@ -178,9 +178,8 @@ def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | Non
                  on_plan: Callable[[Choice, CameraFrame], None] | None = None, pipelined: bool = False) -> RunResult:
     """Run one grasp as a closed loop in a fresh cell; records to record_path when given.
 
-    pipelined: camera frames are rendered on the other core too, by a mirror of the cell (`sim_cell/camera_stream.py`),
-    as `gripcell run` does; False: all on this one (the reference: the same frames, the same run), for callers that
-    run many loops side by side on their own processes (evaluations, campaigns, tests).
+    pipelined: camera frames rendered on the other core too, by a mirror of the cell (`sim_cell/camera_stream.py`), as
+    `gripcell run` does; False: all on this one (the same frames, the same run), for callers running many loops at once.
 
     before_plan: called with the cell once it is built, before the first overhead frame (tests move the object,
     `eval planner` takes the true mask to judge the plan by).

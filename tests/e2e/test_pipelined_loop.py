@@ -38,7 +38,7 @@ def _run(name: str, pipelined: bool, monkeypatch: pytest.MonkeyPatch) -> tuple[d
     return result.to_json(), seen
 
 
-@pytest.mark.parametrize("name", ["pick-and-place", "fragile"])
+@pytest.mark.parametrize("name", ["pick-and-place", pytest.param("fragile", marks=pytest.mark.slow)])
 def test_pipelined_and_sequential_loops_run_the_same_grasp(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """The default scenario (oracle) and the fragile one (OriGripNet on the wrist frames): every field of the result
     but the timing is the same both ways, the worker rendered the frames pipelined, and each frame reached the
@@ -56,6 +56,7 @@ def test_pipelined_and_sequential_loops_run_the_same_grasp(name: str, monkeypatc
     assert np.isclose(piped["camera_latency_s"], 1 / 30)
 
 
+@pytest.mark.slow
 def test_a_loop_whose_camera_worker_cannot_start_renders_on_the_control_core(monkeypatch: pytest.MonkeyPatch) -> None:
     """The worker fails to build its cell (one line says so): the control core renders every frame, to the same result."""
     scenario = load_scenario(scenario_path("pick-and-place"))

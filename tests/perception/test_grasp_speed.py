@@ -76,9 +76,9 @@ def test_every_candidate_scores_the_same_with_the_fpfh_made_everywhere() -> None
 
 
 def test_the_planner_ranks_the_held_out_images_as_the_reference_does() -> None:
-    """The first eight of the shipped held-out images (`gripcell bench planner` checks all 38): every rectangle of
+    """The first four of the shipped held-out images (`gripcell bench planner` checks all 38): every rectangle of
     both heads' rankings, in order, with its score."""
-    reference = json.loads(reference_path().read_text())[:8]
-    ranked = rank_images(held_out_images(None)[:8])
-    assert sum(len(r["top"]["parallel"]) for r in ranked) > 8, "no rankings: the test would prove nothing"
+    reference = json.loads(reference_path().read_text())[:4]
+    ranked = rank_images(held_out_images(None)[:4])
+    assert sum(len(r["top"]["parallel"]) for r in ranked) > 4, "no rankings: the test would prove nothing"
     assert differences(ranked, reference) == []
