@@ -121,7 +121,6 @@ class CameraStream:
             try:
                 self._worker.submit(self._cell.scene(), there == "wrist", there == "overhead")
             except OSError as err:  # it died since it said it was free: this core renders it
-                self._worker.busy = False
                 self._drop_worker(err)
                 there = None
         here = self._cell.shoot(wrist and there != "wrist", overhead and there != "overhead")
@@ -217,7 +216,7 @@ def _render_for(inbox: Connection, out: Connection) -> None:
             scene, wrist, overhead = inbox.recv()
             try:
                 cell.show(scene)
-                shot = cell.shoot(wrist, overhead)
+                shot = cell.shoot(wrist, overhead, labels=False)  # the control core takes the markers itself
             except Exception as err:  # noqa: BLE001 - one line back, the loop renders on
                 out.send(f"{type(err).__name__}: {err}")
                 return

@@ -346,10 +346,11 @@ class SimCell:
         )
         return self.faults.apply(obs) if self.faults is not None else obs
 
-    def shoot(self, wrist: bool, overhead: bool) -> Shot:
-        """The cameras' frames of this instant, rendered now, with the markers' true positions beside the wrist's."""
+    def shoot(self, wrist: bool, overhead: bool, labels: bool = True) -> Shot:
+        """The cameras' frames of this instant, rendered now, with the markers' true positions beside the wrist's
+        (labels: False leaves them out, for a mirror whose frames go back without them)."""
         shot = Shot(self._sim_time, self._render_wrist() if wrist else None,
-                    self._render_overhead() if overhead else None, self.markers() if wrist else None)
+                    self._render_overhead() if overhead else None, self.markers() if wrist and labels else None)
         if self.config.gui:  # the GUI draws what the cameras hid: the whole arm again for it
             self._show_arm(set(self._arm_rgba))
         return shot

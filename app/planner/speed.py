@@ -19,8 +19,8 @@ from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.machine import machine
 from app.planner.data import GRIPPER_NAMES, held_out_images, label_frame
 
-SCORE_ATOL = 1e-5  # scores may differ by float32 rounding (the integral images sum float32 maps: zeros where the
-# planner no longer computes what no rectangle reads round the running sums differently); the rectangles may not
+SCORE_ATOL = 1e-5  # scores may differ in their last bits where a change sums in another order (the maps are
+# float32); the rectangles may not
 
 
 def reference_path() -> Path:

@@ -229,13 +229,7 @@ class _ImageColumns:
     def __init__(self, rec: rr.RecordingStream, path: str) -> None:
         self._rec, self._path = rec, path
         self._shape: tuple[int, ...] | None = None
-        self._buffer = _ColumnBuffer(rec, self._columns)
-        self._archetype: Any = rr.Image
-
-    def _columns(self, rows: list[np.ndarray]) -> Any:
-        """Each image's bytes as one row (a float depth image's four bytes a value: viewed, not converted)."""
-        data = np.stack(rows)
-        return self._archetype.columns(buffer=data.view(np.uint8).reshape(len(rows), -1))
+        self._buffer = _ColumnBuffer(rec, _image_columns)
 
     def add(self, tick: int, stamp_s: float, image: np.ndarray) -> None:
         if image.shape != self._shape:  # the first frame (or another size): its format, for every row after it
@@ -244,17 +238,23 @@ class _ImageColumns:
             h, w = image.shape[:2]
             if image.dtype == np.uint8:
                 fmt = rr.components.ImageFormat(width=w, height=h, color_model="RGB", channel_datatype="U8")
-                self._archetype = rr.Image
                 self._rec.log(self._path, rr.Image.from_fields(format=fmt), static=True)
             else:
                 fmt = rr.components.ImageFormat(width=w, height=h, channel_datatype="F32")
-                self._archetype = rr.DepthImage
                 self._rec.log(self._path, rr.DepthImage.from_fields(format=fmt, meter=1.0), static=True)
         dtype = np.uint8 if image.dtype == np.uint8 else np.float32
         self._buffer.add(tick, stamp_s, {self._path: np.ascontiguousarray(image, dtype=dtype)})
 
     def flush(self) -> None:
         self._buffer.flush()
+
+
+def _image_columns(rows: list[np.ndarray]) -> Any:
+    """Images of one size and type as columns, each image's bytes a row: RGB (uint8) as images, a float32 depth
+    image as depth, its four bytes a value viewed, not converted."""
+    data = np.stack(rows)
+    archetype = rr.Image if data.dtype == np.uint8 else rr.DepthImage
+    return archetype.columns(buffer=data.view(np.uint8).reshape(len(rows), -1))
 
 
 def _scalar_columns(rows: list[Any]) -> Any:

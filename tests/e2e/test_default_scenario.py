@@ -93,19 +93,25 @@ def test_frames_move_at_the_wrist_cameras_rate(default_run) -> None:  # noqa: AN
     assert xyz[:, 2].max() - xyz[:, 2].min() > 0.05  # it went down and came up
 
 
-def test_each_wrist_frame_is_recorded_at_its_taking_a_period_before_the_controller_got_it(default_run) -> None:  # noqa: ANN001
-    """The wrist images (sent as columns, the last batch when the recording closes): one per wrist period to the
-    run's end, raw 128 x 128 RGB, each on `sim_time` at its taking, one wrist period before its `tick`."""
-    result, rec = default_run
+def _image_rows(rec: Path, entity: str) -> list[tuple[int, int, bytes, str]]:
+    """An image entity's rows as the recording holds them: (tick, sim_time in ns, the buffer's bytes, its column)."""
     rows = []
     for chunk in RrdReader(str(rec)).stream():
-        if str(chunk.entity_path) != "/cameras/wrist/rgb" or chunk.is_static:
+        if str(chunk.entity_path) != entity or chunk.is_static:
             continue
         batch = chunk.to_record_batch()
         column = next(n for n in batch.schema.names if n.endswith(":buffer"))
         times_ns = batch.column("sim_time").cast("int64").to_pylist()
         for tick, t, buffer in zip(batch.column("tick").to_pylist(), times_ns, batch.column(column).to_pylist()):
-            rows.append((tick, t / 1e9, len(buffer[0])))
+            rows.append((tick, t, bytes(buffer[0]), column))
+    return rows
+
+
+def test_each_wrist_frame_is_recorded_at_its_taking_a_period_before_the_controller_got_it(default_run) -> None:  # noqa: ANN001
+    """The wrist images (sent as columns, the last batch when the recording closes): one per wrist period to the
+    run's end, raw 128 x 128 RGB, each on `sim_time` at its taking, one wrist period before its `tick`."""
+    result, rec = default_run
+    rows = [(tick, t / 1e9, len(buffer)) for tick, t, buffer, _ in _image_rows(rec, "/cameras/wrist/rgb")]
     rows.sort()
     assert len(rows) >= int(result.sim_time_s * 30) - 2, len(rows)
     assert {size for _, _, size in rows} == {128 * 128 * 3}
@@ -117,15 +123,10 @@ def test_the_overhead_depth_is_recorded_in_metres(default_run) -> None:  # noqa:
     """The depth images (float32 bytes in the recording's rows, the format and the metre once, static) read back as
     the table's and the object's distances from the camera 0.62 m above the table."""
     _, rec = default_run
-    depths = []
-    for chunk in RrdReader(str(rec)).stream():
-        if str(chunk.entity_path) != "/cameras/overhead/depth" or chunk.is_static:
-            continue
-        batch = chunk.to_record_batch()
-        column = next(n for n in batch.schema.names if n.endswith(":buffer"))
-        assert "DepthImage" in column, column  # the depth archetype's rows, under its static format
-        for row in batch.column(column).to_pylist():
-            depths.append(np.frombuffer(bytes(row[0]), dtype=np.float32))
+    rows = _image_rows(rec, "/cameras/overhead/depth")
+    assert all("DepthImage" in column for *_, column in rows), rows[0][3]  # the depth archetype's rows, under its
+    # static format
+    depths = [np.frombuffer(buffer, dtype=np.float32) for _, _, buffer, _ in rows]
     assert len(depths) > 10 and {d.size for d in depths} == {128 * 128}
     table = np.median(np.concatenate(depths))
     assert abs(table - 0.62) < 0.02, table  # most pixels see the table
