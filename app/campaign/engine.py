@@ -24,7 +24,7 @@ from typing import Any, Protocol
 from app.campaign.store import ResultStore
 from app.errors import Interrupted
 
-MAX_ATTEMPTS = 2  # a run whose worker dies is tried once more, then recorded as failed
+MAX_ATTEMPTS = 2  # a run whose worker dies (alone) is tried once more, then recorded as failed
 
 
 @dataclass(frozen=True)
@@ -87,14 +87,16 @@ class LocalEngine:
 
     def run(self, fn: Callable[[Any], Any], jobs: list, on_done: Callable[[Done], None]) -> None:
         """All jobs on `workers` processes. When a worker dies, the jobs that were in flight are run again one at a
-        time, so that a second death names the job that causes it: that job is failed, the others go on."""
+        time, so that a death names the job that causes it: a job that dies alone is tried once more alone and,
+        dying again, failed; the others go on. A job killed only beside another's death is not counted against
+        it (which of two jobs in flight got the pool's break first is a race)."""
         todo, attempts = list(range(len(jobs))), [0] * len(jobs)
         while todo:
             lost, todo = self._until_broken(fn, jobs, todo, self.workers, attempts, on_done)
             for i in lost:  # the suspects, each alone
-                if self._until_broken(fn, jobs, [i], 1, attempts, on_done)[0]:
-                    on_done(Done(i, None, f"its worker process died ({attempts[i]} tries, the last one alone)",
-                                 attempts[i], 0.0))
+                if all(self._until_broken(fn, jobs, [i], 1, attempts, on_done)[0] for _ in range(MAX_ATTEMPTS)):
+                    on_done(Done(i, None, f"its worker process died ({attempts[i]} tries, the last "
+                                          f"{MAX_ATTEMPTS} alone)", attempts[i], 0.0))
 
     def _until_broken(self, fn: Callable, jobs: list, todo: list[int], width: int, attempts: list[int],
                       on_done: Callable[[Done], None]) -> tuple[list[int], list[int]]:

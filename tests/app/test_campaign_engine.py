@@ -4,6 +4,7 @@ ends, a resumed batch runs only what is missing, and the local pool and Ray give
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 import pytest
@@ -18,6 +19,7 @@ def square(job: tuple[int, str]) -> dict:
     if how == "die":
         os._exit(9)  # as a segfault or the OOM killer would: no exception, no cleanup
     if how == "die-once" and not Path(f"{os.environ['ENGINE_TEST_DIR']}/died-{n}").exists():
+        time.sleep(0.3)  # a 'die' beside it usually breaks the pool first: this job's first try is then collateral
         Path(f"{os.environ['ENGINE_TEST_DIR']}/died-{n}").touch()
         os._exit(9)
     if how == "raise":
@@ -37,7 +39,7 @@ def test_a_dead_worker_costs_only_its_job_which_is_tried_once_more(tmp_path: Pat
     batch = run_jobs(square, jobs, LocalEngine(2), _describe, lines.append)
     assert [r["square"] if r else None for r in batch.results] == [0, 1, 4, 9, 16, 25, 36, None, None]
     assert set(batch.errors) == {7, 8}
-    assert "worker process died" in batch.errors[7] and "the last one alone" in batch.errors[7]
+    assert "worker process died" in batch.errors[7] and "the last 2 alone" in batch.errors[7]
     assert "ValueError: job 8 is bad" in batch.errors[8]
     assert len(lines) == len(jobs) and "left" in lines[-1] and "to go" in lines[-1]  # progress per job
 
