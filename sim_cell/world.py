@@ -33,6 +33,8 @@ HOME_TCP = Pose((0.45, 0.20, 0.35), (1.0, 0.0, 0.0, 0.0))
 WRIST_EYE_PALM = np.array([0.0, -0.12, -0.05])  # wrist camera in the palm frame (m)
 WRIST_TARGET_PALM = np.array([0.0, 0.0, 0.075])  # what it looks at: the fingers' middle (m)
 OVERHEAD_CENTRE_XY = (0.55, 0.0)  # the overhead camera looks straight down on the pick area (m)
+TABLE_HALF_M = (0.8, 0.7, 0.02)  # the table's half sizes (m) ...
+TABLE_CENTRE_M = (0.45, 0.0, -TABLE_HALF_M[2])  # ... and its centre: its top is z = 0 (m)
 OVERHEAD_HEIGHT_M = 0.62  # ... from this high: the planner's training images were taken so (m)
 
 
@@ -116,6 +118,8 @@ class SimCell:
         fault = self.config.fault
         self.faults = FaultInjector(fault, np.random.default_rng(self.config.seed + 104729)) if fault else None
         self._object, self.object = self._place_object()
+        self._table_look: int | None = None
+        self._draw_table_last()
         self._reset_state()
 
     def _load_robot(self) -> None:
@@ -155,21 +159,35 @@ class SimCell:
         self._urdf = write_robot_urdf(self._gripper, self._tmp)
         self.kinematics = ArmKinematics(pb, self._urdf, self._gripper.tcp_link, URDF_FLAGS)
         self._load_robot()
+        self._draw_table_last()
         self._home_robot()
         for _ in range(int(0.1 * self.config.physics_hz)):  # let a constrained head settle on the flange
             self._physics_step()
         self._gripper.tare()
 
     def _make_table(self) -> int:
+        """The table's collision body, first in the world; what the cameras see of it is `_draw_table_last`'s."""
         c = self._client
-        half = (0.8, 0.7, 0.02)
-        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
-        vis = pb.createVisualShape(
-            pb.GEOM_BOX, halfExtents=half, rgbaColor=background_rgba(self.config.background), physicsClientId=c
-        )
-        body = pb.createMultiBody(0, col, vis, basePosition=(0.45, 0.0, -half[2]), physicsClientId=c)
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=TABLE_HALF_M, physicsClientId=c)
+        unseen = pb.createVisualShape(pb.GEOM_BOX, halfExtents=TABLE_HALF_M, rgbaColor=(1, 1, 1, 0), physicsClientId=c)
+        # a body without a visual is drawn as its collision shape, textured: an invisible one instead
+        body = pb.createMultiBody(0, col, unseen, basePosition=TABLE_CENTRE_M, physicsClientId=c)
         pb.changeDynamics(body, -1, lateralFriction=0.6, physicsClientId=c)
         return body
+
+    def _draw_table_last(self) -> None:
+        """The table's look, a body without collision made after every other (again after a tool change).
+
+        TinyRenderer draws bodies in the order they were made and shades each pixel a triangle covers that passes
+        the depth test: drawn first, the table filling the frame is shaded under the fingers and the object too,
+        drawn last only where it shows (measured: the wrist frame 12 to 15 % faster, every frame of a run the same,
+        pixel for pixel)."""
+        c = self._client
+        if self._table_look is not None:
+            pb.removeBody(self._table_look, physicsClientId=c)
+        vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=TABLE_HALF_M, rgbaColor=background_rgba(self.config.background),
+                                   physicsClientId=c)
+        self._table_look = pb.createMultiBody(0, -1, vis, basePosition=TABLE_CENTRE_M, physicsClientId=c)
 
     def _setup_fingers(self) -> None:
         c, g = self._client, self._gripper
@@ -417,7 +435,8 @@ class SimCell:
         c = self._client
         kinds = {pb.GEOM_MESH: "mesh", pb.GEOM_BOX: "box", pb.GEOM_SPHERE: "sphere", pb.GEOM_CYLINDER: "cylinder"}
         shapes = []
-        for body, names in ((self._robot, self._frame_names), (self._object, {-1: "object"}), (self._table, {-1: "table"})):
+        for body, names in ((self._robot, self._frame_names), (self._object, {-1: "object"}),
+                            (self._table_look, {-1: "table"})):
             for v in pb.getVisualShapeData(body, physicsClientId=c):
                 link, geom, dims, mesh = v[1], v[2], v[3], v[4]
                 if geom not in kinds or link not in names:

@@ -9,7 +9,7 @@ from sim_cell import cameras
 from sim_cell._pybullet import pb
 from sim_cell.arm import ARM_DOF
 from sim_cell.interface import Pose
-from sim_cell.world import CellConfig, SimCell
+from sim_cell.world import CellConfig, SimCell, background_rgba
 
 
 def _fully_drawn(cell: SimCell) -> tuple[np.ndarray, np.ndarray]:
@@ -55,3 +55,28 @@ def test_a_wrist_frame_after_an_overhead_frame_hides_the_whole_arm() -> None:
         assert cell._arm_shown, "the overhead frame showed no link: the test would prove nothing"
         fresh._show_arm(set())
         assert np.array_equal(cell._render_wrist().rgb, fresh._render_wrist().rgb)
+
+
+def _table_drawn_first(cell: SimCell) -> np.ndarray:
+    """The wrist frame with the table drawn first, as the collision body's own visual, and its late look hidden."""
+    c, rgba = cell._client, background_rgba(cell.config.background)
+    pb.changeVisualShape(cell._table, -1, rgbaColor=rgba, physicsClientId=c)
+    pb.changeVisualShape(cell._table_look, -1, rgbaColor=(*rgba[:3], 0.0), physicsClientId=c)
+    rgb = cell._render_wrist().rgb
+    pb.changeVisualShape(cell._table, -1, rgbaColor=(*rgba[:3], 0.0), physicsClientId=c)
+    pb.changeVisualShape(cell._table_look, -1, rgbaColor=rgba, physicsClientId=c)
+    return rgb
+
+
+@pytest.mark.parametrize("background", ["white", "black"])
+def test_the_table_drawn_last_looks_as_the_table_drawn_first(background: str) -> None:
+    """The table's look, a body of its own made after the others (after a tool change too, for its speed: `gripcell
+    bench loop`), gives the wrist frame pixel for pixel as the table drawn first did (the fingers and object over it)."""
+    with SimCell(CellConfig(object="test-flat-20", background=background)) as cell:
+        for gripper in ("origami3", "parallel"):
+            cell.change_gripper(gripper)
+            _arm_at(cell, (0.55, -0.02, 0.12))
+            late = cell._render_wrist().rgb
+            table = np.abs(late.astype(int) - np.array(background_rgba(background)[:3]) * 255).max(axis=-1) < 30
+            assert 0.2 < table.mean() < 0.98, f"{gripper}: the table fills {table.mean():.0%} of the frame"
+            assert np.array_equal(late, _table_drawn_first(cell)), f"{gripper}: the frames differ"
