@@ -17,8 +17,9 @@ import numpy as np
 import torch
 
 from app.machine import machine
+from perception.force.export import export_graph
 from perception.force.nets import PRESETS, ForceNet, JointNet, Variant
-from perception.force.origripnet import export_graph, onnx_session
+from perception.force.origripnet import onnx_session
 
 SEED_MS = 26.1  # OriGripNet on a Titan V (seed 000, Table I)
 

@@ -51,7 +51,8 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     ev.add_argument("--ship", action="store_true", help="copy the compact OriGripNet into the package with its quick set")
     ev.add_argument("--json", action="store_true")
     add_planner_options(col, tr, ev)
-    ex = sub.add_parser("export", help="export the shipped force networks to ONNX")
+    ex = sub.add_parser("export", help="the shipped force networks as the ONNX graphs the loop runs, beside the weights "
+                                       "and recorded in their manifest (--out DIR: written there, recorded nowhere)")
     ex.add_argument("what", choices=["force"])
     ex.add_argument("--out", type=Path, default=None)
     return {"collect": ByTarget({"force": _collect, "planner": collect_planner}),
@@ -160,11 +161,11 @@ def bench_force(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    from perception.force.origripnet import export_onnx
+    from perception.force.export import export_onnx
     from perception.force.weights import WeightsError
 
     try:
-        paths = export_onnx(args.out)
+        paths = export_onnx(out=args.out)
     except WeightsError as err:
         raise BadInput(str(err)) from None
     for p in paths:

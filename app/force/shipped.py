@@ -93,7 +93,7 @@ def evaluate_quick(weights_dir: Path) -> dict:
     out = {}
     with np.load(path) as q:
         for g in (str(g) for g in q["grippers"]):
-            model = load_shipped(g, weights_dir)
+            model = load_shipped(g, weights_dir, runtime="torch")
             frames = Frames(np.stack([prepare_image(im, model.image_px) for im in q[f"{g}__rgb"]]),
                             (q[f"{g}__pressure_pa"] / PRESSURE_SCALE_PA).astype(np.float32),
                             (q[f"{g}__keypoints_px"] / CAMERA_PX).astype(np.float32), q[f"{g}__force_n"],
@@ -112,6 +112,8 @@ def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS) -> dict:
     """Copy the compact OriGripNet of each design into `dest` with the quick set and its metrics."""
     import shutil
 
+    from perception.force.export import export_onnx
+
     dest.mkdir(parents=True, exist_ok=True)
     manifest: dict = {"commands": commands, "grippers": {}, "files": {}}
     for g in GRIPPERS:
@@ -125,6 +127,8 @@ def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS) -> dict:
     for name in sorted(p.name for p in dest.iterdir() if p.suffix in (".pt", ".npz")):
         manifest["files"][name] = sha256_file(dest / name)
     (dest / "manifest.json").write_text(json.dumps(manifest, indent=1))
+    export_onnx(dest)  # the graph the loop runs, recorded beside the weights
+    manifest = json.loads((dest / "manifest.json").read_text())
     manifest["quick"] = evaluate_quick(dest)
     (dest / "manifest.json").write_text(json.dumps(manifest, indent=1))
     return manifest

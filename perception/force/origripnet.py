@@ -2,7 +2,9 @@
 
 The shipped weights live in perception/force/weights/ with a manifest that holds each file's
 SHA-256, the commands that made them and the metrics they gave; a missing, corrupt or
-mismatched file is a `WeightsError` with one line, before the loop starts.
+mismatched file is a `WeightsError` with one line, before the loop starts. The loop runs the
+shipped ONNX graph of the two networks (`gripcell export force` writes it from the weights and
+records it) in ONNX Runtime: torch is imported only for the eager runtime (`runtime="torch"`).
 """
 
 from __future__ import annotations
@@ -11,15 +13,14 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-import torch
 
 from perception.force.dataset import sha256_file
-from perception.force.nets import ForceNet, JointNet
+from perception.force.errors import WeightsError
 from perception.force.preprocess import PRESSURE_SCALE_PA, prepare_image
 from perception.force.sources import ContactHysteresis, ForceEstimate, Recent
-from perception.force.weights import WeightsError, load
 from sim_cell.interface import Observation
 
 WEIGHTS_DIR = Path(os.environ.get("GRIPCELL_WEIGHTS_DIR", Path(__file__).parent / "weights"))  # override for tests
@@ -35,7 +36,8 @@ def read_manifest(weights_dir: Path = WEIGHTS_DIR) -> dict:
         raise WeightsError(f"{path}: corrupt manifest ({err})") from None
 
 
-def _checked(weights_dir: Path, manifest: dict, name: str) -> Path:
+def checked(weights_dir: Path, manifest: dict, name: str) -> Path:
+    """A shipped file's path, once it exists, is listed in the manifest and matches its checksum."""
     path = weights_dir / name
     if not path.exists():
         raise WeightsError(f"{path}: weight file missing")
@@ -54,14 +56,14 @@ RUNTIMES = ("onnxruntime", "torch")  # onnxruntime first: `gripcell bench force`
 class OriGripNet:
     """The joint and force networks of one gripper design, with the error they were measured at."""
 
-    joints: JointNet
-    force: ForceNet
     variance_n2: float  # validation MSE of the force network (N^2): the estimate's variance where no noise model is
     image_px: int
     noise_edges_n: tuple[float, ...] = ()  # bins of the estimate (N) ...
     noise_sigma_n: tuple[float, ...] = ()  # ... and the RMS error measured in each on held-out steady grips (N)
-    runtime: str = "torch"  # "torch" (eager) or "onnxruntime" (an in-memory export of the same weights)
-    _session: object = None
+    runtime: str = RUNTIMES[0]
+    session: Any = None  # the ONNX Runtime session over the shipped graph (runtime onnxruntime)
+    joints: Any = None  # the eager networks, a JointNet ... (runtime torch)
+    force: Any = None  # ... and a ForceNet
 
     def variance_at(self, force_n: float) -> float:
         """The estimate's variance (N^2) at an estimated force (N).
@@ -80,42 +82,60 @@ class OriGripNet:
         """The worst held-out contact bin's variance (N^2)."""
         return float(max(self.noise_sigma_n[1:])) ** 2 if self.noise_sigma_n else self.variance_n2
 
-    def use(self, runtime: str) -> OriGripNet:
-        if runtime not in RUNTIMES:
-            raise ValueError(f"unknown runtime {runtime!r} (known: {', '.join(RUNTIMES)})")
-        self.runtime = runtime
-        self._session = onnx_session(export_graph(self.joints, self.force), threads=1) if runtime == "onnxruntime" else None
-        return self
-
-    @torch.no_grad()
     def estimate(self, rgb: np.ndarray, pressure_pa: float) -> tuple[float, np.ndarray, float]:
         """Force (N), J-hat (K, 2) in [0, 1] and the median heat-map spread (fraction of the image)
         from one 128 px wrist image and the measured pressure (Pa)."""
         image = prepare_image(rgb, self.image_px)[None]
         pressure = np.array([pressure_pa / PRESSURE_SCALE_PA], dtype=np.float32)
-        if self._session is not None:
-            force, jhat, spread = self._session.run(None, {"image": image, "pressure": pressure})
+        if self.session is not None:
+            force, jhat, spread = self.session.run(None, {"image": image, "pressure": pressure})
             return float(force[0]), jhat[0], float(np.median(spread[0]))
-        jhat, spread = self.joints.with_spread(torch.from_numpy(image))
-        force = self.force(torch.from_numpy(image), torch.from_numpy(pressure), jhat)
+        import torch
+
+        with torch.no_grad():
+            jhat, spread = self.joints.with_spread(torch.from_numpy(image))
+            force = self.force(torch.from_numpy(image), torch.from_numpy(pressure), jhat)
         return float(force[0]), jhat[0].numpy(), float(np.median(spread[0].numpy()))
 
 
-def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR) -> OriGripNet:
-    """The shipped OriGripNet of a gripper design; WeightsError if anything is missing or off."""
+def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR, runtime: str = RUNTIMES[0]) -> OriGripNet:
+    """The shipped OriGripNet of a gripper design in a runtime: ONNX Runtime on the shipped graph, or the eager
+    torch networks; WeightsError if anything is missing or off."""
+    if runtime not in RUNTIMES:
+        raise ValueError(f"unknown runtime {runtime!r} (known: {', '.join(RUNTIMES)})")
     manifest = read_manifest(weights_dir)
     entry = manifest.get("grippers", {}).get(gripper)
     if entry is None:
         known = ", ".join(sorted(manifest.get("grippers", {}))) or "none"
         raise WeightsError(f"no shipped OriGripNet weights for gripper {gripper!r} (shipped: {known})")
-    joints, _ = load(_checked(weights_dir, manifest, entry["joints"]), "joints", gripper)
-    force, info = load(_checked(weights_dir, manifest, entry["force"]), "force", gripper)
-    if not (force.variant.image and force.variant.pressure and force.variant.joints):
-        raise WeightsError(f"{entry['force']}: holds {force.variant.name}, OriGripNet is img+p+j")
-    if joints.keypoints != force.keypoints:
-        raise WeightsError(f"{entry['joints']}: {joints.keypoints} keypoints, the force network takes {force.keypoints}")
-    return OriGripNet(joints, force, float(info["metrics"]["val_mse"]), force.preset.image_px,
-                      tuple(entry.get("noise_edges_n", ())), tuple(entry.get("noise_sigma_n", ())))  # measured at shipping
+    noise = tuple(entry.get("noise_edges_n", ())), tuple(entry.get("noise_sigma_n", ()))  # measured at shipping
+    if runtime == "torch":
+        from perception.force.weights import load_networks
+
+        joints, force, info = load_networks(checked(weights_dir, manifest, entry["joints"]),
+                                            checked(weights_dir, manifest, entry["force"]), gripper)
+        return OriGripNet(float(info["metrics"]["val_mse"]), force.preset.image_px, *noise, runtime, None, joints, force)
+    if "onnx" not in entry:
+        raise WeightsError(f"{weights_dir / 'manifest.json'}: no ONNX graph of {gripper!r} recorded (gripcell export force)")
+    graph = checked(weights_dir, manifest, entry["onnx"]).read_bytes()
+    try:
+        session = onnx_session(graph, threads=1)
+    except Exception as err:  # onnxruntime raises its own types for a damaged graph
+        raise WeightsError(f"{weights_dir / entry['onnx']}: not a usable ONNX graph ({type(err).__name__})") from None
+    return OriGripNet(float(entry["val_mse"]), int(entry["image_px"]), *noise, runtime, session)
+
+
+def onnx_session(graph: bytes, threads: int, spin: bool = False):  # noqa: ANN201 - an onnxruntime.InferenceSession
+    """An ONNX Runtime session on the CPU with `threads` intra-op threads.
+
+    Spinning threads answer faster but keep a core busy between frames: the loop turns it off so
+    that physics and rendering keep their core; the latency benchmark turns it on."""
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
+    return ort.InferenceSession(graph, opts, providers=["CPUExecutionProvider"])
 
 
 class OriGripNetSource:
@@ -125,7 +145,7 @@ class OriGripNetSource:
 
     def __init__(self, gripper: str, weights_dir: Path = WEIGHTS_DIR, contact: ContactHysteresis | None = None,
                  runtime: str = RUNTIMES[0]) -> None:
-        self.model = load_shipped(gripper, weights_dir).use(runtime)
+        self.model = load_shipped(gripper, weights_dir, runtime)
         self._contact_rule = contact or ContactHysteresis()
         self._last = ForceEstimate(0.0, self.model.variance_n2, False, 0.0)
         self.last_joints: np.ndarray | None = None
@@ -144,61 +164,3 @@ class OriGripNetSource:
         self._last = ForceEstimate(value, self.model.variance_at(value), contact, obs.wrist.stamp_s, self.last_joints,
                                    contact_variance_n2=self.model.contact_variance_n2, keypoint_spread=spread)
         return self._last
-
-
-class OriGripNetGraph(torch.nn.Module):
-    """The joint and force networks as one graph: (image, pressure) -> (force, joints), for export.
-
-    One ONNX Runtime session over both runs faster than two, whose thread pools contend."""
-
-    def __init__(self, joints: JointNet, force: ForceNet) -> None:
-        super().__init__()
-        self.joints = joints
-        self.force = force
-
-    def forward(self, image: torch.Tensor, pressure: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        jhat, spread = self.joints.with_spread(image)
-        return self.force(image, pressure, jhat), jhat, spread
-
-
-def export_graph(joints: JointNet, force: ForceNet, path: Path | None = None) -> bytes:
-    """The ONNX graph of OriGripNet at batch 1 (written to `path` when given); returns its bytes."""
-    import io
-    import warnings
-
-    px = force.preset.image_px
-    buffer = io.BytesIO()
-    with torch.no_grad(), warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the TorchScript exporter's deprecation notice
-        torch.onnx.export(OriGripNetGraph(joints, force).eval(), (torch.zeros(1, px, px, 3, dtype=torch.uint8),
-                          torch.zeros(1)), buffer, input_names=["image", "pressure"], output_names=["force", "joints", "spread"],
-                          dynamo=False)
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(buffer.getvalue())
-    return buffer.getvalue()
-
-
-def onnx_session(graph: bytes, threads: int, spin: bool = False):  # noqa: ANN201 - an onnxruntime.InferenceSession
-    """An ONNX Runtime session on the CPU with `threads` intra-op threads.
-
-    Spinning threads answer faster but keep a core busy between frames: the loop turns it off so
-    that physics and rendering keep their core; the latency benchmark turns it on."""
-    import onnxruntime as ort
-
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = threads
-    opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
-    return ort.InferenceSession(graph, opts, providers=["CPUExecutionProvider"])
-
-
-def export_onnx(out: Path | None = None, weights_dir: Path = WEIGHTS_DIR) -> list[Path]:
-    """Export every shipped gripper's OriGripNet to ONNX (default: beside the weights)."""
-    out = out or weights_dir / "onnx"
-    paths = []
-    for gripper in sorted(read_manifest(weights_dir).get("grippers", {})):
-        model = load_shipped(gripper, weights_dir)
-        path = out / f"origripnet_{gripper}.onnx"
-        export_graph(model.joints, model.force, path)
-        paths.append(path)
-    return paths

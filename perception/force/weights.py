@@ -14,7 +14,7 @@ from perception.force.nets import ForceNet, JointNet, Variant
 
 FORMAT = "gripcell-origripnet"
 VERSION = 1
-__all__ = ["FORMAT", "VERSION", "WeightsError", "load", "save"]
+__all__ = ["FORMAT", "VERSION", "WeightsError", "load", "load_networks", "save"]
 
 
 def save(path: Path, net: nn.Module, gripper: str, metrics: dict | None = None) -> str:
@@ -65,3 +65,15 @@ def load(path: Path, kind: str, gripper: str | None = None) -> tuple[nn.Module, 
         raise WeightsError(f"{path}: weights do not match the network they claim ({first})") from None
     net.eval()
     return net, {"config": config, "metrics": payload.get("metrics", {})}
+
+
+def load_networks(joints_path: Path, force_path: Path, gripper: str) -> tuple[JointNet, ForceNet, dict]:
+    """The joint and force networks of a shipped OriGripNet (img+p+j, the same keypoints) and the force network's
+    record; WeightsError names what is wrong."""
+    joints, _ = load(joints_path, "joints", gripper)
+    force, info = load(force_path, "force", gripper)
+    if not (force.variant.image and force.variant.pressure and force.variant.joints):
+        raise WeightsError(f"{force_path}: holds {force.variant.name}, OriGripNet is img+p+j")
+    if joints.keypoints != force.keypoints:
+        raise WeightsError(f"{joints_path}: {joints.keypoints} keypoints, the force network takes {force.keypoints}")
+    return joints, force, info

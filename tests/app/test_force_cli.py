@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -51,13 +52,18 @@ def test_bad_weights_are_one_line(tmp_path: Path) -> None:
     weights = tmp_path / "weights"
     shutil.copytree(WEIGHTS_DIR, weights)
     env = {"GRIPCELL_WEIGHTS_DIR": str(weights)}
-    force = weights / "origripnet_origami3.pt"
+    force, graph = weights / "origripnet_origami3.pt", weights / "origripnet_origami3.onnx"
     force.write_bytes(force.read_bytes()[:5000])
     _one_line_exit_2(gripcell("eval", "force", "--quick", env=env), "does not match its manifest checksum")
-    _one_line_exit_2(gripcell("run", "--force-source", "origripnet", env=env), "does not match its manifest checksum")
     shutil.copyfile(weights / "joints_origami3.pt", force)  # a valid file of the wrong kind
     _one_line_exit_2(gripcell("eval", "force", "--quick", env=env), "origripnet_origami3.pt")
-    force.unlink()
+    shutil.copyfile(weights / "origripnet_origami2.onnx", graph)  # the run's graph: another design's
+    _one_line_exit_2(gripcell("run", "--force-source", "origripnet", env=env), "does not match its manifest checksum")
+    graph.unlink()
     _one_line_exit_2(gripcell("run", "--force-source", "origripnet", env=env), "weight file missing")
+    manifest = json.loads((weights / "manifest.json").read_text())
+    del manifest["grippers"]["origami3"]["onnx"]
+    (weights / "manifest.json").write_text(json.dumps(manifest))
+    _one_line_exit_2(gripcell("run", "--force-source", "origripnet", env=env), "gripcell export force")
     _one_line_exit_2(gripcell("run", "--force-source", "origripnet", env={"GRIPCELL_WEIGHTS_DIR": str(tmp_path / "none")}),
                      "missing")

@@ -246,7 +246,7 @@ def test_at_home_the_overhead_camera_sees_the_object_and_no_part_of_the_robot(gr
         frame = cell.observe(wrist=False, overhead=True).overhead
         seen = np.unique(cameras.segmentation(pb, cell._client, cell.config.overhead, *cell._overhead_view()))
         true_mask = cell.true_overhead_mask()
-        assert set(seen.tolist()) == {cell._table, cell._object}
+        assert set(seen.tolist()) == {cell._table_look, cell._object}  # the table as drawn, and the object
     mask = planner.prepare(frame, planner.TABLE_RGB).mask
     assert (mask & ~true_mask).sum() <= 0.05 * true_mask.sum()
 

@@ -41,13 +41,25 @@ def test_run_on_the_estimate(tmp_path: Path) -> None:
 
 
 def test_onnx_runtime_gives_what_the_checked_weights_give() -> None:
-    """The loop runs an ONNX Runtime export; it must estimate what the torch weights on record do."""
+    """The loop runs the shipped ONNX graph; it must estimate what the torch weights on record do."""
     from perception.force.origripnet import WEIGHTS_DIR, load_shipped
 
-    eager = load_shipped("origami3")
-    onnx = load_shipped("origami3").use("onnxruntime")
+    eager = load_shipped("origami3", runtime="torch")
+    onnx = load_shipped("origami3")
     with np.load(WEIGHTS_DIR / "quick_set.npz") as q:
         rgb, pressure = q["origami3__rgb"][::40], q["origami3__pressure_pa"][::40]
     for image, p in zip(rgb, pressure):
         (fa, ja, sa), (fb, jb, sb) = eager.estimate(image, float(p)), onnx.estimate(image, float(p))
         assert abs(fa - fb) < 1e-3 and np.abs(ja - jb).max() < 1e-4 and abs(sa - sb) < 1e-4
+
+
+def test_the_loops_estimate_runs_without_torch() -> None:
+    """The shipped graph in ONNX Runtime needs no torch: a run's OriGripNet starts without importing it (its import
+    and an export at each run were about 3.4 s of a fragile run's start)."""
+    code = ("import sys, numpy as np; from perception.force.origripnet import OriGripNetSource; "
+            "m = OriGripNetSource('origami3').model; f, j, s = m.estimate(np.zeros((128, 128, 3), np.uint8), 2e4); "
+            "print(bool(np.isfinite(f)) and j.ndim == 2 and j.shape[1] == 2, 'torch' in sys.modules)")
+    root = Path(__file__).resolve().parents[2]
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root, check=True,
+                         timeout=HANG_GUARD_S).stdout.split()
+    assert out == ["True", "False"], out
