@@ -22,10 +22,9 @@ from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
-from filterpy.common import Q_discrete_white_noise
-from filterpy.kalman import KalmanFilter
 
 from perception.force.joint_angles import JointAngleEstimator, measured_palm
+from perception.force.kalman import KalmanFilter, white_noise_q
 from perception.force.sources import ForceEstimate, ForceSource, Recent
 from sim_cell.bounds import Count, Fraction, NonNegative, Positive, PositiveFraction, Seconds, SecondsOrZero
 from sim_cell.interface import GripperSpec, Observation
@@ -127,14 +126,10 @@ class ForceObserver:
     def __init__(self, config: ObserverConfig, dt_s: float) -> None:
         self.config = config
         self.dt_s = dt_s
-        kf = KalmanFilter(dim_x=2, dim_z=1, dim_u=1)
-        kf.F = np.array([[1.0, dt_s], [0.0, 1.0]])
-        kf.H = np.array([[1.0, 0.0]])
-        kf.B = np.array([[config.gain_n_per_pa], [0.0]])
-        kf.Q = Q_discrete_white_noise(2, dt_s, config.accel_noise_n_s2**2)
-        kf.x = np.zeros((2, 1))
-        kf.P = np.diag([config.initial_sigma_n**2, 1.0])
-        self.kf = kf
+        self.kf = KalmanFilter(F=np.array([[1.0, dt_s], [0.0, 1.0]]), H=np.array([[1.0, 0.0]]),
+                               B=np.array([[config.gain_n_per_pa], [0.0]]),
+                               Q=white_noise_q(dt_s, config.accel_noise_n_s2**2), x=np.zeros((2, 1)),
+                               P=np.diag([config.initial_sigma_n**2, 1.0]))
         self.rejects = 0
         self.rejected_total = 0
         self._ticks: deque[_Tick] = deque(maxlen=32)  # the last ticks' inputs and estimates, for late measurements

@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import minimize
 
 
 def platt_probability(platt: tuple[float, float], score: float | np.ndarray) -> np.ndarray:
@@ -93,6 +92,8 @@ def fit_ranker(x: np.ndarray, labels: np.ndarray, groups: np.ndarray, c: float =
             grad -= 2.0 * c_point * np.append((margin * sign) @ z, (margin * sign).sum())
         return loss, grad
 
+    from scipy.optimize import minimize  # fitting only: the planner's runtime scores without scipy (0.45 s to import)
+
     result = minimize(objective, np.zeros(x.shape[1] + 1), jac=True, method="L-BFGS-B", options={"maxiter": 500})
     w = result.x[:-1] / std
     return RankModel(w, float(result.x[-1] - mean @ w))
@@ -131,5 +132,7 @@ def fit_platt(scores: np.ndarray, success: np.ndarray) -> tuple[float, float]:
         return float(loss), np.array([grad_t @ (s / scale), grad_t.sum()]) + 0.02 * ab
 
     # a >= 0: a higher score never means a less likely grasp (small calibration sets can say otherwise)
+    from scipy.optimize import minimize
+
     ab = minimize(nll, np.zeros(2), jac=True, method="L-BFGS-B", bounds=[(0.0, None), (None, None)]).x
     return float(ab[0] / scale), float(ab[1])

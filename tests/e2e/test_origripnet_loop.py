@@ -53,13 +53,15 @@ def test_onnx_runtime_gives_what_the_checked_weights_give() -> None:
         assert abs(fa - fb) < 1e-3 and np.abs(ja - jb).max() < 1e-4 and abs(sa - sb) < 1e-4
 
 
-def test_the_loops_estimate_runs_without_torch() -> None:
-    """The shipped graph in ONNX Runtime needs no torch: a run's OriGripNet starts without importing it (its import
-    and an export at each run were about 3.4 s of a fragile run's start)."""
-    code = ("import sys, numpy as np; from perception.force.origripnet import OriGripNetSource; "
+def test_a_run_starts_without_torch_scipy_or_filterpy() -> None:
+    """The command line and the loop with OriGripNet's shipped graph in ONNX Runtime import none of them (torch and
+    an export at each run were 3.4 s of a fragile run's start, filterpy's scipy 1.5 s of every command's)."""
+    code = ("import sys, numpy as np; import app.cli; app.cli.build(); import app.run.loop; "
+            "from perception.force.origripnet import OriGripNetSource; "
             "m = OriGripNetSource('origami3').model; f, j, s = m.estimate(np.zeros((128, 128, 3), np.uint8), 2e4); "
-            "print(bool(np.isfinite(f)) and j.ndim == 2 and j.shape[1] == 2, 'torch' in sys.modules)")
+            "print(bool(np.isfinite(f)) and j.ndim == 2 and j.shape[1] == 2, "
+            "[k for k in ('torch', 'scipy', 'filterpy') if k in sys.modules])")
     root = Path(__file__).resolve().parents[2]
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root, check=True,
-                         timeout=HANG_GUARD_S).stdout.split()
-    assert out == ["True", "False"], out
+                         timeout=HANG_GUARD_S).stdout.strip()
+    assert out == "True []", out
