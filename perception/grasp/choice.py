@@ -141,7 +141,8 @@ def _candidate(scene: planner.Scene, spec: GripperSpec, model, options: PlanOpti
 def _top_plans(scene: planner.Scene, rects: list[tuple[GraspRect, float]], spec: GripperSpec, options: PlanOptions,
                model) -> list[tuple[GraspPlan, float, GraspRect]]:  # noqa: ANN001
     """The plans of the rectangles a head can take, best first, each with its score and rectangle."""
-    plans = ((_top_plan(scene, r, spec, options, float(model.confidence(s))), s, r) for r, s in rects)
+    pixel_m = planner.metres_per_px_at(scene, scene.pixels.points[..., 2]) if not spec.fingers else None  # the bed's
+    plans = ((_top_plan(scene, r, spec, options, float(model.confidence(s)), pixel_m), s, r) for r, s in rects)
     return [(p, s, r) for p, s, r in plans if p is not None]
 
 
@@ -177,14 +178,16 @@ def _least_torque(scene: planner.Scene, plans: list[tuple[GraspPlan, float, Gras
 
 
 def _top_plan(scene: planner.Scene, rect: GraspRect, spec: GripperSpec, options: PlanOptions,
-              confidence: float) -> GraspPlan | None:
-    """A top-down head's plan on one rectangle; None when the open jaws would come down on the object."""
+              confidence: float, pixel_m: np.ndarray | None = None) -> GraspPlan | None:
+    """A top-down head's plan on one rectangle; None when the open jaws would come down on the object.
+
+    pixel_m: (H, W) each pixel's footprint on its surface (m), for the bed's press (made here when not given)."""
     grasp = planner.to_grasp(scene, rect, spec.name, head_width_m=spec.opening_m,
                              max_height_m=options.max_object_height_m)
     if not spec.fingers:  # the bed presses onto whatever is under it
         z = bed_grasp_z(spec, grasp.top_z_m)
         points = scene.pixels.points
-        pixel_m = planner.metres_per_px_at(scene, points[..., 2])
+        pixel_m = planner.metres_per_px_at(scene, points[..., 2]) if pixel_m is None else pixel_m
         press = bed_press_n(points, pixel_m, (grasp.x_m, grasp.y_m), grasp.yaw_rad, z, spec)
         return GraspPlan(spec.name, grasp.x_m, grasp.y_m, grasp.yaw_rad, z, grasp.top_z_m, 0.0, confidence, press)
     z = scene.pixels.points[..., 2]
@@ -224,14 +227,16 @@ def bed_press_n(points: np.ndarray, pixel_m: np.ndarray, xy_m: tuple[float, floa
     pins = np.stack([xy_m[0] + c * u - s * v, xy_m[1] + s * u + c * v], axis=1)  # (pins^2, 2)
     flat, half = points.reshape(-1, 3), pixel_m.reshape(-1) / 2
     reach = (np.abs(offsets).max() + bed.tip_radius_m) * np.sqrt(2) + half.max()
-    near = np.all(np.abs(flat[:, :2] - xy_m) <= reach, axis=1)
+    near = (np.abs(flat[:, 0] - xy_m[0]) <= reach) & (np.abs(flat[:, 1] - xy_m[1]) <= reach)
     flat, half = flat[near], half[near]
-    # the patch's nearest part to the pin's axis, and the round tip's height there
-    r = np.maximum(np.sqrt(((flat[None, :, :2] - pins[:, None, :]) ** 2).sum(axis=2)) - half[None, :], 0.0)
+    # the patch's nearest part to the pin's axis, and the round tip's height there (only where the tip reaches)
+    r = np.sqrt((flat[None, :, 0] - pins[:, None, 0]) ** 2 + (flat[None, :, 1] - pins[:, None, 1]) ** 2) - half[None, :]
+    pin, pixel = np.nonzero(r < bed.tip_radius_m)
+    r = np.maximum(r[pin, pixel], 0.0)
     tip_z = grasp_z_m - spec.head_depth_m  # a hanging pin's lowest point at the press's bottom
-    under = r < bed.tip_radius_m
-    surface = tip_z + bed.tip_radius_m - np.sqrt(np.clip(bed.tip_radius_m**2 - r**2, 0.0, None))
-    touching = np.any(under & (flat[None, :, 2] > surface), axis=1)
+    surface = tip_z + bed.tip_radius_m - np.sqrt(np.maximum(bed.tip_radius_m**2 - r**2, 0.0))
+    touching = np.zeros(len(pins), bool)
+    touching[pin[flat[pixel, 2] > surface]] = True
     return float(bed.push_n * touching.sum())
 
 

@@ -104,27 +104,37 @@ def point_cloud(frame: CameraFrame) -> np.ndarray:
     return cam @ quat_matrix(frame.pose.orientation).T + np.array(frame.pose.position)
 
 
-def normals_and_curvature(points: np.ndarray, window: int = NORMAL_WINDOW) -> tuple[np.ndarray, np.ndarray]:
+def normals_and_curvature(points: np.ndarray, window: int = NORMAL_WINDOW, within: tuple[int, int, int, int] | None = None
+                          ) -> tuple[np.ndarray, np.ndarray]:
     """Unit normals (H, W, 3), turned up (+z), and curvature lambda_min / sum(lambda) (H, W) in 0..1/3.
 
-    A plane fit (PCA) over the window around each pixel; box filters give the covariances."""
+    A plane fit (PCA) over the window around each pixel; box filters give the covariances. within: (row0, row1,
+    col0, col1): the fit (an eigen-decomposition per pixel, the costly part) only inside it, each value there the
+    whole image's; outside, the table's: normal +z, no curvature."""
     box = lambda a: cv2.boxFilter(a.astype(np.float64), -1, (window, window), borderType=cv2.BORDER_REFLECT)  # noqa: E731
     mean = np.stack([box(points[..., i]) for i in range(3)], axis=-1)
     cov = np.empty(points.shape[:2] + (3, 3))
     for i in range(3):
         for j in range(i, 3):
             cov[..., i, j] = cov[..., j, i] = box(points[..., i] * points[..., j]) - mean[..., i] * mean[..., j]
-    values, vectors = np.linalg.eigh(cov)  # ascending eigenvalues
-    normal = vectors[..., :, 0]
-    normal = normal * np.where(normal[..., 2:3] < 0, -1.0, 1.0)
-    total = np.maximum(values.sum(axis=-1), 1e-18)
-    curvature = np.clip(values[..., 0], 0.0, None) / total
+    r0, r1, c0, c1 = within or (0, points.shape[0], 0, points.shape[1])
+    normal = np.zeros(points.shape[:2] + (3,))
+    normal[..., 2] = 1.0
+    curvature = np.zeros(points.shape[:2])
+    if r1 > r0 and c1 > c0:
+        values, vectors = np.linalg.eigh(cov[r0:r1, c0:c1])  # ascending eigenvalues
+        part = vectors[..., :, 0]
+        normal[r0:r1, c0:c1] = part * np.where(part[..., 2:3] < 0, -1.0, 1.0)
+        total = np.maximum(values.sum(axis=-1), 1e-18)
+        curvature[r0:r1, c0:c1] = np.clip(values[..., 0], 0.0, None) / total
     return normal, curvature
 
 
-def depth_channels(points: np.ndarray, table_z_m: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
-    """The 3 per-pixel depth features (H, W, 3) in 0..1 (height, normal z, curvature), and the normals."""
-    normal, curvature = normals_and_curvature(points)
+def depth_channels(points: np.ndarray, table_z_m: float = 0.0, within: tuple[int, int, int, int] | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The 3 per-pixel depth features (H, W, 3) in 0..1 (height, normal z, curvature), and the normals (within: see
+    `normals_and_curvature`)."""
+    normal, curvature = normals_and_curvature(points, within=within)
     height = np.clip((points[..., 2] - table_z_m) / HEIGHT_RANGE_M, 0.0, 1.0)
     chans = np.stack([height, np.abs(normal[..., 2]), np.clip(3.0 * curvature, 0.0, 1.0)], axis=-1)
     return chans.astype(np.float32), normal
@@ -222,10 +232,18 @@ def pixel_features(frame: CameraFrame, table_z_m: float = 0.0, fpfh_box: tuple[i
     fpfh_box: (row0, row1, col0, col1): the FPFH (the costliest map) only inside it, zero outside; sums over
     rectangles that lie inside the box are the same as with the whole map."""
     points = point_cloud(frame) if points is None else points
-    depth, normals = depth_channels(points, table_z_m)
+    depth, normals = depth_channels(points, table_z_m, None if fpfh_box is None else _fpfh_reads(fpfh_box, points.shape))
     hist = np.concatenate([image_channels(frame.rgb), depth], axis=-1)
     return PixelFeatures(hist, fpfh(points, normals) if fpfh_box is None else fpfh_within(points, normals, fpfh_box),
                          points)
+
+
+def _fpfh_reads(box: tuple[int, int, int, int], shape: tuple[int, ...], window: int = FPFH_WINDOW
+                ) -> tuple[int, int, int, int]:
+    """The box whose normals `fpfh_within(box)` reads: box widened by twice the window's reach, within the image."""
+    reach = 2 * (window // 2)
+    r0, r1, c0, c1 = box
+    return max(r0 - reach, 0), min(r1 + reach, shape[0]), max(c0 - reach, 0), min(c1 + reach, shape[1])
 
 
 def fpfh_within(points: np.ndarray, normals: np.ndarray, box: tuple[int, int, int, int],
@@ -237,8 +255,7 @@ def fpfh_within(points: np.ndarray, normals: np.ndarray, box: tuple[int, int, in
     edge) are dropped."""
     h, w = points.shape[:2]
     r0, r1, c0, c1 = box
-    reach = 2 * (window // 2)
-    a0, a1, b0, b1 = max(r0 - reach, 0), min(r1 + reach, h), max(c0 - reach, 0), min(c1 + reach, w)
+    a0, a1, b0, b1 = _fpfh_reads(box, points.shape, window)
     out = np.zeros((h, w, FPFH_BINS), dtype=np.float32)
     if r1 > r0 and c1 > c0:
         part = fpfh(points[a0:a1, b0:b1], normals[a0:a1, b0:b1], window)

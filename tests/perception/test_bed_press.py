@@ -88,3 +88,37 @@ def test_the_press_goes_on_past_a_predicted_target_to_its_margin_but_never_past_
     lead = 1.0 * config.stop_lead_s  # the stop leads the reading by its rise over the brake
     assert abs(stops_at(10.0) - ((1 + config.beyond) * 10.0 - lead)) < 0.02  # a predicted 10 N: on to 11.5 N (or the bottom)
     assert abs(stops_at(24.0) - (config.press_target_n - lead)) < 0.02  # ... never past the full press
+
+
+def _pins_touching_one_by_one(points: np.ndarray, pixel_m: np.ndarray, xy: tuple[float, float], yaw: float,
+                              grasp_z_m: float) -> int:
+    """The press's definition, pin by pin: a pin touches where a pixel's patch (its nearest part to the pin's axis)
+    lies under the round tip and above the tip's surface there."""
+    bed = SPEC.pin_bed
+    offsets = (np.arange(bed.pins) - (bed.pins - 1) / 2) * bed.pitch_m
+    flat, half = points.reshape(-1, 3), pixel_m.reshape(-1) / 2
+    tip_z = grasp_z_m - SPEC.head_depth_m
+    count = 0
+    for v in offsets:
+        for u in offsets:
+            pin = (xy[0] + np.cos(yaw) * u - np.sin(yaw) * v, xy[1] + np.sin(yaw) * u + np.cos(yaw) * v)
+            r = np.maximum(np.hypot(flat[:, 0] - pin[0], flat[:, 1] - pin[1]) - half, 0.0)
+            under = r < bed.tip_radius_m
+            surface = tip_z + bed.tip_radius_m - np.sqrt(np.maximum(bed.tip_radius_m**2 - r[under] ** 2, 0.0))
+            count += bool(np.any(flat[under, 2] > surface))
+    return count
+
+
+def test_the_press_counts_the_pins_that_one_by_one_touch() -> None:
+    """On bumpy objects, random bed poses and heights: the vectorised count is the pin-by-pin definition's."""
+    rng = np.random.default_rng(5)
+    points, pixel_m = _table([(-0.03, 0.02, -0.025, 0.03, 0.035), (0.0, 0.05, -0.05, -0.01, 0.012)])
+    points[..., 2] += np.where(points[..., 2] > 0, rng.normal(0, 0.002, points.shape[:2]), 0.0)
+    counts = set()
+    for _ in range(25):
+        xy = tuple(rng.uniform(-0.03, 0.03, 2))
+        yaw, z = rng.uniform(-np.pi, np.pi), SPEC.head_depth_m + rng.uniform(0.0, 0.05)
+        n = _pins_touching_one_by_one(points, pixel_m, xy, yaw, z)
+        assert bed_press_n(points, pixel_m, xy, yaw, z, SPEC) == PUSH_N * n
+        counts.add(n)
+    assert len(counts) > 5  # poses with few and with many pins down: the comparison is not of two zeros

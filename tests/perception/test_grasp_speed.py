@@ -1,5 +1,5 @@
-"""The planner's shortcuts change nothing it ranks: FPFH made only where rectangles reach, the spread of the best
-rectangles in one pass per pick, and the shipped ranking on the held-out images."""
+"""The planner's shortcuts change nothing it ranks: FPFH and normals made only where rectangles reach, the spread of
+the best rectangles in one pass per pick, and the shipped ranking on the held-out images."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 
 from app.planner.data import held_out_images
 from app.planner.speed import differences, rank_images, reference_path
-from perception.grasp.features import fpfh, fpfh_within
+from perception.grasp.features import fpfh, fpfh_within, normals_and_curvature
 from perception.grasp.planner import _spread, candidate_reach
 
 
@@ -58,8 +58,8 @@ def test_the_reach_holds_every_candidate_of_an_object_at_the_frames_edge() -> No
 
 
 def test_every_candidate_scores_the_same_with_the_fpfh_made_everywhere() -> None:
-    """On held-out images, both heads' candidates: the FPFH made only where they reach gives the scores of the
-    FPFH made over the whole frame."""
+    """On held-out images, both heads' candidates: the FPFH and the normals made only where they reach give the
+    scores of the two made over the whole frame, to the bit."""
     from app.planner.data import label_frame
     from perception.grasp import planner
     from perception.grasp.features import LinearScorer
@@ -82,3 +82,15 @@ def test_the_planner_ranks_the_held_out_images_as_the_reference_does() -> None:
     ranked = rank_images(held_out_images(None)[:4])
     assert sum(len(r["top"]["parallel"]) for r in ranked) > 4, "no rankings: the test would prove nothing"
     assert differences(ranked, reference) == []
+
+
+def test_normals_inside_a_box_are_the_whole_images_there_and_the_tables_elsewhere() -> None:
+    points, _ = _surface(1)
+    whole_n, whole_c = normals_and_curvature(points)
+    for box in ((10, 30, 12, 40), (0, 17, 0, 48), (0, 40, 0, 48)):
+        n, c = normals_and_curvature(points, within=box)
+        r0, r1, c0, c1 = box
+        assert np.array_equal(n[r0:r1, c0:c1], whole_n[r0:r1, c0:c1]) and np.array_equal(c[r0:r1, c0:c1], whole_c[r0:r1, c0:c1])
+        outside = np.ones(points.shape[:2], bool)
+        outside[r0:r1, c0:c1] = False
+        assert np.all(n[outside] == (0.0, 0.0, 1.0)) and not c[outside].any(), box
