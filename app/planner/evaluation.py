@@ -41,7 +41,6 @@ from app.planner.data import (
     label_frame,
     object_category,
 )
-from app.run.loop import run_scenario
 from app.run.pick_bench import press_settling
 from app.run.scenario import Scenario, load_scenario, scenario_path
 from controllers.grasp import Task
@@ -157,6 +156,8 @@ def _try_method(job: EvalJob, method: str, judge: _Judge) -> tuple[dict, dict]:
     """One method's grasp-and-hold through the loop: its row (its "pred" judged by `evaluate_pose` on the pose's
     one scene), and the plan and frame it was made on ({} when the planner found no grasp: the pose counts as lost
     for the method)."""
+    from app.run.loop import run_scenario  # here: the loop brings rerun, 0.5 s of every command's start
+
     gripper, seen = METHOD_GRIPPER[method], {}
     try:
         result = run_scenario(eval_scenario(job, method), "", None, before_plan=judge,
@@ -184,6 +185,8 @@ def eval_scenario(job: EvalJob, method: str) -> Scenario:
 
 def _auto_other(job: EvalJob, gripper: str) -> bool:
     """The choice took a gripper outside Table I's two (the origami's side grasp): its own run."""
+    from app.run.loop import run_scenario
+
     return bool(run_scenario(eval_scenario(job, gripper), "", None).held_lifted)
 
 

@@ -54,14 +54,15 @@ def test_onnx_runtime_gives_what_the_checked_weights_give() -> None:
 
 
 def test_a_run_starts_without_torch_scipy_or_filterpy() -> None:
-    """The command line and the loop with OriGripNet's shipped graph in ONNX Runtime import none of them (torch and
-    an export at each run were 3.4 s of a fragile run's start, filterpy's scipy 1.5 s of every command's)."""
-    code = ("import sys, numpy as np; import app.cli; app.cli.build(); import app.run.loop; "
+    """The command line imports none of them, nor rerun (the loop's import: `gripcell --help` took 2.5 to 3 s with
+    them, 0.5 to 0.8 s without), and the loop with OriGripNet's shipped graph in ONNX Runtime imports none of the
+    three (torch and an export at each run were 3.4 s of a fragile run's start, filterpy's scipy 1.5 s)."""
+    heavy = "[k for k in ('torch', 'scipy', 'filterpy', 'rerun') if k in sys.modules]"
+    code = (f"import sys, numpy as np; import app.cli; app.cli.build(); print({heavy}); import app.run.loop; "
             "from perception.force.origripnet import OriGripNetSource; "
             "m = OriGripNetSource('origami3').model; f, j, s = m.estimate(np.zeros((128, 128, 3), np.uint8), 2e4); "
-            "print(bool(np.isfinite(f)) and j.ndim == 2 and j.shape[1] == 2, "
-            "[k for k in ('torch', 'scipy', 'filterpy') if k in sys.modules])")
+            f"print(bool(np.isfinite(f)) and j.ndim == 2 and j.shape[1] == 2, {heavy})")
     root = Path(__file__).resolve().parents[2]
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root, check=True,
-                         timeout=HANG_GUARD_S).stdout.strip()
-    assert out == "True []", out
+                         timeout=HANG_GUARD_S).stdout.strip().splitlines()
+    assert out == ["[]", "True ['rerun']"], out
