@@ -30,11 +30,11 @@ URDF_FLAGS = pb.URDF_USE_INERTIA_FROM_FILE  # the padded finger inertias must be
 # pick area's edge (0.45, 0) the top heads hung in that view (the bed's pins filled 739 pixels the planner took for
 # the object)
 HOME_TCP = Pose((0.45, 0.20, 0.35), (1.0, 0.0, 0.0, 0.0))
+TABLE_HALF_M = (0.8, 0.7, 0.02)  # the table's half sizes (m) ...
+TABLE_CENTRE_M = (0.45, 0.0, -TABLE_HALF_M[2])  # ... and its centre: its top is z = 0 (m)
 WRIST_EYE_PALM = np.array([0.0, -0.12, -0.05])  # wrist camera in the palm frame (m)
 WRIST_TARGET_PALM = np.array([0.0, 0.0, 0.075])  # what it looks at: the fingers' middle (m)
 OVERHEAD_CENTRE_XY = (0.55, 0.0)  # the overhead camera looks straight down on the pick area (m)
-TABLE_HALF_M = (0.8, 0.7, 0.02)  # the table's half sizes (m) ...
-TABLE_CENTRE_M = (0.45, 0.0, -TABLE_HALF_M[2])  # ... and its centre: its top is z = 0 (m)
 OVERHEAD_HEIGHT_M = 0.62  # ... from this high: the planner's training images were taken so (m)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from perception.force.joint_angles import JointAngleEstimator, measured_palm
 from perception.force.kalman import KalmanFilter, white_noise_q
-from perception.force.sources import ForceEstimate, ForceSource, Recent
+from perception.force.sources import HISTORY_TICKS, ForceEstimate, ForceSource, Recent
 from sim_cell.bounds import Count, Fraction, NonNegative, Positive, PositiveFraction, Seconds, SecondsOrZero
 from sim_cell.interface import GripperSpec, Observation
 
@@ -132,8 +132,8 @@ class ForceObserver:
                                P=np.diag([config.initial_sigma_n**2, 1.0]))
         self.rejects = 0
         self.rejected_total = 0
-        self._ticks: deque[_Tick] = deque(maxlen=32)  # the last ticks' inputs and estimates, for late measurements
-        # (half a second at 60 Hz; an older one is fused as if it were of now)
+        self._ticks: deque[_Tick] = deque(maxlen=HISTORY_TICKS)  # the last ticks' inputs and estimates, for late
+        # measurements
 
     @property
     def value_n(self) -> float:

@@ -60,7 +60,6 @@ class OriGripNet:
     image_px: int
     noise_edges_n: tuple[float, ...] = ()  # bins of the estimate (N) ...
     noise_sigma_n: tuple[float, ...] = ()  # ... and the RMS error measured in each on held-out steady grips (N)
-    runtime: str = RUNTIMES[0]
     session: Any = None  # the ONNX Runtime session over the shipped graph (runtime onnxruntime)
     joints: Any = None  # the eager networks, a JointNet ... (runtime torch)
     force: Any = None  # ... and a ForceNet
@@ -114,7 +113,7 @@ def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR, runtime: str = R
 
         joints, force, info = load_networks(checked(weights_dir, manifest, entry["joints"]),
                                             checked(weights_dir, manifest, entry["force"]), gripper)
-        return OriGripNet(float(info["metrics"]["val_mse"]), force.preset.image_px, *noise, runtime, None, joints, force)
+        return OriGripNet(float(info["metrics"]["val_mse"]), force.preset.image_px, *noise, joints=joints, force=force)
     if "onnx" not in entry:
         raise WeightsError(f"{weights_dir / 'manifest.json'}: no ONNX graph of {gripper!r} recorded (gripcell export force)")
     graph = checked(weights_dir, manifest, entry["onnx"]).read_bytes()
@@ -122,7 +121,7 @@ def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR, runtime: str = R
         session = onnx_session(graph, threads=1)
     except Exception as err:  # onnxruntime raises its own types for a damaged graph
         raise WeightsError(f"{weights_dir / entry['onnx']}: not a usable ONNX graph ({type(err).__name__})") from None
-    return OriGripNet(float(entry["val_mse"]), int(entry["image_px"]), *noise, runtime, session)
+    return OriGripNet(float(entry["val_mse"]), int(entry["image_px"]), *noise, session=session)
 
 
 def onnx_session(graph: bytes, threads: int, spin: bool = False):  # noqa: ANN201 - an onnxruntime.InferenceSession

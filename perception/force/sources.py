@@ -40,12 +40,15 @@ class ForceEstimate:
         return float(np.sqrt(self.variance_n2))
 
 
+HISTORY_TICKS = 32  # how many control ticks back a late camera frame is paired with its own readings and fused at
+# its own tick (half a second at 60 Hz); an older one is taken as of now
+
+
 class Recent:
     """The last few observations: what the sensors read when a camera frame was taken, for a frame that reaches the
     estimator a camera period later (the loop's cameras deliver so)."""
 
-    def __init__(self, size: int = 32) -> None:  # half a second at 60 Hz: a frame older than that is paired with
-        # the readings of now
+    def __init__(self, size: int = HISTORY_TICKS) -> None:
         self._obs: deque[Observation] = deque(maxlen=size)  # newest last
 
     def add(self, obs: Observation) -> None:

@@ -181,13 +181,12 @@ def _top_plan(scene: planner.Scene, rect: GraspRect, spec: GripperSpec, options:
               confidence: float, pixel_m: np.ndarray | None = None) -> GraspPlan | None:
     """A top-down head's plan on one rectangle; None when the open jaws would come down on the object.
 
-    pixel_m: (H, W) each pixel's footprint on its surface (m), for the bed's press (made here when not given)."""
+    pixel_m: (H, W) each pixel's footprint on its surface (m), for the bed's press (None for the jaws)."""
     grasp = planner.to_grasp(scene, rect, spec.name, head_width_m=spec.opening_m,
                              max_height_m=options.max_object_height_m)
     if not spec.fingers:  # the bed presses onto whatever is under it
         z = bed_grasp_z(spec, grasp.top_z_m)
         points = scene.pixels.points
-        pixel_m = planner.metres_per_px_at(scene, points[..., 2]) if pixel_m is None else pixel_m
         press = bed_press_n(points, pixel_m, (grasp.x_m, grasp.y_m), grasp.yaw_rad, z, spec)
         return GraspPlan(spec.name, grasp.x_m, grasp.y_m, grasp.yaw_rad, z, grasp.top_z_m, 0.0, confidence, press)
     z = scene.pixels.points[..., 2]
