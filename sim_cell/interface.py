@@ -137,6 +137,36 @@ class FingerChain:
     tcp_m: tuple[float, float, float] = (0.0, 0.0, 0.0)  # the tool centre point in the palm frame (m)
 
 
+@dataclass(frozen=True)
+class JointSpring:
+    """The pseudo-rigid-body model's torsional spring at every finger joint, by design (seed 000, sec. II-B):
+
+        tau = k(P, d) * d - c * omega,   k(P, d) = k0 * (1 + kp * P / P_max) * (1 + k_theta * d^2),   d = phi(P) - theta
+
+    d clipped to +-max_deflection_rad, where the law saturates. A positive torque turns the joint towards phi."""
+
+    k0_nm_per_rad: float  # stiffness at P = 0 and no deflection (N m / rad)
+    kp: float  # relative stiffening at P_max
+    k_theta: float  # hardening with deflection (1 / rad^2)
+    max_deflection_rad: float  # the deflection at which the law saturates (rad)
+    pressure_max_pa: float  # P_max (Pa)
+    damping_nms: float = 0.0  # viscous damping c of each joint (N m s / rad): a moving joint's spring also pushes c * omega
+
+    def torque(self, pressure_pa: float, deflection_rad: np.ndarray) -> np.ndarray:
+        """The spring torque (N m) of joints deflected by d = phi(P) - theta (rad), at pressure P (Pa)."""
+        d = np.clip(deflection_rad, -self.max_deflection_rad, self.max_deflection_rad)
+        return self._scale(pressure_pa) * (1.0 + self.k_theta * d * d) * d
+
+    def slope(self, pressure_pa: float, deflection_rad: np.ndarray) -> np.ndarray:
+        """d tau / d d (N m / rad) at a deflection (rad); 0 where the law saturates."""
+        d = np.asarray(deflection_rad, float)
+        inside = np.abs(d) < self.max_deflection_rad
+        return np.where(inside, self._scale(pressure_pa) * (1.0 + 3.0 * self.k_theta * d * d), 0.0)
+
+    def _scale(self, pressure_pa: float) -> float:
+        return self.k0_nm_per_rad * (1.0 + self.kp * float(np.clip(pressure_pa / self.pressure_max_pa, 0.0, 1.0)))
+
+
 ACTUATOR_UNITS: dict[Actuator, tuple[str, float]] = {  # how each actuator is shown: unit, scale from SI
     Actuator.PRESSURE: ("kPa", 1e-3), Actuator.VACUUM: ("kPa", 1e-3), Actuator.JAW_FORCE: ("N", 1.0)}
 
@@ -181,6 +211,8 @@ class GripperSpec:
     plate_m: tuple[float, float] = (0.0, 0.0)  # the jaws: a plate's thickness along the squeeze and width across it (m)
     chain: FingerChain | None = None  # the fingers' kinematics by design, for joint angles from keypoints; None:
     # no markers to fit (a rigid head)
+    spring: JointSpring | None = None  # the finger joints' spring law by design, for the grip force from the joints'
+    # deflection; None: a rigid head
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@ the arm lifts the gripped object and moves it up, back and forth and side to sid
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import sys
@@ -25,7 +26,7 @@ from controllers.motion import JointMove, MotionLimits, Setpoint
 from perception.force.dataset import CONTACT_FORCE_N, ForceDataset, write_shard
 from perception.force.keypoints import project
 from sim_cell.interface import ArmSetpoint, Command, Pose
-from sim_cell.objects import FRAGILE_SUITE, OBJECTS
+from sim_cell.objects import FRAGILE_SUITE, OBJECTS, resolve_object
 from sim_cell.world import BACKGROUNDS, CellConfig, SimCell
 
 GRIPPERS = ("origami3", "origami2")
@@ -49,7 +50,7 @@ class EpisodeSpec:
     seed: int
 
     def meta(self) -> dict:
-        obj = OBJECTS[self.object]
+        obj = resolve_object(self.object)
         parts = self.object.split("-")
         return {**asdict(self), "category": obj.category,
                 "end": parts[1] if obj.category == "test" else None,
@@ -57,11 +58,24 @@ class EpisodeSpec:
 
 
 REPEATS = 2  # episodes per combination of the factors, each with its own seed
+SHAPE_URDFS = 40  # random_urdfs (of 000 to 499, the planner's training draw) in the `shapes` suite
+
+
+def _shape_objects() -> tuple[str, ...]:
+    """The cell's training shapes and random_urdfs of 000 to 499, drawn as the planner draws its training objects:
+    many shapes and heights in the fingers, none of the test, unseen or fragile objects."""
+    from app.planner.data import training_objects
+
+    return tuple(training_objects(SHAPE_URDFS))
+
+
 SUITES = {  # which grippers and objects each collection protocol covers
-    "seed000": (GRIPPERS, TEST_OBJECTS + UNSEEN_OBJECTS),  # the OriGripNet paper's protocol
-    "fragile": (("origami3",), FRAGILE_SUITE),  # the fragile suite, for the force-limited scenarios
+    "seed000": (GRIPPERS, lambda: TEST_OBJECTS + UNSEEN_OBJECTS),  # the OriGripNet paper's protocol
+    "fragile": (("origami3",), lambda: FRAGILE_SUITE),  # the fragile suite, for the force-limited scenarios
+    "shapes": (("origami3",), _shape_objects),  # many shapes, for keypoints and low forces that carry over
 }
-SUITE_PROFILES = {"seed000": PROFILES, "fragile": FRAGILE_PROFILES}
+SUITE_PROFILES = {"seed000": PROFILES, "fragile": FRAGILE_PROFILES, "shapes": ("slow", "steps", "carry", "gentle")}
+ONE_BACKGROUND = {"shapes"}  # suites that take each object and profile once, on one background in turn (seeded)
 PROFILE_REPEATS = {"gentle": 4}  # profiles with more seeds than REPEATS: the low forces fragile grips live at
 FRAGILE_PRESSURE_FRAC = 0.75  # fragile episodes keep their profiles under this fraction of P_max: low forces
 
@@ -71,13 +85,16 @@ def protocol(seed: int = 0, suite: str = "seed000") -> list[EpisodeSpec]:
     specs = []
     grippers, objects = SUITES[suite]
     for g in grippers:
-        for o in objects:
-            for b in BACKGROUNDS:
-                for p in SUITE_PROFILES[suite]:
-                    for r in range(PROFILE_REPEATS.get(p, REPEATS)):
-                        key = f"{g}_{o}_{b}_{p}_{r}"
-                        s = int(hashlib.sha256(f"{seed}:{key}".encode()).hexdigest()[:8], 16)
-                        specs.append(EpisodeSpec(key, g, o, b, p, s))
+        for i, o in enumerate(objects()):
+            if suite in ONE_BACKGROUND:
+                combos = [(list(BACKGROUNDS)[(i + j + seed) % len(BACKGROUNDS)], p, 0) for j, p in enumerate(SUITE_PROFILES[suite])]
+            else:
+                combos = [(b, p, r) for b in BACKGROUNDS for p in SUITE_PROFILES[suite]
+                          for r in range(PROFILE_REPEATS.get(p, REPEATS))]
+            for b, p, r in combos:
+                key = f"{g}_{o.split('/')[1] if o.startswith('random_urdfs/') else o}_{b}_{p}_{r}"
+                s = int(hashlib.sha256(f"{seed}:{key}".encode()).hexdigest()[:8], 16)
+                specs.append(EpisodeSpec(key, g, o, b, p, s))
     order = np.random.default_rng(seed).permutation(len(specs))
     return [specs[i] for i in order]
 
@@ -172,19 +189,31 @@ class _Arm:
         return self.move is None or self.move.finished
 
 
+def _squeezed_along_x(config: CellConfig) -> CellConfig:
+    """The cell with the object turned so that its squeeze axis lies near the world's x: the side grasp's wrist
+    reaches only yaws near 0 and pi/2 from home (an object whose own axis lies at 1.0 to 1.4 rad is out of reach)."""
+    with SimCell(config) as cell:
+        yaw = cell.object.grip_yaw_rad
+    turn = (yaw + np.pi / 2) % np.pi - np.pi / 2  # the same squeeze axis, within +-pi/2 of x
+    return config if abs(turn) < 0.3 else dataclasses.replace(config, object_yaw_rad=config.object_yaw_rad - turn)
+
+
 def run_episode(spec: EpisodeSpec) -> dict[str, np.ndarray]:
     """Drive one episode in a fresh cell and return its frames (see perception/force/dataset.py)."""
     rng = np.random.default_rng(spec.seed)
-    fragile = OBJECTS[spec.object].category == "fragile"
+    fragile = resolve_object(spec.object).category == "fragile"
     config = CellConfig(gripper=spec.gripper, object=spec.object, background=spec.background, seed=spec.seed,
                         object_yaw_rad=float(rng.uniform(-0.15, 0.15)),
                         break_force_n=float("inf") if fragile else None)  # labels need it whole
+    config = _squeezed_along_x(config)
     with SimCell(config) as cell:
         obs = cell.observe(wrist=False, overhead=False)
         arm = _Arm(cell, obs.arm_q)
         centre = np.array(cell.object.start_pose.position)
         # Fragile episodes are gripped where the grasp controller grips them.
         above = GraspConfig().grasp_above_centre * cell.object.half_extents_m[2] if fragile else 0.0
+        if 2.0 * cell.object.half_extents_m[0] > cell.gripper.opening_m - 0.01:  # too wide for the open fingers:
+            above = cell.object.half_extents_m[2] + 0.04  # they close in the air above it (frames without contact)
         grasp = top_down(np.array([centre[0], centre[1], max(centre[2] + above, 0.02)]), cell.object.grip_yaw_rad)
         for pose in (Pose(tuple(centre + [0, 0, 0.12]), grasp.orientation), grasp):  # not recorded
             arm.go(pose, MotionLimits())
@@ -201,7 +230,7 @@ def _record(cell: SimCell, arm: _Arm, spec: EpisodeSpec, grasp: Pose, rng: np.ra
             pressure_frac: float) -> dict[str, np.ndarray]:
     gentle = None
     if spec.profile == "gentle":
-        gentle = GentleGrip(OBJECTS[spec.object].break_force_n or 5.0, pressure_frac * cell.gripper.pressure_max_pa, rng)
+        gentle = GentleGrip(resolve_object(spec.object).break_force_n or 5.0, pressure_frac * cell.gripper.pressure_max_pa, rng)
         schedule, length_s = (lambda t: 0.0), gentle.length_s
     else:
         schedule, length_s = _profile(spec.profile, pressure_frac * cell.gripper.pressure_max_pa, rng)

@@ -25,7 +25,7 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     col.add_argument("--episodes", type=int_in(1, 1_000_000), help="collect only the protocol's first N episodes")
     add_engine_arguments(col)
     col.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0, help="protocol order and episode seeds")
-    col.add_argument("--suite", default="seed000", choices=["seed000", "fragile"],
+    col.add_argument("--suite", default="seed000", choices=["seed000", "fragile", "shapes"],
                      help="seed000: the OriGripNet paper's objects, both designs; fragile: the fragile suite, origami3")
     col.add_argument("--json", action="store_true")
     tr = sub.add_parser("train", help="train a force-estimation network")

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from perception.force.heads import JawEffortPipeline, WristForcePipeline
-from perception.force.observer import ForcePipeline, PipelineConfig
+from perception.force.observer import ForcePipeline, Fusion, PipelineConfig
 from perception.force.sources import ForceEstimate, ForceSource, OpenLoopSource, OracleForceSource
 from sim_cell.interface import Actuator, GripperSpec, Observation
 
@@ -33,12 +33,18 @@ class SourceEntry:
     serves: Actuator = Actuator.PRESSURE
     whole: bool = False  # it is a whole pipeline (a rigid head's sensors), not a source behind the Kalman filter
     check: Callable[[str], None] = lambda gripper: None  # raises WeightsError if it cannot be built
+    fusion: Callable[[str], Fusion] = lambda gripper: Fusion()  # what the Kalman filter fuses of it, for a gripper
 
 
-def _make_origripnet(seed: int, spec: GripperSpec, force_limit_n: float) -> ForceSource:  # noqa: ARG001
-    from perception.force.origripnet import OriGripNetSource  # torch loads only when it is asked for
+def _origripnet(name: str) -> Callable[[int, GripperSpec, float], ForceSource]:
+    """OriGripNet on the wrist frames, under a source's registry name."""
 
-    return OriGripNetSource(spec.name)
+    def make(seed: int, spec: GripperSpec, force_limit_n: float) -> ForceSource:  # noqa: ARG001
+        from perception.force.origripnet import OriGripNetSource  # onnxruntime loads only when it is asked for
+
+        return OriGripNetSource(spec.name, name=name)
+
+    return make
 
 
 def _check_origripnet(gripper: str) -> None:
@@ -47,9 +53,24 @@ def _check_origripnet(gripper: str) -> None:
     load_shipped(gripper)  # checksums and loads the weights; no export, no session
 
 
+def _physics(network: bool) -> Callable[[str], Fusion]:
+    """The physics estimate fused (with the network's, or alone), with the shipped joint network's error model."""
+
+    def fusion(gripper: str) -> Fusion:
+        from perception.force.origripnet import physics_noise
+
+        return Fusion(network=network, physics=True, noise=physics_noise(gripper))
+
+    return fusion
+
+
 FORCE_SOURCES: dict[str, SourceEntry] = {
     "oracle": SourceEntry(lambda seed, spec, limit: OracleForceSource(seed=seed)),
-    "origripnet": SourceEntry(_make_origripnet, check=_check_origripnet),
+    "origripnet": SourceEntry(_origripnet("origripnet"), check=_check_origripnet),
+    # OriGripNet and the joints' deflection through the spring law, two measurements of one Kalman filter
+    "fused": SourceEntry(_origripnet("fused"), check=_check_origripnet, fusion=_physics(network=True)),
+    # the deflection alone (the joint network still finds the joints in the wrist image)
+    "physics": SourceEntry(_origripnet("physics"), check=_check_origripnet, fusion=_physics(network=False)),
     "open-loop": SourceEntry(lambda seed, spec, limit: OpenLoopSource(limit)),
     "jaw-effort": SourceEntry(lambda seed, spec, limit: JawEffortPipeline(), Actuator.JAW_FORCE, whole=True),
     "wrist-ft": SourceEntry(lambda seed, spec, limit: WristForcePipeline(head_mass_kg=spec.head_mass_kg),
@@ -82,4 +103,4 @@ def make_pipeline(name: str, seed: int, spec: GripperSpec, dt_s: float, config: 
     A learned source raises `perception.force.errors.WeightsError` if its weights are unusable."""
     entry = FORCE_SOURCES[source_for(name, spec)]
     source = entry.make(seed, spec, force_limit_n)
-    return source if entry.whole else ForcePipeline(source, spec, dt_s, config)
+    return source if entry.whole else ForcePipeline(source, spec, dt_s, config, entry.fusion(spec.name))

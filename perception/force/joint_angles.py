@@ -75,7 +75,7 @@ class FingerKinematics:
         self._offset = np.array([[off for _, off in finger] for finger in chain.markers], float)  # (F, M, 3)
         self._finger_index = np.arange(self.fingers)[:, None].repeat(self.markers, 1)  # (F, M)
         # marker m of finger f moves with joint n when it rides on link n or beyond
-        self._moves = self._link[:, :, None] >= np.arange(self.joints)[None, None, :]  # (F, M, J)
+        self.moves = self._link[:, :, None] >= np.arange(self.joints)[None, None, :]  # (F, M, J)
 
     def links(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Every link's frame in the palm frame: rotations (F, J, 3, 3) and joint positions (F, J, 3) (m)."""
@@ -107,7 +107,7 @@ class FingerKinematics:
         jac[..., 0] = w[..., 1] * r[..., 2] - w[..., 2] * r[..., 1]  # w x r, spelt out: np.cross is slow here
         jac[..., 1] = w[..., 2] * r[..., 0] - w[..., 0] * r[..., 2]
         jac[..., 2] = w[..., 0] * r[..., 1] - w[..., 1] * r[..., 0]
-        return x, jac * self._moves[..., None]
+        return x, jac * self.moves[..., None]
 
 
 class JointAngleEstimator:
@@ -133,38 +133,69 @@ class JointAngleEstimator:
                          k[1, 1] * cam[..., 1] / cam[..., 2] + k[1, 2]], -1)
 
     def estimate(self, keypoints_uv: np.ndarray, wrist: CameraFrame, palm: Pose,
-                 previous_q: np.ndarray | None = None) -> tuple[np.ndarray, float]:
+                 previous_q: np.ndarray | None = None, marker_weight: np.ndarray | None = None) -> tuple[np.ndarray, float]:
         """Joint angles q (F, J) (rad) and the markers' RMS reprojection residual (px) at the last iterate.
 
         keypoints_uv: (F * M, 2) fractions of the image's width and height, finger-major; wrist: the frame they
         were found in (its pose and intrinsics); palm: the palm's world pose then; previous_q: the start
-        (default: the rest angles at 0 Pa)."""
+        (default: the rest angles at 0 Pa); marker_weight: (F * M,) in [0, 1], each keypoint's confidence
+        (0 leaves it out of the fit; default all 1)."""
         k, c = self.kinematics, self.config
         h, w = wrist.rgb.shape[:2]
         target = np.asarray(keypoints_uv, float).reshape(k.fingers, k.markers, 2) * (w, h)
-        a, t = self._camera_from_palm(wrist, palm)
-        intr = wrist.intrinsics
-        focal, centre = np.array([intr[0, 0], intr[1, 1]]), np.array([intr[0, 2], intr[1, 2]])
+        camera = self._camera(wrist, palm)
+        trust = np.ones((k.fingers, k.markers)) if marker_weight is None else \
+            np.asarray(marker_weight, float).reshape(k.fingers, k.markers)
         q = np.array(self.rest_q if previous_q is None else previous_q, float).reshape(k.fingers, k.joints)
         for _ in range(c.iterations):
-            x, jac = k.forward_with_jacobian(q)
-            cam = x @ a.T + t  # (F, M, 3)
-            inv_depth = 1.0 / cam[..., 2:3]
-            ray = cam[..., :2] * inv_depth
-            residual = focal * ray + centre - target  # (F, M, 2) px
-            dcam = jac @ a.T  # (F, M, J, 3)
-            duv = (focal * inv_depth[..., None]) * (dcam[..., :2] - ray[:, :, None, :] * dcam[..., 2:3])  # px/rad
-            step = self._step(duv, residual)
+            uv, duv = self._pixels(q, *camera)
+            residual = uv - target  # (F, M, 2) px
+            step = self._step(duv, residual, trust)
             q = q + step
             if np.abs(step).max() < c.tolerance_rad:
                 break
-        return q, float(np.sqrt(np.mean(np.sum(residual**2, axis=-1))))
+        kept = trust > 0
+        rms = np.sqrt(np.sum(residual**2, axis=-1)[kept].mean()) if kept.any() else float("nan")
+        return q, float(rms)
 
-    def _step(self, duv: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    def covariance(self, q: np.ndarray, wrist: CameraFrame, palm: Pose, sigma_px: float,
+                   marker_weight: np.ndarray | None = None) -> np.ndarray:
+        """The fitted angles' covariance per finger (F, J, J) (rad^2) for keypoints off by sigma_px (px) each way,
+        independently: sigma^2 (D^T W D)^-1 at q. A joint no kept marker moves has an infinite variance."""
+        k = self.kinematics
+        _, duv = self._pixels(np.asarray(q, float), *self._camera(wrist, palm))
+        trust = np.ones((k.fingers, k.markers)) if marker_weight is None else \
+            np.asarray(marker_weight, float).reshape(k.fingers, k.markers)
+        d = duv.transpose(0, 2, 1, 3).reshape(k.fingers, k.joints, 2 * k.markers)  # (F, J, 2M)
+        normal = (d * np.repeat(trust, 2, axis=-1)[:, None, :]) @ d.transpose(0, 2, 1)
+        seen = (trust[:, :, None] * k.moves).sum(axis=1) > 0  # (F, J): some kept marker rides on or beyond the joint
+        cov = sigma_px**2 * np.linalg.pinv(normal + 1e-12 * self._eye_joints)
+        f, j = np.nonzero(~seen)
+        cov[f, j, j] = np.inf
+        return cov
+
+    def _pixels(self, q: np.ndarray, a: np.ndarray, t: np.ndarray, focal: np.ndarray,
+                centre: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The markers' pixels (F, M, 2) at q and their derivatives by each joint angle (F, M, J, 2) (px/rad)."""
+        x, jac = self.kinematics.forward_with_jacobian(q)
+        cam = x @ a.T + t  # (F, M, 3)
+        inv_depth = 1.0 / cam[..., 2:3]
+        ray = cam[..., :2] * inv_depth
+        dcam = jac @ a.T  # (F, M, J, 3)
+        duv = (focal * inv_depth[..., None]) * (dcam[..., :2] - ray[:, :, None, :] * dcam[..., 2:3])
+        return focal * ray + centre, duv
+
+    def _camera(self, wrist: CameraFrame, palm: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(A, t) from palm-frame points to camera coordinates, the focal lengths and the principal point (px)."""
+        a, t = self._camera_from_palm(wrist, palm)
+        intr = wrist.intrinsics
+        return a, t, np.array([intr[0, 0], intr[1, 1]]), np.array([intr[0, 2], intr[1, 2]])
+
+    def _step(self, duv: np.ndarray, residual: np.ndarray, trust: np.ndarray) -> np.ndarray:
         """One damped, Huber-weighted Gauss-Newton step (F, J) (rad), solved finger by finger."""
         c, (fingers, markers, joints, _) = self.config, duv.shape
         distance = np.sqrt(np.sum(residual**2, axis=-1))
-        weight = np.where(distance <= c.huber_px, 1.0, c.huber_px / np.maximum(distance, 1e-12))  # (F, M)
+        weight = trust * np.where(distance <= c.huber_px, 1.0, c.huber_px / np.maximum(distance, 1e-12))  # (F, M)
         d = duv.transpose(0, 2, 1, 3).reshape(fingers, joints, 2 * markers)  # (F, J, 2M)
         dw = d * np.repeat(weight, 2, axis=-1)[:, None, :]
         normal = dw @ d.transpose(0, 2, 1)  # (F, J, J)

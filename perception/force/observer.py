@@ -25,6 +25,7 @@ import numpy as np
 
 from perception.force.joint_angles import JointAngleEstimator, measured_palm
 from perception.force.kalman import KalmanFilter, white_noise_q
+from perception.force.physics import GripStatics, PhysicsEstimate, PhysicsNoise, RestAngles
 from perception.force.sources import HISTORY_TICKS, ForceEstimate, ForceSource, Recent
 from sim_cell.bounds import Count, Fraction, NonNegative, Positive, PositiveFraction, Seconds, SecondsOrZero
 from sim_cell.interface import GripperSpec, Observation
@@ -130,7 +131,8 @@ class ForceObserver:
                                B=np.array([[config.gain_n_per_pa], [0.0]]),
                                Q=white_noise_q(dt_s, config.accel_noise_n_s2**2), x=np.zeros((2, 1)),
                                P=np.diag([config.initial_sigma_n**2, 1.0]))
-        self.rejects = 0
+        self.rejects = [0, 0]  # outliers in a row, per measurement stream (the network's, the physics')
+        self._accepted = [False, False]  # whether each stream's last measurement was fused
         self.rejected_total = 0
         self._ticks: deque[_Tick] = deque(maxlen=HISTORY_TICKS)  # the last ticks' inputs and estimates, for late
         # measurements
@@ -152,8 +154,11 @@ class ForceObserver:
         if stamp_s is not None:
             self._ticks.append(_Tick(stamp_s, u, self.kf.x.copy(), self.kf.P.copy()))
 
-    def update(self, z_n: float, variance_n2: float, stamp_s: float | None = None) -> bool:
+    def update(self, z_n: float, variance_n2: float, stamp_s: float | None = None, stream: int = 0) -> bool:
         """Fuse one measurement (N) of the given variance (N^2); False if it was gated out.
+
+        stream: which measurement it is (0 the network's, 1 the physics'): each is gated on its own outliers, so a
+        stream that fails (reads far off for a while) is left out and re-initialises nothing while the other fits.
 
         stamp_s: when it was measured (s). A measurement of a tick kept by `predict` before the last (a camera frame
         is a period old when it arrives) is fused into the estimate of that tick, and the ticks since are predicted
@@ -162,12 +167,12 @@ class ForceObserver:
         back = next((i for i in range(len(ticks) - 2, -1, -1) if abs(ticks[i].stamp_s - stamp_s) < 1e-9), None) \
             if stamp_s is not None and ticks and stamp_s < ticks[-1].stamp_s else None
         if back is None:
-            fused = self._fuse(z_n, variance_n2)
+            fused = self._fuse(z_n, variance_n2, stream)
             if ticks:
                 ticks[-1].x, ticks[-1].P = self.kf.x.copy(), self.kf.P.copy()
             return fused
         self.kf.x, self.kf.P = ticks[back].x.copy(), ticks[back].P.copy()
-        fused = self._fuse(z_n, variance_n2)
+        fused = self._fuse(z_n, variance_n2, stream)
         ticks[back].x, ticks[back].P = self.kf.x.copy(), self.kf.P.copy()
         for tick in list(ticks)[back + 1:]:
             self.kf.predict(u=np.array([[tick.u]]))
@@ -175,28 +180,30 @@ class ForceObserver:
             tick.x, tick.P = self.kf.x.copy(), self.kf.P.copy()
         return fused
 
-    def _fuse(self, z_n: float, variance_n2: float) -> bool:
+    def _fuse(self, z_n: float, variance_n2: float, stream: int) -> bool:
         if not (np.isfinite(z_n) and np.isfinite(variance_n2)):
-            self._reject()
+            self._reject(stream)
             return False
         r = np.array([[max(variance_n2, 1e-6)]])
         innovation = z_n - self.value_n
         s = self.variance_n2 + r[0, 0]
         if innovation**2 > self.config.gate_sigma**2 * s:
-            if self._reject():
+            if self._reject(stream) and not self._accepted[1 - stream]:  # no other stream agrees with the filter
                 self.kf.x = np.array([[z_n], [0.0]])
                 self.kf.P = np.diag([r[0, 0], 1.0])
             return False
-        self.rejects = 0
+        self.rejects[stream] = 0
+        self._accepted[stream] = True
         self.kf.update(np.array([[z_n]]), R=r)
         self._clamp()
         return True
 
-    def _reject(self) -> bool:
-        self.rejects += 1
+    def _reject(self, stream: int) -> bool:
+        self._accepted[stream] = False
+        self.rejects[stream] += 1
         self.rejected_total += 1
-        if self.rejects >= self.config.max_rejects:
-            self.rejects = 0
+        if self.rejects[stream] >= self.config.max_rejects:
+            self.rejects[stream] = 0
             return True
         return False
 
@@ -204,46 +211,6 @@ class ForceObserver:
         if self.kf.x[0, 0] < 0.0:  # grip force is a compression
             self.kf.x[0, 0] = 0.0
             self.kf.x[1, 0] = max(self.kf.x[1, 0], 0.0)
-
-
-class RestAngles:
-    """The gripper's free rest angles phi(P), from the table in its spec, as arrays built once.
-
-    The deflection weighs each joint by its lever arm to the fingertip (from the spec's finger chain): a load
-    at the tips turns the proximal joints most (the joints share one stiffness law), and those are the joints
-    the wrist image places best. Measured on the fragile suite with the shipped joint network: the fitted
-    angles' deflection reads 0.040 rad on average in 0.3-1 N grips (truth 0.056) against 0.016 for the plain
-    mean (truth 0.048), with the open fingers' 99th percentile at 0.032 against 0.040."""
-
-    def __init__(self, gripper: GripperSpec) -> None:
-        self._pa = np.asarray(gripper.rest_pa, float)
-        self._rad = np.asarray(gripper.rest_rad, float)  # (pressures, joints)
-        chain = gripper.chain
-        if chain is not None:  # each joint's distance to its fingertip along the finger (m)
-            lever = np.concatenate([np.cumsum(np.asarray(links, float)[::-1])[::-1] for links in chain.link_lengths_m])
-        else:
-            lever = np.ones(self._rad.shape[1] if self._rad.ndim == 2 else 0)
-        self._weight = lever / lever.sum() if lever.size else lever
-
-    @property
-    def tabulated(self) -> bool:
-        """The gripper has rest angles to be deflected from (a rigid head has none)."""
-        return bool(len(self._pa))
-
-    def deflection(self, finger_q: np.ndarray, pressure_pa: float) -> float:
-        """Mean deflection (rad) of the finger joints from phi(P), weighted by lever arm: > 0 when held open."""
-        if not len(self._pa):
-            return 0.0
-        i = int(np.clip(np.searchsorted(self._pa, pressure_pa) - 1, 0, len(self._pa) - 2))
-        w = float(np.clip((pressure_pa - self._pa[i]) / (self._pa[i + 1] - self._pa[i]), 0.0, 1.0))
-        phi = (1.0 - w) * self._rad[i] + w * self._rad[i + 1]
-        return float(self._weight @ (phi - finger_q.ravel()))
-
-
-def joint_deflection(gripper: GripperSpec, finger_q: np.ndarray, pressure_pa: float) -> float:
-    """Mean deflection (rad) of the finger joints from their free rest angles phi(P), weighted by lever arm: > 0
-    when held open."""
-    return RestAngles(gripper).deflection(finger_q, pressure_pa)
 
 
 class ContactDetector:
@@ -373,12 +340,27 @@ class SensorMonitor:
         return f"wrist image does not show the joints (heat maps {self._spread:.2f} of the image wide: occluded?)"
 
 
-class ForcePipeline:
-    """A force source behind the monitor, the Kalman filter, contact and slip detection: one estimate per tick."""
+@dataclass(frozen=True)
+class Fusion:
+    """Which measurements of a source's frame the Kalman filter fuses: the network's force, the physics estimate's
+    (the joints' deflection through the spring law, `perception.force.physics`), or both."""
 
-    def __init__(self, source: ForceSource, gripper: GripperSpec, dt_s: float, config: PipelineConfig | None = None) -> None:
+    network: bool = True  # the source's own value (OriGripNet's, the load cell's)
+    physics: bool = False  # the grip force the fitted joint angles give (needs a source that gives keypoints)
+    noise: PhysicsNoise | None = None  # the physics estimate's error model (the shipped joint network's)
+
+
+class ForcePipeline:
+    """A force source behind the monitor, the Kalman filter, contact and slip detection: one estimate per tick.
+
+    The physics estimate is made on every frame with keypoints (for the record, `physics_n`), and fused only when
+    `fusion.physics` says so; each measurement is gated on its own, so one failing leaves the other in."""
+
+    def __init__(self, source: ForceSource, gripper: GripperSpec, dt_s: float, config: PipelineConfig | None = None,
+                 fusion: Fusion | None = None) -> None:
         self.source = source
         self.name = source.name
+        self.fusion = fusion or Fusion()
         self.rest = RestAngles(gripper)
         self.config = config or PipelineConfig()
         self.observer = ForceObserver(self.config.observer, dt_s)
@@ -386,6 +368,8 @@ class ForcePipeline:
         self.slip = SlipDetector(self.config.slip)
         self.monitor = SensorMonitor(self.config.monitor, dt_s)
         self.joints = JointAngleEstimator(gripper) if gripper.chain is not None else None
+        self.statics = GripStatics(gripper, self.fusion.noise) if gripper.spring is not None and gripper.chain else None
+        self.physics = PhysicsEstimate(float("nan"), float("inf"), np.zeros(0))  # the last frame's physics estimate
         self.finger_q: np.ndarray | None = None  # joint angles last fitted to a wrist frame's keypoints (rad)
         self.fit_residual_px = float("nan")  # that fit's RMS reprojection residual (px)
         self._fit_stamp: float | None = None  # the stamp of the keypoints behind finger_q (s)
@@ -393,6 +377,7 @@ class ForcePipeline:
         self._last_pressure: float | None = None
         self.command_pa = 0.0  # the pressure command last sent, for the sensor checks (Pa)
         self._recent = Recent()  # the last ticks' readings, for the frame a camera period old
+        self._dt_s = dt_s
 
     def update(self, obs: Observation, command_pa: float) -> ForceEstimate:
         """This tick's estimate; command_pa: the pressure command last sent (Pa), for the sensor checks."""
@@ -403,7 +388,7 @@ class ForcePipeline:
             return raw
         fresh = self._last_stamp is None or raw.stamp_s > self._last_stamp
         fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread if fresh else None)
-        if not np.isfinite(raw.value_n):
+        if self.fusion.network and not np.isfinite(raw.value_n):
             fault = fault or "force estimate is not a number"
         # The regulator's expected response to the commands drives the model: the sensor's noise would
         # enter the prediction every tick, and a faulty sensor would steer it.
@@ -411,36 +396,51 @@ class ForcePipeline:
         step = 0.0 if self._last_pressure is None else pressure - self._last_pressure
         self._last_pressure = pressure
         self.observer.predict(step, self.contact.contact, obs.stamp_s)
-        if fresh and fault is None:
-            self.observer.update(raw.value_n, raw.variance_n2, raw.stamp_s)
+        fitted = self._fit(raw, obs, step / self._dt_s)
+        if fresh and fault is None and self.fusion.network:
+            self.observer.update(raw.value_n, raw.variance_n2, raw.stamp_s, stream=0)
+        if fitted and fault is None and self.fusion.physics and np.isfinite(self.physics.value_n):
+            self.observer.update(self.physics.value_n, self.physics.variance_n2, raw.stamp_s, stream=1)
         self._last_stamp = raw.stamp_s
+        return self._estimate(raw, obs, pressure, fault)
+
+    def _estimate(self, raw: ForceEstimate, obs: Observation, pressure_pa: float, fault: str | None) -> ForceEstimate:
+        """This tick's estimate from the filter, the variance floors, contact and slip."""
         value, variance = self.observer.value_n, self.observer.variance_n2
-        if self.config.observer.floor_at_measurement and np.isfinite(raw.variance_n2):
-            variance = max(variance, raw.variance_n2)
-        contact = self.contact.update(value, self._deflection(raw, obs, pressure))
+        if self.config.observer.floor_at_measurement:
+            variance = max(variance, self._floor(raw.variance_n2, self.physics.variance_n2))
+        deflection = None if self.finger_q is None else self.rest.deflection(self.finger_q, pressure_pa)
+        contact = self.contact.update(value, 0.0 if not self.rest.tabulated else deflection)
         if contact and raw.contact_variance_n2 is not None:
-            variance = max(variance, raw.contact_variance_n2)
+            variance = max(variance, self._floor(raw.contact_variance_n2, self.physics.variance_n2))
         slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and fault is None else None, contact, obs.stamp_s)
-        return replace(raw, value_n=value, variance_n2=variance, contact=contact, raw_n=raw.value_n, slip=slip,
-                       fault=fault)
+        return replace(raw, value_n=value, variance_n2=variance, contact=contact,
+                       raw_n=raw.value_n if self.fusion.network else float("nan"), slip=slip, fault=fault,
+                       physics_n=self.physics.value_n)
 
-    def _deflection(self, raw: ForceEstimate, obs: Observation, pressure_pa: float) -> float | None:
-        """Mean deflection (rad) of the fitted joint angles from phi(P); None while they are unknown."""
-        if not self.rest.tabulated:
-            return 0.0  # a rigid head: nothing to deflect from
-        q = self._finger_angles(raw, obs)
-        return None if q is None else self.rest.deflection(q, pressure_pa)
+    def _floor(self, network_n2: float, physics_n2: float) -> float:
+        """The variance (N^2) the estimate never drops under: what the measurements fused give together, each known
+        only to its own error (a learned estimate's error is mostly a bias that lasts a grasp)."""
+        parts = [v for v, used in ((network_n2, self.fusion.network), (physics_n2, self.fusion.physics))
+                 if used and np.isfinite(v) and v > 0]
+        return 1.0 / sum(1.0 / v for v in parts) if parts else 0.0
 
-    def _finger_angles(self, raw: ForceEstimate, obs: Observation) -> np.ndarray | None:
-        """The joint angles (fingers, joints) (rad) fitted to the source's keypoints once per wrist frame, held
-        between frames; None before any frame with keypoints. Never the cell's own joint readings: the
-        fluidic fingers have no encoders."""
+    def _fit(self, raw: ForceEstimate, obs: Observation, pressure_rate_pa_s: float) -> bool:
+        """Fit the joint angles (fingers, joints) (rad) to the source's keypoints, once per wrist frame, and make the
+        physics estimate from them; True when this tick did. Held between frames. Never the cell's own joint
+        readings: the fluidic fingers have no encoders."""
         fresh = raw.keypoints_uv is not None and raw.stamp_s != self._fit_stamp
-        if self.joints is not None and fresh and obs.wrist is not None and obs.wrist.stamp_s == raw.stamp_s:
-            palm = measured_palm(self._recent.at_frame(obs), self.joints.chain)  # the arm's encoders (through its
-            # kinematics) as the frame was taken
-            q, residual_px = self.joints.estimate(raw.keypoints_uv, obs.wrist, palm, self.finger_q)
-            if np.isfinite(q).all():  # a frame the network found nothing in keeps the last angles
-                self.finger_q, self.fit_residual_px = q, residual_px
-            self._fit_stamp = raw.stamp_s
-        return self.finger_q
+        if self.joints is None or not fresh or obs.wrist is None or obs.wrist.stamp_s != raw.stamp_s:
+            return False
+        self._fit_stamp = raw.stamp_s
+        then = self._recent.at_frame(obs)  # the arm's encoders (through its kinematics) and the pressure at the frame
+        palm = measured_palm(then, self.joints.chain)
+        q, residual_px = self.joints.estimate(raw.keypoints_uv, obs.wrist, palm, self.finger_q)
+        if not np.isfinite(q).all():  # a frame the network found nothing in keeps the last angles
+            self.physics = PhysicsEstimate(float("nan"), float("inf"), np.zeros(0))
+            return False
+        self.finger_q, self.fit_residual_px = q, residual_px
+        if self.statics is not None:
+            cov = self.joints.covariance(q, obs.wrist, palm, self.statics.noise.keypoint_sigma_px)
+            self.physics = self.statics.estimate(q, cov, then.pressure_measured_pa, pressure_rate_pa_s)
+        return True

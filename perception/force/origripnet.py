@@ -19,6 +19,7 @@ import numpy as np
 
 from perception.force.dataset import sha256_file
 from perception.force.errors import WeightsError
+from perception.force.physics import PhysicsNoise
 from perception.force.preprocess import PRESSURE_SCALE_PA, prepare_image
 from perception.force.sources import ContactHysteresis, ForceEstimate, Recent
 from sim_cell.interface import Observation
@@ -47,6 +48,15 @@ def checked(weights_dir: Path, manifest: dict, name: str) -> Path:
     if sha256_file(path) != expected:
         raise WeightsError(f"{path}: does not match its manifest checksum (corrupt or replaced)")
     return path
+
+
+def physics_noise(gripper: str, weights_dir: Path = WEIGHTS_DIR) -> PhysicsNoise:
+    """The physics estimate's error model with the shipped joint network of a design, as `gripcell calibrate force`
+    measured and recorded it; the defaults (1 px, 0.1 N) where it was never measured."""
+    entry = read_manifest(weights_dir).get("grippers", {}).get(gripper, {}).get("physics")
+    if entry is None:
+        return PhysicsNoise()
+    return PhysicsNoise(float(entry["keypoint_sigma_px"]), tuple(entry["noise_edges_n"]), tuple(entry["noise_sigma_n"]))
 
 
 RUNTIMES = ("onnxruntime", "torch")  # onnxruntime first: `gripcell bench force` measured it 4x faster here
@@ -143,7 +153,8 @@ class OriGripNetSource:
     name = "origripnet"
 
     def __init__(self, gripper: str, weights_dir: Path = WEIGHTS_DIR, contact: ContactHysteresis | None = None,
-                 runtime: str = RUNTIMES[0]) -> None:
+                 runtime: str = RUNTIMES[0], name: str = "origripnet") -> None:
+        self.name = name  # the registry's name of the source it serves ("origripnet", "fused", "physics")
         self.model = load_shipped(gripper, weights_dir, runtime)
         self._contact_rule = contact or ContactHysteresis()
         self._last = ForceEstimate(0.0, self.model.variance_n2, False, 0.0)

@@ -26,6 +26,8 @@ class ForceEstimate:
     stamp_s: float  # sim time of the measurement behind it (s)
     keypoints_uv: np.ndarray | None = None  # joints found in that wrist frame, (K, 2) fractions of width, height
     raw_n: float = float("nan")  # the estimator's own value before the force observer filtered it (N)
+    physics_n: float = float("nan")  # the grip force the fitted joint angles give through the spring law (N), fused
+    # or not (`perception.force.physics`); nan without keypoints
     slip: bool = False  # the object moved against the fingers since the last frame
     fault: str | None = None  # a sensing fault the estimate cannot be trusted through ("camera frames missing", ...)
     pressure_pa: float | None = None  # an open-loop source sets the pressure itself (Pa); None: feedback

@@ -24,7 +24,7 @@ from functools import cached_property
 import numpy as np
 
 from sim_cell.grippers.base import Gripper
-from sim_cell.interface import FingerChain, GripperSpec, Pose
+from sim_cell.interface import FingerChain, GripperSpec, JointSpring, Pose
 
 # One colour per keypoint (joint markers, then the tip), distinct in hue for the camera.
 _MARKER_PALETTE = np.array(
@@ -121,7 +121,14 @@ class OrigamiGripper(Gripper):
             rest_rad=tuple(tuple(float(a) for a in self.rest_angles(p).ravel())
                            for p in np.linspace(0.0, d.pressure_max_pa, 33)),
             chain=self._chain(),
+            spring=self.spring,
         )
+
+    @cached_property
+    def spring(self) -> JointSpring:
+        """The joints' spring law: what the cell drives them with, and what a controller may know of them."""
+        d = self.design
+        return JointSpring(d.k0_nm_per_rad, d.kp, d.k_theta, d.max_deflection_rad, d.pressure_max_pa, d.damping_nms)
 
     def _chain(self) -> FingerChain:
         """The finger kinematics exactly as `urdf` builds them, as design data (tests check them against the cell)."""
@@ -155,16 +162,8 @@ class OrigamiGripper(Gripper):
         phi = self._fold * d.fold_angle_rad * (1.0 - deploy) + d.bend_max_rad * bend
         return np.tile(phi, (2, 1))
 
-    def stiffness(self, pressure_pa: float, deflection_rad: np.ndarray) -> np.ndarray:
-        """Nonlinear joint stiffness k(P, theta) (N m / rad) for a deflection theta - phi."""
-        d = self.design
-        frac = float(np.clip(pressure_pa / d.pressure_max_pa, 0.0, 1.0))
-        return d.k0_nm_per_rad * (1.0 + d.kp * frac) * (1.0 + d.k_theta * deflection_rad**2)
-
     def joint_torques(self, pressure_pa: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        d = self.design
-        error = np.clip(self.rest_angles(pressure_pa) - q, -d.max_deflection_rad, d.max_deflection_rad)
-        return self.stiffness(pressure_pa, error) * error - d.damping_nms * qd
+        return self.spring.torque(pressure_pa, self.rest_angles(pressure_pa) - q) - self.spring.damping_nms * qd
 
     def urdf(self, parent_link: str) -> str:
         d = self.design

@@ -15,8 +15,8 @@ from perception.force.observer import (
     SensorMonitor,
     SlipConfig,
     SlipDetector,
-    joint_deflection,
 )
+from perception.force.physics import joint_deflection
 from perception.force.sources import ForceEstimate
 from sim_cell.grippers import make_gripper
 from sim_cell.interface import CameraFrame, Observation, Pose
