@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from perception.force import metrics
-from perception.force.dataset import DatasetError, ForceDataset, sha256_file
+from perception.force.dataset import DatasetError, ForceDataset, sha256_file, split_of
 from perception.force.nets import ForceNet, JointNet, Variant, preset
 from perception.force.train import (
     Frames,
@@ -25,7 +25,6 @@ from perception.force.train import (
     predict_force,
     predict_joints,
     save_loss_curve,
-    split_of,
     stderr_log,
     train_force,
     train_joints,

@@ -21,10 +21,11 @@ import numpy as np
 
 from app.campaign.engine import Done, Engine, LocalEngine
 from app.machine import machine
-from controllers.grasp import GraspConfig, top_down
+from controllers.grasp import top_down
 from controllers.motion import JointMove, MotionLimits, Setpoint
 from perception.force.dataset import CONTACT_FORCE_N, ForceDataset, write_shard
 from perception.force.keypoints import project
+from perception.grasp.choice import SIDE_GRASP_ABOVE_CENTRE
 from sim_cell.interface import ArmSetpoint, Command, Pose
 from sim_cell.objects import FRAGILE_SUITE, OBJECTS, resolve_object
 from sim_cell.world import BACKGROUNDS, CellConfig, SimCell
@@ -211,7 +212,7 @@ def run_episode(spec: EpisodeSpec) -> dict[str, np.ndarray]:
         arm = _Arm(cell, obs.arm_q)
         centre = np.array(cell.object.start_pose.position)
         # Fragile episodes are gripped where the grasp controller grips them.
-        above = GraspConfig().grasp_above_centre * cell.object.half_extents_m[2] if fragile else 0.0
+        above = SIDE_GRASP_ABOVE_CENTRE * cell.object.half_extents_m[2] if fragile else 0.0
         if 2.0 * cell.object.half_extents_m[0] > cell.gripper.opening_m - 0.01:  # too wide for the open fingers:
             above = cell.object.half_extents_m[2] + 0.04  # they close in the air above it (frames without contact)
         grasp = top_down(np.array([centre[0], centre[1], max(centre[2] + above, 0.02)]), cell.object.grip_yaw_rad)

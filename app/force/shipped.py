@@ -10,8 +10,8 @@ import numpy as np
 
 from app.force.campaign import GRIPPERS, Campaign, RunSpec
 from perception.force import metrics
-from perception.force.dataset import sha256_file
-from perception.force.train import Frames, predict_force, predict_joints, split_of
+from perception.force.dataset import sha256_file, split_of
+from perception.force.train import Frames, predict_force, predict_joints
 
 SHIP_COMMANDS = ["gripcell collect force --out data/force --workers 2",
                  "gripcell collect force --out data/force --suite fragile --workers 2",

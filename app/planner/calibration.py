@@ -190,6 +190,7 @@ def calibrate_command(args: argparse.Namespace) -> int:
     """`gripcell calibrate planner`: refit each gripper's confidence on its top picks of held-out training objects."""
     from perception.grasp.weights import WEIGHTS_DIR, PlannerWeightsError, held_out_objects, load_weights
 
+    args.out = args.out or Path("reports/planner")
     try:
         models = load_weights(GRIPPER_NAMES)
         digest = rankers_digest(models)
@@ -256,15 +257,21 @@ def calibrate_command(args: argparse.Namespace) -> int:
 
 def add_calibrate_command(sub: argparse._SubParsersAction) -> None:
     """`gripcell calibrate planner [--poses N] [--workers W] [--dry-run]`."""
-    cal = sub.add_parser("calibrate", help="refit the planner's per-gripper confidence on held-out training objects")
-    cal.add_argument("what", choices=["planner"])
+    cal = sub.add_parser("calibrate", help="planner: refit each gripper's confidence on held-out training objects; "
+                         "force: measure the physics estimate's error model and every force estimator on unseen objects")
+    cal.add_argument("what", choices=["planner", "force"])
     cal.add_argument("--poses", type=int_in(1, 100), default=3, help="fresh random poses per held-out training object")
     cal.add_argument("--objects", type=int_in(0, 10_000), default=0, help="only the first N held-out objects (0: all)")
     add_engine_arguments(cal)
-    cal.add_argument("--dry-run", dest="write", action="store_false", help="report the fit, leave the weights")
-    cal.add_argument("--out", type=Path, default=Path("reports/planner"), help="where calibration.{json,png} go")
+    cal.add_argument("--dry-run", dest="write", action="store_false", help="report the fit, leave the weights (and "
+                     "their manifest) as they are")
+    cal.add_argument("--out", type=Path, default=None, help="where the report goes (planner: calibration.{json,png} in "
+                     "reports/planner; force: estimators.{md,json} and estimators_error.png in reports/force)")
     cal.add_argument("--reuse", type=Path, default=None,
                      help="an earlier calibration.json of the same rankers: its tried poses are kept, not tried again")
     cal.add_argument("--resume", action="store_true", help="keep the poses an interrupted calibration left in "
                      "OUT/calibration_runs.sqlite (under the same rankers)")
     cal.add_argument("--json", action="store_true")
+    from app.force.calibrate import add_force_options
+
+    add_force_options(cal)

@@ -27,7 +27,9 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     add_plan_command(sub)
     add_calibrate_command(sub)
     add_probe_command(sub)
-    return {"plan": plan_command, "calibrate": calibrate_command,
+    from app.force.calibrate import calibrate_force_command
+
+    return {"plan": plan_command, "calibrate": ByTarget({"planner": calibrate_command, "force": calibrate_force_command}),
             "probe": ByTarget({"planner": ceiling_command, "flat": flat_command})}
 
 

@@ -31,6 +31,12 @@ ARRAYS = ("rgb", "pressure_pa", "keypoints_px", "force_n", "contact", "command_p
 CONTACT_FORCE_N = 0.1  # a frame is "in contact" above this true grip force (N): the estimators' threshold
 
 
+def split_of(episode_id: str) -> str:
+    """train, val or test, fixed by the episode id (70, 10 and 20 % of the episodes)."""
+    h = int(hashlib.sha256(episode_id.encode()).hexdigest()[:8], 16) % 100
+    return "train" if h < 70 else "val" if h < 80 else "test"
+
+
 class DatasetError(Exception):
     """A missing, corrupt or mismatched data set or shard (one-line message)."""
 

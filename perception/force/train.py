@@ -8,7 +8,6 @@ their id into train (70 %), validation (10 %) and test (20 %), so no episode is 
 
 from __future__ import annotations
 
-import hashlib
 import sys
 import time
 from collections.abc import Callable
@@ -43,12 +42,6 @@ class TrainConfig:
     augment: bool = True  # jitter colour and position of training images (force network)
     frame_stride: int = 3  # keep every n-th frame of an episode (15 Hz frames are near duplicates)
     seed: int = 0
-
-
-def split_of(episode_id: str) -> str:
-    """train, val or test, fixed by the episode id."""
-    h = int(hashlib.sha256(episode_id.encode()).hexdigest()[:8], 16) % 100
-    return "train" if h < 70 else "val" if h < 80 else "test"
 
 
 @dataclass

@@ -1,0 +1,189 @@
+"""`gripcell calibrate force`: the physics estimate's error model, and every estimator of the loop on unseen objects.
+
+1. On the held-out (test split) episodes of every trained-on object (the test objects, the fragile suite, the
+   shapes), the shipped networks and the loop's pipeline are replayed (`app.force.estimators`): the joint
+   network's keypoint error and the physics estimate's RMS error per bin of its own value are its noise model,
+   written to the weights' manifest (`grippers.<design>.physics`), where the `fused` and `physics` sources read it.
+2. On the unseen objects (cylinder, sphere, cup), never trained on, Table IV's measures (MSE, MAE, MAPE) for the
+   network's raw estimate and for the filtered estimate of each source (origripnet, physics, fused), with their
+   contact scores (Table III's), and a figure of each estimator's error against the true force.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from app.errors import EXIT_OK, BadInput
+from app.machine import machine
+from app.verbs import int_in
+
+if TYPE_CHECKING:  # the replay loads the cell and the networks: imported where it runs, not at the command line's start
+    from app.force.estimators import Replay
+    from perception.force.dataset import ForceDataset
+
+GRIPPERS = ("origami3", "origami2")
+NOISE_EDGES_N = (0.0, 0.05, 0.3, 1.0, 2.0, 4.0, 8.0)  # the bins the network's noise model has too (N)
+COMMAND = "gripcell calibrate force --data data/force"
+
+
+def add_force_options(cal: argparse.ArgumentParser) -> None:
+    """Options of the `force` target on the `calibrate` verb."""
+    cal.add_argument("--data", type=Path, default=Path("data/force"), help="force: the data set (gripcell collect force)")
+    cal.add_argument("--episodes", type=int_in(0, 1_000_000), default=0,
+                     help="force: at most N episodes per design and set (0: all)")
+
+
+def physics_noise_model(r: Replay) -> dict:
+    """The physics estimate's RMS error (N) per bin of its own value, and the keypoints' RMS error per axis (px)."""
+    ok = np.isfinite(r.physics_n)
+    pred, true = r.physics_n[ok], r.true_n[ok]
+    idx = np.digitize(pred, NOISE_EDGES_N[1:])
+    sigma = np.array([np.sqrt(np.mean((pred - true)[idx == b] ** 2)) if (idx == b).sum() >= 10 else np.nan
+                      for b in range(len(NOISE_EDGES_N))])
+    sigma = np.where(np.isnan(sigma), np.nanmax(sigma), sigma)  # a sparse bin takes the worst
+    return {"keypoint_sigma_px": float(np.sqrt(np.mean(r.keypoint_px**2) / 2.0)), "noise_edges_n": list(NOISE_EDGES_N),
+            "noise_sigma_n": [float(v) for v in sigma], "frames": int(ok.sum())}
+
+
+def rows(r: Replay, frame_hz: float, episode: np.ndarray) -> dict:
+    """Table IV's measures (and Table III's contact scores) for the raw network and each source's filtered estimate."""
+    from app.force.estimators import FUSIONS
+    from perception.force import metrics
+    from perception.force.dataset import CONTACT_FORCE_N
+
+    true = r.true_n
+    out = {"network (raw, Img+P+J)": metrics.errors(true, r.network_n)}
+    ok = np.isfinite(r.physics_n)
+    out["physics (raw, per frame)"] = metrics.errors(true[ok], r.physics_n[ok]) | {"coverage": float(ok.mean())}
+    for name in FUSIONS:
+        out[f"{name} (filtered)"] = metrics.errors(true, r.filtered_n[name]) | metrics.contact_scores(
+            true > CONTACT_FORCE_N, r.contact[name], episode, frame_hz)
+    return out
+
+
+def _episodes(dataset: ForceDataset, gripper: str, held_out: bool, limit: int) -> list:
+    from perception.force.dataset import split_of
+
+    if held_out:
+        eps = [e for e in dataset.select(gripper=gripper) if e.meta["category"] != "unseen" and split_of(e.id) == "test"]
+    else:
+        eps = dataset.select(gripper=gripper, category="unseen")
+    return eps[:limit] if limit else eps
+
+
+def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool, limit: int = 0,
+                    log=lambda s: print(s, file=sys.stderr)) -> dict:  # noqa: ANN001
+    """Measure, record (unless not `write`) and report; see the module's docstring."""
+    from app.force.estimators import concat, replay_episodes
+    from perception.force.dataset import ForceDataset
+    from perception.force.origripnet import WEIGHTS_DIR, read_manifest
+    from perception.force.physics import PhysicsNoise
+
+    weights_dir = weights_dir or WEIGHTS_DIR
+    start, dataset = time.perf_counter(), ForceDataset(data)
+    report: dict = {"machine": machine(), "command": COMMAND, "noise": {}, "table4": {}, "per_gripper": {}}
+    unseen_all, episode_ids = [], []
+    for g in GRIPPERS:
+        held = _episodes(dataset, g, True, limit)
+        if not held:
+            raise BadInput(f"{data}: no held-out episodes of {g} (run gripcell collect force)")
+        log(f"calibrate force: {g}: {len(held)} held-out episodes for the physics noise model")
+        noise = physics_noise_model(concat(replay_episodes(dataset, held, g, PhysicsNoise(), log)))
+        report["noise"][g] = noise
+        model = PhysicsNoise(noise["keypoint_sigma_px"], tuple(noise["noise_edges_n"]), tuple(noise["noise_sigma_n"]))
+        unseen = _episodes(dataset, g, False, limit)
+        log(f"calibrate force: {g}: {len(unseen)} unseen-object episodes for Table IV")
+        replays = replay_episodes(dataset, unseen, g, model, log)
+        ids = np.concatenate([np.full(len(r.true_n), len(episode_ids) + k) for k, r in enumerate(replays)])
+        episode_ids.extend(e.id for e in unseen)
+        report["per_gripper"][g] = rows(concat(replays), dataset.frame_hz, ids)
+        unseen_all.append((concat(replays), ids))
+    joined = concat([r for r, _ in unseen_all])
+    report["table4"] = rows(joined, dataset.frame_hz, np.concatenate([i for _, i in unseen_all]))
+    report["keypoint_px_unseen"] = float(joined.keypoint_px.mean())
+    report["seconds"] = time.perf_counter() - start
+    if write:
+        _record(weights_dir, read_manifest(weights_dir), report["noise"])
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "estimators.json").write_text(json.dumps(report, indent=1))
+    (out / "estimators.md").write_text(markdown(report))
+    _figure(joined, out / "estimators_error.png")
+    return report
+
+
+def _record(weights_dir: Path, manifest: dict, noise: dict) -> None:
+    for g, model in noise.items():
+        manifest["grippers"][g]["physics"] = model
+    if COMMAND not in manifest["commands"]:
+        manifest["commands"].append(COMMAND)
+    (weights_dir / "manifest.json").write_text(json.dumps(manifest, indent=1))
+
+
+def markdown(report: dict) -> str:
+    lines = [f"# The loop's force estimators on the unseen objects ({report['machine']})", "",
+             f"`{report['command']}`, {report['seconds']:.0f} s. Table IV's measures over every frame of the unseen "
+             "objects' episodes (cylinder, sphere, cup; both designs), MAPE with |Y| floored at 0.05 N; contact against "
+             f"the data set's 0.1 N. The joint network's keypoints are {report['keypoint_px_unseen']:.2f} px off there.",
+             "", "| estimator | MSE (N²) | MAE (N) | MAPE (%) | false contacts | recall grip / release |",
+             "|---|---|---|---|---|---|"]
+    for name, r in report["table4"].items():
+        contact = (f"{100 * r['false_contact_rate']:.1f} % | {100 * r['recall_grip']:.1f} / {100 * r['recall_release']:.1f} %"
+                   if "recall_grip" in r else "| ")
+        lines.append(f"| {name} | {r['mse']:.4f} | {r['mae']:.3f} | {r['mape']:.1f} | {contact} |")
+    lines += ["", "The physics estimate's noise model (held-out episodes of the trained-on objects, recorded in the "
+              "weights' manifest):", "", "| design | keypoint σ (px) | RMS error per bin of the estimate (N) |", "|---|---|---|"]
+    for g, n in report["noise"].items():
+        bins = ", ".join(f"≥{e:g}: {s:.2f}" for e, s in zip(n["noise_edges_n"], n["noise_sigma_n"]))
+        lines.append(f"| {g} | {n['keypoint_sigma_px']:.2f} | {bins} |")
+    return "\n".join(lines) + "\n"
+
+
+def _figure(r: Replay, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    edges = np.array([0, 0.05, 0.1, 0.2, 0.3, 0.5, 1, 2, 4, 8, 16])
+    mid = np.sqrt(np.maximum(edges[:-1], 0.02) * edges[1:])
+    fig, ax = plt.subplots(figsize=(7, 4))
+    series = {"network (raw)": r.network_n, "physics (raw)": r.physics_n} | {f"{k} (filtered)": v for k, v in r.filtered_n.items()}
+    for name, pred in series.items():
+        rmse = []
+        for lo, hi in zip(edges[:-1], edges[1:]):
+            m = (r.true_n >= lo) & (r.true_n < hi) & np.isfinite(pred)
+            rmse.append(np.sqrt(np.mean((pred[m] - r.true_n[m]) ** 2)) if m.sum() >= 10 else np.nan)
+        ax.plot(mid, rmse, marker="o", label=name)
+    ax.set(xscale="log", yscale="log", xlabel="true grip force (N)", ylabel="RMS error (N)",
+           title="Force estimators on the unseen objects, by true force")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def calibrate_force_command(args: argparse.Namespace) -> int:
+    """`gripcell calibrate force`: see the module's docstring."""
+    from perception.force.dataset import DatasetError
+    from perception.force.errors import WeightsError
+
+    out = args.out or Path("reports/force")
+    try:
+        report = calibrate_force(args.data, out, None, args.write, args.episodes)
+    except (DatasetError, WeightsError) as err:
+        raise BadInput(str(err)) from None
+    if args.json:
+        print(json.dumps(report))
+    else:
+        print(markdown(report))
+        print(f"report in {out}/estimators.md, .json, _error.png; "
+              f"{'noise model recorded in the manifest' if args.write else 'manifest left as it was (--dry-run)'}")
+    return EXIT_OK

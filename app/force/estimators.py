@@ -1,0 +1,145 @@
+"""The loop's force estimators replayed on data-set episodes: the network, the physics estimate, and both fused.
+
+`gripcell calibrate force` runs the shipped networks (ONNX, as the loop does) on every frame of an episode and
+feeds the loop's own `ForcePipeline` with observations made from the shard: the wrist image at its pose on the
+palm (the camera rides on it), the measured pressure, the command. The truth in the shard (the load cell, the
+markers' pixels) only scores the result. Per frame it gives the network's raw estimate, the physics estimate from
+the fitted joint angles, and the filtered estimate of each `Fusion`.
+
+On held-out episodes of the training objects it measures the physics estimate's error model (the keypoints'
+error, and the RMS error per bin of the estimate) and records it in the weights' manifest, where the `fused` and
+`physics` sources read it. On the unseen objects it gives Table IV's rows for each estimator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from perception.force.dataset import Episode, ForceDataset
+from perception.force.observer import ForcePipeline, Fusion, MonitorConfig, PipelineConfig
+from perception.force.origripnet import OriGripNet, load_shipped
+from perception.force.physics import PhysicsNoise
+from perception.force.sources import ContactHysteresis, ForceEstimate
+from sim_cell.grippers import make_gripper
+from sim_cell.interface import CameraFrame, GripperSpec, Observation, Pose
+
+FUSIONS = ("origripnet", "physics", "fused")  # the force sources replayed, as the registry names them
+REPLAY_CONFIG = PipelineConfig(monitor=MonitorConfig(pressure_bias_pa=1e12, pressure_noise_pa=1e12))  # the pressure
+# sensor's checks follow the regulator's every command; the shard keeps the command and the reading at 15 Hz only,
+# against which the regulator's model reads a sound sensor as biased by 10 kPa in every fast change
+
+
+@dataclass(frozen=True)
+class Mount:
+    """Where the wrist camera sits on the palm, taken once from a cell: the replay's frames are posed by it."""
+
+    camera: Pose  # the camera's pose in the world when the palm is at `palm` (m, quaternion)
+    palm: Pose
+    intrinsics: np.ndarray  # (3, 3) px
+
+
+def camera_mount(gripper: str) -> Mount:
+    """The wrist camera's pose relative to the palm in the cell of a gripper design (fixed: it rides on the palm)."""
+    from sim_cell.world import CellConfig, SimCell
+
+    with SimCell(CellConfig(gripper=gripper)) as cell:
+        obs = cell.observe(True, False, frames=True)
+    return Mount(obs.wrist.pose, obs.frames["gripper/palm"], obs.wrist.intrinsics)
+
+
+@dataclass(frozen=True)
+class Replay:
+    """Per frame of one episode (all (N,) N): the truth, the raw network, the physics estimate and each source's
+    filtered estimate, with the keypoints' pixel error."""
+
+    true_n: np.ndarray
+    network_n: np.ndarray
+    physics_n: np.ndarray
+    physics_sigma_n: np.ndarray  # what the joint fit's covariance carries (with the default model error)
+    filtered_n: dict[str, np.ndarray]  # source -> the pipeline's estimate
+    contact: dict[str, np.ndarray]  # source -> the pipeline's contact flag
+    keypoint_px: np.ndarray  # mean distance of the joint network's keypoints from the true markers (px)
+
+
+class _Frames:
+    """A force source that hands the pipeline the network's estimates made beforehand, frame by frame."""
+
+    def __init__(self, name: str, estimates: list[ForceEstimate]) -> None:
+        self.name = name
+        self._estimates = estimates
+        self.index = 0
+
+    def update(self, obs: Observation) -> ForceEstimate:  # noqa: ARG002 - the frame is the index's
+        return self._estimates[self.index]
+
+
+CONTROL_HZ = 60.0  # the loop's control rate: the replay's filter runs at it, with a frame every fourth tick
+
+
+def _observation(arrays: dict[str, np.ndarray], i: int, tick: int, mount: Mount) -> Observation:
+    """The observation of tick `tick` after frame i as the loop would see it: the frame on tick 0 only, the pressure
+    read between frames interpolated. The truth fields are nan: nothing may read them."""
+    stamp = float(arrays["stamp_s"][i]) + tick / CONTROL_HZ
+    later = min(i + 1, len(arrays["stamp_s"]) - 1)
+    share = tick / CONTROL_HZ / max(float(arrays["stamp_s"][later] - arrays["stamp_s"][i]), 1e-9) if later > i else 0.0
+    pressure = float((1.0 - share) * arrays["pressure_pa"][i] + share * arrays["pressure_pa"][later])
+    wrist = CameraFrame(arrays["rgb"][i], None, stamp, mount.camera, mount.intrinsics) if tick == 0 else None
+    nan = np.full((2, 3), np.nan)
+    return Observation(stamp, np.zeros(7), np.zeros(7), mount.palm, nan, nan, pressure, wrist,
+                       None, {"gripper/palm": mount.palm}, float("nan"), Pose((np.nan, np.nan, np.nan)))
+
+
+def replay(arrays: dict[str, np.ndarray], spec: GripperSpec, net: OriGripNet, mount: Mount, frame_hz: float,
+           noise: PhysicsNoise) -> Replay:
+    """Every estimator of the loop over one episode's frames (see `Replay`)."""
+    rule, contact, raw = ContactHysteresis(), False, []
+    kp_err = np.empty(len(arrays["force_n"]))
+    for i in range(len(kp_err)):
+        value, jhat, spread = net.estimate(arrays["rgb"][i], float(arrays["pressure_pa"][i]))
+        contact = rule.next(contact, value)
+        raw.append(ForceEstimate(value, net.variance_at(value), contact, float(arrays["stamp_s"][i]), jhat,
+                                 contact_variance_n2=net.contact_variance_n2, keypoint_spread=spread))
+        kp_err[i] = np.linalg.norm(jhat * arrays["rgb"].shape[2] - arrays["keypoints_px"][i], axis=-1).mean()
+    fusions = {"origripnet": Fusion(noise=noise), "physics": Fusion(False, True, noise), "fused": Fusion(True, True, noise)}
+    filtered, flags, physics, sigma = {}, {}, np.empty(len(raw)), np.empty(len(raw))
+    for name, fusion in fusions.items():
+        source = _Frames(name, raw)
+        pipe = ForcePipeline(source, spec, 1.0 / CONTROL_HZ, REPLAY_CONFIG, fusion)
+        out, ticks = [], int(round(CONTROL_HZ / frame_hz))
+        for i in range(len(raw)):
+            source.index = i
+            for tick in range(ticks):
+                estimate = pipe.update(_observation(arrays, i, tick, mount), float(arrays["command_pa"][i]))
+                if tick == 0:  # the estimate as the frame is fused
+                    out.append(estimate)
+            if name == "physics":
+                physics[i], sigma[i] = pipe.physics.value_n, np.sqrt(pipe.physics.variance_n2)
+        filtered[name] = np.array([e.value_n for e in out])
+        flags[name] = np.array([e.contact for e in out])
+    return Replay(arrays["force_n"].astype(float), np.array([e.value_n for e in raw]), physics, sigma, filtered, flags,
+                  kp_err)
+
+
+def replay_episodes(dataset: ForceDataset, episodes: list[Episode], gripper: str, noise: PhysicsNoise,
+                    log: callable = print) -> list[Replay]:  # type: ignore[valid-type]
+    """`replay` over episodes of one design, with its shipped networks."""
+    spec, net, mount = make_gripper(gripper).spec, load_shipped(gripper), camera_mount(gripper)
+    out = []
+    for k, ep in enumerate(episodes):
+        out.append(replay(dataset.load(ep), spec, net, mount, dataset.frame_hz, noise))
+        if (k + 1) % 20 == 0 or k + 1 == len(episodes):
+            log(f"  {gripper}: {k + 1}/{len(episodes)} episodes replayed")
+    return out
+
+
+def concat(replays: list[Replay]) -> Replay:
+    """One replay of many, frame after frame."""
+    first = replays[0]
+    cat = lambda get: np.concatenate([get(r) for r in replays])  # noqa: E731
+    return replace(first, true_n=cat(lambda r: r.true_n), network_n=cat(lambda r: r.network_n),
+                   physics_n=cat(lambda r: r.physics_n), physics_sigma_n=cat(lambda r: r.physics_sigma_n),
+                   filtered_n={k: cat(lambda r, k=k: r.filtered_n[k]) for k in first.filtered_n},
+                   contact={k: cat(lambda r, k=k: r.contact[k]) for k in first.contact},
+                   keypoint_px=cat(lambda r: r.keypoint_px))
