@@ -31,6 +31,7 @@ if TYPE_CHECKING:  # the replay loads the cell and the networks: imported where 
 GRIPPERS = ("origami3", "origami2")
 NOISE_EDGES_N = (0.0, 0.05, 0.3, 1.0, 2.0, 4.0, 8.0)  # the bins the network's noise model has too (N)
 COMMAND = "gripcell calibrate force --data data/force"
+PLACED_PX = 1.5  # a keypoint this close to its marker found it (px); its heat map's spread is a seen one's
 
 
 def add_force_options(cal: argparse.ArgumentParser) -> None:
@@ -41,15 +42,24 @@ def add_force_options(cal: argparse.ArgumentParser) -> None:
 
 
 def physics_noise_model(r: Replay) -> dict:
-    """The physics estimate's RMS error (N) per bin of its own value, and the keypoints' RMS error per axis (px)."""
+    """The physics estimate's RMS error (N) per bin of its own value, the keypoints' RMS error per axis (px), and per
+    keypoint the heat-map spread above which it saw no marker: the 99th percentile of the spreads of keypoints that
+    found theirs (within PLACED_PX); and the median spread above which the frame shows no joints (the monitor's
+    occlusion fault): the 99.5th percentile of it over frames whose keypoints found their markers."""
     ok = np.isfinite(r.physics_n)
     pred, true = r.physics_n[ok], r.true_n[ok]
     idx = np.digitize(pred, NOISE_EDGES_N[1:])
     sigma = np.array([np.sqrt(np.mean((pred - true)[idx == b] ** 2)) if (idx == b).sum() >= 10 else np.nan
                       for b in range(len(NOISE_EDGES_N))])
     sigma = np.where(np.isnan(sigma), np.nanmax(sigma), sigma)  # a sparse bin takes the worst
-    return {"keypoint_sigma_px": float(np.sqrt(np.mean(r.keypoint_px**2) / 2.0)), "noise_edges_n": list(NOISE_EDGES_N),
-            "noise_sigma_n": [float(v) for v in sigma], "frames": int(ok.sum())}
+    placed = r.keypoint_err_px < PLACED_PX  # (N, K): the keypoints that found their marker
+    spread_max = [float(np.percentile(r.spreads[placed[:, k], k], 99)) if placed[:, k].sum() >= 10 else 1.0
+                  for k in range(r.spreads.shape[1])]
+    clear = np.median(r.spreads, axis=1)[r.keypoint_px < PLACED_PX]  # frames whose keypoints found their markers
+    return {"keypoint_sigma_px": float(np.sqrt(np.mean(r.keypoint_err_px**2) / 2.0)),
+            "occlusion_spread": float(np.percentile(clear, 99.5)) if len(clear) >= 100 else None,
+            "noise_edges_n": list(NOISE_EDGES_N), "noise_sigma_n": [float(v) for v in sigma],
+            "keypoint_spread_max": spread_max, "frames": int(ok.sum())}
 
 
 def rows(r: Replay, frame_hz: float, episode: np.ndarray) -> dict:
@@ -62,6 +72,7 @@ def rows(r: Replay, frame_hz: float, episode: np.ndarray) -> dict:
     out = {"network (raw, Img+P+J)": metrics.errors(true, r.network_n)}
     ok = np.isfinite(r.physics_n)
     out["physics (raw, per frame)"] = metrics.errors(true[ok], r.physics_n[ok]) | {"coverage": float(ok.mean())}
+    out["fused (per frame)"] = metrics.errors(true, r.fused_n)
     for name in FUSIONS:
         out[f"{name} (filtered)"] = metrics.errors(true, r.filtered_n[name]) | metrics.contact_scores(
             true > CONTACT_FORCE_N, r.contact[name], episode, frame_hz)
@@ -97,7 +108,8 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
         log(f"calibrate force: {g}: {len(held)} held-out episodes for the physics noise model")
         noise = physics_noise_model(concat(replay_episodes(dataset, held, g, PhysicsNoise(), log)))
         report["noise"][g] = noise
-        model = PhysicsNoise(noise["keypoint_sigma_px"], tuple(noise["noise_edges_n"]), tuple(noise["noise_sigma_n"]))
+        model = PhysicsNoise(noise["keypoint_sigma_px"], tuple(noise["noise_edges_n"]), tuple(noise["noise_sigma_n"]),
+                             spread_max=tuple(noise["keypoint_spread_max"]))
         unseen = _episodes(dataset, g, False, limit)
         log(f"calibrate force: {g}: {len(unseen)} unseen-object episodes for Table IV")
         replays = replay_episodes(dataset, unseen, g, model, log)
@@ -154,7 +166,8 @@ def _figure(r: Replay, path: Path) -> None:
     edges = np.array([0, 0.05, 0.1, 0.2, 0.3, 0.5, 1, 2, 4, 8, 16])
     mid = np.sqrt(np.maximum(edges[:-1], 0.02) * edges[1:])
     fig, ax = plt.subplots(figsize=(7, 4))
-    series = {"network (raw)": r.network_n, "physics (raw)": r.physics_n} | {f"{k} (filtered)": v for k, v in r.filtered_n.items()}
+    series = {"network (raw)": r.network_n, "physics (raw)": r.physics_n, "fused (per frame)": r.fused_n}
+    series |= {f"{k} (filtered)": v for k, v in r.filtered_n.items()}
     for name, pred in series.items():
         rmse = []
         for lo, hi in zip(edges[:-1], edges[1:]):

@@ -57,10 +57,13 @@ class Replay:
     true_n: np.ndarray
     network_n: np.ndarray
     physics_n: np.ndarray
-    physics_sigma_n: np.ndarray  # what the joint fit's covariance carries (with the default model error)
+    physics_sigma_n: np.ndarray  # the physics estimate's own uncertainty (the fit's covariance carried, the model's)
+    fused_n: np.ndarray  # the two measurements of each frame fused alone, by their variances (see `fuse_frame`)
     filtered_n: dict[str, np.ndarray]  # source -> the pipeline's estimate
     contact: dict[str, np.ndarray]  # source -> the pipeline's contact flag
     keypoint_px: np.ndarray  # mean distance of the joint network's keypoints from the true markers (px)
+    keypoint_err_px: np.ndarray  # (N, K): each keypoint's distance from its marker (px)
+    spreads: np.ndarray  # (N, K): each keypoint's heat-map spread (fraction of the image)
 
 
 class _Frames:
@@ -95,13 +98,16 @@ def replay(arrays: dict[str, np.ndarray], spec: GripperSpec, net: OriGripNet, mo
            noise: PhysicsNoise) -> Replay:
     """Every estimator of the loop over one episode's frames (see `Replay`)."""
     rule, contact, raw = ContactHysteresis(), False, []
-    kp_err = np.empty(len(arrays["force_n"]))
-    for i in range(len(kp_err)):
-        value, jhat, spread = net.estimate(arrays["rgb"][i], float(arrays["pressure_pa"][i]))
+    n = len(arrays["force_n"])
+    kp_err, all_spreads = np.empty((n, arrays["keypoints_px"].shape[1])), np.empty((n, arrays["keypoints_px"].shape[1]))
+    for i in range(n):
+        value, jhat, spreads = net.estimate(arrays["rgb"][i], float(arrays["pressure_pa"][i]))
         contact = rule.next(contact, value)
         raw.append(ForceEstimate(value, net.variance_at(value), contact, float(arrays["stamp_s"][i]), jhat,
-                                 contact_variance_n2=net.contact_variance_n2, keypoint_spread=spread))
-        kp_err[i] = np.linalg.norm(jhat * arrays["rgb"].shape[2] - arrays["keypoints_px"][i], axis=-1).mean()
+                                 contact_variance_n2=net.contact_variance_n2, keypoint_spread=float(np.median(spreads)),
+                                 keypoint_spreads=spreads, keypoint_spread_max=net.spread_max))
+        kp_err[i] = np.linalg.norm(jhat * arrays["rgb"].shape[2] - arrays["keypoints_px"][i], axis=-1)
+        all_spreads[i] = spreads
     fusions = {"origripnet": Fusion(noise=noise), "physics": Fusion(False, True, noise), "fused": Fusion(True, True, noise)}
     filtered, flags, physics, sigma = {}, {}, np.empty(len(raw)), np.empty(len(raw))
     for name, fusion in fusions.items():
@@ -118,8 +124,21 @@ def replay(arrays: dict[str, np.ndarray], spec: GripperSpec, net: OriGripNet, mo
                 physics[i], sigma[i] = pipe.physics.value_n, np.sqrt(pipe.physics.variance_n2)
         filtered[name] = np.array([e.value_n for e in out])
         flags[name] = np.array([e.contact for e in out])
-    return Replay(arrays["force_n"].astype(float), np.array([e.value_n for e in raw]), physics, sigma, filtered, flags,
-                  kp_err)
+    network = np.array([e.value_n for e in raw])
+    fused = np.array([fuse_frame(n, e.variance_n2, p, s * s) for n, e, p, s in zip(network, raw, physics, sigma)])
+    return Replay(arrays["force_n"].astype(float), network, physics, sigma, fused, filtered, flags,
+                  kp_err.mean(axis=1), kp_err, all_spreads)
+
+
+def fuse_frame(network_n: float, network_n2: float, physics_n: float, physics_n2: float, gate: float = 4.0) -> float:
+    """One frame's two measurements (N) fused by their variances (N^2), as one Kalman update from no prior does; two
+    that disagree by more than `gate` sigmas give the more certain one, a missing one the other."""
+    if not np.isfinite(physics_n) or not np.isfinite(physics_n2):
+        return network_n
+    if abs(network_n - physics_n) > gate * np.sqrt(network_n2 + physics_n2):
+        return network_n if network_n2 <= physics_n2 else physics_n
+    w = physics_n2 / (network_n2 + physics_n2)
+    return float(w * network_n + (1.0 - w) * physics_n)
 
 
 def replay_episodes(dataset: ForceDataset, episodes: list[Episode], gripper: str, noise: PhysicsNoise,
@@ -138,8 +157,14 @@ def concat(replays: list[Replay]) -> Replay:
     """One replay of many, frame after frame."""
     first = replays[0]
     cat = lambda get: np.concatenate([get(r) for r in replays])  # noqa: E731
+
+    def per_keypoint(get) -> np.ndarray:  # noqa: ANN001 - designs differ in keypoints: (N, 0) across designs
+        same = len({get(r).shape[1] for r in replays}) == 1
+        return cat(get) if same else np.zeros((sum(len(r.true_n) for r in replays), 0))
     return replace(first, true_n=cat(lambda r: r.true_n), network_n=cat(lambda r: r.network_n),
+                   fused_n=cat(lambda r: r.fused_n),
                    physics_n=cat(lambda r: r.physics_n), physics_sigma_n=cat(lambda r: r.physics_sigma_n),
                    filtered_n={k: cat(lambda r, k=k: r.filtered_n[k]) for k in first.filtered_n},
                    contact={k: cat(lambda r, k=k: r.contact[k]) for k in first.contact},
-                   keypoint_px=cat(lambda r: r.keypoint_px))
+                   keypoint_px=cat(lambda r: r.keypoint_px), keypoint_err_px=per_keypoint(lambda r: r.keypoint_err_px),
+                   spreads=per_keypoint(lambda r: r.spreads))

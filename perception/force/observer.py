@@ -37,6 +37,9 @@ class ObserverConfig:
 
     accel_noise_n_s2: Positive = 2.0  # white-noise force acceleration of the motion model (N/s^2)
     gain_n_per_pa: Positive = 1.5e-4  # grip force per pressure once in contact (N/Pa); measured 0.15 N/kPa in the cell
+    gain_sigma: NonNegative = 0.5  # the gain's uncertainty, as a share of it: the force per pressure is the object's
+    # (soft or small objects take less); a fast pressure change in contact widens the prediction by this share of
+    # what the gain adds, so that measurements that disagree with it are fused, not gated out as outliers
     gate_sigma: Positive = 4.0  # a measurement this many innovation sigmas off is an outlier (not used)
     max_rejects: Count = 4  # this many outliers in a row re-initialise the filter on the measurement
     initial_sigma_n: Positive = 0.05  # force uncertainty at the start, gripper open (N)
@@ -95,7 +98,8 @@ class MonitorConfig:
     pressure_window_s: Seconds = 0.3  # window of the pressure checks (s)
     regulator_tau_s: Seconds = 0.08  # the pressure regulator's datasheet lag (s) ...
     regulator_rate_pa_s: Positive = 150e3  # ... and slew rate (Pa/s): what the reading should follow
-    keypoint_spread_max: PositiveFraction = 0.336  # the joint network's heat maps more diffuse than this (fraction of the image):
+    keypoint_spread_max: PositiveFraction = 0.336  # the joint network's heat maps more diffuse than this (fraction of the image),
+    # or than the design's measured clear-view level where that is higher (`gripcell calibrate force` records it):
     # it cannot see the joints. Measured on the fragile scenario: 0.28-0.32 in clear views, 0.35-0.37 with the
     # middle 60 % of the image covered
 
@@ -150,6 +154,7 @@ class ForceObserver:
         tick's stamp (s), the tick is kept for a measurement of it that arrives later (`update`)."""
         u = pressure_step_pa if in_contact else 0.0
         self.kf.predict(u=np.array([[u]]))
+        self.kf.P[0, 0] += (self.config.gain_sigma * self.config.gain_n_per_pa * u) ** 2
         self._clamp()
         if stamp_s is not None:
             self._ticks.append(_Tick(stamp_s, u, self.kf.x.copy(), self.kf.P.copy()))
@@ -176,6 +181,7 @@ class ForceObserver:
         ticks[back].x, ticks[back].P = self.kf.x.copy(), self.kf.P.copy()
         for tick in list(ticks)[back + 1:]:
             self.kf.predict(u=np.array([[tick.u]]))
+            self.kf.P[0, 0] += (self.config.gain_sigma * self.config.gain_n_per_pa * tick.u) ** 2
             self._clamp()
             tick.x, tick.P = self.kf.x.copy(), self.kf.P.copy()
         return fused
@@ -191,6 +197,7 @@ class ForceObserver:
             if self._reject(stream) and not self._accepted[1 - stream]:  # no other stream agrees with the filter
                 self.kf.x = np.array([[z_n], [0.0]])
                 self.kf.P = np.diag([r[0, 0], 1.0])
+                self._accepted[stream] = True  # the filter now stands on it
             return False
         self.rejects[stream] = 0
         self._accepted[stream] = True
@@ -296,8 +303,12 @@ class SensorMonitor:
         self._same = 0
         self._spread: float | None = None  # the last fresh frame's heat-map spread, when it was too wide
 
-    def check(self, obs: Observation, command_pa: float, keypoint_spread: float | None) -> str | None:
-        return self._camera(obs) or self._pressure(obs, command_pa) or self._occluded(obs, keypoint_spread)
+    def check(self, obs: Observation, command_pa: float, keypoint_spread: float | None,
+              spread_max: float | None = None) -> str | None:
+        """The first fault that shows, or None; spread_max: the design's own clear-view level, measured, which raises
+        the configured one where it is higher (origami2's network spreads its heat maps wider than origami3's)."""
+        level = max(spread_max or 0.0, self.config.keypoint_spread_max)
+        return self._camera(obs) or self._pressure(obs, command_pa) or self._occluded(obs, keypoint_spread, level)
 
     def _camera(self, obs: Observation) -> str | None:
         c = self.config
@@ -331,10 +342,10 @@ class SensorMonitor:
             return f"pressure sensor noisy ({noise / 1000:.1f} kPa)"
         return None
 
-    def _occluded(self, obs: Observation, spread: float | None) -> str | None:
+    def _occluded(self, obs: Observation, spread: float | None, spread_max: float) -> str | None:
         """Judged on each fresh frame, and kept until the next one."""
         if spread is not None:
-            self._spread = spread if spread > self.config.keypoint_spread_max else None
+            self._spread = spread if spread > spread_max else None
         if self._spread is None:
             return None
         return f"wrist image does not show the joints (heat maps {self._spread:.2f} of the image wide: occluded?)"
@@ -387,7 +398,7 @@ class ForcePipeline:
         if raw.pressure_pa is not None:  # an open-loop source: nothing to filter
             return raw
         fresh = self._last_stamp is None or raw.stamp_s > self._last_stamp
-        fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread if fresh else None)
+        fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread if fresh else None, raw.keypoint_spread_max)
         if self.fusion.network and not np.isfinite(raw.value_n):
             fault = fault or "force estimate is not a number"
         # The regulator's expected response to the commands drives the model: the sensor's noise would
@@ -435,12 +446,13 @@ class ForcePipeline:
         self._fit_stamp = raw.stamp_s
         then = self._recent.at_frame(obs)  # the arm's encoders (through its kinematics) and the pressure at the frame
         palm = measured_palm(then, self.joints.chain)
-        q, residual_px = self.joints.estimate(raw.keypoints_uv, obs.wrist, palm, self.finger_q)
+        seen = self.statics.noise.marker_weight(raw.keypoint_spreads) if self.statics is not None else None
+        q, residual_px = self.joints.estimate(raw.keypoints_uv, obs.wrist, palm, self.finger_q, seen)
         if not np.isfinite(q).all():  # a frame the network found nothing in keeps the last angles
             self.physics = PhysicsEstimate(float("nan"), float("inf"), np.zeros(0))
             return False
         self.finger_q, self.fit_residual_px = q, residual_px
         if self.statics is not None:
-            cov = self.joints.covariance(q, obs.wrist, palm, self.statics.noise.keypoint_sigma_px)
+            cov = self.joints.covariance(q, obs.wrist, palm, self.statics.noise.keypoint_sigma_px, seen)
             self.physics = self.statics.estimate(q, cov, then.pressure_measured_pa, pressure_rate_pa_s)
         return True

@@ -56,7 +56,8 @@ def physics_noise(gripper: str, weights_dir: Path = WEIGHTS_DIR) -> PhysicsNoise
     entry = read_manifest(weights_dir).get("grippers", {}).get(gripper, {}).get("physics")
     if entry is None:
         return PhysicsNoise()
-    return PhysicsNoise(float(entry["keypoint_sigma_px"]), tuple(entry["noise_edges_n"]), tuple(entry["noise_sigma_n"]))
+    return PhysicsNoise(float(entry["keypoint_sigma_px"]), tuple(entry["noise_edges_n"]), tuple(entry["noise_sigma_n"]),
+                        spread_max=tuple(entry.get("keypoint_spread_max", ())))
 
 
 RUNTIMES = ("onnxruntime", "torch")  # onnxruntime first: `gripcell bench force` measured it 4x faster here
@@ -70,6 +71,7 @@ class OriGripNet:
     image_px: int
     noise_edges_n: tuple[float, ...] = ()  # bins of the estimate (N) ...
     noise_sigma_n: tuple[float, ...] = ()  # ... and the RMS error measured in each on held-out steady grips (N)
+    spread_max: float | None = None  # the median heat-map spread above which it sees no joints (held-out, measured)
     session: Any = None  # the ONNX Runtime session over the shipped graph (runtime onnxruntime)
     joints: Any = None  # the eager networks, a JointNet ... (runtime torch)
     force: Any = None  # ... and a ForceNet
@@ -91,20 +93,20 @@ class OriGripNet:
         """The worst held-out contact bin's variance (N^2)."""
         return float(max(self.noise_sigma_n[1:])) ** 2 if self.noise_sigma_n else self.variance_n2
 
-    def estimate(self, rgb: np.ndarray, pressure_pa: float) -> tuple[float, np.ndarray, float]:
-        """Force (N), J-hat (K, 2) in [0, 1] and the median heat-map spread (fraction of the image)
+    def estimate(self, rgb: np.ndarray, pressure_pa: float) -> tuple[float, np.ndarray, np.ndarray]:
+        """Force (N), J-hat (K, 2) in [0, 1] and each keypoint's heat-map spread (K,) (fraction of the image)
         from one 128 px wrist image and the measured pressure (Pa)."""
         image = prepare_image(rgb, self.image_px)[None]
         pressure = np.array([pressure_pa / PRESSURE_SCALE_PA], dtype=np.float32)
         if self.session is not None:
             force, jhat, spread = self.session.run(None, {"image": image, "pressure": pressure})
-            return float(force[0]), jhat[0], float(np.median(spread[0]))
+            return float(force[0]), jhat[0], spread[0]
         import torch
 
         with torch.no_grad():
             jhat, spread = self.joints.with_spread(torch.from_numpy(image))
             force = self.force(torch.from_numpy(image), torch.from_numpy(pressure), jhat)
-        return float(force[0]), jhat[0].numpy(), float(np.median(spread[0].numpy()))
+        return float(force[0]), jhat[0].numpy(), spread[0].numpy()
 
 
 def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR, runtime: str = RUNTIMES[0]) -> OriGripNet:
@@ -117,7 +119,8 @@ def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR, runtime: str = R
     if entry is None:
         known = ", ".join(sorted(manifest.get("grippers", {}))) or "none"
         raise WeightsError(f"no shipped OriGripNet weights for gripper {gripper!r} (shipped: {known})")
-    noise = tuple(entry.get("noise_edges_n", ())), tuple(entry.get("noise_sigma_n", ()))  # measured at shipping
+    noise = (tuple(entry.get("noise_edges_n", ())), tuple(entry.get("noise_sigma_n", ())),  # measured at shipping
+             entry.get("physics", {}).get("occlusion_spread"))  # measured by calibrate force
     if runtime == "torch":
         from perception.force.weights import load_networks
 
@@ -166,11 +169,13 @@ class OriGripNetSource:
         if obs.wrist is None:
             return self._last
         pressure_pa = self._recent.at_frame(obs).pressure_measured_pa  # the reading as the frame was taken
-        value, self.last_joints, spread = self.model.estimate(obs.wrist.rgb, pressure_pa)
+        value, self.last_joints, spreads = self.model.estimate(obs.wrist.rgb, pressure_pa)
         if not np.isfinite(value):  # the pressure controller vents on a NaN estimate
             self._last = ForceEstimate(float("nan"), float("inf"), self._last.contact, obs.wrist.stamp_s)
             return self._last
         contact = self._contact_rule.next(self._last.contact, value)
         self._last = ForceEstimate(value, self.model.variance_at(value), contact, obs.wrist.stamp_s, self.last_joints,
-                                   contact_variance_n2=self.model.contact_variance_n2, keypoint_spread=spread)
+                                   contact_variance_n2=self.model.contact_variance_n2,
+                                   keypoint_spread=float(np.median(spreads)), keypoint_spreads=spreads,
+                                   keypoint_spread_max=self.model.spread_max)
         return self._last

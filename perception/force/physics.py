@@ -90,6 +90,14 @@ class PhysicsNoise:
     sigma_n: tuple[float, ...] = (0.1,)  # ... and the model's RMS error in each (N)
     unsteady_share: float = 0.5  # this share of the damping lag's correction is taken as its uncertainty too:
     # the fingers' faster modes (13 Hz) are not in it
+    spread_max: tuple[float, ...] = ()  # per keypoint, the heat-map spread (fraction of the image) above which the
+    # keypoint saw no marker and leaves the fit (occluded); () keeps every keypoint
+
+    def marker_weight(self, spreads: np.ndarray | None) -> np.ndarray | None:
+        """1 for each keypoint the joint network saw, 0 for one too diffuse (K,); None: all seen."""
+        if spreads is None or not self.spread_max:
+            return None
+        return (np.asarray(spreads, float) <= np.asarray(self.spread_max, float)).astype(float)
 
     def model_variance(self, value_n: float) -> float:
         """The model's variance (N^2) at an estimated force (N): its bin's, the first below the first edge."""
@@ -158,16 +166,19 @@ class GripStatics:
         (F, J, J) (rad^2) at a pressure (Pa) changing at a rate (Pa/s). A finger whose first two angles are unknown
         (not finite, or of infinite variance: their markers occluded) gives nan."""
         q = np.asarray(finger_q, float)
-        if not np.isfinite(q[:, :2]).all() or not np.isfinite(covariance[:, :2, :2]).all():
+        known = np.isfinite(q[:, :2]).all(axis=1) & np.isfinite(covariance[:, :2, :2]).all(axis=(1, 2))
+        if not known.any():
             return PhysicsEstimate(float("nan"), float("inf"), np.full(q.shape[0], np.nan))
-        forces = self.finger_forces(q, pressure_pa, pressure_rate_pa_s)
+        forces = self.finger_forces(np.where(np.isfinite(q), q, 0.0), pressure_pa, pressure_rate_pa_s)
         phi = self.rest.phi(pressure_pa).reshape(q.shape)
         slope = self.spring.slope(pressure_pa, phi[:, :2] - q[:, :2])  # d tau / d deflection (F, 2)
         lever = self.levers(q)
         gradient = np.stack([-slope[:, 0], slope[:, 1]], axis=1) / lever[:, None]  # dF / d theta_0, theta_1 (F, 2);
         # the lever's own change with theta_0 is second order (cos of a small tilt)
-        finger_var = np.einsum("fi,fij,fj->f", gradient, covariance[:, :2, :2], gradient)
-        n, value = len(forces), float(forces.mean())
-        unsteady = self.noise.unsteady_share * float(np.abs(self._lag(q.shape, pressure_pa, pressure_rate_pa_s) / lever).mean())
+        cov = np.where(known[:, None, None], covariance[:, :2, :2], 0.0)
+        finger_var = np.einsum("fi,fij,fj->f", gradient, cov, gradient)[known]
+        n, value = int(known.sum()), float(forces[known].mean())  # at rest both fingers push alike: one will do
+        lag = self._lag(q.shape, pressure_pa, pressure_rate_pa_s) / lever
+        unsteady = self.noise.unsteady_share * float(np.abs(lag[known]).mean())
         variance = float(finger_var.sum()) / n**2 + self.noise.model_variance(value) + unsteady**2
-        return PhysicsEstimate(value, variance, forces)
+        return PhysicsEstimate(value, variance, np.where(known, forces, np.nan))

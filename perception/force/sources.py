@@ -32,6 +32,9 @@ class ForceEstimate:
     fault: str | None = None  # a sensing fault the estimate cannot be trusted through ("camera frames missing", ...)
     pressure_pa: float | None = None  # an open-loop source sets the pressure itself (Pa); None: feedback
     keypoint_spread: float | None = None  # how diffuse the joint network's heat maps were (fraction of the image)
+    keypoint_spreads: np.ndarray | None = None  # ... each keypoint's (K,): a diffuse one did not see its marker
+    keypoint_spread_max: float | None = None  # the median spread above which this design's network sees no joints
+    # (measured on held-out frames); None: the monitor's configured level
     touchdown: bool = False  # the gripper's own sensors feel the held object meet something (the table) from below
     bump: bool = False  # a top-down head's wrist sensor feels it push on something while it holds nothing: a collision
     contact_variance_n2: float | None = None  # the variance to hold to whenever the fingers are in contact (N^2),

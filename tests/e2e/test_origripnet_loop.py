@@ -50,7 +50,7 @@ def test_onnx_runtime_gives_what_the_checked_weights_give() -> None:
         rgb, pressure = q["origami3__rgb"][::40], q["origami3__pressure_pa"][::40]
     for image, p in zip(rgb, pressure):
         (fa, ja, sa), (fb, jb, sb) = eager.estimate(image, float(p)), onnx.estimate(image, float(p))
-        assert abs(fa - fb) < 1e-3 and np.abs(ja - jb).max() < 1e-4 and abs(sa - sb) < 1e-4
+        assert abs(fa - fb) < 1e-3 and np.abs(ja - jb).max() < 1e-4 and np.abs(sa - sb).max() < 1e-4
 
 
 def test_a_run_starts_without_torch_scipy_or_filterpy() -> None:

@@ -12,6 +12,7 @@ from app.force.collect import EpisodeSpec, collect, protocol, run_episode
 from perception.force.dataset import ARRAYS, DatasetError, ForceDataset, write_shard
 from perception.force.keypoints import project
 from sim_cell.interface import Command
+from sim_cell.objects import OBJECTS
 from sim_cell.world import CellConfig, SimCell
 
 
@@ -108,3 +109,24 @@ def test_collection_resumes_without_redoing(tmp_path: Path) -> None:
     assert third["new_episodes"] == 1, said
     assert any("corrupt shard" in s and corrupt.id in s for s in said), said
     ForceDataset(out).load(next(e for e in ForceDataset(out).episodes if e.id == corrupt.id))  # checks its checksum
+
+
+def test_a_fragile_episode_grips_where_the_controller_grips() -> None:
+    """The fragile suite's collection ran every episode into an AttributeError once (a grasp field gone): one
+    gentle episode of the wafer holds low forces on the load cell."""
+    spec = next(s for s in protocol(0, "fragile") if s.object == "wafer" and s.profile == "gentle")
+    frames = run_episode(spec)
+    assert 0.05 < frames["force_n"].max() < 1.0 and frames["contact"].any()
+
+
+def test_the_shapes_suite_holds_none_of_the_judged_objects_and_grips_its_own() -> None:
+    """Cell shapes and random_urdfs of 000 to 499 only, each squeezed along x; an object too wide for the open
+    fingers is closed on in the air (frames without contact, no crushing from above)."""
+    specs = protocol(0, "shapes")
+    judged = {n for n, o in OBJECTS.items() if o.category in ("test", "unseen", "fragile")}
+    assert specs and not {s.object for s in specs} & judged
+    assert all(int(s.object.split("/")[1]) < 500 for s in specs if s.object.startswith("random_urdfs/"))
+    gripped = run_episode(next(s for s in specs if s.id == "origami3_238_green_carry_0"))
+    assert gripped["force_n"].max() > 1.0
+    wide = run_episode(next(s for s in specs if s.id == "origami3_016_black_carry_0"))  # 97 mm across, 88 mm opening
+    assert wide["force_n"].max() == 0.0 and len(wide["force_n"]) > 50
