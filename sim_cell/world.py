@@ -11,7 +11,7 @@ import numpy as np
 from sim_cell import cameras
 from sim_cell._pybullet import GRAVITY_M_S2, BoundClient, pb
 from sim_cell.arm import ARM_DOF, ArmKinematics, drive_arm, joint_indices, link_indices, temp_dir, write_robot_urdf
-from sim_cell.bounds import Angle, Force, Hertz, LengthOrZero, Mass, Scale, Seed, Workspace
+from sim_cell.bounds import Angle, Force, Fraction, Hertz, LengthOrZero, Mass, Scale, Seed, Workspace
 from sim_cell.cameras import CameraConfig
 from sim_cell.disturbance import PullConfig
 from sim_cell.errors import ObjectDataError, SceneError
@@ -21,6 +21,7 @@ from sim_cell.grippers import make_gripper
 from sim_cell.interface import Actuator, CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, Shot, VisualShape
 from sim_cell.load_cell import squeeze_force
 from sim_cell.objects import made_fragile, resolve_object
+from sim_cell.realism import SensorConfig, WristSensor, drawn_break_force, table_texture
 from sim_cell.regulator import PressureRegulator, RegulatorConfig
 
 BROKEN_RGBA = (0.35, 0.05, 0.05, 1.0)  # what a broken object looks like
@@ -63,6 +64,11 @@ class CellConfig:
     regulator: RegulatorConfig = field(default_factory=RegulatorConfig)
     fault: FaultConfig | None = None  # a sensing fault to inject (see sim_cell/faults.py); None: a good day
     pull: PullConfig | None = None  # a pull on the held object that makes it slip (sim_cell/disturbance.py); None: none
+    wrist_sensor: SensorConfig = field(default_factory=SensorConfig)  # the wrist camera's noise and exposure
+    # (sim_cell/realism.py); the default: none
+    table_texture: bool = False  # a seeded wood-like grain on the table around its colour, instead of a flat colour
+    break_force_spread: Fraction = 0.0  # the object truly breaks at its declared force drawn within +- this share
+    # (seeded); what the controller is told stays the declared one
     gui: bool = False  # open PyBullet's GUI instead of DIRECT
 
 
@@ -117,7 +123,10 @@ class SimCell:
         self._load_robot()
         fault = self.config.fault
         self.faults = FaultInjector(fault, np.random.default_rng(self.config.seed + 104729)) if fault else None
+        sensor = self.config.wrist_sensor
+        self._wrist_sensor = WristSensor(sensor, self.config.seed) if sensor.active else None
         self._object, self.object = self._place_object()
+        self._breaks_at_n = drawn_break_force(self.object.break_force_n, self.config.break_force_spread, self.config.seed)
         self._table_look: int | None = None
         self._draw_table_last()
         self._reset_state()
@@ -188,6 +197,10 @@ class SimCell:
         vis = pb.createVisualShape(pb.GEOM_BOX, halfExtents=TABLE_HALF_M, rgbaColor=background_rgba(self.config.background),
                                    physicsClientId=c)
         self._table_look = pb.createMultiBody(0, -1, vis, basePosition=TABLE_CENTRE_M, physicsClientId=c)
+        if self.config.table_texture:
+            path = table_texture(background_rgba(self.config.background), self.config.seed, self._tmp)
+            pb.changeVisualShape(self._table_look, -1, rgbaColor=(1, 1, 1, 1), physicsClientId=c,
+                                 textureUniqueId=pb.loadTexture(str(path), physicsClientId=c))
 
     def _setup_fingers(self) -> None:
         c, g = self._client, self._gripper
@@ -333,7 +346,7 @@ class SimCell:
         self._force_n = force / self.substeps
         # The break reads the load cell's value (the control period's mean): single-step contact
         # impulses of PyBullet's solver are not forces a material would feel.
-        if self.object.break_force_n is not None and self._force_n > self.object.break_force_n and not self.broken:
+        if self._breaks_at_n is not None and self._force_n > self._breaks_at_n and not self.broken:
             self._break()
 
     def observe(self, wrist: bool, overhead: bool, frames: bool = False, shot: Shot | None = None) -> Observation:
@@ -354,7 +367,7 @@ class SimCell:
             finger_q=fq,
             finger_qd=fqd,
             pressure_measured_pa=self.regulator.measure() if self.regulator is not None else self._gripper.measured_pressure_pa(),
-            wrist=shot.wrist,
+            wrist=shot.wrist if shot.wrist is None or self._wrist_sensor is None else self._wrist_sensor.apply(shot.wrist),
             overhead=shot.overhead,
             frames=self._frames() if frames else None,
             load_cell_force_n=self._force_n,

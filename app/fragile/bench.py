@@ -21,25 +21,33 @@ from app.campaign.engine import Engine, as_engine, run_jobs
 from app.campaign.store import ResultStore, resumable_store
 from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.machine import machine
+from sim_cell.realism import SensorConfig
+
+REAL_SENSOR = SensorConfig(noise_sigma=3.0, exposure_spread=0.15, exposure_swing=0.1)  # read noise of 3/255, the run's
+# exposure within +-15 % and swinging +-10 % over 4 s
+REAL_BREAK_SPREAD = 0.2  # each run's object breaks within +-20 % of its declared force: the controller knows the declared
 
 
-def _scenario(obj: str, source: str, seed: int = 0):  # noqa: ANN202 - an app.run.scenario.Scenario
-    """The fragile scenario with one object, force source and seed."""
+def _scenario(obj: str, source: str, seed: int = 0, world: str = "clean"):  # noqa: ANN202 - an app.run.scenario.Scenario
+    """The fragile scenario with one object, force source, seed and world."""
     from app.run.scenario import load_scenario, scenario_path
 
     base = load_scenario(scenario_path("fragile"))
-    return dataclasses.replace(base, force_source=source, cell=dataclasses.replace(base.cell, object=obj, seed=seed))
+    cell = dataclasses.replace(base.cell, object=obj, seed=seed)
+    if world == "real":
+        cell = dataclasses.replace(cell, wrist_sensor=REAL_SENSOR, table_texture=True, break_force_spread=REAL_BREAK_SPREAD)
+    return dataclasses.replace(base, force_source=source, cell=cell)
 
 
-def _one(job: tuple[str, str, int, bool]) -> dict:
-    """One run of the fragile scenario (in a worker process): its result as a dict. The job's last field: the loop
-    pipelined (its wrist frames rendered by a second process) or sequential."""
+def _one(job: tuple[str, str, int, bool, str]) -> dict:
+    """One run of the fragile scenario (in a worker process): its result as a dict. The job's fourth field: the loop
+    pipelined (its wrist frames rendered by a second process) or sequential; the fifth, the world."""
     from app.run.loop import run_scenario
 
-    obj, source, seed, pipelined = job
-    scenario = _scenario(obj, source, seed)
+    obj, source, seed, pipelined, world = job
+    scenario = _scenario(obj, source, seed, world)
     result = run_scenario(scenario, "", None, pipelined=pipelined).to_json()
-    return {"object": obj, "source": source, "seed": seed} | {k: result[k] for k in (
+    return {"object": obj, "source": source, "seed": seed, "world": world} | {k: result[k] for k in (
         "outcome", "reason", "broken", "dropped", "peak_force_true_n", "target_force_n", "force_limit_n",
         "overshoot_pct", "time_to_hold_s", "hold_pressure_kpa", "slips", "contact_frames", "contact_frames_data_set",
         "real_time_factor", "pipelined")}
@@ -79,30 +87,41 @@ def _describe(r: dict) -> str:
 
 def bench_fragile(objects: list[str], sources: list[str], seeds: int, workers: int | Engine,
                   log=lambda s: print(s, file=sys.stderr), store: ResultStore | None = None,  # noqa: ANN001
-                  pipelined: bool = False) -> dict:
-    """Run the suite with every source and seed on `workers` processes (or an engine); the report as a dict. With
-    a store, each run is kept as it ends and the runs already there are not run again."""
-    jobs = [(o, s, seed, pipelined) for s in sources for o in objects for seed in range(seeds)]
+                  pipelined: bool = False, world: str = "clean") -> dict:
+    """Run the objects with every source and seed on `workers` processes (or an engine); the report as a dict, with
+    each suite's figures apart. With a store, each run is kept as it ends and the runs already there are not run
+    again."""
+    jobs = [(o, s, seed, pipelined, world) for s in sources for o in objects for seed in range(seeds)]
     start = time.perf_counter()
     batch = run_jobs(_one, jobs, as_engine(workers), _describe, log, store=store)  # in the jobs' order
     batch.raise_failures(jobs, "fragile runs")
     runs = batch.results
-    return {"sources": aggregate(runs), "objects": objects, "seeds": seeds, "runs": runs, "pipelined": pipelined,
-            "wall_s": time.perf_counter() - start, "machine": machine()}
+    suites = {name: aggregate([r for r in runs if r["object"] in members]) for name, members in _suites().items()
+              if any(r["object"] in members for r in runs)}
+    return {"sources": aggregate(runs), "suites": suites, "objects": objects, "seeds": seeds, "runs": runs,
+            "pipelined": pipelined, "world": world, "wall_s": time.perf_counter() - start, "machine": machine()}
+
+
+def _suites() -> dict[str, tuple[str, ...]]:
+    """The fragile suites by name: the one the force data hold, and the held-out one nothing was trained on."""
+    from sim_cell.objects import FRAGILE_SUITE, HELD_OUT_FRAGILE
+
+    return {"training": FRAGILE_SUITE, "held-out": HELD_OUT_FRAGILE}
 
 
 def table(report: dict) -> str:
-    """The per-source table and the per-object success table, as Markdown."""
-    lines = ["| source | success | breaks | drops | overshoot mean / max | time to hold | false contacts | recall "
-             "| at 0.1 N: false / recall | slips | runs |", "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for name, s in report["sources"].items():
-        lines.append(f"| {name} | {100 * s['success_rate']:.1f} % | {s['breaks']} | {s['drops']} | "
+    """The per-source table of each suite and the per-object success table, as Markdown."""
+    lines = ["| suite | source | success | breaks | drops | overshoot mean / max | time to hold | false contacts | recall "
+             "| at 0.1 N: false / recall | slips | runs |", "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+    for suite, name, s in [(suite, n, s) for suite, rows in report.get("suites", {"": report["sources"]}).items()
+                           for n, s in rows.items()]:
+        lines.append(f"| {suite} | {name} | {100 * s['success_rate']:.1f} % | {s['breaks']} | {s['drops']} | "
                      f"{s['overshoot_pct']:.1f} / {s['overshoot_max_pct']:.1f} % | {s['time_to_hold_s']:.2f} s | "
                      f"{100 * s['false_contact_rate']:.2f} % | {100 * s['contact_recall']:.1f} % | "
                      f"{100 * s['false_contact_rate_0p1n']:.2f} / {100 * s['contact_recall_0p1n']:.1f} % | "
                      f"{s['slips']} | {s['runs']} |")
     sources = list(report["sources"])
-    lines += ["", "| object | break force | " + " | ".join(sources) + " |", "|---|---|" + "---|" * len(sources)]
+    lines += ["", "| object | declared break force | " + " | ".join(sources) + " |", "|---|---|" + "---|" * len(sources)]
     for obj in report["objects"]:
         rs = [r for r in report["runs"] if r["object"] == obj]
         cells = []
@@ -152,11 +171,12 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
     """`gripcell bench fragile [--seeds N] [--json]`: prints the table (or JSON); writes report and plot to --out."""
     from app.run.recorder import save_bench_report
     from app.run.scenario import ScenarioError, check_names
-    from sim_cell.objects import FRAGILE_SUITE
 
     args.out = args.out or Path("results/fragile")
     sources = [s for s in args.sources.split(",") if s]
-    objects = args.objects.split(",") if args.objects else list(FRAGILE_SUITE)
+    suites = _suites()
+    objects = args.objects.split(",") if args.objects else \
+        [o for name in ("training", "held-out") if args.suite in (name, "both") for o in suites[name]]
     if not sources or not objects:
         raise BadInput("--sources and --objects must name at least one each")
     try:
@@ -170,7 +190,7 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
     store = resumable_store(args.out / "fragile_runs.sqlite", args.resume)  # each run as it ends
     try:
         report = bench_fragile(objects, sources, args.seeds, engine_from(args), store=store,
-                               pipelined=not args.sequential)
+                               pipelined=not args.sequential, world=args.world)
     except RuntimeError as err:  # runs that failed to run (kept for --resume), or Ray missing
         print(f"gripcell: {err}", file=sys.stderr)
         return EXIT_FAILED
@@ -178,14 +198,15 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
         store.close()
     (args.out / "fragile.json").write_text(json.dumps(report, indent=1))
     loop = "sequential" if args.sequential else "pipelined"
-    (args.out / "fragile.md").write_text(f"# gripcell bench fragile --seeds {args.seeds}{' --sequential' * args.sequential}"
-                                         f"\n\n{report['machine']}, {report['wall_s']:.0f} s, the {loop} loop\n\n"
-                                         f"{table(report)}\n")
+    command = f"gripcell bench fragile --seeds {args.seeds} --sources {args.sources} --suite {args.suite} --world " \
+              f"{args.world}{' --sequential' * args.sequential}"
+    (args.out / "fragile.md").write_text(f"# {command}\n\n{report['machine']}, {report['wall_s']:.0f} s, the {loop} loop, "
+                                         f"the {args.world} world\n\n{table(report)}\n")
     plot(report, args.out / "fragile.png")
-    save_bench_report(args.out / "fragile.rrd", f"gripcell bench fragile --seeds {args.seeds}", table(report),
-                      report["sources"])
+    save_bench_report(args.out / "fragile.rrd", command, table(report), report["sources"])
     if args.json:
-        print(json.dumps({"sources": report["sources"], "seeds": args.seeds, "machine": report["machine"]}))
+        print(json.dumps({"sources": report["sources"], "suites": report["suites"], "seeds": args.seeds,
+                          "world": args.world, "machine": report["machine"]}))
     else:
         print(table(report))
         print(f"\n{len(report['runs'])} runs in {report['wall_s']:.0f} s on {report['machine']}; "

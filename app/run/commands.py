@@ -79,6 +79,12 @@ def _add_bench(sub: Subparsers) -> None:
     bench.add_argument("--sources", default="oracle,origripnet,open-loop", help="fragile: force sources to compare")
     bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite); "
                        "pick: how many of the evaluation set's random_urdfs (default 30)")
+    bench.add_argument("--suite", choices=["training", "held-out", "both"], default="both",
+                       help="fragile: the suite the force data hold (training), the one nothing was trained or tuned "
+                       "on (held-out), or both side by side")
+    bench.add_argument("--world", choices=["real", "clean"], default="real",
+                       help="fragile: real (break forces drawn +-20 %% around the declared, the wrist camera's noise "
+                       "and exposure, grained tables) or clean (the simulation as the force data saw it)")
     add_engine_arguments(bench)
     bench.add_argument("--resume", action="store_true", help="fragile: keep the runs already in OUT/fragile_runs.sqlite; "
                        "pick: the runs already in OUT/runs/ (a stopped bench goes on)")

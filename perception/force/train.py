@@ -40,6 +40,8 @@ class TrainConfig:
     lr: float = 1e-3  # Adam learning rate
     weight_decay: float = 1e-2  # Adam weight decay
     augment: bool = True  # jitter colour and position of training images (force network)
+    sensor_jitter: bool = True  # a camera's read noise and exposure on the joint network's training images (the force
+    # network's come with `augment`)
     frame_stride: int = 3  # keep every n-th frame of an episode (15 Hz frames are near duplicates)
     seed: int = 0
 
@@ -153,7 +155,8 @@ def train_joints(net: JointNet, train: Frames, val: Frames, cfg: TrainConfig, lo
     """Fit keypoints by MSE on normalised coordinates; validation is the mean pixel error."""
 
     def batch_loss(idx: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
-        return nn.functional.mse_loss(net(torch.from_numpy(train.image[idx])), torch.from_numpy(train.joints[idx]))
+        images = sensor_jitter(train.image[idx], rng) if cfg.sensor_jitter else train.image[idx]
+        return nn.functional.mse_loss(net(torch.from_numpy(images)), torch.from_numpy(train.joints[idx]))
 
     return _fit(net, len(train), batch_loss, lambda: joint_pixel_error(net, val), cfg, log, "joints", checkpoint)
 
@@ -188,15 +191,30 @@ def augment(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return out
 
 
+SENSOR_NOISE_MAX = 3.0  # read noise up to this standard deviation (of 255) at the networks' 64 px: 6 at 128 px
+SENSOR_GAIN = 0.2  # exposure within 1 +- this
+
+
+def sensor_jitter(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """A camera's read noise and exposure, drawn per image, on a uint8 batch (B, H, W, 3): what a real wrist camera
+    adds (`sim_cell.realism.SensorConfig`). Without it the joint network's heat maps spread under 3/255 of noise
+    until the monitor took the view for occluded. The colours stay: the markers are told apart by them."""
+    b = len(images)
+    gain = rng.uniform(1.0 - SENSOR_GAIN, 1.0 + SENSOR_GAIN, (b, 1, 1, 1)).astype(np.float32)
+    sigma = rng.uniform(0.0, SENSOR_NOISE_MAX, (b, 1, 1, 1)).astype(np.float32)
+    noisy = images.astype(np.float32) * gain + sigma * rng.standard_normal(images.shape, dtype=np.float32)
+    return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
+
+
 def force_inputs(net: ForceNet, frames: Frames, jhat: np.ndarray, idx: np.ndarray, rng: np.random.Generator,
                  train: bool = False) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor | None]:
     """The switched inputs of a batch; Table II's random variants get uniform noise instead.
 
-    With `train`, the image is jittered (`augment`) when the config asks for it."""
+    With `train`, the image is jittered (`augment`, then `sensor_jitter`) when the config asks for it."""
     v = net.variant
     image = None
     if v.image:
-        image = torch.from_numpy(augment(frames.image[idx], rng) if train else frames.image[idx])
+        image = torch.from_numpy(sensor_jitter(augment(frames.image[idx], rng), rng) if train else frames.image[idx])
     pressure = joints = None
     if v.pressure:
         p = rng.uniform(0, 1, len(idx)).astype(np.float32) if v.random_pressure else frames.pressure[idx]

@@ -8,11 +8,14 @@ from sim_cell.objects.catalog import OBJECTS, TEST_ENDS, TEST_LENGTHS_MM, Object
 from sim_cell.objects.shapes import cell_shapes, flat_plate
 from sim_cell.objects.urdf_file import check_urdf, find_urdf
 
-__all__ = ["FRAGILE_SUITE", "OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "made_fragile", "resolve_object"]
+__all__ = ["FRAGILE_SUITE", "HELD_OUT_FRAGILE", "OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "made_fragile",
+           "resolve_object"]
 
 OBJECTS.update(cell_shapes("train"))
 OBJECTS.update(cell_shapes("eval"))
 FRAGILE_SUITE: tuple[str, ...] = tuple(n for n, o in OBJECTS.items() if o.category == "fragile")  # easy to hard
+HELD_OUT_FRAGILE: tuple[str, ...] = tuple(n for n, o in OBJECTS.items() if o.category == "fragile-held-out")  # the
+# held-out suite (fragile_held_out.yaml), easy to hard: only judged on
 
 
 def resolve_object(name_or_path: str, urdf_scale: float = 1.0) -> ObjectDef:

@@ -25,6 +25,7 @@ _DEPTH_M = 0.03  # across the squeeze axis (m)
 _HEIGHT_M = 0.04  # (m)
 
 FRAGILE_FILE = Path(os.environ.get("GRIPCELL_FRAGILE_FILE", Path(__file__).parent / "fragile.yaml"))  # tests override
+HELD_OUT_FRAGILE_FILE = Path(__file__).parent / "fragile_held_out.yaml"  # never collected, trained or tuned on
 
 Builder = Callable[[Any], int]  # pybullet client -> body id
 
@@ -127,7 +128,7 @@ _FRAGILE_FIELDS = {"name": str, "shape": str, "size": list, "mass_kg": float, "f
                    "break_force_n": float, "rgba": list}
 
 
-def _fragile_def(entry: dict, where: str) -> ObjectDef:
+def _fragile_def(entry: dict, where: str, category: str = "fragile") -> ObjectDef:
     """One fragile object from its data-file entry; ValueError names the entry and the field."""
     if not isinstance(entry, dict) or set(entry) != set(_FRAGILE_FIELDS):
         raise ObjectDataError(f"{where}: expected the fields {', '.join(_FRAGILE_FIELDS)}")
@@ -140,21 +141,21 @@ def _fragile_def(entry: dict, where: str) -> ObjectDef:
     shapes = _FRAGILE_SHAPES[entry["shape"]]([float(v) for v in entry["size"]])
     mass, rgba, limit = float(entry["mass_kg"]), [float(v) for v in entry["rgba"]], float(entry["break_force_n"])
     return ObjectDef(
-        entry["name"], "fragile", lambda pb: _compound(pb, shapes, mass, rgba), force_limit_n=limit,
+        entry["name"], category, lambda pb: _compound(pb, shapes, mass, rgba), force_limit_n=limit,
         break_force_n=limit, friction=float(entry["friction"]),
         rolling_friction=0.003 if entry["shape"] == "sphere" else 0.0,
     )
 
 
-def load_fragile(path: Path = FRAGILE_FILE) -> dict[str, ObjectDef]:
-    """The fragile suite from its data file, in the file's order (easy to hard)."""
+def load_fragile(path: Path = FRAGILE_FILE, category: str = "fragile") -> dict[str, ObjectDef]:
+    """A fragile suite from its data file, in the file's order (easy to hard), under a category."""
     try:
         data = yaml.safe_load(path.read_text())
     except (OSError, yaml.YAMLError) as err:
         raise ObjectDataError(f"{path}: cannot read the fragile suite ({str(err).splitlines()[0]})") from None
     if not isinstance(data, dict) or not isinstance(data.get("objects"), list):
         raise ObjectDataError(f"{path}: expected a mapping with a list 'objects'")
-    objects = [_fragile_def(e, f"{path}: objects[{i}]") for i, e in enumerate(data["objects"])]
+    objects = [_fragile_def(e, f"{path}: objects[{i}]", category) for i, e in enumerate(data["objects"])]
     return {o.name: o for o in objects}
 
 
@@ -177,6 +178,10 @@ def _catalog() -> dict[str, ObjectDef]:
     objects["sphere"] = ObjectDef("sphere", "unseen", _sphere, rolling_friction=0.003)
     objects["cup"] = ObjectDef("cup", "unseen", _cup)
     objects.update(load_fragile())
+    held_out = load_fragile(HELD_OUT_FRAGILE_FILE, "fragile-held-out")
+    if set(held_out) & set(objects):
+        raise ObjectDataError(f"{HELD_OUT_FRAGILE_FILE}: names also in the catalogue: {', '.join(set(held_out) & set(objects))}")
+    objects.update(held_out)
     return objects
 
 

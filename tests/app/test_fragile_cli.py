@@ -33,16 +33,17 @@ def test_bad_fragile_arguments_are_one_line() -> None:
 
 @pytest.mark.slow  # CI's slow step runs it (the default run stays under 6 minutes)
 def test_bench_fragile_json_has_the_sources_table(tmp_path: Path) -> None:
-    proc = gripcell("bench", "fragile", "--objects", "wafer", "--seeds", "1", "--sources", "oracle,open-loop",
+    proc = gripcell("bench", "fragile", "--objects", "wafer,meringue", "--seeds", "1", "--sources", "oracle,open-loop",
                     "--out", str(tmp_path), "--json")
     assert proc.returncode == 0, proc.stderr
     report = json.loads(proc.stdout)
     for name in ("oracle", "open-loop"):
         row = report["sources"][name]
         assert {"success_rate", "breaks", "drops", "overshoot_pct", "runs"} <= set(row)
-        assert row["runs"] == 1
-    assert report["sources"]["oracle"]["breaks"] == 0
-    assert "[1/2]" in proc.stderr  # progress per run
+        assert row["runs"] == 2
+        assert report["suites"]["training"][name]["runs"] == report["suites"]["held-out"][name]["runs"] == 1
+    assert report["sources"]["oracle"]["breaks"] == 0 and report["world"] == "real"
+    assert "[1/4]" in proc.stderr  # progress per run
     assert (tmp_path / "fragile.png").stat().st_size > 0 and "| wafer |" in (tmp_path / "fragile.md").read_text()
     from app.run.inspect_rrd import read_recording
 
