@@ -33,9 +33,14 @@ from perception.force.weights import load, save
 
 GRIPPERS = ("origami3", "origami2")
 TRAIN_SETS = {"round": ("round",), "flat": ("flat",), "round+flat": ("round", "flat"),
-              "round+flat+fragile": ("round", "flat")}  # ... and the fragile suite's training episodes
-WITH_FRAGILE = ("round+flat+fragile",)
-SPLITS = ("train", "val", "test", "unseen", "fragile_train", "fragile_val", "fragile_test")
+              "round+flat+fragile": ("round", "flat"),  # ... and the fragile suite's training episodes
+              "round+flat+fragile+shapes": ("round", "flat")}  # ... and the shapes suite's (`collect --suite shapes`)
+WITH_FRAGILE = ("round+flat+fragile", "round+flat+fragile+shapes")
+WITH_SHAPES = ("round+flat+fragile+shapes",)  # its joint network is trained on the same frames (`wide`), not on the
+# test objects alone: the keypoints of many shapes and heights in the fingers
+JUDGED = ("test", "unseen", "fragile")  # the categories the tables judge; every other collected one is a shape
+EXTRAS = ("fragile", "shapes")
+SPLITS = ("train", "val", "test", "unseen") + tuple(f"{x}_{s}" for x in EXTRAS for s in ("train", "val", "test"))
 
 
 @dataclass(frozen=True)
@@ -67,18 +72,26 @@ class GripperData:
         self.val = load_frames(dataset, [e for e in test_objects if split_of(e.id) == "val"], image_px, cfg.frame_stride, log)
         self.test = load_frames(dataset, [e for e in test_objects if split_of(e.id) == "test"], image_px, 1, log)
         self.unseen = load_frames(dataset, [e for e in eps if e.meta["category"] == "unseen"], image_px, 1, log)
-        fragile = [e for e in eps if e.meta["category"] == "fragile"]  # the fragile suite, where collected
-        for split, stride in (("train", cfg.frame_stride), ("val", cfg.frame_stride), ("test", 1)):
-            mine = [e for e in fragile if split_of(e.id) == split]
-            none = self.train.subset(np.zeros(len(self.train), bool))
-            setattr(self, f"fragile_{split}", load_frames(dataset, mine, image_px, stride, log) if mine else none)
+        extras = {"fragile": [e for e in eps if e.meta["category"] == "fragile"],  # the fragile suite, where collected
+                  "shapes": [e for e in eps if e.meta["category"] not in JUDGED]}  # the shapes suite, where collected
+        for extra, episodes in extras.items():
+            for split, stride in (("train", cfg.frame_stride), ("val", cfg.frame_stride), ("test", 1)):
+                mine = [e for e in episodes if split_of(e.id) == split]
+                none = self.train.subset(np.zeros(len(self.train), bool))
+                setattr(self, f"{extra}_{split}", load_frames(dataset, mine, image_px, stride, log) if mine else none)
         self.keypoints = self.train.joints.shape[1]
-        self.jhat: dict[str, np.ndarray] = {}
+        self.jhat: dict[str, np.ndarray] = {}  # J-hat of every split from the test objects' joint network ...
+        self.jhat_wide: dict[str, np.ndarray] = {}  # ... and from the wide one, once it is asked for
 
-    def attach_joints(self, net: JointNet) -> None:
+    def wide(self, split: str) -> Frames:
+        """A split of the test objects with the fragile and shapes suites' same split: the wide networks' frames."""
+        return Frames.concat([getattr(self, split), getattr(self, f"fragile_{split}"), getattr(self, f"shapes_{split}")])
+
+    def attach_joints(self, net: JointNet, wide: bool = False) -> None:
+        target = self.jhat_wide if wide else self.jhat
         for name in SPLITS:
             frames = getattr(self, name)
-            self.jhat[name] = predict_joints(net, frames) if len(frames) else np.zeros((0, self.keypoints, 2), np.float32)
+            target[name] = predict_joints(net, frames) if len(frames) else np.zeros((0, self.keypoints, 2), np.float32)
 
 
 def episode_mask(frames: Frames, ends: tuple[str, ...], background: str | None) -> np.ndarray:
@@ -110,20 +123,32 @@ class Campaign:
             self.data[key] = data
         return self.data[key]
 
-    def _joint_net(self, data: GripperData, preset_name: str) -> JointNet:
-        key = (data.gripper, preset_name)
-        path = self.runs / f"joints_{data.gripper}_{preset_name}.pt"
+    def wide_joints(self, gripper: str, preset_name: str = "compact") -> None:
+        """Train (or reload) the wide joint network of a design and attach its J-hat to every split."""
+        data = self.gripper(gripper, preset_name)
+        if not data.jhat_wide:
+            if not len(data.shapes_train):
+                raise DatasetError(f"{self.dataset.root}: no shapes-suite episodes for {gripper} "
+                                   "(collect them with: gripcell collect force --suite shapes)")
+            data.attach_joints(self._joint_net(data, preset_name, wide=True), wide=True)
+
+    def _joint_net(self, data: GripperData, preset_name: str, wide: bool = False) -> JointNet:
+        key = (data.gripper, preset_name + "_wide" * wide)
+        path = self.runs / f"joints_{data.gripper}_{preset_name}{'_wide' * wide}.pt"
         if path.exists():
             net, info = load(path, "joints", data.gripper)
             self.joint_report[key] = info["metrics"]
         else:
             net = JointNet(preset_name, data.keypoints)
-            self.log(f"training the {preset_name} joint network for {data.gripper} on {len(data.train)} frames")
-            result = train_joints(net, data.train, data.val, replace(self.cfg, epochs=self.cfg.joint_epochs), self.log,
+            train, val = (data.wide("train"), data.wide("val")) if wide else (data.train, data.val)
+            self.log(f"training the {preset_name} joint network{' (wide)' * wide} for {data.gripper} on {len(train)} frames")
+            result = train_joints(net, train, val, replace(self.cfg, epochs=self.cfg.joint_epochs), self.log,
                                   self._checkpoint(path, data.gripper))
             report = {"val_px": result["val"], "test_px": joint_pixel_error(net, data.test),
-                      "unseen_px": joint_pixel_error(net, data.unseen), "train_frames": len(data.train),
+                      "unseen_px": joint_pixel_error(net, data.unseen), "train_frames": len(train),
                       "train_s": result["train_s"], "history": result["history"]}
+            if len(data.fragile_test):
+                report["fragile_px"] = joint_pixel_error(net, data.fragile_test)
             save(path, net, data.gripper, report)
             save_loss_curve(result["history"], ("train_loss", "val"), path.with_suffix(".png"),
                             f"{preset_name} joint network, {data.gripper} (validation: px)")
@@ -147,15 +172,18 @@ class Campaign:
         ends = TRAIN_SETS[spec.train_on]
         tr = episode_mask(data.train, ends, spec.background)
         va = episode_mask(data.val, ends, spec.background)
+        jhat = self._jhat(spec)
         train, val = data.train.subset(tr), data.val.subset(va)
-        jtrain, jval = data.jhat["train"][tr], data.jhat["val"][va]
-        if spec.train_on in WITH_FRAGILE:
-            if not len(data.fragile_train):
-                raise DatasetError(f"{self.dataset.root}: no fragile-suite episodes for {spec.gripper} "
-                                   "(collect them with: gripcell collect force --suite fragile)")
-            train, val = Frames.concat([train, data.fragile_train]), Frames.concat([val, data.fragile_val])
-            jtrain = np.concatenate([jtrain, data.jhat["fragile_train"]])
-            jval = np.concatenate([jval, data.jhat["fragile_val"]])
+        jtrain, jval = jhat["train"][tr], jhat["val"][va]
+        extras = ("fragile",) + ("shapes",) * (spec.train_on in WITH_SHAPES) if spec.train_on in WITH_FRAGILE else ()
+        for extra in extras:
+            if not len(getattr(data, f"{extra}_train")):
+                raise DatasetError(f"{self.dataset.root}: no {extra}-suite episodes for {spec.gripper} "
+                                   f"(collect them with: gripcell collect force --suite {extra})")
+            train = Frames.concat([train, getattr(data, f"{extra}_train")])
+            val = Frames.concat([val, getattr(data, f"{extra}_val")])
+            jtrain = np.concatenate([jtrain, jhat[f"{extra}_train"]])
+            jval = np.concatenate([jval, jhat[f"{extra}_val"]])
         self.log(f"training {spec.key} on {len(train)} frames (validation {len(val)})")
         cfg = self.cfg if variant.image else replace(self.cfg, epochs=self.cfg.mlp_epochs)
         result = train_force(net, train, jtrain, val, jval, cfg, self.log, self._checkpoint(path, spec.gripper))
@@ -187,9 +215,21 @@ class Campaign:
         cache.write_text(json.dumps({"weights_sha256": sha256_file(weights), "metrics": out}, indent=1))
         return out
 
+    def _jhat(self, spec: RunSpec) -> dict[str, np.ndarray]:
+        """J-hat of every split from the joint network a run's force network trains on: the wide one for WITH_SHAPES."""
+        data = self.gripper(spec.gripper, spec.preset)
+        if spec.train_on in WITH_SHAPES:
+            self.wide_joints(spec.gripper, spec.preset)
+            return data.jhat_wide
+        return data.jhat
+
+    def joints_path(self, spec: RunSpec) -> Path:
+        """The joint network a run's force network was trained with."""
+        return self.runs / f"joints_{spec.gripper}_{spec.preset}{'_wide' * (spec.train_on in WITH_SHAPES)}.pt"
+
     def predict(self, spec: RunSpec, split: str, mask: np.ndarray | None = None) -> tuple[np.ndarray, Frames]:
         data = self.gripper(spec.gripper, spec.preset)
-        frames, jhat = getattr(data, split), data.jhat[split]
+        frames, jhat = getattr(data, split), self._jhat(spec)[split]
         if mask is not None:
             frames, jhat = frames.subset(mask), jhat[mask]
         return predict_force(self.force_net(spec), frames, jhat), frames

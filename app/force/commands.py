@@ -43,6 +43,8 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     tr.add_argument("--out", type=Path, default=Path("reports/force"), help="campaign directory (checkpoints in OUT/runs)")
     tr.add_argument("--json", action="store_true")
     tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
+    tr.add_argument("--ship", action="store_true", help="force: train the shipped network of --gripper (on its shipped "
+                    "training set, with its joint network) and ship it into the package, the other design's as it is")
     ev = sub.add_parser("eval", help="evaluate force estimation: the seed's tables on cell data")
     ev.add_argument("what", choices=["force", "planner"])
     ev.add_argument("--data", type=Path, default=Path("data/force"))
@@ -105,6 +107,8 @@ def _train(args: argparse.Namespace) -> int:
     try:
         Variant.parse(args.variant, args.random)
         campaign = Campaign(args.data, args.out, _train_config(args))
+        if args.ship and args.what == "force":
+            return _ship_one(campaign, args.gripper, args.json)
         if args.what == "joints":
             campaign.gripper(args.gripper, args.preset)
             report = {k: v for k, v in campaign.joint_report[(args.gripper, args.preset)].items() if k != "history"}
@@ -118,6 +122,24 @@ def _train(args: argparse.Namespace) -> int:
         raise BadInput(str(err)) from None
     print(json.dumps({"weights": str(path), **report}) if getattr(args, "json", False) else
           f"{path}: " + ", ".join(f"{k} {v:.4g}" for k, v in report.items() if isinstance(v, float)))
+    return EXIT_OK
+
+
+def _ship_one(campaign, gripper: str, as_json: bool) -> int:  # noqa: ANN001 - an app.force.campaign.Campaign
+    """`gripcell train force --ship --gripper G`: G's shipped network trained (or reloaded) and shipped alone."""
+    from app.force.shipped import SHIP_COMMANDS, ship
+    from perception.force.origripnet import WEIGHTS_DIR
+
+    if gripper not in ("origami3", "origami2"):
+        raise BadInput(f"--gripper {gripper!r}: only the origami designs have force networks (origami3, origami2)")
+    command = f"gripcell train force --ship --gripper {gripper} --data data/force"
+    manifest = ship(campaign, WEIGHTS_DIR, SHIP_COMMANDS + [command], designs=(gripper,))
+    entry = manifest["grippers"][gripper]
+    if as_json:
+        print(json.dumps({"gripper": gripper, "entry": entry, "quick": manifest["quick"]}))
+    else:
+        print(f"shipped {gripper} (trained on {entry['train_on']}) into {WEIGHTS_DIR}: " +
+              ", ".join(f"{k} {v:.4g}" for k, v in entry["campaign"].items()))
     return EXIT_OK
 
 

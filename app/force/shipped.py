@@ -15,10 +15,12 @@ from perception.force.train import Frames, predict_force, predict_joints
 
 SHIP_COMMANDS = ["gripcell collect force --out data/force --workers 2",
                  "gripcell collect force --out data/force --suite fragile --workers 2",
+                 "gripcell collect force --out data/force --suite shapes --workers 2",
                  "gripcell eval force --data data/force --out reports/force --ship"]
 QUICK_EPISODES = 6  # held-out test-object episodes per gripper in the quick set, beside one per unseen object
 QUICK_FRAGILE_EPISODES = 8  # ... and held-out fragile-suite episodes, where the gripper has them
-SHIP_TRAIN_ON = {"origami3": "round+flat+fragile", "origami2": "round+flat"}  # origami3 grips the fragile suite
+SHIP_TRAIN_ON = {"origami3": "round+flat+fragile+shapes", "origami2": "round+flat"}  # origami3 grips the fragile
+# suite, and its joint network learns from the shapes suite too (unseen objects 0.8 px instead of 2.6 to 4.2)
 
 
 def _quick_episodes(c: Campaign, g: str) -> list:
@@ -108,21 +110,25 @@ def evaluate_quick(weights_dir: Path) -> dict:
     return out
 
 
-def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS) -> dict:
-    """Copy the compact OriGripNet of each design into `dest` with the quick set and its metrics."""
+def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS, designs: tuple[str, ...] = GRIPPERS) -> dict:
+    """Copy the compact OriGripNet of each design in `designs` into `dest` (the others' entries stay as shipped),
+    with the quick set of every design and its metrics, and the ONNX graphs the loop runs."""
     import shutil
 
     from perception.force.export import export_onnx
 
     dest.mkdir(parents=True, exist_ok=True)
-    manifest: dict = {"commands": commands, "grippers": {}, "files": {}}
-    for g in GRIPPERS:
+    old = json.loads((dest / "manifest.json").read_text()) if (dest / "manifest.json").exists() else {}
+    manifest: dict = {"commands": commands, "grippers": {g: e for g, e in old.get("grippers", {}).items()
+                                                         if g not in designs and g in GRIPPERS}, "files": {}}
+    for g in designs:
         spec = RunSpec(g, "img+p+j", SHIP_TRAIN_ON[g])
         c.force_net(spec)
         files = {"force": f"origripnet_{g}.pt", "joints": f"joints_{g}.pt"}
         shutil.copyfile(c.runs / f"{spec.key}.pt", dest / files["force"])
-        shutil.copyfile(c.runs / f"joints_{g}_compact.pt", dest / files["joints"])
-        manifest["grippers"][g] = files | {"campaign": c.run_metrics(spec)} | _held_out_noise(c, spec)
+        shutil.copyfile(c.joints_path(spec), dest / files["joints"])
+        manifest["grippers"][g] = files | {"campaign": c.run_metrics(spec), "train_on": spec.train_on} | \
+            _held_out_noise(c, spec)
     _write_quick_set(c, dest)
     for name in sorted(p.name for p in dest.iterdir() if p.suffix in (".pt", ".npz")):
         manifest["files"][name] = sha256_file(dest / name)

@@ -3,12 +3,15 @@
 One `ForcePipeline` per run turns each observation into a `ForceEstimate`:
 
     raw estimate (camera rate) -> sensor checks -> Kalman filter (control rate) -> contact -> slip
-         `-> keypoints -> joint angles (fitted, camera rate) -> deflection from phi(P) -'
+         `-> keypoints -> joint angles (fitted, camera rate) -> deflection from phi(P) ------'
+                                          `-> physics estimate (spring law, statics) -'  (fused when `Fusion` says)
 
 The filter's state is the grip force and its rate. Between camera frames, and when a frame is
 missing, it only predicts; in contact the prediction follows the measured pressure through the
-grip's force-per-pressure gain. A measurement far outside the filter's innovation (a gate in
-sigmas) or a NaN is not used; several in a row re-initialise the filter on the measurement.
+grip's force-per-pressure gain, with that gain's own uncertainty. Each measurement stream (the
+network's, the physics estimate's) is gated on its own: one far outside the filter's innovation (a
+gate in sigmas) or a NaN is not used; several in a row of one stream re-initialise the filter on it,
+unless the other stream's last measurement fitted.
 
 The fingers have no joint encoders: their angles are fitted to the joint network's keypoints
 (`JointAngleEstimator`), once per wrist frame, and held between frames. A source that gives no

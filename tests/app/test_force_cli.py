@@ -67,3 +67,59 @@ def test_bad_weights_are_one_line(tmp_path: Path) -> None:
     _one_line_exit_2(gripcell("run", "--force-source", "origripnet", env=env), "gripcell export force")
     _one_line_exit_2(gripcell("run", "--force-source", "origripnet", env={"GRIPCELL_WEIGHTS_DIR": str(tmp_path / "none")}),
                      "missing")
+
+
+def _tiny_data_set(root: Path, shapes: bool) -> None:
+    """Blank frames under every category the campaign reads, each split present, both designs: enough for the shipped
+    run of origami3 to train (one epoch), be measured and shipped."""
+    from app.force.collect import PROFILES, UNSEEN_OBJECTS
+    from perception.force.dataset import split_of
+
+    ds = ForceDataset(root, create=True)
+    rng = np.random.default_rng(0)
+
+    def add(gripper: str, category: str, obj: str, profile: str, split: str, k: int, end: str | None) -> None:
+        joints = 3 if gripper == "origami3" else 2
+        episode = next(f"{gripper}-{category}-{obj}-{profile}-{k}-{i}" for i in range(10_000)
+                       if split_of(f"{gripper}-{category}-{obj}-{profile}-{k}-{i}") == split)
+        n = 4
+        arrays = {"rgb": rng.integers(0, 255, (n, 128, 128, 3), dtype=np.uint8),
+                  "pressure_pa": rng.uniform(0, 8e4, n).astype(np.float32),
+                  "keypoints_px": rng.uniform(20, 100, (n, 2 * (joints + 1), 2)).astype(np.float32),
+                  "force_n": rng.uniform(0, 3, n).astype(np.float32), "contact": np.ones(n, bool),
+                  "command_pa": np.zeros(n, np.float32), "stamp_s": np.arange(n, dtype=np.float32) / 15}
+        ds.add(episode, *write_shard(root, episode, arrays), {"gripper": gripper, "category": category, "object": obj,
+                                                              "end": end, "background": "white", "profile": profile})
+
+    for gripper in ("origami3", "origami2"):
+        for split in ("train", "val", "test"):
+            for k, profile in enumerate(PROFILES):
+                add(gripper, "test", f"test-{('flat', 'round')[k % 2]}-20", profile, split, k, ("flat", "round")[k % 2])
+            if gripper == "origami3":
+                add(gripper, "fragile", "wafer", "gentle", split, 0, None)
+                if shapes:
+                    add(gripper, "urdf", "random_urdfs/016/016.urdf", "steps", split, 0, None)
+        for obj in UNSEEN_OBJECTS:
+            add(gripper, "unseen", obj, "hold", "train", 0, None)
+
+
+@pytest.mark.slow  # a minute here (two networks trained an epoch, the ONNX export): CI's slow step runs it
+def test_one_design_is_shipped_with_its_wide_joint_network_and_the_other_left(tmp_path: Path) -> None:
+    weights = tmp_path / "weights"
+    shutil.copytree(WEIGHTS_DIR, weights)
+    before = json.loads((weights / "manifest.json").read_text())
+    env = {"GRIPCELL_WEIGHTS_DIR": str(weights)}
+    _tiny_data_set(tmp_path / "none", shapes=False)
+    args = ("train", "force", "--ship", "--gripper", "origami3", "--epochs", "1", "--out", str(tmp_path / "campaign"))
+    _one_line_exit_2(gripcell(*args, "--data", str(tmp_path / "none"), env=env), "no shapes-suite episodes")
+    _tiny_data_set(tmp_path / "data", shapes=True)
+    proc = gripcell(*args, "--data", str(tmp_path / "data"), "--json", env=env)
+    assert proc.returncode == 0, proc.stderr
+    after = json.loads((weights / "manifest.json").read_text())
+    assert after["grippers"]["origami3"]["train_on"] == "round+flat+fragile+shapes"
+    assert after["grippers"]["origami2"] == before["grippers"]["origami2"]  # the other design as it was shipped
+    assert after["files"]["joints_origami3.pt"] != before["files"]["joints_origami3.pt"]
+    assert after["files"]["origripnet_origami2.pt"] == before["files"]["origripnet_origami2.pt"]
+    assert (tmp_path / "campaign" / "runs" / "joints_origami3_compact_wide.pt").exists()
+    assert "gripcell train force --ship --gripper origami3 --data data/force" in after["commands"]
+    assert set(after["quick"]) == {"origami3", "origami2"}
