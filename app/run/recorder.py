@@ -59,6 +59,7 @@ class Recorder:
         self._signals = _ColumnBuffer(self.rec, _scalar_columns)
         self._frames = _ColumnBuffer(self.rec, _transform_columns, prefix="world/")
         self._raw_stamp_s: float | None = None  # the stamp of the last raw estimate logged (s)
+        self._physics_stamp_s: float | None = None  # ... and of the last physics estimate (s)
         self._images = {path: _ImageColumns(self.rec, path) for path in
                         ("cameras/wrist/rgb", "cameras/overhead/rgb", "cameras/overhead/depth")}
 
@@ -72,6 +73,8 @@ class Recorder:
             log(path, _geometry(s), static=True)
         log("force/true", rr.SeriesLines(names="true (load cell)", colors=[40, 40, 40], widths=2), static=True)
         log("force/raw", rr.SeriesPoints(names="raw estimate", colors=[150, 150, 230], marker_sizes=1.5), static=True)
+        log("force/physics", rr.SeriesPoints(names="physics estimate (joints' deflection)", colors=[230, 150, 40],
+                                             marker_sizes=1.5), static=True)
         log("force/estimate", rr.SeriesLines(names="filtered estimate", colors=[30, 120, 230]), static=True)
         log("force/slip", rr.SeriesPoints(names="slip", colors=[230, 0, 160], markers="cross", marker_sizes=6),
             static=True)
@@ -111,6 +114,11 @@ class Recorder:
             rec.set_time("tick", sequence=tick)
             rec.set_time("sim_time", duration=est.stamp_s)  # when its frame was taken
             rec.log("force/raw", rr.Scalars(est.raw_n))
+        if np.isfinite(est.physics_n) and est.stamp_s != self._physics_stamp_s:  # the joints' deflection's, per frame
+            self._physics_stamp_s = est.stamp_s
+            rec.set_time("tick", sequence=tick)
+            rec.set_time("sim_time", duration=est.stamp_s)
+            rec.log("force/physics", rr.Scalars(est.physics_n))
         if obs.frames is not None:
             self._frames.add(tick, obs.stamp_s, obs.frames)
         # A frame reaches the controller a camera period after it was taken: on `sim_time` it stands at its taking,

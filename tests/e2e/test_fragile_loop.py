@@ -59,9 +59,10 @@ def test_the_force_view_holds_raw_filtered_band_true_limit_and_contact(tmp_path)
     scenario = dataclasses.replace(base, cell=dataclasses.replace(base.cell, object="strawberry"))
     r = run_scenario(scenario, scenario_path("fragile").read_text(), path)
     data = read_recording(path)
-    for stream in ("force/raw", "force/estimate", "force/estimate_band", "force/true", "force/limit",
+    for stream in ("force/raw", "force/physics", "force/estimate", "force/estimate_band", "force/true", "force/limit",
                    "force/target", "force/contact", "state"):
         assert stream in data, stream
     raw, filtered = data["force/raw"], data["force/estimate"]
     assert 0 < len(raw) < len(filtered)  # the raw estimate at camera rate, the filtered one every tick
+    assert 0 < len(data["force/physics"]) <= len(raw)  # the joints' deflection's, on the frames it could be made
     assert r.outcome == "success" and not r.broken and r.recording == str(path), r.reason
