@@ -73,6 +73,7 @@ def rows(r: Replay, frame_hz: float, episode: np.ndarray) -> dict:
     ok = np.isfinite(r.physics_n)
     out["physics (raw, per frame)"] = metrics.errors(true[ok], r.physics_n[ok]) | {"coverage": float(ok.mean())}
     out["fused (per frame)"] = metrics.errors(true, r.fused_n)
+    out["physics from the true markers (the model alone)"] = metrics.errors(true, r.physics_true_n)
     for name in FUSIONS:
         out[f"{name} (filtered)"] = metrics.errors(true, r.filtered_n[name]) | metrics.contact_scores(
             true > CONTACT_FORCE_N, r.contact[name], episode, frame_hz)
@@ -112,7 +113,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
                              spread_max=tuple(noise["keypoint_spread_max"]))
         unseen = _episodes(dataset, g, False, limit)
         log(f"calibrate force: {g}: {len(unseen)} unseen-object episodes for Table IV")
-        replays = replay_episodes(dataset, unseen, g, model, log)
+        replays = replay_episodes(dataset, unseen, g, model, log, noise["occlusion_spread"])
         ids = np.concatenate([np.full(len(r.true_n), len(episode_ids) + k) for k, r in enumerate(replays)])
         episode_ids.extend(e.id for e in unseen)
         report["per_gripper"][g] = rows(concat(replays), dataset.frame_hz, ids)

@@ -18,9 +18,10 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from perception.force.dataset import Episode, ForceDataset
+from perception.force.joint_angles import JointAngleEstimator
 from perception.force.observer import ForcePipeline, Fusion, MonitorConfig, PipelineConfig
 from perception.force.origripnet import OriGripNet, load_shipped
-from perception.force.physics import PhysicsNoise
+from perception.force.physics import GripStatics, PhysicsNoise
 from perception.force.sources import ContactHysteresis, ForceEstimate
 from sim_cell.grippers import make_gripper
 from sim_cell.interface import CameraFrame, GripperSpec, Observation, Pose
@@ -59,6 +60,8 @@ class Replay:
     physics_n: np.ndarray
     physics_sigma_n: np.ndarray  # the physics estimate's own uncertainty (the fit's covariance carried, the model's)
     fused_n: np.ndarray  # the two measurements of each frame fused alone, by their variances (see `fuse_frame`)
+    physics_true_n: np.ndarray  # the physics estimate from the true markers: the model alone, without the keypoints'
+    # error (truth: it judges the model, it feeds nothing)
     filtered_n: dict[str, np.ndarray]  # source -> the pipeline's estimate
     contact: dict[str, np.ndarray]  # source -> the pipeline's contact flag
     keypoint_px: np.ndarray  # mean distance of the joint network's keypoints from the true markers (px)
@@ -126,8 +129,21 @@ def replay(arrays: dict[str, np.ndarray], spec: GripperSpec, net: OriGripNet, mo
         flags[name] = np.array([e.contact for e in out])
     network = np.array([e.value_n for e in raw])
     fused = np.array([fuse_frame(n, e.variance_n2, p, s * s) for n, e, p, s in zip(network, raw, physics, sigma)])
-    return Replay(arrays["force_n"].astype(float), network, physics, sigma, fused, filtered, flags,
-                  kp_err.mean(axis=1), kp_err, all_spreads)
+    return Replay(arrays["force_n"].astype(float), network, physics, sigma, fused, _physics_of_markers(arrays, spec, mount),
+                  filtered, flags, kp_err.mean(axis=1), kp_err, all_spreads)
+
+
+def _physics_of_markers(arrays: dict[str, np.ndarray], spec: GripperSpec, mount: Mount) -> np.ndarray:
+    """The physics estimate of each frame from the joint angles fitted to the true markers (N): the model alone."""
+    fit, statics = JointAngleEstimator(spec), GripStatics(spec)
+    rate = np.gradient(arrays["pressure_pa"].astype(float), arrays["stamp_s"].astype(float)) \
+        if len(arrays["stamp_s"]) > 1 else np.zeros(1)
+    out, q = np.empty(len(rate)), None
+    for i in range(len(rate)):
+        frame = CameraFrame(arrays["rgb"][i], None, float(arrays["stamp_s"][i]), mount.camera, mount.intrinsics)
+        q, _ = fit.estimate(arrays["keypoints_px"][i] / arrays["rgb"].shape[2], frame, mount.palm, q)  # truth: judging
+        out[i] = statics.finger_forces(q, float(arrays["pressure_pa"][i]), float(rate[i])).mean()
+    return out
 
 
 def fuse_frame(network_n: float, network_n2: float, physics_n: float, physics_n2: float, gate: float = 4.0) -> float:
@@ -142,9 +158,11 @@ def fuse_frame(network_n: float, network_n2: float, physics_n: float, physics_n2
 
 
 def replay_episodes(dataset: ForceDataset, episodes: list[Episode], gripper: str, noise: PhysicsNoise,
-                    log: callable = print) -> list[Replay]:  # type: ignore[valid-type]
-    """`replay` over episodes of one design, with its shipped networks."""
+                    log: callable = print, occlusion_spread: float | None = None) -> list[Replay]:  # type: ignore[valid-type]
+    """`replay` over episodes of one design, with its shipped networks; occlusion_spread: the design's measured
+    clear-view level of the heat maps' spread, where it is not yet in the manifest."""
     spec, net, mount = make_gripper(gripper).spec, load_shipped(gripper), camera_mount(gripper)
+    net.spread_max = occlusion_spread if occlusion_spread is not None else net.spread_max
     out = []
     for k, ep in enumerate(episodes):
         out.append(replay(dataset.load(ep), spec, net, mount, dataset.frame_hz, noise))
@@ -162,7 +180,7 @@ def concat(replays: list[Replay]) -> Replay:
         same = len({get(r).shape[1] for r in replays}) == 1
         return cat(get) if same else np.zeros((sum(len(r.true_n) for r in replays), 0))
     return replace(first, true_n=cat(lambda r: r.true_n), network_n=cat(lambda r: r.network_n),
-                   fused_n=cat(lambda r: r.fused_n),
+                   fused_n=cat(lambda r: r.fused_n), physics_true_n=cat(lambda r: r.physics_true_n),
                    physics_n=cat(lambda r: r.physics_n), physics_sigma_n=cat(lambda r: r.physics_sigma_n),
                    filtered_n={k: cat(lambda r, k=k: r.filtered_n[k]) for k in first.filtered_n},
                    contact={k: cat(lambda r, k=k: r.contact[k]) for k in first.contact},

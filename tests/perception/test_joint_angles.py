@@ -7,48 +7,19 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from controllers.grasp import top_down
-from controllers.motion import JointMove, MotionLimits, Setpoint
 from perception.force.joint_angles import JointAngleEstimator, palm_from_tcp
 from perception.force.keypoints import project, quat_matrix
 from perception.force.observer import ContactConfig, ContactDetector, ForcePipeline
 from perception.force.origripnet import OriGripNetSource
 from perception.force.sources import ForceSource, OracleForceSource
-from sim_cell.interface import ArmSetpoint, Command, Observation
-from sim_cell.world import CellConfig, SimCell
+from sim_cell.interface import Observation
+from sim_cell.world import SimCell
 
 
 def _true_keypoints(obs: Observation) -> np.ndarray:
     """The cell's true markers in the wrist image, as the joint network gives them: (K, 2) fractions."""
     h, w = obs.wrist.rgb.shape[:2]
     return project(obs.markers_m, obs.wrist).reshape(-1, 2) / (w, h)
-
-
-@pytest.fixture(scope="module")
-def grip() -> tuple[SimCell, list[Observation], list[float]]:
-    """A real grip of the default cell's test object: down to it, then the pressure ramped to 60 kPa and held.
-
-    Every control tick's observation, with the wrist frame (and the frames) at the camera's 30 Hz, and the
-    pressure command sent before it (Pa)."""
-    with SimCell(CellConfig()) as cell:
-        run, commands = [cell.observe(True, False, frames=True)], [0.0]
-
-        def step(arm: ArmSetpoint | None, pressure_pa: float) -> None:
-            cell.act(Command(arm, pressure_pa))
-            cell.step()
-            wrist = len(run) % 2 == 0  # the 30 Hz camera at the 60 Hz control rate
-            run.append(cell.observe(wrist, False, frames=wrist))
-            commands.append(pressure_pa)
-
-        target = top_down(np.array(cell.object.start_pose.position), cell.object.grip_yaw_rad)
-        move = JointMove(Setpoint(run[0].arm_q, np.zeros(7), np.zeros(7)), cell.inverse_kinematics(target, run[0].arm_q),
-                         MotionLimits(), cell.control_dt_s)
-        while not move.finished:
-            s = move.update()
-            step(ArmSetpoint(s.q, s.qd), 0.0)
-        for k in range(240):  # 25 kPa/s up to 60 kPa, then held: 4 s in all
-            step(None, min(60e3, 25e3 * (k + 1) * cell.control_dt_s))
-        yield cell, run, commands
 
 
 def _frames(run: list[Observation]) -> list[Observation]:

@@ -7,16 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from controllers.grasp import top_down
-from controllers.motion import JointMove, MotionLimits, Setpoint
 from perception.force.joint_angles import JointAngleEstimator
 from perception.force.keypoints import project
 from perception.force.observer import ForceObserver, ForcePipeline, Fusion, ObserverConfig
 from perception.force.origripnet import OriGripNetSource
 from perception.force.physics import GripStatics, PhysicsNoise
 from sim_cell.grippers import make_gripper
-from sim_cell.interface import ArmSetpoint, Command, Observation
-from sim_cell.world import CellConfig, SimCell
+from sim_cell.interface import Observation
 
 SPEC = make_gripper("origami3").spec
 DT = 1 / 60
@@ -61,31 +58,6 @@ def test_a_moving_rest_angle_is_not_read_as_a_push() -> None:
     q = statics.rest.phi(pressure).reshape(2, 3) - lag / slope  # where the damping holds a free joint behind phi
     assert abs(statics.finger_forces(q, pressure, 0.0).mean()) > 0.3  # read statically: a push from nothing
     assert statics.finger_forces(q, pressure, rate).mean() == pytest.approx(0.0, abs=0.02)
-
-
-@pytest.fixture(scope="module")
-def grip() -> tuple[SimCell, list[Observation], list[float]]:
-    """A real grip of the default cell's test object, the pressure ramped to 60 kPa and held: every tick's observation
-    (the wrist frame at 30 Hz) and the command sent before it."""
-    with SimCell(CellConfig()) as cell:
-        run, commands = [cell.observe(True, False, frames=True)], [0.0]
-
-        def step(arm: ArmSetpoint | None, pressure_pa: float) -> None:
-            cell.act(Command(arm, pressure_pa))
-            cell.step()
-            wrist = len(run) % 2 == 0
-            run.append(cell.observe(wrist, False, frames=wrist))
-            commands.append(pressure_pa)
-
-        target = top_down(np.array(cell.object.start_pose.position), cell.object.grip_yaw_rad)
-        move = JointMove(Setpoint(run[0].arm_q, np.zeros(7), np.zeros(7)), cell.inverse_kinematics(target, run[0].arm_q),
-                         MotionLimits(), cell.control_dt_s)
-        while not move.finished:
-            s = move.update()
-            step(ArmSetpoint(s.q, s.qd), 0.0)
-        for k in range(300):
-            step(None, min(60e3, 25e3 * (k + 1) * cell.control_dt_s))
-        yield cell, run, commands
 
 
 def test_the_true_angles_give_the_load_cells_force_in_a_steady_grip(grip) -> None:  # noqa: ANN001
