@@ -34,7 +34,8 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     tr.add_argument("--variant", default="img+p+j", help="img, img+j, img+p, img+p+j or p+j")
     tr.add_argument("--preset", default="compact", help="compact or paper")
     tr.add_argument("--gripper", default="origami3", help="gripper design the network is for")
-    tr.add_argument("--train-on", default="round+flat", help="round, flat or round+flat test objects")
+    tr.add_argument("--train-on", default=None, help="round, flat or round+flat test objects (default), with +fragile or "
+                    "+fragile+shapes the other suites too (--ship: default the shipped set of --gripper)")
     tr.add_argument("--background", default=None, help="train on one background only")
     tr.add_argument("--random", default="", help="feed random values in place of: p, j or p+j (Table II)")
     tr.add_argument("--epochs", type=int_in(1, 100_000), default=None,
@@ -43,6 +44,8 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     tr.add_argument("--out", type=Path, default=Path("reports/force"), help="campaign directory (checkpoints in OUT/runs)")
     tr.add_argument("--json", action="store_true")
     tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
+    tr.add_argument("--sensor-jitter", action="store_true", help="jitter both networks' training images with a camera's "
+                    "read noise and exposure (the shipped networks were trained without)")
     tr.add_argument("--ship", action="store_true", help="force: train the shipped network of --gripper (on its shipped "
                     "training set, with its joint network) and ship it into the package, the other design's as it is")
     ev = sub.add_parser("eval", help="evaluate force estimation: the seed's tables on cell data")
@@ -91,6 +94,8 @@ def _train_config(args: argparse.Namespace):  # noqa: ANN202
         cfg = dataclasses.replace(cfg, epochs=args.epochs, joint_epochs=args.epochs, mlp_epochs=args.epochs)
     if args.frame_stride is not None:
         cfg = dataclasses.replace(cfg, frame_stride=args.frame_stride)
+    if getattr(args, "sensor_jitter", False):
+        cfg = dataclasses.replace(cfg, sensor_jitter=True)
     return cfg
 
 
@@ -100,6 +105,11 @@ def _train(args: argparse.Namespace) -> int:
     from perception.force.nets import PRESETS, Variant
     from perception.force.weights import WeightsError
 
+    if args.ship and args.what == "force":
+        from app.force.shipped import SHIP_TRAIN_ON
+
+        args.train_on = args.train_on or SHIP_TRAIN_ON.get(args.gripper, "round+flat")
+    args.train_on = args.train_on or "round+flat"
     if args.train_on not in TRAIN_SETS:
         raise BadInput(f"--train-on {args.train_on!r}: expected one of {', '.join(TRAIN_SETS)}")
     if args.preset not in PRESETS:
@@ -108,7 +118,7 @@ def _train(args: argparse.Namespace) -> int:
         Variant.parse(args.variant, args.random)
         campaign = Campaign(args.data, args.out, _train_config(args))
         if args.ship and args.what == "force":
-            return _ship_one(campaign, args.gripper, args.json)
+            return _ship_one(campaign, args.gripper, args.train_on, args.json)
         if args.what == "joints":
             campaign.gripper(args.gripper, args.preset)
             report = {k: v for k, v in campaign.joint_report[(args.gripper, args.preset)].items() if k != "history"}
@@ -125,15 +135,17 @@ def _train(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _ship_one(campaign, gripper: str, as_json: bool) -> int:  # noqa: ANN001 - an app.force.campaign.Campaign
-    """`gripcell train force --ship --gripper G`: G's shipped network trained (or reloaded) and shipped alone."""
+def _ship_one(campaign, gripper: str, train_on: str, as_json: bool) -> int:  # noqa: ANN001 - an app.force.Campaign
+    """`gripcell train force --ship --gripper G [--train-on SET]`: G's network trained (or reloaded) on its shipped
+    set (or SET) and shipped alone."""
     from app.force.shipped import SHIP_COMMANDS, ship
     from perception.force.origripnet import WEIGHTS_DIR
 
     if gripper not in ("origami3", "origami2"):
         raise BadInput(f"--gripper {gripper!r}: only the origami designs have force networks (origami3, origami2)")
-    command = f"gripcell train force --ship --gripper {gripper} --data data/force"
-    manifest = ship(campaign, WEIGHTS_DIR, SHIP_COMMANDS + [command], designs=(gripper,))
+    jitter = " --sensor-jitter" * campaign.cfg.sensor_jitter
+    command = f"gripcell train force --ship --gripper {gripper} --train-on {train_on}{jitter} --data data/force"
+    manifest = ship(campaign, WEIGHTS_DIR, SHIP_COMMANDS + [command], designs=(gripper,), train_on={gripper: train_on})
     entry = manifest["grippers"][gripper]
     if as_json:
         print(json.dumps({"gripper": gripper, "entry": entry, "quick": manifest["quick"]}))

@@ -15,12 +15,12 @@ from perception.force.train import Frames, predict_force, predict_joints
 
 SHIP_COMMANDS = ["gripcell collect force --out data/force --workers 2",
                  "gripcell collect force --out data/force --suite fragile --workers 2",
-                 "gripcell collect force --out data/force --suite shapes --workers 2",
                  "gripcell eval force --data data/force --out reports/force --ship"]
 QUICK_EPISODES = 6  # held-out test-object episodes per gripper in the quick set, beside one per unseen object
 QUICK_FRAGILE_EPISODES = 8  # ... and held-out fragile-suite episodes, where the gripper has them
-SHIP_TRAIN_ON = {"origami3": "round+flat+fragile+shapes", "origami2": "round+flat"}  # origami3 grips the fragile
-# suite, and its joint network learns from the shapes suite too (unseen objects 0.8 px instead of 2.6 to 4.2)
+SHIP_TRAIN_ON = {"origami3": "round+flat+fragile", "origami2": "round+flat"}  # origami3 grips the fragile suite.
+# round+flat+fragile+shapes (with its wide joint network, --sensor-jitter) was tried and not shipped: unseen objects
+# better (MAPE 12.5 %, keypoints 0.77 px), the fragile suite worse (the cream puff broke 3 of 3; README)
 
 
 def _quick_episodes(c: Campaign, g: str) -> list:
@@ -110,7 +110,8 @@ def evaluate_quick(weights_dir: Path) -> dict:
     return out
 
 
-def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS, designs: tuple[str, ...] = GRIPPERS) -> dict:
+def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS, designs: tuple[str, ...] = GRIPPERS,
+         train_on: dict[str, str] | None = None) -> dict:
     """Copy the compact OriGripNet of each design in `designs` into `dest` (the others' entries stay as shipped),
     with the quick set of every design and its metrics, and the ONNX graphs the loop runs."""
     import shutil
@@ -122,7 +123,7 @@ def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS, designs: 
     manifest: dict = {"commands": commands, "grippers": {g: e for g, e in old.get("grippers", {}).items()
                                                          if g not in designs and g in GRIPPERS}, "files": {}}
     for g in designs:
-        spec = RunSpec(g, "img+p+j", SHIP_TRAIN_ON[g])
+        spec = RunSpec(g, "img+p+j", (train_on or SHIP_TRAIN_ON)[g])
         c.force_net(spec)
         files = {"force": f"origripnet_{g}.pt", "joints": f"joints_{g}.pt"}
         shutil.copyfile(c.runs / f"{spec.key}.pt", dest / files["force"])

@@ -40,8 +40,8 @@ class TrainConfig:
     lr: float = 1e-3  # Adam learning rate
     weight_decay: float = 1e-2  # Adam weight decay
     augment: bool = True  # jitter colour and position of training images (force network)
-    sensor_jitter: bool = True  # a camera's read noise and exposure on the joint network's training images (the force
-    # network's come with `augment`)
+    sensor_jitter: bool = False  # a camera's read noise and exposure on both networks' training images (off: the shipped
+    # networks were trained without it, and a retraining with it, on the wide set, broke the cream puff; see README)
     frame_stride: int = 3  # keep every n-th frame of an episode (15 Hz frames are near duplicates)
     seed: int = 0
 
@@ -207,14 +207,19 @@ def sensor_jitter(images: np.ndarray, rng: np.random.Generator) -> np.ndarray:
 
 
 def force_inputs(net: ForceNet, frames: Frames, jhat: np.ndarray, idx: np.ndarray, rng: np.random.Generator,
-                 train: bool = False) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor | None]:
+                 train: bool = False, jitter: bool = False) -> tuple[torch.Tensor | None, torch.Tensor | None,
+                                                                      torch.Tensor | None]:
     """The switched inputs of a batch; Table II's random variants get uniform noise instead.
 
-    With `train`, the image is jittered (`augment`, then `sensor_jitter`) when the config asks for it."""
+    With `train`, the image is jittered (`augment`, then with `jitter` `sensor_jitter`) when the config asks for it."""
     v = net.variant
     image = None
     if v.image:
-        image = torch.from_numpy(sensor_jitter(augment(frames.image[idx], rng), rng) if train else frames.image[idx])
+        image = frames.image[idx]
+        if train:
+            image = augment(image, rng)
+            image = sensor_jitter(image, rng) if jitter else image
+        image = torch.from_numpy(image)
     pressure = joints = None
     if v.pressure:
         p = rng.uniform(0, 1, len(idx)).astype(np.float32) if v.random_pressure else frames.pressure[idx]
@@ -230,7 +235,7 @@ def train_force(net: ForceNet, train: Frames, jhat_train: np.ndarray, val: Frame
     """Fit the force network by MSE (N^2); validation is the MSE on the validation frames."""
 
     def batch_loss(idx: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
-        pred = net(*force_inputs(net, train, jhat_train, idx, rng, train=cfg.augment))
+        pred = net(*force_inputs(net, train, jhat_train, idx, rng, train=cfg.augment, jitter=cfg.sensor_jitter))
         return nn.functional.mse_loss(pred, torch.from_numpy(train.force[idx]))
 
     def evaluate() -> float:

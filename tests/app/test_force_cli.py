@@ -110,7 +110,8 @@ def test_one_design_is_shipped_with_its_wide_joint_network_and_the_other_left(tm
     before = json.loads((weights / "manifest.json").read_text())
     env = {"GRIPCELL_WEIGHTS_DIR": str(weights)}
     _tiny_data_set(tmp_path / "none", shapes=False)
-    args = ("train", "force", "--ship", "--gripper", "origami3", "--epochs", "1", "--out", str(tmp_path / "campaign"))
+    args = ("train", "force", "--ship", "--gripper", "origami3", "--train-on", "round+flat+fragile+shapes", "--sensor-jitter",
+            "--epochs", "1", "--out", str(tmp_path / "campaign"))
     _one_line_exit_2(gripcell(*args, "--data", str(tmp_path / "none"), env=env), "no shapes-suite episodes")
     _tiny_data_set(tmp_path / "data", shapes=True)
     proc = gripcell(*args, "--data", str(tmp_path / "data"), "--json", env=env)
@@ -121,5 +122,6 @@ def test_one_design_is_shipped_with_its_wide_joint_network_and_the_other_left(tm
     assert after["files"]["joints_origami3.pt"] != before["files"]["joints_origami3.pt"]
     assert after["files"]["origripnet_origami2.pt"] == before["files"]["origripnet_origami2.pt"]
     assert (tmp_path / "campaign" / "runs" / "joints_origami3_compact_wide.pt").exists()
-    assert "gripcell train force --ship --gripper origami3 --data data/force" in after["commands"]
+    assert ("gripcell train force --ship --gripper origami3 --train-on round+flat+fragile+shapes --sensor-jitter "
+            "--data data/force") in after["commands"]
     assert set(after["quick"]) == {"origami3", "origami2"}
