@@ -19,7 +19,7 @@ import numpy as np
 
 from perception.force.dataset import Episode, ForceDataset
 from perception.force.joint_angles import JointAngleEstimator
-from perception.force.observer import ForcePipeline, Fusion, MonitorConfig, PipelineConfig
+from perception.force.observer import ForcePipeline, Fusion, MonitorConfig, ObserverConfig, PipelineConfig
 from perception.force.origripnet import OriGripNet, load_shipped
 from perception.force.physics import GripStatics, PhysicsNoise
 from perception.force.sources import ContactHysteresis, ForceEstimate
@@ -27,9 +27,12 @@ from sim_cell.grippers import make_gripper
 from sim_cell.interface import CameraFrame, GripperSpec, Observation, Pose
 
 FUSIONS = ("origripnet", "physics", "fused")  # the force sources replayed, as the registry names them
-REPLAY_CONFIG = PipelineConfig(monitor=MonitorConfig(pressure_bias_pa=1e12, pressure_noise_pa=1e12))  # the pressure
-# sensor's checks follow the regulator's every command; the shard keeps the command and the reading at 15 Hz only,
-# against which the regulator's model reads a sound sensor as biased by 10 kPa in every fast change
+REPLAY_CONFIG = PipelineConfig(observer=ObserverConfig(gain_sigma=0.5),
+                               monitor=MonitorConfig(pressure_bias_pa=1e12, pressure_noise_pa=1e12))
+# The pressure sensor's checks follow the regulator's every command; the shard keeps the command and the reading at
+# 15 Hz only, against which the regulator's model reads a sound sensor as biased by 10 kPa in every fast change. The
+# data's profiles step the pressure (0 to 60 kPa at once): with the gain trusted fully the prediction ran newtons off
+# and gated out every measurement (filtered MAE 1.5 N against 0.42 raw)
 
 
 @dataclass(frozen=True)

@@ -40,9 +40,10 @@ class ObserverConfig:
 
     accel_noise_n_s2: Positive = 2.0  # white-noise force acceleration of the motion model (N/s^2)
     gain_n_per_pa: Positive = 1.5e-4  # grip force per pressure once in contact (N/Pa); measured 0.15 N/kPa in the cell
-    gain_sigma: NonNegative = 0.5  # the gain's uncertainty, as a share of it: the force per pressure is the object's
-    # (soft or small objects take less); a fast pressure change in contact widens the prediction by this share of
-    # what the gain adds, so that measurements that disagree with it are fused, not gated out as outliers
+    gain_sigma: NonNegative = 0.0  # the gain's uncertainty, as a share of it: a pressure change in contact widens the
+    # prediction by this share of what the gain adds, so that measurements that disagree with it are fused, not gated
+    # out. 0 in the loop: at 0.5 the clean fragile bench lost two light grips (81.5 -> 74.1 %); the force data's
+    # replay, whose profiles step the pressure at once, needs 0.5 (`app/force/estimators.py`)
     gate_sigma: Positive = 4.0  # a measurement this many innovation sigmas off is an outlier (not used)
     max_rejects: Count = 4  # this many outliers in a row re-initialise the filter on the measurement
     initial_sigma_n: Positive = 0.05  # force uncertainty at the start, gripper open (N)
