@@ -35,7 +35,8 @@ GRIPPERS = ("origami3", "origami2")
 TRAIN_SETS = {"round": ("round",), "flat": ("flat",), "round+flat": ("round", "flat"),
               "round+flat+fragile": ("round", "flat"),  # ... and the fragile suite's training episodes
               "round+flat+fragile+shapes": ("round", "flat")}  # ... and the shapes suite's (`collect --suite shapes`)
-WITH_FRAGILE = ("round+flat+fragile", "round+flat+fragile+shapes")
+EXTRA_SUITES = {"round+flat+fragile": ("fragile",), "round+flat+fragile+shapes": ("fragile", "shapes")}  # the other
+# suites' training episodes each train set adds to the test objects'
 WITH_SHAPES = ("round+flat+fragile+shapes",)  # its joint network is trained on the same frames (`wide`), not on the
 # test objects alone: the keypoints of many shapes and heights in the fingers
 JUDGED = ("test", "unseen", "fragile")  # the categories the tables judge; every other collected one is a shape
@@ -175,8 +176,7 @@ class Campaign:
         jhat = self._jhat(spec)
         train, val = data.train.subset(tr), data.val.subset(va)
         jtrain, jval = jhat["train"][tr], jhat["val"][va]
-        extras = ("fragile",) + ("shapes",) * (spec.train_on in WITH_SHAPES) if spec.train_on in WITH_FRAGILE else ()
-        for extra in extras:
+        for extra in EXTRA_SUITES.get(spec.train_on, ()):
             if not len(getattr(data, f"{extra}_train")):
                 raise DatasetError(f"{self.dataset.root}: no {extra}-suite episodes for {spec.gripper} "
                                    f"(collect them with: gripcell collect force --suite {extra})")

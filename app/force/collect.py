@@ -190,13 +190,16 @@ class _Arm:
         return self.move is None or self.move.finished
 
 
-def _squeezed_along_x(config: CellConfig) -> CellConfig:
-    """The cell with the object turned so that its squeeze axis lies near the world's x: the side grasp's wrist
-    reaches only yaws near 0 and pi/2 from home (an object whose own axis lies at 1.0 to 1.4 rad is out of reach)."""
-    with SimCell(config) as cell:
-        yaw = cell.object.grip_yaw_rad
-    turn = (yaw + np.pi / 2) % np.pi - np.pi / 2  # the same squeeze axis, within +-pi/2 of x
-    return config if abs(turn) < 0.3 else dataclasses.replace(config, object_yaw_rad=config.object_yaw_rad - turn)
+def _squeezed_along_x(config: CellConfig) -> SimCell:
+    """The cell, with the object turned so that its squeeze axis lies near the world's x: the side grasp's wrist
+    reaches only yaws near 0 and pi/2 from home (an object whose own axis lies at 1.0 to 1.4 rad is out of reach).
+    Built again only when the object needs the turn."""
+    cell = SimCell(config)
+    turn = (cell.object.grip_yaw_rad + np.pi / 2) % np.pi - np.pi / 2  # the same squeeze axis, within +-pi/2 of x
+    if abs(turn) < 0.3:
+        return cell
+    cell.close()
+    return SimCell(dataclasses.replace(config, object_yaw_rad=config.object_yaw_rad - turn))
 
 
 def run_episode(spec: EpisodeSpec) -> dict[str, np.ndarray]:
@@ -206,8 +209,7 @@ def run_episode(spec: EpisodeSpec) -> dict[str, np.ndarray]:
     config = CellConfig(gripper=spec.gripper, object=spec.object, background=spec.background, seed=spec.seed,
                         object_yaw_rad=float(rng.uniform(-0.15, 0.15)),
                         break_force_n=float("inf") if fragile else None)  # labels need it whole
-    config = _squeezed_along_x(config)
-    with SimCell(config) as cell:
+    with _squeezed_along_x(config) as cell:
         obs = cell.observe(wrist=False, overhead=False)
         arm = _Arm(cell, obs.arm_q)
         centre = np.array(cell.object.start_pose.position)

@@ -28,7 +28,7 @@ import numpy as np
 
 from perception.force.joint_angles import JointAngleEstimator, measured_palm
 from perception.force.kalman import KalmanFilter, white_noise_q
-from perception.force.physics import GripStatics, PhysicsEstimate, PhysicsNoise, RestAngles
+from perception.force.physics import NO_PHYSICS, GripStatics, PhysicsNoise, RestAngles
 from perception.force.sources import HISTORY_TICKS, ForceEstimate, ForceSource, Recent
 from sim_cell.bounds import Count, Fraction, NonNegative, Positive, PositiveFraction, Seconds, SecondsOrZero
 from sim_cell.interface import GripperSpec, Observation
@@ -157,9 +157,7 @@ class ForceObserver:
         """One control tick of the motion model; in contact the force follows the pressure change (Pa). With the
         tick's stamp (s), the tick is kept for a measurement of it that arrives later (`update`)."""
         u = pressure_step_pa if in_contact else 0.0
-        self.kf.predict(u=np.array([[u]]))
-        self.kf.P[0, 0] += (self.config.gain_sigma * self.config.gain_n_per_pa * u) ** 2
-        self._clamp()
+        self._step(u)
         if stamp_s is not None:
             self._ticks.append(_Tick(stamp_s, u, self.kf.x.copy(), self.kf.P.copy()))
 
@@ -184,11 +182,15 @@ class ForceObserver:
         fused = self._fuse(z_n, variance_n2, stream)
         ticks[back].x, ticks[back].P = self.kf.x.copy(), self.kf.P.copy()
         for tick in list(ticks)[back + 1:]:
-            self.kf.predict(u=np.array([[tick.u]]))
-            self.kf.P[0, 0] += (self.config.gain_sigma * self.config.gain_n_per_pa * tick.u) ** 2
-            self._clamp()
+            self._step(tick.u)
             tick.x, tick.P = self.kf.x.copy(), self.kf.P.copy()
         return fused
+
+    def _step(self, u: float) -> None:
+        """One tick of the motion model with the force-per-pressure input u (Pa), the gain's own uncertainty in it."""
+        self.kf.predict(u=np.array([[u]]))
+        self.kf.P[0, 0] += (self.config.gain_sigma * self.config.gain_n_per_pa * u) ** 2
+        self._clamp()
 
     def _fuse(self, z_n: float, variance_n2: float, stream: int) -> bool:
         if not (np.isfinite(z_n) and np.isfinite(variance_n2)):
@@ -384,7 +386,7 @@ class ForcePipeline:
         self.monitor = SensorMonitor(self.config.monitor, dt_s)
         self.joints = JointAngleEstimator(gripper) if gripper.chain is not None else None
         self.statics = GripStatics(gripper, self.fusion.noise) if gripper.spring is not None and gripper.chain else None
-        self.physics = PhysicsEstimate(float("nan"), float("inf"), np.zeros(0))  # the last frame's physics estimate
+        self.physics = NO_PHYSICS  # the last frame's physics estimate
         self.finger_q: np.ndarray | None = None  # joint angles last fitted to a wrist frame's keypoints (rad)
         self.fit_residual_px = float("nan")  # that fit's RMS reprojection residual (px)
         self._fit_stamp: float | None = None  # the stamp of the keypoints behind finger_q (s)
@@ -453,7 +455,7 @@ class ForcePipeline:
         seen = self.statics.noise.marker_weight(raw.keypoint_spreads) if self.statics is not None else None
         q, residual_px = self.joints.estimate(raw.keypoints_uv, obs.wrist, palm, self.finger_q, seen)
         if not np.isfinite(q).all():  # a frame the network found nothing in keeps the last angles
-            self.physics = PhysicsEstimate(float("nan"), float("inf"), np.zeros(0))
+            self.physics = NO_PHYSICS
             return False
         self.finger_q, self.fit_residual_px = q, residual_px
         if self.statics is not None:

@@ -53,15 +53,19 @@ class RestAngles:
         """The gripper has rest angles to be deflected from (a rigid head has none)."""
         return bool(len(self._pa))
 
+    def _segment(self, pressure_pa: float) -> int:
+        """The table's interval that holds a pressure (Pa): the first or last one beyond its ends."""
+        return int(np.clip(np.searchsorted(self._pa, pressure_pa) - 1, 0, len(self._pa) - 2))
+
     def phi(self, pressure_pa: float) -> np.ndarray:
         """Every finger joint's free rest angle (flat, finger-major) (rad) at a pressure (Pa), interpolated."""
-        i = int(np.clip(np.searchsorted(self._pa, pressure_pa) - 1, 0, len(self._pa) - 2))
+        i = self._segment(pressure_pa)
         w = float(np.clip((pressure_pa - self._pa[i]) / (self._pa[i + 1] - self._pa[i]), 0.0, 1.0))
         return (1.0 - w) * self._rad[i] + w * self._rad[i + 1]
 
     def rate(self, pressure_pa: float, pressure_rate_pa_s: float) -> np.ndarray:
         """How fast every rest angle moves (flat) (rad/s) while the pressure (Pa) changes at a rate (Pa/s)."""
-        i = int(np.clip(np.searchsorted(self._pa, pressure_pa) - 1, 0, len(self._pa) - 2))
+        i = self._segment(pressure_pa)
         return (self._rad[i + 1] - self._rad[i]) / (self._pa[i + 1] - self._pa[i]) * pressure_rate_pa_s
 
     def deflection(self, finger_q: np.ndarray, pressure_pa: float) -> float:
@@ -114,6 +118,9 @@ class PhysicsEstimate:
     finger_n: np.ndarray  # each finger's push (N), (fingers,)
 
 
+NO_PHYSICS = PhysicsEstimate(float("nan"), float("inf"), np.zeros(0))  # no frame, or no finger to read a push from
+
+
 class GripStatics:
     """The grip force from joint angles and pressure through the spec's spring law and finger chain."""
 
@@ -151,34 +158,37 @@ class GripStatics:
         by what its damping holds, c * dphi/dt: while the zig-zag unfolds (phi's joints move apart) that reads
         up to 1 N of push from nothing in a 20 kPa/s ramp. Held, the joints stand still and the bend moves
         every phi alike, so the correction, a difference of two joints' rates, is then near zero too."""
-        q = np.asarray(finger_q, float)
-        tau = self.torques(q, pressure_pa)
-        return (tau[:, 0] - tau[:, 1] - self._lag(q.shape, pressure_pa, pressure_rate_pa_s)) / self.levers(q)
+        return self._statics(np.asarray(finger_q, float), pressure_pa, pressure_rate_pa_s)[0]
 
-    def _lag(self, shape: tuple[int, ...], pressure_pa: float, pressure_rate_pa_s: float) -> np.ndarray:
-        """What the damping of free joints following phi adds to tau_0 - tau_1 (N m), (fingers,)."""
-        lag = self.spring.damping_nms * self.rest.rate(pressure_pa, pressure_rate_pa_s).reshape(shape)
-        return lag[:, 0] - lag[:, 1]
+    def _statics(self, q: np.ndarray, pressure_pa: float,
+                 pressure_rate_pa_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Each finger's push (N), the rest angles (F, J) (rad), the first links' levers (m) and the damping lag of
+        free joints following phi, as tau_0 - tau_1 (N m): each made once."""
+        phi = self.rest.phi(pressure_pa).reshape(q.shape)
+        tau = self.spring.torque(pressure_pa, phi - q)
+        lag = self.spring.damping_nms * self.rest.rate(pressure_pa, pressure_rate_pa_s).reshape(q.shape)
+        lag = lag[:, 0] - lag[:, 1]
+        lever = self.levers(q)
+        return (tau[:, 0] - tau[:, 1] - lag) / lever, phi, lever, lag
 
     def estimate(self, finger_q: np.ndarray, covariance: np.ndarray, pressure_pa: float,
                  pressure_rate_pa_s: float = 0.0) -> PhysicsEstimate:
         """The grip force (N) and its variance (N^2) from joint angles (F, J) (rad) with their covariance per finger
         (F, J, J) (rad^2) at a pressure (Pa) changing at a rate (Pa/s). A finger whose first two angles are unknown
-        (not finite, or of infinite variance: their markers occluded) gives nan."""
+        (not finite, or of infinite variance: their markers occluded) is left out, and the other finger's push
+        is the estimate; with neither known it is nan. The variance adds the model's (`PhysicsNoise`) and a share
+        of the damping lag's correction to what the angles' covariance carries."""
         q = np.asarray(finger_q, float)
         known = np.isfinite(q[:, :2]).all(axis=1) & np.isfinite(covariance[:, :2, :2]).all(axis=(1, 2))
         if not known.any():
             return PhysicsEstimate(float("nan"), float("inf"), np.full(q.shape[0], np.nan))
-        forces = self.finger_forces(np.where(np.isfinite(q), q, 0.0), pressure_pa, pressure_rate_pa_s)
-        phi = self.rest.phi(pressure_pa).reshape(q.shape)
+        forces, phi, lever, lag = self._statics(np.where(np.isfinite(q), q, 0.0), pressure_pa, pressure_rate_pa_s)
         slope = self.spring.slope(pressure_pa, phi[:, :2] - q[:, :2])  # d tau / d deflection (F, 2)
-        lever = self.levers(q)
         gradient = np.stack([-slope[:, 0], slope[:, 1]], axis=1) / lever[:, None]  # dF / d theta_0, theta_1 (F, 2);
         # the lever's own change with theta_0 is second order (cos of a small tilt)
         cov = np.where(known[:, None, None], covariance[:, :2, :2], 0.0)
         finger_var = np.einsum("fi,fij,fj->f", gradient, cov, gradient)[known]
         n, value = int(known.sum()), float(forces[known].mean())  # at rest both fingers push alike: one will do
-        lag = self._lag(q.shape, pressure_pa, pressure_rate_pa_s) / lever
-        unsteady = self.noise.unsteady_share * float(np.abs(lag[known]).mean())
+        unsteady = self.noise.unsteady_share * float(np.abs((lag / lever)[known]).mean())
         variance = float(finger_var.sum()) / n**2 + self.noise.model_variance(value) + unsteady**2
         return PhysicsEstimate(value, variance, np.where(known, forces, np.nan))
