@@ -100,7 +100,8 @@ def test_only_sim_cell_imports_pybullet() -> None:
 MAX_APP_MODULE_LINES = 400  # the issue's cap: a module past it is split by what it holds
 VERB_OWNERS = {"run": {"run", "inspect", "view", "bench"}, "force": {"collect", "train", "eval", "export"},
                "planner": {"plan", "calibrate", "probe"}, "campaign": {"campaign"}}  # subsystem -> its verbs
-SUBSYSTEMS = {"run", "force", "planner", "fragile", "campaign"}  # fragile adds no verb: it is `bench fragile`'s target
+SUBSYSTEMS = {"run", "force", "planner", "fragile", "campaign", "lstm"}  # fragile adds no verb: it is `bench fragile`'s
+# target; lstm neither: it is a target of collect, train and eval
 
 
 def test_no_app_module_is_over_400_lines() -> None:

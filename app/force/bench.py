@@ -4,7 +4,9 @@ Each preset runs the whole per-frame path: the joint network, then the force net
 image, the pressure and J-hat. Runtimes: eager torch (1 and 2 threads) and ONNX Runtime (1 and 2
 threads) on one exported graph of both networks (`gripcell export force` writes the shipped ones).
 Latency does not depend on the weights, so the `paper` preset is
-timed on freshly initialised networks.
+timed on freshly initialised networks. The image-sequence LSTM (seed 002) is timed the same way per camera frame in
+the loop's runtime (numpy): the frame's preparation (crop, 20 x 20 grey, equalisation) and the estimate over the
+last 40 frames.
 """
 
 from __future__ import annotations
@@ -87,7 +89,28 @@ def bench(log: Callable[[str], None] = lambda s: print(s, file=sys.stderr)) -> d
                                    "parameters": sum(p.numel() for p in joints.parameters()) +
                                    sum(p.numel() for p in force.parameters())}
     torch.set_num_threads(2)
+    report["lstm"] = lstm_step_ms()
+    log(f"LSTM (seed 002) per camera frame: {report['lstm']['ms_per_step']:.2f} ms "
+        f"(preparing the frame {report['lstm']['prepare_ms']:.2f} ms)")
     return report
+
+
+def lstm_step_ms() -> dict:
+    """The LSTM estimator's time per camera frame (ms): `push` of a 128 px frame with a full window, and the share
+    of it the frame's preparation takes; fresh weights of the seed's preset (time does not depend on their values)."""
+    from perception.force.lstm.config import PRESETS as LSTM_PRESETS
+    from perception.force.lstm.model import LSTMForceNet, weights_of
+    from perception.force.lstm.preprocess import prepare_frame
+    from perception.force.lstm.runtime import LSTMEstimator
+
+    cfg = LSTM_PRESETS["seed"]
+    estimator = LSTMEstimator(weights_of(LSTMForceNet(cfg)), cfg)
+    frame = np.random.default_rng(0).integers(0, 256, (128, 128, 3), dtype=np.uint8)
+    for _ in range(cfg.steps):
+        estimator.push(frame)
+    return {"ms_per_step": median_ms(lambda: estimator.push(frame)),
+            "prepare_ms": median_ms(lambda: prepare_frame(frame, cfg.preprocess)), "steps": cfg.steps,
+            "runtime": "numpy", "parameters": sum(p.size for p in estimator.weights.arrays().values())}
 
 
 def print_table(report: dict) -> None:
@@ -98,3 +121,6 @@ def print_table(report: dict) -> None:
         cells = "".join(f"{row['runtimes'][n]:>17.2f} ms" for n in names)
         print(f"  {preset:<9}{cells}   {row['ms_per_frame']:.2f} ms ({row['runtime']})")
     print(f"  the seed's OriGripNet: {report['seed_ms_titan_v']} ms on a Titan V GPU")
+    lstm = report["lstm"]
+    print(f"The image-sequence LSTM (seed 002) per camera frame, {lstm['steps']} frames a window, {lstm['runtime']}: "
+          f"{lstm['ms_per_step']:.2f} ms (preparing the frame {lstm['prepare_ms']:.2f} ms), {lstm['parameters']} parameters")

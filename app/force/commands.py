@@ -13,6 +13,7 @@ from pathlib import Path
 
 from app.campaign.commands import engine_from
 from app.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput
+from app.lstm.targets import add_lstm_options, collect_lstm, eval_lstm, train_lstm
 from app.planner.commands import add_planner_options, collect_planner, eval_planner, train_planner
 from app.verbs import ByTarget, Handler, Subparsers, add_engine_arguments, int_in
 
@@ -20,7 +21,7 @@ from app.verbs import ByTarget, Handler, Subparsers, add_engine_arguments, int_i
 def register(sub: Subparsers) -> dict[str, Handler]:
     """Add the `collect`, `train`, `eval` and `export` verbs (each takes `force` as its target); their handlers."""
     col = sub.add_parser("collect", help="collect force data in the cell (seed 000's protocol)")
-    col.add_argument("what", choices=["force", "planner"])
+    col.add_argument("what", choices=["force", "planner", "lstm"])
     col.add_argument("--out", type=Path, required=True, help="data set directory (resumes if it exists)")
     col.add_argument("--episodes", type=int_in(1, 1_000_000), help="collect only the protocol's first N episodes")
     add_engine_arguments(col)
@@ -29,7 +30,7 @@ def register(sub: Subparsers) -> dict[str, Handler]:
                      help="seed000: the OriGripNet paper's objects, both designs; fragile: the fragile suite, origami3")
     col.add_argument("--json", action="store_true")
     tr = sub.add_parser("train", help="train a force-estimation network")
-    tr.add_argument("what", choices=["force", "joints", "planner"])
+    tr.add_argument("what", choices=["force", "joints", "planner", "lstm"])
     tr.add_argument("--data", type=Path, required=True)
     tr.add_argument("--variant", default="img+p+j", help="img, img+j, img+p, img+p+j or p+j")
     tr.add_argument("--preset", default="compact", help="compact or paper")
@@ -41,7 +42,8 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     tr.add_argument("--epochs", type=int_in(1, 100_000), default=None,
                     help="passes over the training frames (default: the campaign's)")
     tr.add_argument("--frame-stride", type=int_in(1, 1000), default=None, help="train on every n-th frame (default 3)")
-    tr.add_argument("--out", type=Path, default=Path("reports/force"), help="campaign directory (checkpoints in OUT/runs)")
+    tr.add_argument("--out", type=Path, default=None, help="force: the campaign's directory (checkpoints in OUT/runs; "
+                    "default reports/force); lstm: the weight file's (default reports/lstm)")
     tr.add_argument("--json", action="store_true")
     tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
     tr.add_argument("--sensor-jitter", action="store_true", help="jitter both networks' training images with a camera's "
@@ -49,20 +51,21 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     tr.add_argument("--ship", action="store_true", help="force: train the shipped network of --gripper (on its shipped "
                     "training set, with its joint network) and ship it into the package, the other design's as it is")
     ev = sub.add_parser("eval", help="evaluate force estimation: the seed's tables on cell data")
-    ev.add_argument("what", choices=["force", "planner"])
-    ev.add_argument("--data", type=Path, default=Path("data/force"))
-    ev.add_argument("--out", type=Path, default=Path("reports/force"))
+    ev.add_argument("what", choices=["force", "planner", "lstm"])
+    ev.add_argument("--data", type=Path, default=None, help="the data set (default data/force; lstm: data/lstm)")
+    ev.add_argument("--out", type=Path, default=None, help="the report's directory (default reports/TARGET)")
     ev.add_argument("--quick", action="store_true", help="check the shipped weights on the small held-out set")
     ev.add_argument("--ship", action="store_true", help="copy the compact OriGripNet into the package with its quick set")
     ev.add_argument("--json", action="store_true")
     add_planner_options(col, tr, ev)
+    add_lstm_options(col, tr, ev)
     ex = sub.add_parser("export", help="the shipped force networks as the ONNX graphs the loop runs, beside the weights "
                                        "and recorded in their manifest (--out DIR: written there, recorded nowhere)")
     ex.add_argument("what", choices=["force"])
     ex.add_argument("--out", type=Path, default=None)
-    return {"collect": ByTarget({"force": _collect, "planner": collect_planner}),
-            "train": ByTarget({"force": _train, "joints": _train, "planner": train_planner}),
-            "eval": ByTarget({"force": _eval, "planner": eval_planner}), "export": _export}
+    return {"collect": ByTarget({"force": _collect, "planner": collect_planner, "lstm": collect_lstm}),
+            "train": ByTarget({"force": _train, "joints": _train, "planner": train_planner, "lstm": train_lstm}),
+            "eval": ByTarget({"force": _eval, "planner": eval_planner, "lstm": eval_lstm}), "export": _export}
 
 
 def _collect(args: argparse.Namespace) -> int:
@@ -116,7 +119,7 @@ def _train(args: argparse.Namespace) -> int:
         raise BadInput(f"--preset {args.preset!r}: expected one of {', '.join(PRESETS)}")
     try:
         Variant.parse(args.variant, args.random)
-        campaign = Campaign(args.data, args.out, _train_config(args))
+        campaign = Campaign(args.data, args.out or Path("reports/force"), _train_config(args))
         if args.ship and args.what == "force":
             return _ship_one(campaign, args.gripper, args.train_on, args.json)
         if args.what == "joints":
@@ -161,6 +164,7 @@ def _eval(args: argparse.Namespace) -> int:
     from perception.force.dataset import DatasetError
     from perception.force.weights import WeightsError
 
+    args.data, args.out = args.data or Path("data/force"), args.out or Path("reports/force")
     try:
         from perception.force.origripnet import WEIGHTS_DIR
 

@@ -48,7 +48,8 @@ def add_planner_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParse
     tr.add_argument("--pointwise", type=number_in(0, 1e6), default=None, help="planner: weight of the ranker's term across "
                     "images (default 1; another value is an ablation, written to reports/planner/pointwise_W/)")
     ev.add_argument("--objects", type=int_in(0, 10_000), default=30, help="planner: objects spread over random_urdfs 500-699")
-    ev.add_argument("--trials", type=int_in(1, 1000), default=3, help="planner: random poses per object")
+    ev.add_argument("--trials", type=int_in(1, 1000), default=None, help="planner: random poses per object (default 3); "
+                    "lstm: the protocol's trials (default 5, the seed's)")
     ev.add_argument("--hold-s", type=number_in(0, 600.0, True), default=15.0, help="planner: Grasp-and-Hold time (s)")
     add_engine_arguments(ev)
     ev.add_argument("--resume", action="store_true", help="planner: keep the poses already in OUT/eval_runs.sqlite "

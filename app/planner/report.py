@@ -140,7 +140,8 @@ def evaluate_command(args: argparse.Namespace) -> int:
     from app.run.recorder import save_planner_report
     from perception.grasp.weights import PlannerWeightsError, load_weights
 
-    out = args.out if args.out != Path("reports/force") else Path("reports/planner")
+    out = args.out or Path("reports/planner")
+    args.trials = args.trials or 3
     try:
         load_weights(GRIPPER_NAMES)
     except PlannerWeightsError as err:

@@ -67,9 +67,10 @@ def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     os.replace(tmp, path)
 
 
-def write_shard(root: Path, episode_id: str, arrays: dict[str, np.ndarray]) -> tuple[str, int, str]:
-    """Write one episode's arrays atomically; returns (relative file, frames, sha256)."""
-    missing = [k for k in ARRAYS if k not in arrays]
+def write_shard(root: Path, episode_id: str, arrays: dict[str, np.ndarray],
+                names: tuple[str, ...] = ARRAYS) -> tuple[str, int, str]:
+    """Write one episode's arrays (those named) atomically; returns (relative file, frames, sha256)."""
+    missing = [k for k in names if k not in arrays]
     if missing:
         raise ValueError(f"episode {episode_id} lacks {', '.join(missing)}")
     rel = f"episodes/{episode_id}.npz"
@@ -78,14 +79,19 @@ def write_shard(root: Path, episode_id: str, arrays: dict[str, np.ndarray]) -> t
 
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as f:
-            np.savez_compressed(f, **{k: arrays[k] for k in ARRAYS})
+            np.savez_compressed(f, **{k: arrays[k] for k in names})
 
     _atomic_write(path, write)
     return rel, int(len(arrays["force_n"])), sha256_file(path)
 
 
 class ForceDataset:
-    """A force data set on disk: its manifest, and shards loaded (and checked) on demand."""
+    """A force data set on disk: its manifest, and shards loaded (and checked) on demand. Another data set of the same
+    layout (the LSTM's poke sets) is a subclass naming its own format, arrays and the command that collects it."""
+
+    FORMAT = FORMAT
+    ARRAYS = ARRAYS
+    COLLECT = "gripcell collect force"
 
     def __init__(self, root: Path, create: bool = False, image_shape: tuple[int, int, int] = (128, 128, 3),
                  frame_hz: float = 15.0) -> None:
@@ -93,9 +99,9 @@ class ForceDataset:
         self.manifest_path = self.root / "manifest.json"
         if not self.manifest_path.exists():
             if not create:
-                raise DatasetError(f"{self.root}: no manifest.json (not a force data set; run `gripcell collect force`)")
+                raise DatasetError(f"{self.root}: no manifest.json (not a {self.FORMAT} data set; run `{self.COLLECT}`)")
             self.root.mkdir(parents=True, exist_ok=True)
-            self.manifest = {"format": FORMAT, "version": VERSION, "image": list(image_shape), "frame_hz": frame_hz,
+            self.manifest = {"format": self.FORMAT, "version": VERSION, "image": list(image_shape), "frame_hz": frame_hz,
                              "episodes": {}}
             self._save()
         self.manifest = self._read_manifest()
@@ -105,8 +111,8 @@ class ForceDataset:
             manifest = json.loads(self.manifest_path.read_text())
         except (OSError, json.JSONDecodeError) as err:
             raise DatasetError(f"{self.manifest_path}: unreadable manifest ({err})") from None
-        if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
-            raise DatasetError(f"{self.manifest_path}: not a {FORMAT} manifest")
+        if not isinstance(manifest, dict) or manifest.get("format") != self.FORMAT:
+            raise DatasetError(f"{self.manifest_path}: not a {self.FORMAT} manifest")
         if manifest.get("version") != VERSION:
             raise DatasetError(f"{self.manifest_path}: format version {manifest.get('version')}, this build reads {VERSION}")
         return manifest
@@ -167,7 +173,7 @@ class ForceDataset:
             raise DatasetError(f"{path}: corrupt shard (checksum differs from the manifest)")
         try:
             with np.load(path) as data:
-                arrays = {k: data[k] for k in ARRAYS}
+                arrays = {k: data[k] for k in self.ARRAYS}
         except (OSError, KeyError, ValueError, zipfile.BadZipFile, EOFError) as err:
             raise DatasetError(f"{path}: corrupt shard ({type(err).__name__}: {err})") from None
         if len(arrays["force_n"]) != episode.frames or any(len(a) != episode.frames for a in arrays.values()):

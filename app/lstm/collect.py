@@ -1,0 +1,111 @@
+"""Poke data by seed 002's protocol (sec. 4.1 and 4.3): sets of four touches, 14 sets per material, and for the tube
+also 14 sets with the light changed and 14 with the rod posed 5 degrees."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from app.campaign.engine import Done, Engine, LocalEngine
+from app.machine import machine
+from perception.force.dataset import write_shard
+from perception.force.lstm.dataset import POKE_ARRAYS, PokeDataset
+from sim_cell.deformable import MATERIALS
+from sim_cell.poke import DEFAULT_POKE, PokeConfig, PokeStation, Variation, random_touches
+
+SETS_PER_MATERIAL = 14  # the seed's (its Tables 1 and 7)
+VARIED_MATERIAL = "tube"  # the material of the light and pose sets (the seed's section 4.3)
+POKE_SPREAD_M = 0.004  # each set pokes within this of the material's centre (m)
+
+
+@dataclass(frozen=True)
+class SetSpec:
+    """One set of the protocol."""
+
+    id: str
+    material: str
+    variation: str  # a `Variation` value
+    index: int  # 0 to 13 within its material and variation
+    seed: int
+
+    def meta(self) -> dict:
+        return asdict(self)
+
+
+def protocol(sets: int = SETS_PER_MATERIAL, materials: tuple[str, ...] = tuple(MATERIALS), seed: int = 0) -> list[SetSpec]:
+    """Every set: each material's normal sets, then the varied material's light and pose sets."""
+    out = []
+    for name in materials:
+        variations = [Variation.NORMAL] + ([Variation.LIGHT, Variation.POSE] if name == VARIED_MATERIAL else [])
+        for v in variations:
+            for k in range(sets):
+                sid = f"{name}_{v.value}_{k:02d}"
+                digest = int(hashlib.sha256(f"{sid}/{seed}".encode()).hexdigest()[:8], 16)
+                out.append(SetSpec(sid, name, v.value, k, digest))
+    return out
+
+
+def run_set(spec: SetSpec, config: PokeConfig = DEFAULT_POKE) -> dict[str, np.ndarray]:
+    """One set's arrays (`POKE_ARRAYS`)."""
+    rng = np.random.default_rng(spec.seed)
+    material = MATERIALS[spec.material]
+    offset = tuple(rng.uniform(-POKE_SPREAD_M, POKE_SPREAD_M, 2))
+    with PokeStation(material, Variation(spec.variation), config, offset_xy_m=offset) as station:
+        record = station.run(random_touches(material, rng))
+    return {k: getattr(record, k) for k in POKE_ARRAYS}
+
+
+def _work(args: tuple[SetSpec, str]) -> tuple[SetSpec, str, int, str, float]:
+    spec, root = args
+    start = time.perf_counter()
+    rel, n, digest = write_shard(Path(root), spec.id, run_set(spec), POKE_ARRAYS)
+    return spec, rel, n, digest, time.perf_counter() - start
+
+
+def collect(out: Path, workers: int, sets: int = SETS_PER_MATERIAL, materials: tuple[str, ...] = tuple(MATERIALS),
+            seed: int = 0, log: Callable[[str], None] = lambda s: print(s, file=sys.stderr),
+            engine: Engine | None = None) -> dict:
+    """Collect the protocol's sets into `out`, keeping the intact ones already there (a damaged one is run again)."""
+    config = DEFAULT_POKE
+    dataset = PokeDataset(out, create=True, image_shape=(config.camera.height, config.camera.width, 3),
+                          frame_hz=config.camera.rate_hz)
+    for stray in (out / "episodes").glob("*.tmp") if (out / "episodes").exists() else []:
+        stray.unlink()  # a shard cut off mid-write
+    wanted = protocol(sets, materials, seed)
+    for spec in wanted:
+        problem = dataset.damage(spec.id)
+        if problem is not None:
+            log(f"collect: {problem}: collecting {spec.id} again")
+            dataset.forget(spec.id)
+    todo = [s for s in wanted if not dataset.has(s.id)]
+    log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} poke sets already in {out}; {len(todo)} to run on "
+        f"{workers} workers")
+    tally = {"done": 0, "failed": 0, "frames": 0}
+    start = time.perf_counter()
+
+    def on_done(d: Done) -> None:
+        if d.error is not None:  # not in the manifest: the next resume runs it
+            tally["failed"] += 1
+            log(f"[{tally['done'] + tally['failed']}/{len(todo)}] {todo[d.index].id} FAILED: {d.error}")
+            return
+        spec, rel, n, digest, seconds = d.result
+        dataset.add(spec.id, rel, n, digest, spec.meta())
+        tally["done"] += 1
+        tally["frames"] += n
+        log(f"[{tally['done'] + tally['failed']}/{len(todo)}] {spec.id}: {n} frames in {seconds:.1f} s")
+
+    if todo:
+        (engine or LocalEngine(workers)).run(_work, [(s, str(out)) for s in todo], on_done)
+    report = {"sets": len(dataset.episodes), "new_sets": tally["done"], "failed_sets": tally["failed"],
+              "new_frames": tally["frames"], "wall_s": time.perf_counter() - start, "workers": workers,
+              "out": str(out), "machine": machine()}
+    if todo:
+        (out / "collection.json").write_text(json.dumps(report, indent=1))
+    return report

@@ -1,0 +1,71 @@
+"""The image-sequence LSTM's architecture (seed 002, Table 2), free of torch so that the runtime can rebuild it.
+
+`perception.force.lstm.model` builds the torch network from an `LSTMConfig`; `perception.force.lstm.runtime`
+checks a weight file against one. The config travels inside the weight file as JSON (`to_dict`, `from_dict`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+from perception.force.lstm.preprocess import LSTMPreprocess
+
+__all__ = ["PRESETS", "LSTMConfig", "preset"]
+
+
+@dataclass(frozen=True)
+class LSTMConfig:
+    """Sizes of the stacked LSTMs and the FC head; the defaults are the seed's (Table 2).
+
+    Output scale: the network's linear output is force / force_scale_n; the runtime multiplies it back, so every
+    estimate it gives is in N. The seed's forces are a few N and its MSEs are in N^2, so the default scale is 1 N.
+    """
+
+    steps: int = 40  # frames per window (the seed's 40 time steps); 1 makes the same-size single-frame network
+    hidden: tuple[int, ...] = (10, 5)  # units of each stacked LSTM, first to last (the seed's 10 then 5)
+    fc: tuple[int, ...] = (10, 10)  # units of each FC layer after the mean over steps, each followed by an ELU
+    elu_alpha: float = 1.0  # the ELUs' alpha (the seed's 1.0)
+    keep_prob: float = 0.9  # dropout keep probability between consecutive FC layers in training (the seed's 0.9)
+    force_scale_n: float = 1.0  # the network predicts force / force_scale_n (N); estimates are scaled back to N
+    preprocess: LSTMPreprocess = field(default_factory=LSTMPreprocess)  # frame -> input vector
+
+    def __post_init__(self) -> None:
+        if self.steps < 1:
+            raise ValueError(f"steps {self.steps} must be at least 1")
+        if not self.hidden or not self.fc or min(self.hidden + self.fc) < 1:
+            raise ValueError(f"hidden {self.hidden} and fc {self.fc} need at least one layer each, all of >= 1 unit")
+        if not 0.0 < self.keep_prob <= 1.0:
+            raise ValueError(f"keep_prob {self.keep_prob} is not in (0, 1]")
+        if self.force_scale_n <= 0.0:
+            raise ValueError(f"force_scale_n {self.force_scale_n} must be positive (N)")
+
+    @property
+    def inputs(self) -> int:
+        """Length of one time step's input vector (the prepared frame: side_px**2, the seed's 400)."""
+        return self.preprocess.features
+
+    def to_dict(self) -> dict:
+        """A JSON-ready dict of the config (tuples become lists)."""
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(data: dict) -> LSTMConfig:
+        """The config `to_dict` wrote; TypeError or ValueError if a field is missing, unknown or of the wrong kind."""
+        fields = dict(data)
+        pre = LSTMPreprocess(**fields.pop("preprocess"))
+        for key in ("hidden", "fc"):
+            fields[key] = tuple(int(n) for n in fields[key])
+        return LSTMConfig(**fields, preprocess=pre)
+
+
+PRESETS: dict[str, LSTMConfig] = {
+    "seed": LSTMConfig(),  # Table 2: 40 steps, LSTM 10 -> LSTM 5 -> mean -> FC 10 ELU -> dropout -> FC 10 ELU -> 1
+    "single-frame": LSTMConfig(steps=1),  # the same network fed one frame: the comparison of the same size
+}
+
+
+def preset(name: str) -> LSTMConfig:
+    """A named architecture; ValueError names the known ones."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown LSTM preset {name!r} (known: {', '.join(PRESETS)})")
+    return PRESETS[name]

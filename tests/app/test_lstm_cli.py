@@ -1,0 +1,52 @@
+"""The `lstm` target end to end: poke sets collected (and resumed), the seed's evaluation on them, and bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from perception.force.lstm.dataset import PokeDataset
+from tests.app.test_force_cli import _one_line_exit_2, gripcell
+
+
+@pytest.mark.slow  # about 3 minutes here: seven poke sets, then one trial of both networks
+def test_collect_resume_and_evaluate(tmp_path: Path) -> None:
+    data, out = tmp_path / "poke", tmp_path / "report"
+    first = gripcell("collect", "lstm", "--out", str(data), "--sets", "7", "--materials", "sponge", "--json")
+    assert first.returncode == 0, first.stderr
+    assert json.loads(first.stdout)["new_sets"] == 7
+    ds = PokeDataset(data)
+    a = ds.load(ds.episodes[0])
+    assert a["rgb"].shape[1:] == (128, 128, 3) and len(a["rgb"]) > 300  # four touches: the seed's ~470 frames a set
+    assert set(np.unique(a["touch"])) == {-1, 0, 1, 2, 3} and a["force_n"].max() > 0.5
+    shard = data / ds.episodes[2].file
+    shard.write_bytes(shard.read_bytes()[:-40] + b"\0" * 40)  # a damaged set is collected again, the rest kept
+    again = gripcell("collect", "lstm", "--out", str(data), "--sets", "7", "--materials", "sponge", "--json")
+    assert again.returncode == 0 and json.loads(again.stdout)["new_sets"] == 1, again.stderr
+    assert "corrupt shard" in again.stderr
+
+    ev = gripcell("eval", "lstm", "--data", str(data), "--out", str(out), "--materials", "sponge", "--trials", "1",
+                  "--epochs", "3", "--json")
+    assert ev.returncode == 0, ev.stderr
+    report = json.loads(ev.stdout)
+    sponge = report["materials"]["sponge"]
+    assert len(sponge["rows"]) == 4 and sponge["mse"] > 0
+    assert sponge["psnr_db"] == pytest.approx(np.mean([10 * np.log10(1 / r["mse"]) for r in sponge["rows"]]), abs=1e-6)
+    assert report["variations"] == {}  # no tube sets collected
+    for name in ("lstm.md", "lstm.json", "traces.png", "hysteresis.png", "losses.png"):
+        assert (out / name).stat().st_size > 0
+    resumed = gripcell("eval", "lstm", "--data", str(data), "--out", str(out), "--materials", "sponge", "--trials", "1",
+                       "--epochs", "3", "--json")
+    assert "1 of 1 trials already" in resumed.stderr and json.loads(resumed.stdout)["materials"] == report["materials"]
+
+
+def test_bad_input_is_one_line(tmp_path: Path) -> None:
+    _one_line_exit_2(gripcell("eval", "lstm", "--data", str(tmp_path / "none")), "no manifest.json")
+    _one_line_exit_2(gripcell("collect", "lstm", "--out", str(tmp_path), "--materials", "jelly"), "--materials")
+    _one_line_exit_2(gripcell("train", "lstm", "--data", str(tmp_path / "none")), "no manifest.json")
+    PokeDataset(tmp_path / "few", create=True)
+    _one_line_exit_2(gripcell("eval", "lstm", "--data", str(tmp_path / "few"), "--materials", "sponge"),
+                     "the protocol needs 7")
