@@ -287,3 +287,18 @@ def test_training_lowers_the_loss() -> None:
     assert np.mean((net.force_n(x) - y) ** 2) == pytest.approx(history.best_val_mse, rel=1e-4)  # the kept weights
     assert len(lines) == 4 and "epoch 50/50" in lines[-1]  # epochs 1, 20, 40 and the last
     assert not net.training
+
+
+def test_the_network_starts_as_tensorflows_lstm_cell() -> None:
+    """The seed's framework's initialisers (`LSTMConfig.tf_init`): torch's own saturate the gates on 400 inputs."""
+    net = LSTMForceNet(PRESETS["seed"])
+    first = net.lstm[0]
+    h = first.hidden_size
+    bias = first.bias_ih_l0.detach()
+    assert torch.all(bias[h:2 * h] == 1.0) and torch.all(bias[:h] == 0.0) and torch.all(bias[2 * h:] == 0.0)
+    assert torch.all(first.bias_hh_l0 == 0.0)
+    assert first.weight_ih_l0.abs().max() <= np.sqrt(6.0 / (400 + 4 * h)) + 1e-7  # Glorot-uniform's bound
+    w = first.weight_hh_l0.detach()  # (4h, h): orthonormal columns
+    assert torch.allclose(w.T @ w, torch.eye(h), atol=1e-5)
+    plain = LSTMForceNet(LSTMConfig(tf_init=False)).lstm[0]
+    assert plain.bias_ih_l0.abs().max() > 0.0  # torch's uniform +-1/sqrt(h) everywhere

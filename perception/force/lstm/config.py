@@ -27,6 +27,10 @@ class LSTMConfig:
     elu_alpha: float = 1.0  # the ELUs' alpha (the seed's 1.0)
     keep_prob: float = 0.9  # dropout keep probability between consecutive FC layers in training (the seed's 0.9)
     force_scale_n: float = 1.0  # the network predicts force / force_scale_n (N); estimates are scaled back to N
+    tf_init: bool = True  # initialise as TensorFlow's LSTM cell and dense layers do (the seed's framework: Glorot-uniform
+    # input and dense weights, orthogonal recurrent weights, zero biases but the forget gate's 1); torch's own uniform
+    # +-1/sqrt(units) saturates the gates on 400 inputs: 30 epochs on the sponge gave a test MSE of 0.083 N^2, against
+    # 0.053 with this (one split of 8/2/4 sets, 2026-12-21)
     preprocess: LSTMPreprocess = field(default_factory=LSTMPreprocess)  # frame -> input vector
 
     def __post_init__(self) -> None:

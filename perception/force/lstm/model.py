@@ -38,6 +38,22 @@ class LSTMForceNet(nn.Module):
         self.elu = nn.ELU(alpha=cfg.elu_alpha)
         self.dropout = nn.Dropout(p=1.0 - cfg.keep_prob)  # between consecutive FC layers, as in Table 2
         self.out = nn.Linear(cfg.fc[-1], 1)
+        if cfg.tf_init:
+            self._tf_init()
+
+    @torch.no_grad()
+    def _tf_init(self) -> None:
+        """TensorFlow's initialisers (`LSTMConfig.tf_init`); gate order i, f, g, o as torch stacks them."""
+        for lstm in self.lstm:
+            h = lstm.hidden_size
+            nn.init.xavier_uniform_(lstm.weight_ih_l0)
+            nn.init.orthogonal_(lstm.weight_hh_l0)
+            nn.init.zeros_(lstm.bias_ih_l0)
+            nn.init.zeros_(lstm.bias_hh_l0)
+            lstm.bias_ih_l0[h:2 * h] = 1.0  # the forget gate's bias: remember at first
+        for dense in (*self.fc, self.out):
+            nn.init.xavier_uniform_(dense.weight)
+            nn.init.zeros_(dense.bias)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         for lstm in self.lstm:
