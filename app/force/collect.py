@@ -286,15 +286,9 @@ def collect(out: Path, episodes: int | None, workers: int, seed: int = 0,
             engine: Engine | None = None) -> dict:
     """Collect a suite's first `episodes` episodes into `out`, skipping those already there."""
     dataset = ForceDataset(out, create=True, frame_hz=FRAME_HZ)
-    for stray in (out / "episodes").glob("*.tmp") if (out / "episodes").exists() else []:
-        stray.unlink()  # a shard cut off mid-write by an interrupted run
     wanted = protocol(seed, suite)[: episodes if episodes is not None else None]
-    for spec in wanted:
-        problem = dataset.damage(spec.id)
-        if problem is not None:
-            log(f"collect: {problem}: collecting {spec.id} again")
-            dataset.forget(spec.id)
-    todo = [s for s in wanted if not dataset.has(s.id)]
+    missing = set(dataset.missing([s.id for s in wanted], log))
+    todo = [s for s in wanted if s.id in missing]
     log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} episodes already in {out}; {len(todo)} to run on {workers} workers")
     frames, busy_s, start = 0, 0.0, time.perf_counter()
     tally = {"done": 0, "failed": 0}

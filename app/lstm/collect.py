@@ -76,15 +76,9 @@ def collect(out: Path, workers: int, sets: int = SETS_PER_MATERIAL, materials: t
     config = DEFAULT_POKE
     dataset = PokeDataset(out, create=True, image_shape=(config.camera.height, config.camera.width, 3),
                           frame_hz=config.camera.rate_hz)
-    for stray in (out / "episodes").glob("*.tmp") if (out / "episodes").exists() else []:
-        stray.unlink()  # a shard cut off mid-write
     wanted = protocol(sets, materials, seed)
-    for spec in wanted:
-        problem = dataset.damage(spec.id)
-        if problem is not None:
-            log(f"collect: {problem}: collecting {spec.id} again")
-            dataset.forget(spec.id)
-    todo = [s for s in wanted if not dataset.has(s.id)]
+    missing = set(dataset.missing([s.id for s in wanted], log))
+    todo = [s for s in wanted if s.id in missing]
     log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} poke sets already in {out}; {len(todo)} to run on "
         f"{workers} workers")
     tally = {"done": 0, "failed": 0, "frames": 0}

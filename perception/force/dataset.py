@@ -145,6 +145,18 @@ class ForceDataset:
             return f"{path}: corrupt shard (checksum differs from the manifest)"
         return None
 
+    def missing(self, wanted: list[str], log: Callable[[str], None]) -> list[str]:
+        """Of the episodes wanted, those a collection still has to run: not listed, or listed with a damaged shard
+        (forgotten here, and named to `log`); shards cut off mid-write by an interrupted run are removed."""
+        for stray in (self.root / "episodes").glob("*.tmp") if (self.root / "episodes").exists() else []:
+            stray.unlink()
+        for episode_id in wanted:
+            problem = self.damage(episode_id)
+            if problem is not None:
+                log(f"collect: {problem}: collecting {episode_id} again")
+                self.forget(episode_id)
+        return [e for e in wanted if not self.has(e)]
+
     def forget(self, episode_id: str) -> None:
         """Drop an episode from the manifest (rewritten atomically) and remove its shard: it will be collected again."""
         entry = self.manifest["episodes"].pop(episode_id, None)
