@@ -15,14 +15,15 @@ import numpy as np
 
 from app.campaign.engine import Done, Engine, LocalEngine
 from app.machine import machine
-from perception.force.dataset import write_shard
+from perception.force.dataset import DatasetError, write_shard
 from perception.force.lstm.dataset import POKE_ARRAYS, PokeDataset
 from sim_cell.deformable import MATERIALS
 from sim_cell.poke import DEFAULT_POKE, PokeConfig, PokeStation, Variation, random_touches
 
 SETS_PER_MATERIAL = 14  # the seed's (its Tables 1 and 7)
 VARIED_MATERIAL = "tube"  # the material of the light and pose sets (the seed's section 4.3)
-POKE_SPREAD_M = 0.004  # each set pokes within this of the material's centre (m)
+PLACEMENT_M = 0.0  # how far from the material's centre a set may poke (m): the seed's station pokes one spot (its
+# stage moves along z alone, the object stays put); > 0 re-seats the material before each set, a harder protocol
 
 
 @dataclass(frozen=True)
@@ -34,12 +35,14 @@ class SetSpec:
     variation: str  # a `Variation` value
     index: int  # 0 to 13 within its material and variation
     seed: int
+    placement_m: float = PLACEMENT_M  # the set pokes within this of the material's centre, in x and y (m)
 
     def meta(self) -> dict:
         return asdict(self)
 
 
-def protocol(sets: int = SETS_PER_MATERIAL, materials: tuple[str, ...] = tuple(MATERIALS), seed: int = 0) -> list[SetSpec]:
+def protocol(sets: int = SETS_PER_MATERIAL, materials: tuple[str, ...] = tuple(MATERIALS), seed: int = 0,
+             placement_m: float = PLACEMENT_M) -> list[SetSpec]:
     """Every set: each material's normal sets, then the varied material's light and pose sets."""
     out = []
     for name in materials:
@@ -48,7 +51,7 @@ def protocol(sets: int = SETS_PER_MATERIAL, materials: tuple[str, ...] = tuple(M
             for k in range(sets):
                 sid = f"{name}_{v.value}_{k:02d}"
                 digest = int(hashlib.sha256(f"{sid}/{seed}".encode()).hexdigest()[:8], 16)
-                out.append(SetSpec(sid, name, v.value, k, digest))
+                out.append(SetSpec(sid, name, v.value, k, digest, placement_m))
     return out
 
 
@@ -56,7 +59,7 @@ def run_set(spec: SetSpec, config: PokeConfig = DEFAULT_POKE) -> dict[str, np.nd
     """One set's arrays (`POKE_ARRAYS`)."""
     rng = np.random.default_rng(spec.seed)
     material = MATERIALS[spec.material]
-    offset = tuple(rng.uniform(-POKE_SPREAD_M, POKE_SPREAD_M, 2))
+    offset = tuple(rng.uniform(-spec.placement_m, spec.placement_m, 2))
     with PokeStation(material, Variation(spec.variation), config, offset_xy_m=offset) as station:
         record = station.run(random_touches(material, rng))
     return {k: getattr(record, k) for k in POKE_ARRAYS}
@@ -71,12 +74,19 @@ def _work(args: tuple[SetSpec, str]) -> tuple[SetSpec, str, int, str, float]:
 
 def collect(out: Path, workers: int, sets: int = SETS_PER_MATERIAL, materials: tuple[str, ...] = tuple(MATERIALS),
             seed: int = 0, log: Callable[[str], None] = lambda s: print(s, file=sys.stderr),
-            engine: Engine | None = None) -> dict:
-    """Collect the protocol's sets into `out`, keeping the intact ones already there (a damaged one is run again)."""
+            engine: Engine | None = None, placement_m: float = PLACEMENT_M) -> dict:
+    """Collect the protocol's sets into `out`, keeping the intact ones already there (a damaged one is run again).
+
+    DatasetError if `out` holds sets of another placement (one data set, one protocol)."""
     config = DEFAULT_POKE
     dataset = PokeDataset(out, create=True, image_shape=(config.camera.height, config.camera.width, 3),
                           frame_hz=config.camera.rate_hz)
-    wanted = protocol(sets, materials, seed)
+    others = {e.meta.get("placement_m") for e in dataset.episodes} - {placement_m}
+    if others:
+        raise DatasetError(f"{out}: its sets were collected with --placement-mm "
+                           f"{', '.join('unrecorded' if o is None else f'{1e3 * o:g}' for o in others)}, not "
+                           f"{1e3 * placement_m:g}; collect into another --out")
+    wanted = protocol(sets, materials, seed, placement_m)
     missing = set(dataset.missing([s.id for s in wanted], log))
     todo = [s for s in wanted if s.id in missing]
     log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} poke sets already in {out}; {len(todo)} to run on "

@@ -10,6 +10,7 @@ windows' last frames: on loading and unloading at the same deformation its error
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from collections.abc import Callable
@@ -165,11 +166,15 @@ def read_trial(path: Path) -> dict:
 
 
 def table(trials: list[list[TestResult]], which: str = "lstm") -> dict:
-    """Rows per test-set position (MSE, PSNR averaged over trials) and the average, as the seed's tables."""
+    """Rows per test-set position (MSE, PSNR averaged over trials) and the average, as the seed's tables; the test
+    forces' variance (N^2) and the MSE as a share of it."""
     mses = np.array([[mse_n2(t.truth_n, getattr(t, f"{which}_n")) for t in tests] for tests in trials])  # (trials, 4)
     rows = [{"test_set": k + 1, "mse": float(mses[:, k].mean()), "psnr_db": mean_psnr_db(mses[:, k])}
             for k in range(mses.shape[1])]
-    return {"rows": rows, "mse": float(mses.mean()), "psnr_db": mean_psnr_db(mses.ravel())}
+    force_var = float(np.var(np.concatenate([t.truth_n for tests in trials for t in tests])))
+    return {"rows": rows, "mse": float(mses.mean()), "psnr_db": mean_psnr_db(mses.ravel()),
+            "force_var_n2": force_var, "mse_of_var": float(mses.mean()) / force_var}  # MSE in N^2 grows with the
+    # square of a material's forces: over the test forces' variance it compares materials and set-ups of other ranges
 
 
 def hysteresis(results: list[TestResult], bins: int = 8) -> dict:
@@ -214,7 +219,10 @@ def evaluate(data: Path, out: Path, cfg: EvalConfig, log: Log, materials: tuple[
         groups.append("variations")
     jobs = [TrialJob(g, k, str(data), str(out), cfg) for g in groups for k in range(cfg.trials)]
     settings = out / "trials" / "settings.json"
-    wanted = json.dumps({"data": str(data), "cfg": repr(cfg)})
+    sets = hashlib.sha256("".join(sorted(e.id + e.sha256 for e in dataset.episodes)).encode()).hexdigest()
+    wanted = json.dumps({"data": str(data), "sets": sets, "cfg": repr(replace(cfg, trials=0))})  # the sets themselves:
+    # data collected again in the same place starts afresh; a trial's draw and training do not depend on how many
+    # trials there are: asking for more keeps the finished ones
     if not settings.exists() or settings.read_text() != wanted:  # other settings: nothing earlier is kept
         for stale in (out / "trials").glob("*.npz") if (out / "trials").exists() else []:
             stale.unlink()

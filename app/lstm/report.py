@@ -20,11 +20,12 @@ TABLE_OF = {"sponge": 3, "bottle": 4, "tissue": 5}
 def summary(result: dict) -> dict:
     """The JSON the command prints: per material and per variation the LSTM's MSE and PSNR, the single-frame
     network's beside it, and the hysteresis figures."""
-    mats = {name: {"mse": m["mse"], "psnr_db": m["psnr_db"], "rows": m["rows"],
-                   "single_frame": {"mse": m["single_frame"]["mse"], "psnr_db": m["single_frame"]["psnr_db"]},
-                   "hysteresis": m["hysteresis"]} for name, m in result["materials"].items()}
-    var = {v: {"mse": m["mse"], "psnr_db": m["psnr_db"], "rows": m["rows"],
-               "single_frame": {"mse": m["single_frame"]["mse"], "psnr_db": m["single_frame"]["psnr_db"]}}
+    def brief(m: dict) -> dict:
+        return {k: m[k] for k in ("mse", "psnr_db", "force_var_n2", "mse_of_var")}
+
+    mats = {name: brief(m) | {"rows": m["rows"], "single_frame": brief(m["single_frame"]),
+                              "hysteresis": m["hysteresis"]} for name, m in result["materials"].items()}
+    var = {v: brief(m) | {"rows": m["rows"], "single_frame": brief(m["single_frame"])}
            for v, m in result["variations"].items()}
     return {"materials": mats, "variations": var}
 
@@ -48,11 +49,13 @@ def markdown(result: dict, header: str) -> str:
         number = TABLE_OF.get(name)
         out += [f"## {name}" + (f" (the seed's Table {number})" if number else ""), "", *_rows_md(name, m), ""]
     out += ["## Average per material (the seed's Table 6)", "",
-            "| material | MSE (N^2) | PSNR (dB) | single frame MSE | seed's MSE | seed's PSNR |", "|---|---|---|---|---|---|"]
+            "| material | MSE (N^2) | PSNR (dB) | single frame MSE | seed's MSE | seed's PSNR | test forces' variance "
+            "(N^2) | MSE / variance, LSTM | single frame |", "|---|---|---|---|---|---|---|---|---|"]
     for name, m in result["materials"].items():
         s = SEED_TABLES.get(name, {})
         out.append(f"| {name} | {m['mse']:.4f} | {m['psnr_db']:.2f} | {m['single_frame']['mse']:.4f} | "
-                   f"{s.get('mse', '-')} | {s.get('psnr_db', '-')} |")
+                   f"{s.get('mse', '-')} | {s.get('psnr_db', '-')} | {m['force_var_n2']:.3f} | {m['mse_of_var']:.4f} | "
+                   f"{m['single_frame']['mse_of_var']:.4f} |")
     if result["variations"]:
         out += ["", "## Variations on the tube (the seed's Table 8)", "",
                 "| variation | MSE (N^2) | PSNR (dB) | single frame MSE | seed's MSE | seed's PSNR |",
@@ -104,18 +107,19 @@ def plot_traces(result: dict, path: Path) -> None:
 
 
 def plot_hysteresis(result: dict, path: Path) -> None:
-    """Force against the stage's travel over the first trial's first test set per material: loading and unloading
-    apart, for the load cell, the LSTM and the single-frame network."""
+    """Force against the stage's travel over the first trial's first test set per material: loading (dark) and
+    unloading (light) in their own colours, for the load cell, the LSTM and the single-frame network."""
     plt = _plt()
     names = list(result["materials"])
     fig, axes = plt.subplots(1, len(names), figsize=(4.2 * len(names), 3.8), squeeze=False)
     for ax, name in zip(axes[0], names):
         t = result["raw"][name][0]["tests"]["normal"][0]
         mm = 1e3 * t.stage_m
-        for sel, ls, label in ((t.loading, "-", "loading"), (~t.loading, "--", "unloading")):
-            ax.plot(mm[sel], t.truth_n[sel], ls, color="b", lw=0.0, marker=".", ms=2, label=f"load cell, {label}")
-            ax.plot(mm[sel], t.lstm_n[sel], ls, color="r", lw=0.0, marker="x", ms=2, label=f"LSTM, {label}")
-            ax.plot(mm[sel], t.single_n[sel], ls, color="0.5", lw=0.0, marker="+", ms=2, label=f"single, {label}")
+        for sel, (c_cell, c_lstm, c_single), label in ((t.loading, ("b", "r", "0.25"), "loading"),
+                                                        (~t.loading, ("c", "orange", "0.65"), "unloading")):
+            ax.plot(mm[sel], t.truth_n[sel], ls="none", color=c_cell, marker=".", ms=2, label=f"load cell, {label}")
+            ax.plot(mm[sel], t.lstm_n[sel], ls="none", color=c_lstm, marker="x", ms=2, label=f"LSTM, {label}")
+            ax.plot(mm[sel], t.single_n[sel], ls="none", color=c_single, marker="+", ms=2, label=f"single, {label}")
         ax.set_title(name)
         ax.set_xlabel("stage travel (mm)")
     axes[0][0].set_ylabel("force (N)")

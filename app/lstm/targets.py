@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from app.errors import EXIT_OK, BadInput
-from app.verbs import int_in
+from app.verbs import int_in, number_in
 
 
 def add_lstm_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, ev: argparse.ArgumentParser) -> None:
@@ -18,6 +18,8 @@ def add_lstm_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, 
     col.add_argument("--sets", type=int_in(7, 1000), default=14, help="lstm: sets of four touches per material and "
                      "variation (the seed's 14)")
     col.add_argument("--materials", default=None, help="lstm: comma-separated materials (default: all)")
+    col.add_argument("--placement-mm", type=number_in(0.0, 10.0), default=0.0, help="lstm: each set pokes within this "
+                     "of the material's centre (mm; default 0: the seed's station, one spot)")
     tr.add_argument("--material", default=None, help="lstm: train on this material's sets only (default: all)")
     ev.add_argument("--epochs", type=int_in(1, 100_000), default=None, help="lstm: each network's epochs (default 30)")
     ev.add_argument("--materials", default=None, help="lstm: comma-separated materials (default: all)")
@@ -36,14 +38,15 @@ def _materials(text: str | None) -> tuple[str, ...]:
 
 
 def collect_lstm(args: argparse.Namespace) -> int:
-    """`gripcell collect lstm --out DIR [--sets N] [--materials A,B] [--workers N]`: the poke sets, resumable."""
+    """`gripcell collect lstm --out DIR [--sets N] [--materials A,B] [--placement-mm D] [--workers N]`: the poke
+    sets, resumable."""
     from app.campaign.commands import engine_from
     from app.lstm.collect import collect
     from perception.force.dataset import DatasetError
 
     try:
         report = collect(args.out, args.workers, args.sets, _materials(args.materials), args.seed,
-                         engine=engine_from(args))
+                         engine=engine_from(args), placement_m=args.placement_mm / 1e3)
     except DatasetError as err:
         raise BadInput(str(err)) from None
     print(json.dumps(report) if args.json else f"{report['sets']} poke sets in {args.out} ({report['new_sets']} new, "

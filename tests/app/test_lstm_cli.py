@@ -41,12 +41,25 @@ def test_collect_resume_and_evaluate(tmp_path: Path) -> None:
     resumed = gripcell("eval", "lstm", "--data", str(data), "--out", str(out), "--materials", "sponge", "--trials", "1",
                        "--epochs", "3", "--json")
     assert "1 of 1 trials already" in resumed.stderr and json.loads(resumed.stdout)["materials"] == report["materials"]
+    first_trial = (out / "trials" / "sponge_0.npz").read_bytes()
+    more = gripcell("eval", "lstm", "--data", str(data), "--out", str(out), "--materials", "sponge", "--trials", "2",
+                    "--epochs", "3", "--json")  # more trials of the same settings keep the finished one
+    assert more.returncode == 0 and "1 of 2 trials already" in more.stderr, more.stderr
+    assert (out / "trials" / "sponge_0.npz").read_bytes() == first_trial
+    other = gripcell("eval", "lstm", "--data", str(data), "--out", str(out), "--materials", "sponge", "--trials", "1",
+                     "--epochs", "4", "--json")  # other training settings start again
+    assert other.returncode == 0 and "0 of 1 trials already" in other.stderr, other.stderr
 
 
 def test_bad_input_is_one_line(tmp_path: Path) -> None:
     _one_line_exit_2(gripcell("eval", "lstm", "--data", str(tmp_path / "none")), "no manifest.json")
     _one_line_exit_2(gripcell("collect", "lstm", "--out", str(tmp_path), "--materials", "jelly"), "--materials")
     _one_line_exit_2(gripcell("train", "lstm", "--data", str(tmp_path / "none")), "no manifest.json")
+    placed = PokeDataset(tmp_path / "placed", create=True)  # sets of another placement: one data set, one protocol
+    placed.add("sponge_normal_00", "episodes/sponge_normal_00.npz", 400, "0" * 64, {"placement_m": 0.004})
+    _one_line_exit_2(gripcell("collect", "lstm", "--out", str(tmp_path / "placed"), "--materials", "sponge"),
+                     "--placement-mm 4, not 0")
+    _one_line_exit_2(gripcell("collect", "lstm", "--out", str(tmp_path), "--placement-mm", "-1"), "--placement-mm")
     PokeDataset(tmp_path / "few", create=True)
     _one_line_exit_2(gripcell("eval", "lstm", "--data", str(tmp_path / "few"), "--materials", "sponge"),
                      "the protocol needs 7")
