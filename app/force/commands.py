@@ -33,7 +33,7 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     tr.add_argument("what", choices=["force", "joints", "planner", "lstm"])
     tr.add_argument("--data", type=Path, required=True)
     tr.add_argument("--variant", default="img+p+j", help="img, img+j, img+p, img+p+j or p+j")
-    tr.add_argument("--preset", default="compact", help="compact or paper")
+    tr.add_argument("--preset", default=None, help="force: compact (default) or paper; lstm: seed (default) or last-step")
     tr.add_argument("--gripper", default="origami3", help="gripper design the network is for")
     tr.add_argument("--train-on", default=None, help="round, flat or round+flat test objects (default), with +fragile or "
                     "+fragile+shapes the other suites too (--ship: default the shipped set of --gripper)")
@@ -113,6 +113,7 @@ def _train(args: argparse.Namespace) -> int:
 
         args.train_on = args.train_on or SHIP_TRAIN_ON.get(args.gripper, "round+flat")
     args.train_on = args.train_on or "round+flat"
+    args.preset = args.preset or "compact"
     if args.train_on not in TRAIN_SETS:
         raise BadInput(f"--train-on {args.train_on!r}: expected one of {', '.join(TRAIN_SETS)}")
     if args.preset not in PRESETS:

@@ -12,6 +12,8 @@ from pathlib import Path
 from app.errors import EXIT_OK, BadInput
 from app.verbs import int_in, number_in
 
+LSTM_PRESETS = ("seed", "last-step")  # the recurrent networks `--preset` picks (perception.force.lstm.config.PRESETS)
+
 
 def add_lstm_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, ev: argparse.ArgumentParser) -> None:
     """Options of the `lstm` target on the shared collect, train and eval subcommands."""
@@ -23,6 +25,8 @@ def add_lstm_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, 
     tr.add_argument("--material", default=None, help="lstm: train on this material's sets only (default: all)")
     ev.add_argument("--epochs", type=int_in(1, 100_000), default=None, help="lstm: each network's epochs (default 30)")
     ev.add_argument("--materials", default=None, help="lstm: comma-separated materials (default: all)")
+    ev.add_argument("--preset", default="seed", choices=LSTM_PRESETS, help="lstm: the recurrent network (seed: "
+                    "Table 2's mean over steps; last-step: its last step's output)")  # train's --preset is shared
 
 
 def _materials(text: str | None) -> tuple[str, ...]:
@@ -55,15 +59,19 @@ def collect_lstm(args: argparse.Namespace) -> int:
 
 
 def train_lstm(args: argparse.Namespace) -> int:
-    """`gripcell train lstm --data DIR [--material M] [--epochs N] [--out DIR]`: one network on every set (of M),
+    """`gripcell train lstm --data DIR [--material M] [--epochs N] [--preset P] [--out DIR]`: one network on every set (of M),
     validated on one set in seven; its weight file in OUT."""
     from app.lstm.evaluate import load
     from perception.force.dataset import DatasetError
+    from perception.force.lstm.config import preset
     from perception.force.lstm.dataset import PokeDataset
     from perception.force.lstm.model import save_weights
     from perception.force.lstm.train import TrainConfig, train
 
     names = _materials(args.material)
+    args.preset = args.preset or "seed"
+    if args.preset not in LSTM_PRESETS:
+        raise BadInput(f"--preset {args.preset!r}: expected one of {', '.join(LSTM_PRESETS)}")
     try:
         dataset = PokeDataset(args.data)
         recs = [r for name in names for v in ("normal", "light", "pose") for r in load(dataset, name, v)]
@@ -73,15 +81,16 @@ def train_lstm(args: argparse.Namespace) -> int:
         raise BadInput(f"{args.data}: {len(recs)} poke sets of {', '.join(names)}; training needs at least 2")
     val = recs[::7]
     tr = [r for r in recs if r not in val]
-    cfg = TrainConfig(epochs=args.epochs or TrainConfig.epochs, seed=args.seed)
+    cfg = TrainConfig(model=preset(args.preset), epochs=args.epochs or TrainConfig.epochs, seed=args.seed)
     log = lambda s: print(s, file=sys.stderr)  # noqa: E731
     net, hist = train([(r.features, r.force_n) for r in tr], [(r.features, r.force_n) for r in val], cfg, log)
     out = args.out or Path("reports/lstm")
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"lstm_{args.material or 'all'}.npz"
+    path = out / f"lstm_{args.material or 'all'}{'' if args.preset == 'seed' else '_' + args.preset}.npz"
     metrics = {"val_mse": hist.best_val_mse, "best_epoch": hist.best_epoch, "train_sets": len(tr), "val_sets": len(val),
                "command": f"gripcell train lstm --data {args.data}" + (f" --material {args.material}" if args.material
-                                                                         else "") + f" --epochs {cfg.epochs}"}
+                                                                         else "") + f" --epochs {cfg.epochs}"
+               + (f" --preset {args.preset}" if args.preset != "seed" else "")}
     save_weights(path, net, metrics=metrics)
     print(json.dumps({"weights": str(path)} | metrics) if args.json else
           f"{path}: validation MSE {hist.best_val_mse:.5f} N^2 (epoch {hist.best_epoch})")
@@ -89,17 +98,18 @@ def train_lstm(args: argparse.Namespace) -> int:
 
 
 def eval_lstm(args: argparse.Namespace) -> int:
-    """`gripcell eval lstm [--data DIR] [--out DIR] [--trials N] [--epochs N] [--json]`: the seed's protocol and
+    """`gripcell eval lstm [--data DIR] [--out DIR] [--trials N] [--epochs N] [--preset P] [--json]`: the seed's protocol and
     Tables 3 to 6 and 8 on the poke data; the report and figures in OUT."""
     from app.campaign.commands import engine_from
     from app.lstm.evaluate import EvalConfig, evaluate
     from app.lstm.report import summary, write
     from app.machine import machine
     from perception.force.dataset import DatasetError
+    from perception.force.lstm.config import preset
     from perception.force.lstm.train import TrainConfig
 
     data, out = args.data or Path("data/lstm"), args.out or Path("reports/lstm")
-    train_cfg = TrainConfig() if args.epochs is None else TrainConfig(epochs=args.epochs)
+    train_cfg = TrainConfig(model=preset(args.preset), epochs=args.epochs or TrainConfig.epochs)
     cfg = dataclasses.replace(EvalConfig(train=train_cfg), trials=args.trials or EvalConfig.trials)
     log = lambda s: print(s, file=sys.stderr)  # noqa: E731
     try:
@@ -109,9 +119,10 @@ def eval_lstm(args: argparse.Namespace) -> int:
     except RuntimeError as err:  # trials that failed to run (the others are kept for the next run)
         print(f"gripcell: {err}", file=sys.stderr)
         return 1
-    command = f"gripcell eval lstm --data {data} --trials {cfg.trials} --epochs {train_cfg.epochs}"
-    files = write(result, out, f"# {command}\n\n{machine()}; each network trained {train_cfg.epochs} epochs "
-                                f"(Adagrad, lr {train_cfg.lr}, batches of {train_cfg.batch})")
+    command = (f"gripcell eval lstm --data {data} --trials {cfg.trials} --epochs {train_cfg.epochs}"
+               + (f" --preset {args.preset}" if args.preset != "seed" else ""))
+    files = write(result, out, f"# {command}\n\n{machine()}; the LSTM is the `{args.preset}` preset; each network "
+                                f"trained {train_cfg.epochs} epochs (Adagrad, lr {train_cfg.lr}, batches of {train_cfg.batch})")
     report = summary(result)
     if args.json:
         print(json.dumps(report | {"files": [str(f) for f in files]}))

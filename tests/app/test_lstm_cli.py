@@ -8,7 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from perception.force.lstm import LSTMEstimator
+from perception.force.lstm.config import PRESETS
 from perception.force.lstm.dataset import PokeDataset
+from perception.force.lstm.runtime import load_metrics
 from tests.app.test_force_cli import _one_line_exit_2, gripcell
 
 
@@ -50,11 +53,21 @@ def test_collect_resume_and_evaluate(tmp_path: Path) -> None:
                      "--epochs", "4", "--json")  # other training settings start again
     assert other.returncode == 0 and "0 of 1 trials already" in other.stderr, other.stderr
 
+    trained = gripcell("train", "lstm", "--data", str(data), "--material", "sponge", "--epochs", "2", "--preset",
+                       "last-step", "--out", str(tmp_path / "weights"), "--json")
+    assert trained.returncode == 0, trained.stderr
+    weights = Path(json.loads(trained.stdout)["weights"])
+    estimator = LSTMEstimator.load(weights)  # the loop's runtime reads what training wrote
+    assert estimator.cfg == PRESETS["last-step"] and "--preset last-step" in load_metrics(weights)["command"]
+    frames = ds.load(ds.episodes[0])["rgb"][:40]
+    assert [estimator.push(f) is None for f in frames] == [True] * 39 + [False]
+
 
 def test_bad_input_is_one_line(tmp_path: Path) -> None:
     _one_line_exit_2(gripcell("eval", "lstm", "--data", str(tmp_path / "none")), "no manifest.json")
     _one_line_exit_2(gripcell("collect", "lstm", "--out", str(tmp_path), "--materials", "jelly"), "--materials")
     _one_line_exit_2(gripcell("train", "lstm", "--data", str(tmp_path / "none")), "no manifest.json")
+    _one_line_exit_2(gripcell("train", "lstm", "--data", str(tmp_path), "--preset", "paper"), "--preset 'paper'")
     placed = PokeDataset(tmp_path / "placed", create=True)  # sets of another placement: one data set, one protocol
     placed.add("sponge_normal_00", "episodes/sponge_normal_00.npz", 400, "0" * 64, {"placement_m": 0.004})
     _one_line_exit_2(gripcell("collect", "lstm", "--out", str(tmp_path / "placed"), "--materials", "sponge"),

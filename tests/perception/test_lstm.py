@@ -3,6 +3,7 @@ torch, the weight files, the windows of a recording and a short training run."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -14,7 +15,7 @@ import torch
 
 from perception.force.errors import WeightsError
 from perception.force.lstm import LSTMConfig, LSTMEstimator, LSTMPreprocess, prepare_frame, prepare_sequence, psnr_db
-from perception.force.lstm.config import PRESETS
+from perception.force.lstm.config import PRESETS, Pooling
 from perception.force.lstm.metrics import mean_psnr_db
 from perception.force.lstm.model import LSTMForceNet, load_net, net_from_weights, save_weights, weights_of
 from perception.force.lstm.runtime import forward, load_metrics, load_weights
@@ -142,6 +143,32 @@ def test_late_fusion_weighs_every_step() -> None:
             assert not torch.allclose(net(y), base)
 
 
+def test_last_step_pooling_is_the_head_on_the_last_output() -> None:
+    """`last-step`: the FC head reads the last LSTM's output at the window's last step, not the mean over steps."""
+    torch.manual_seed(0)
+    net = LSTMForceNet(PRESETS["last-step"]).eval()
+    x = torch.rand(2, 40, 400)
+    with torch.no_grad():
+        h = x
+        for lstm in net.lstm:
+            h, _ = lstm(h)
+        head = h[:, -1]
+        for fc in net.fc:
+            head = net.elu(fc(head))
+        assert torch.allclose(net(x), net.out(head).squeeze(1))
+        mean = LSTMForceNet(PRESETS["seed"]).eval()
+        mean.load_state_dict(net.state_dict())
+        assert not torch.allclose(mean(x), net(x))  # the same weights pooled by the mean read otherwise
+
+
+def test_config_round_trips_with_its_pooling() -> None:
+    for cfg in PRESETS.values():
+        assert LSTMConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+    older = PRESETS["seed"].to_dict()
+    del older["pooling"]  # a weight file written before the field
+    assert LSTMConfig.from_dict(older).pooling is Pooling.MEAN
+
+
 # ----- the numpy runtime ------------------------------------------------------------------------
 def _random_net(seed: int, cfg: LSTMConfig = PRESETS["seed"]) -> LSTMForceNet:
     torch.manual_seed(seed)
@@ -152,7 +179,8 @@ def _random_net(seed: int, cfg: LSTMConfig = PRESETS["seed"]) -> LSTMForceNet:
     return net.eval()
 
 
-@pytest.mark.parametrize("cfg", [PRESETS["seed"], PRESETS["single-frame"], LSTMConfig(steps=7, force_scale_n=3.0)])
+@pytest.mark.parametrize("cfg", [PRESETS["seed"], PRESETS["single-frame"], PRESETS["last-step"],
+                                 LSTMConfig(steps=7, force_scale_n=3.0)])
 def test_numpy_forward_equals_torch(cfg: LSTMConfig) -> None:
     net = _random_net(1, cfg)
     x = np.random.default_rng(4).random((6, cfg.steps, 400)).astype(np.float32)

@@ -6,11 +6,19 @@ checks a weight file against one. The config travels inside the weight file as J
 
 from __future__ import annotations
 
+import enum
 from dataclasses import asdict, dataclass, field
 
 from perception.force.lstm.preprocess import LSTMPreprocess
 
-__all__ = ["PRESETS", "LSTMConfig", "preset"]
+__all__ = ["PRESETS", "LSTMConfig", "Pooling", "preset"]
+
+
+class Pooling(enum.Enum):
+    """How the last LSTM's outputs over a window become the FC head's input."""
+
+    MEAN = "mean"  # the seed's late fusion: the element-wise mean over the steps (every frame weighs the same)
+    LAST = "last"  # the last step's output alone (the window's past reaches it through the recurrence)
 
 
 @dataclass(frozen=True)
@@ -31,6 +39,8 @@ class LSTMConfig:
     # input and dense weights, orthogonal recurrent weights, zero biases but the forget gate's 1); torch's own uniform
     # +-1/sqrt(units) saturates the gates on 400 inputs: 30 epochs on the sponge gave a test MSE of 0.083 N^2, against
     # 0.053 with this (one split of 8/2/4 sets, 2026-12-21)
+    pooling: Pooling = Pooling.MEAN  # the steps' outputs to the head: the seed's mean; a mean over a causal window
+    # trails the force by about half the window on every edge (reports/lstm/traces.png), which LAST does not
     preprocess: LSTMPreprocess = field(default_factory=LSTMPreprocess)  # frame -> input vector
 
     def __post_init__(self) -> None:
@@ -49,14 +59,15 @@ class LSTMConfig:
         return self.preprocess.features
 
     def to_dict(self) -> dict:
-        """A JSON-ready dict of the config (tuples become lists)."""
-        return asdict(self)
+        """A JSON-ready dict of the config (tuples become lists, the pooling its name)."""
+        return asdict(self) | {"pooling": self.pooling.value}
 
     @staticmethod
     def from_dict(data: dict) -> LSTMConfig:
         """The config `to_dict` wrote; TypeError or ValueError if a field is missing, unknown or of the wrong kind."""
         fields = dict(data)
         pre = LSTMPreprocess(**fields.pop("preprocess"))
+        fields["pooling"] = Pooling(fields.get("pooling", Pooling.MEAN.value))  # files before the field pooled by mean
         for key in ("hidden", "fc"):
             fields[key] = tuple(int(n) for n in fields[key])
         return LSTMConfig(**fields, preprocess=pre)
@@ -65,6 +76,7 @@ class LSTMConfig:
 PRESETS: dict[str, LSTMConfig] = {
     "seed": LSTMConfig(),  # Table 2: 40 steps, LSTM 10 -> LSTM 5 -> mean -> FC 10 ELU -> dropout -> FC 10 ELU -> 1
     "single-frame": LSTMConfig(steps=1),  # the same network fed one frame: the comparison of the same size
+    "last-step": LSTMConfig(pooling=Pooling.LAST),  # the seed's network with the last step's output in place of the mean
 }
 
 

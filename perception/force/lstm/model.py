@@ -2,6 +2,8 @@
 
     window (B, T, 400) -> LSTM 10 -> LSTM 5 -> mean over the T steps -> FC 10, ELU -> dropout -> FC 10, ELU -> linear 1
 
+(`Pooling.LAST` takes the last step's output in place of the mean.)
+
 The output is force / force_scale_n (`LSTMConfig`); `force_n` scales it back to N. The control loop runs the
 numpy copy in `perception.force.lstm.runtime`, to which `weights_of` and `save_weights` hand the parameters.
 Table 2 lists LSTM layer 1's input as 4000: a misprint for the 400 values of a 20 x 20 frame, which the text states.
@@ -15,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from perception.force.lstm.config import PRESETS, LSTMConfig, preset
+from perception.force.lstm.config import PRESETS, LSTMConfig, Pooling, preset
 from perception.force.lstm.runtime import Dense, LSTMLayer, LSTMWeights, load_weights, write_weights
 
 __all__ = ["PRESETS", "LSTMConfig", "LSTMForceNet", "load_net", "net_from_weights", "preset", "save_weights",
@@ -58,7 +60,7 @@ class LSTMForceNet(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         for lstm in self.lstm:
             x, _ = lstm(x)
-        x = x.mean(dim=1)  # late fusion: the element-wise mean over the steps
+        x = x.mean(dim=1) if self.cfg.pooling is Pooling.MEAN else x[:, -1]  # the seed's late fusion, or the last step
         for i, fc in enumerate(self.fc):
             x = self.elu(fc(self.dropout(x) if i > 0 else x))
         return self.out(x).squeeze(1)

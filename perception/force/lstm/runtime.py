@@ -1,7 +1,8 @@
 """The image-sequence LSTM at run time, in numpy only (no torch): weight files and the rolling-window estimator.
 
 The forward pass is torch's `nn.LSTM` (gate order i, f, g, o; c = f c + i g; h = o tanh c) from a zero state at
-the window's first frame, the element-wise mean of the last LSTM's outputs over the window, then the FC layers
+the window's first frame, the element-wise mean of the last LSTM's outputs over the window (or the last step's,
+`Pooling.LAST`), then the FC layers
 with ELUs and the linear output. Dropout is a training-time unit and is absent here. It matches the torch model
 in eval mode (`perception.force.lstm.model`) to float32 rounding; tests/perception/test_lstm.py checks it.
 
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from perception.force.errors import WeightsError
-from perception.force.lstm.config import LSTMConfig
+from perception.force.lstm.config import LSTMConfig, Pooling
 from perception.force.lstm.preprocess import prepare_frame
 
 FORMAT = "gripcell-lstm-force"
@@ -198,7 +199,7 @@ def forward(weights: LSTMWeights, cfg: LSTMConfig, windows: np.ndarray, projecte
     x = windows if projected else input_projection(windows, weights.lstm[0])
     for i, layer in enumerate(weights.lstm):
         x = lstm_layer(x if i == 0 else input_projection(x, layer), layer)
-    x = x.mean(axis=1)  # the seed's late fusion: the element-wise mean over the window's steps
+    x = x.mean(axis=1) if cfg.pooling is Pooling.MEAN else x[:, -1]  # the seed's late fusion over the steps, or the last
     for dense in weights.fc:
         x = _elu(x @ dense.weight.T + dense.bias, cfg.elu_alpha)
     return (x @ weights.out.weight.T + weights.out.bias)[:, 0] * cfg.force_scale_n
