@@ -131,6 +131,7 @@ def _scenario_file(work: Path, data: Any) -> Path:
     return path
 
 
+@pytest.mark.slow  # every field of a scenario, one run each (25 s here)
 def test_every_field_refuses_wrong_types_nan_inf_and_huge_values(cli_run, tmp_path: Path) -> None:  # noqa: ANN001
     work = tmp_path / "work"
     assert len(FIELD_CASES) > 400  # every leaf of the scenario, five or more values each

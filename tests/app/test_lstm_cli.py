@@ -67,6 +67,10 @@ def test_bad_input_is_one_line(tmp_path: Path) -> None:
     _one_line_exit_2(gripcell("eval", "lstm", "--data", str(tmp_path / "none")), "no manifest.json")
     _one_line_exit_2(gripcell("collect", "lstm", "--out", str(tmp_path), "--materials", "jelly"), "--materials")
     _one_line_exit_2(gripcell("train", "lstm", "--data", str(tmp_path / "none")), "no manifest.json")
+
+
+@pytest.mark.slow  # six more commands, two seconds each
+def test_more_bad_input_is_one_line(tmp_path: Path) -> None:
     _one_line_exit_2(gripcell("train", "lstm", "--data", str(tmp_path), "--preset", "paper"), "--preset 'paper'")
     placed = PokeDataset(tmp_path / "placed", create=True)  # sets of another placement: one data set, one protocol
     placed.add("sponge_normal_00", "episodes/sponge_normal_00.npz", 400, "0" * 64, {"placement_m": 0.004})

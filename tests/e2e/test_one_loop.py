@@ -251,6 +251,7 @@ def test_at_home_the_overhead_camera_sees_the_object_and_no_part_of_the_robot(gr
     assert (mask & ~true_mask).sum() <= 0.05 * true_mask.sum()
 
 
+@pytest.mark.slow  # a jamming bed run (13 s here)
 def test_a_bed_press_at_rest_short_of_its_target_presses_on_to_it() -> None:
     """random_urdfs/668 at the evaluation's first pose, a wide flat top: every pin meets it at once and the first
     press comes to rest well under its 25 N; the press goes on slowly from rest and ends within 15 % of its target."""

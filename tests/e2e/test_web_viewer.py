@@ -72,7 +72,7 @@ def test_default_recording_renders_in_web_viewer(default_run, artifacts: Path) -
             spreads, deadline = [], time.monotonic() + HANG_GUARD_S
             while time.monotonic() < deadline:  # 16 to 26 s on SwiftShader here quiet, far longer when loaded
                 page.wait_for_timeout(5000)
-                page.screenshot(path=str(shot))
+                page.screenshot(path=str(shot), timeout=HANG_GUARD_S * 1000)  # a loaded machine renders slowly
                 spreads = _panes_have_content(shot)
                 if min(spreads) > 20.0:
                     break

@@ -70,6 +70,7 @@ def test_the_dent_shows_in_the_centre_of_the_image_and_nowhere_far(sponge_press)
     assert centre > 5.0 and corner < 0.5
 
 
+@pytest.mark.slow  # two presses of their own
 def test_a_stiff_shell_pushes_back_harder_than_a_sponge_for_the_same_press():
     with PokeStation(MATERIALS["bottle"]) as station:
         bottle = station.run([Touch(0.008, 0.015, 0.015, 0.0)])
