@@ -26,6 +26,23 @@ class CameraConfig:
     depth: bool = False  # also return a depth image
 
 
+@dataclass(frozen=True)
+class Light:
+    """TinyRenderer's lamp (the cell's cameras leave it at PyBullet's default; the poke station sets its own)."""
+
+    direction: tuple[float, float, float] = (0.2, -0.4, 1.0)  # towards the lamp (world)
+    colour: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    ambient: float = 0.6  # share of the colour lit everywhere
+    diffuse: float = 0.35  # share lit by the lamp's angle
+    specular: float = 0.05  # share of the highlights
+
+    def options(self) -> dict[str, Any]:
+        """The lamp as `getCameraImage`'s keyword arguments."""
+        return {"lightDirection": list(self.direction), "lightColor": list(self.colour),
+                "lightAmbientCoeff": self.ambient, "lightDiffuseCoeff": self.diffuse,
+                "lightSpecularCoeff": self.specular}
+
+
 def intrinsics(config: CameraConfig) -> np.ndarray:
     """3x3 pinhole matrix (px) for the config's size and vertical field of view."""
     f = config.height / (2.0 * np.tan(np.radians(config.fov_deg) / 2.0))
@@ -33,9 +50,10 @@ def intrinsics(config: CameraConfig) -> np.ndarray:
 
 
 def render(
-    pb: Any, client: int, config: CameraConfig, eye: np.ndarray, target: np.ndarray, up: np.ndarray, stamp_s: float
+    pb: Any, client: int, config: CameraConfig, eye: np.ndarray, target: np.ndarray, up: np.ndarray, stamp_s: float,
+    light: Light | None = None,
 ) -> CameraFrame:
-    """Render one frame from eye looking at target (world, m)."""
+    """Render one frame from eye looking at target (world, m), under a lamp of its own if one is given."""
     view, proj = _matrices(pb, client, config, eye, target, up)
     _, _, rgba, depth_buf, _ = pb.getCameraImage(
         config.width,
@@ -46,6 +64,7 @@ def render(
         renderer=pb.ER_TINY_RENDERER,
         flags=pb.ER_NO_SEGMENTATION_MASK,
         physicsClientId=client,
+        **(light.options() if light is not None else {}),
     )
     rgb = np.asarray(rgba, dtype=np.uint8).reshape(config.height, config.width, 4)[:, :, :3].copy()
     depth = None

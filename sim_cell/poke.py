@@ -17,7 +17,7 @@ import numpy as np
 
 from sim_cell._pybullet import GRAVITY_M_S2, pb
 from sim_cell.bounds import Hertz
-from sim_cell.cameras import CameraConfig
+from sim_cell.cameras import CameraConfig, Light, render
 from sim_cell.deformable import COLUMN_GROUP, DeformableBody, Material
 
 
@@ -27,16 +27,6 @@ class Variation(enum.Enum):
     NORMAL = "normal"
     LIGHT = "light"  # the lamp dimmed and moved to the side
     POSE = "pose"  # the rod and its stage tilted 5 degrees
-
-
-@dataclass(frozen=True)
-class Light:
-    """TinyRenderer's lamp."""
-
-    direction: tuple[float, float, float] = (0.2, -0.4, 1.0)  # towards the lamp (world)
-    colour: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    ambient: float = 0.6  # share of the colour lit everywhere
-    diffuse: float = 0.35  # share lit by the lamp's angle
 
 
 LIGHTS = {Variation.NORMAL: Light(), Variation.POSE: Light(),
@@ -199,17 +189,9 @@ class PokeStation:
 
     def render(self) -> np.ndarray:
         """The fixed camera's image (H, W, 3) uint8, under the variation's lamp."""
-        cfg, light = self.config.camera, LIGHTS[self.variation]
         eye = self.poke_point + np.asarray(self.config.camera_offset_m)
-        view = pb.computeViewMatrix(eye.tolist(), (self.poke_point + [0, 0, -0.004]).tolist(), [0, 0, 1],
-                                    physicsClientId=self.client)
-        proj = pb.computeProjectionMatrixFOV(cfg.fov_deg, cfg.width / cfg.height, cfg.near_m, cfg.far_m,
-                                             physicsClientId=self.client)
-        img = pb.getCameraImage(cfg.width, cfg.height, view, proj, shadow=0, renderer=pb.ER_TINY_RENDERER,
-                                lightDirection=list(light.direction), lightColor=list(light.colour),
-                                lightAmbientCoeff=light.ambient, lightDiffuseCoeff=light.diffuse,
-                                lightSpecularCoeff=0.05, flags=pb.ER_NO_SEGMENTATION_MASK, physicsClientId=self.client)
-        return np.asarray(img[2], dtype=np.uint8).reshape(cfg.height, cfg.width, 4)[:, :, :3].copy()
+        return render(pb, self.client, self.config.camera, eye, self.poke_point + [0.0, 0.0, -0.004],
+                      np.array([0.0, 0.0, 1.0]), 0.0, LIGHTS[self.variation]).rgb
 
     def close(self) -> None:
         if self.client is not None and pb.isConnected(self.client):
