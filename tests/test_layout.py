@@ -17,7 +17,8 @@ from pathlib import Path
 from tests.conftest import HANG_GUARD_S
 
 ROOT = Path(__file__).resolve().parents[1]
-TRAINING = ("perception.force.train", "perception.grasp.training")  # the modules that fit the networks
+TRAINING = ("perception.force.train", "perception.grasp.training", "perception.force.lstm.train")  # the modules that
+# fit the networks
 RUNTIME_PACKAGES = ("sim_cell", "controllers", "perception")  # scanned for training imports (app: the dynamic test)
 PYBULLET_FREE = ("app", "controllers", "perception")  # sim_cell is the only package that imports pybullet
 

@@ -11,8 +11,8 @@ windows' last frames: on loading and unloading at the same deformation its error
 from __future__ import annotations
 
 import hashlib
+import io
 import json
-import os
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -20,11 +20,12 @@ from pathlib import Path
 import numpy as np
 
 from app.campaign.engine import Done, Engine, LocalEngine
+from perception.force.dataset import write_bytes_atomic
 from perception.force.lstm.config import PRESETS
 from perception.force.lstm.dataset import PokeDataset
 from perception.force.lstm.metrics import mean_psnr_db, mse_n2
 from perception.force.lstm.preprocess import prepare_sequence
-from perception.force.lstm.train import TrainConfig, train
+from perception.force.lstm.train import TrainConfig, train, windows
 from sim_cell.deformable import MATERIALS
 
 Log = Callable[[str], None]
@@ -99,8 +100,6 @@ def fit_both(train_recs: list[Recording], val_recs: list[Recording], cfg: EvalCo
 
 def test_on(lstm, single, rec: Recording) -> TestResult:  # noqa: ANN001 - LSTMForceNet (torch, training side)
     """Both networks' estimates on one test set, at every frame from the LSTM's first full window."""
-    from perception.force.lstm.train import windows
-
     steps = lstm.cfg.steps
     wins, truth = windows(rec.features, rec.force_n, steps)
     ones, _ = windows(rec.features[steps - 1:], rec.force_n[steps - 1:], 1)
@@ -146,10 +145,9 @@ def run_trial(job: TrialJob) -> str:
         arrays[f"{name}_train_mse"], arrays[f"{name}_val_mse"] = np.array(h.train_mse), np.array(h.val_mse)
     meta = {"tests": [[v, t.set_id] for v, t in tests], "best_epoch": {"lstm": hl.best_epoch, "single": hs.best_epoch},
             "train_s": hl.train_s + hs.train_s, "train_sets": [r.id for r in train_recs]}
-    job.path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = job.path.with_name(job.path.name + ".tmp.npz")
-    np.savez_compressed(tmp, meta=np.array(json.dumps(meta)), **arrays)
-    os.replace(tmp, job.path)
+    buffer = io.BytesIO()
+    np.savez_compressed(buffer, meta=np.array(json.dumps(meta)), **arrays)
+    write_bytes_atomic(job.path, buffer.getvalue())
     return str(job.path)
 
 
@@ -180,12 +178,8 @@ def table(trials: list[list[TestResult]], which: str = "lstm") -> dict:
 def hysteresis(results: list[TestResult], bins: int = 8) -> dict:
     """Loading against unloading at the same deformation: both networks' RMS error on pressing frames, in bins of
     the stage's travel where both directions have frames, and the truth's own gap between the directions."""
-    r = [t for t in results]
-    truth = np.concatenate([t.truth_n for t in r])
-    lstm = np.concatenate([t.lstm_n for t in r])
-    single = np.concatenate([t.single_n for t in r])
-    stage = np.concatenate([t.stage_m for t in r])
-    loading = np.concatenate([t.loading for t in r])
+    truth, lstm, single, stage, loading = (np.concatenate([getattr(t, k) for t in results])
+                                           for k in ("truth_n", "lstm_n", "single_n", "stage_m", "loading"))
     pressed = truth > 0.05  # in contact
     edges = np.quantile(stage[pressed], np.linspace(0, 1, bins + 1)) if pressed.any() else np.zeros(bins + 1)
     out: dict = {"bins": []}
@@ -209,7 +203,7 @@ def evaluate(data: Path, out: Path, cfg: EvalConfig, log: Log, materials: tuple[
     """The whole protocol on a poke data set, each trial on a worker; a trial saved in OUT/trials by an earlier
     run of the same settings is kept (an interrupted evaluation resumes)."""
     dataset = PokeDataset(data)
-    groups = [m for m in materials]
+    groups = list(materials)
     for name in materials:
         n = len(dataset.select(material=name, variation="normal"))
         if n < cfg.test_sets + cfg.val_sets + 1:

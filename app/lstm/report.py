@@ -34,7 +34,7 @@ def _rows_md(name: str, m: dict) -> list[str]:
     seed = SEED_TABLES.get(name, {}).get("rows")
     lines = ["| test set | MSE (N^2) | PSNR (dB) | single frame MSE | seed's MSE |", "|---|---|---|---|---|"]
     for k, row in enumerate(m["rows"]):
-        single = m["single_frame"]["rows"][k]["mse"] if "rows" in m["single_frame"] else float("nan")
+        single = m["single_frame"]["rows"][k]["mse"]
         lines.append(f"| {row['test_set']} | {row['mse']:.4f} | {row['psnr_db']:.2f} | {single:.4f} | "
                      f"{seed[k] if seed else '-'} |")
     lines.append(f"| average | {m['mse']:.4f} | {m['psnr_db']:.2f} | {m['single_frame']['mse']:.4f} | "
@@ -90,7 +90,7 @@ def _plt():  # noqa: ANN202
 def plot_traces(result: dict, path: Path) -> None:
     """The first trial's four test sets per material: the load cell, the LSTM and the single-frame network."""
     plt = _plt()
-    names = list(result["raw"].keys() - {"variations"})
+    names = [n for n in result["raw"] if n != "variations"]  # the materials in the report's order
     fig, axes = plt.subplots(len(names), 4, figsize=(16, 2.6 * len(names)), squeeze=False)
     for row, name in zip(axes, names):
         for ax, t in zip(row, result["raw"][name][0]["tests"]["normal"]):

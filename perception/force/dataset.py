@@ -67,6 +67,14 @@ def _atomic_write(path: Path, write: Callable[[Path], None]) -> None:
     os.replace(tmp, path)
 
 
+def write_bytes_atomic(path: Path, data: bytes) -> str:
+    """Write a file whole or not at all (aside, then renamed; its folder made); returns the data's SHA-256."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _atomic_write(path, lambda tmp: tmp.write_bytes(data))
+    return hashlib.sha256(data).hexdigest()
+
+
 def write_shard(root: Path, episode_id: str, arrays: dict[str, np.ndarray],
                 names: tuple[str, ...] = ARRAYS) -> tuple[str, int, str]:
     """Write one episode's arrays (those named) atomically; returns (relative file, frames, sha256)."""

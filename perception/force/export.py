@@ -14,7 +14,7 @@ from pathlib import Path
 
 import torch
 
-from perception.force.dataset import sha256_file
+from perception.force.dataset import sha256_file, write_bytes_atomic
 from perception.force.nets import ForceNet, JointNet
 from perception.force.origripnet import WEIGHTS_DIR, checked, read_manifest
 from perception.force.weights import load_networks
@@ -47,10 +47,7 @@ def export_graph(joints: JointNet, force: ForceNet, path: Path | None = None) ->
                           torch.zeros(1)), buffer, input_names=["image", "pressure"], output_names=["force", "joints", "spread"],
                           dynamo=False)
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_bytes(buffer.getvalue())
-        tmp.replace(path)
+        write_bytes_atomic(path, buffer.getvalue())
     return buffer.getvalue()
 
 

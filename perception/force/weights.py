@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import hashlib
 import io
 from pathlib import Path
 
 import torch
 from torch import nn
 
+from perception.force.dataset import write_bytes_atomic
 from perception.force.errors import WeightsError
 from perception.force.nets import ForceNet, JointNet, Variant
 
@@ -31,11 +31,7 @@ def save(path: Path, net: nn.Module, gripper: str, metrics: dict | None = None) 
                "state_dict": net.state_dict()}
     buffer = io.BytesIO()
     torch.save(payload, buffer)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(buffer.getvalue())
-    tmp.replace(path)
-    return hashlib.sha256(buffer.getvalue()).hexdigest()
+    return write_bytes_atomic(path, buffer.getvalue())
 
 
 def load(path: Path, kind: str, gripper: str | None = None) -> tuple[nn.Module, dict]:

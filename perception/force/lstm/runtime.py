@@ -12,7 +12,6 @@ A weight file is one .npz: every array under a fixed name and a 0-d string array
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 from collections import deque
@@ -21,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from perception.force.dataset import write_bytes_atomic
 from perception.force.errors import WeightsError
 from perception.force.lstm.config import LSTMConfig, Pooling
 from perception.force.lstm.preprocess import prepare_frame
@@ -117,12 +117,7 @@ def write_weights(path: Path, weights: LSTMWeights, cfg: LSTMConfig, metrics: di
     meta = {"format": FORMAT, "version": VERSION, "config": cfg.to_dict(), "metrics": metrics or {}}
     buffer = io.BytesIO()
     np.savez_compressed(buffer, meta=np.array(json.dumps(meta, default=float)), **named)  # numpy scalars as floats
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(buffer.getvalue())
-    tmp.replace(path)
-    return hashlib.sha256(buffer.getvalue()).hexdigest()
+    return write_bytes_atomic(path, buffer.getvalue())
 
 
 def _read_meta(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
