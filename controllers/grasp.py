@@ -390,7 +390,7 @@ class GraspStateMachine:
         elif s is GraspState.DESCEND and est.bump:
             height = obs.tcp_pose.position[2] - self._grasp_pose.position[2]
             self.fail(now, f"the head came down on something {100 * height:.1f} cm above its grasp height "
-                           "(its wrist sensor felt the push)", retry=True)
+                           f"(its force estimate read {est.value_n:.1f} N)", retry=True)
         elif s is GraspState.DESCEND and self._move_done():
             self._enter(GraspState.GRIP, now, "at grasp height")
         elif s is GraspState.GRIP:

@@ -126,6 +126,8 @@ class SimCell:
         sensor = self.config.wrist_sensor
         self._wrist_sensor = WristSensor(sensor, self.config.seed) if sensor.active else None
         self._object, self.object = self._place_object()
+        stepper = self._object_def.stepper  # the object's own per-step hook (a deformable object's springs)
+        self._object_stepper = stepper(BoundClient(self._client), self._object) if stepper is not None else None
         self._breaks_at_n = drawn_break_force(self.object.break_force_n, self.config.break_force_spread, self.config.seed)
         self._table_look: int | None = None
         self._draw_table_last()
@@ -538,6 +540,8 @@ class SimCell:
                 self._robot, self._finger_flat, pb.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
             )
         self._gripper.on_step(h, self._object)
+        if self._object_stepper is not None:
+            self._object_stepper.on_step(h)
         self._pull()
         pb.stepSimulation(physicsClientId=c)
         self._sim_time += h

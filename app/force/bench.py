@@ -90,27 +90,30 @@ def bench(log: Callable[[str], None] = lambda s: print(s, file=sys.stderr)) -> d
                                    sum(p.numel() for p in force.parameters())}
     torch.set_num_threads(2)
     report["lstm"] = lstm_step_ms()
-    log(f"LSTM (seed 002) per camera frame: {report['lstm']['ms_per_step']:.2f} ms "
-        f"(preparing the frame {report['lstm']['prepare_ms']:.2f} ms)")
+    report["lstm_wrist"] = lstm_step_ms("wrist")  # the loop's `lstm` force source
+    for key in ("lstm", "lstm_wrist"):
+        log(f"LSTM (seed 002, preset {report[key]['preset']}) per camera frame: {report[key]['ms_per_step']:.2f} ms "
+            f"(preparing the frame {report[key]['prepare_ms']:.2f} ms)")
     return report
 
 
-def lstm_step_ms() -> dict:
+def lstm_step_ms(preset: str = "seed") -> dict:
     """The LSTM estimator's time per camera frame (ms): `push` of a 128 px frame with a full window, and the share
-    of it the frame's preparation takes; fresh weights of the seed's preset (time does not depend on their values)."""
+    of it the frame's preparation takes; fresh weights of a preset (time does not depend on their values): the seed's,
+    or `wrist`, the loop's `lstm` source's."""
     from perception.force.lstm.config import PRESETS as LSTM_PRESETS
     from perception.force.lstm.model import LSTMForceNet, weights_of
     from perception.force.lstm.preprocess import prepare_frame
     from perception.force.lstm.runtime import LSTMEstimator
 
-    cfg = LSTM_PRESETS["seed"]
+    cfg = LSTM_PRESETS[preset]
     estimator = LSTMEstimator(weights_of(LSTMForceNet(cfg)), cfg)
     frame = np.random.default_rng(0).integers(0, 256, (128, 128, 3), dtype=np.uint8)
     for _ in range(cfg.steps):
         estimator.push(frame)
     return {"ms_per_step": median_ms(lambda: estimator.push(frame)),
             "prepare_ms": median_ms(lambda: prepare_frame(frame, cfg.preprocess)), "steps": cfg.steps,
-            "runtime": "numpy", "parameters": sum(p.size for p in estimator.weights.arrays().values())}
+            "runtime": "numpy", "parameters": sum(p.size for p in estimator.weights.arrays().values()), "preset": preset}
 
 
 def print_table(report: dict) -> None:
@@ -121,6 +124,8 @@ def print_table(report: dict) -> None:
         cells = "".join(f"{row['runtimes'][n]:>17.2f} ms" for n in names)
         print(f"  {preset:<9}{cells}   {row['ms_per_frame']:.2f} ms ({row['runtime']})")
     print(f"  the seed's OriGripNet: {report['seed_ms_titan_v']} ms on a Titan V GPU")
-    lstm = report["lstm"]
-    print(f"The image-sequence LSTM (seed 002) per camera frame, {lstm['steps']} frames a window, {lstm['runtime']}: "
-          f"{lstm['ms_per_step']:.2f} ms (preparing the frame {lstm['prepare_ms']:.2f} ms), {lstm['parameters']} parameters")
+    for key, what in (("lstm", "the seed's Table 2"), ("lstm_wrist", "the loop's lstm source, the whole frame at 32 px")):
+        lstm = report[key]
+        print(f"The image-sequence LSTM (seed 002; {what}) per camera frame, {lstm['steps']} frames a window, "
+              f"{lstm['runtime']}: {lstm['ms_per_step']:.2f} ms (preparing the frame {lstm['prepare_ms']:.2f} ms), "
+              f"{lstm['parameters']} parameters")

@@ -103,10 +103,11 @@ def bench_fragile(objects: list[str], sources: list[str], seeds: int, workers: i
 
 
 def _suites() -> dict[str, tuple[str, ...]]:
-    """The fragile suites by name: the one the force data hold, and the held-out one nothing was trained on."""
-    from sim_cell.objects import FRAGILE_SUITE, HELD_OUT_FRAGILE
+    """The fragile suites by name: the one the force data hold, the held-out one nothing was trained on, and the
+    deformable objects (the `lstm` source's; its data are of seeds 100 and up, the bench's 0 to seeds - 1)."""
+    from sim_cell.objects import DEFORMABLE_SUITE, FRAGILE_SUITE, HELD_OUT_FRAGILE
 
-    return {"training": FRAGILE_SUITE, "held-out": HELD_OUT_FRAGILE}
+    return {"training": FRAGILE_SUITE, "held-out": HELD_OUT_FRAGILE, "deformable": DEFORMABLE_SUITE}
 
 
 def table(report: dict) -> str:
@@ -176,7 +177,8 @@ def bench_fragile_command(args: argparse.Namespace) -> int:
     sources = [s for s in args.sources.split(",") if s]
     suites = _suites()
     objects = args.objects.split(",") if args.objects else \
-        [o for name in ("training", "held-out") if args.suite in (name, "both") for o in suites[name]]
+        [o for name in suites if args.suite == name or (args.suite == "both" and name != "deformable")
+         for o in suites[name]]
     if not sources or not objects:
         raise BadInput("--sources and --objects must name at least one each")
     try:

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from app.errors import EXIT_OK, BadInput
 from app.verbs import int_in, number_in
+from sim_cell.grippers import GRIPPERS
 
 LSTM_PRESETS = ("seed", "last-step")  # the recurrent networks `--preset` picks (perception.force.lstm.config.PRESETS)
 
@@ -22,6 +23,9 @@ def add_lstm_options(col: argparse.ArgumentParser, tr: argparse.ArgumentParser, 
     col.add_argument("--materials", default=None, help="lstm: comma-separated materials (default: all)")
     col.add_argument("--placement-mm", type=number_in(0.0, 10.0), default=0.0, help="lstm: each set pokes within this "
                      "of the material's centre (mm; default 0: the seed's station, one spot)")
+    col.add_argument("--grasp", default=None, metavar="GRIPPER", help="lstm: the one loop's grasps with this gripper "
+                     "(jamming or origami3/origami2), wrist frames labelled by the load cell, for the lstm force source")
+    col.add_argument("--runs", type=int_in(2, 10_000), default=40, help="lstm --grasp: collection runs (default 40)")
     tr.add_argument("--material", default=None, help="lstm: train on this material's sets only (default: all)")
     ev.add_argument("--epochs", type=int_in(1, 100_000), default=None, help="lstm: each network's epochs (default 30)")
     ev.add_argument("--materials", default=None, help="lstm: comma-separated materials (default: all)")
@@ -46,8 +50,19 @@ def collect_lstm(args: argparse.Namespace) -> int:
     sets, resumable."""
     from app.campaign.commands import engine_from
     from app.lstm.collect import collect
+    from app.lstm.grasp_data import collect_grasps
     from perception.force.dataset import DatasetError
 
+    if args.grasp is not None:
+        if args.grasp not in GRIPPERS:
+            raise BadInput(f"--grasp {args.grasp[:80]!r}: expected one of {', '.join(GRIPPERS)}")
+        try:
+            report = collect_grasps(args.out, args.grasp, args.runs, args.workers, engine=engine_from(args))
+        except DatasetError as err:
+            raise BadInput(str(err)) from None
+        print(json.dumps(report) if args.json else f"{report['runs']} {args.grasp} runs in {args.out} "
+              f"({report['new_runs']} new, {report['failed_runs']} failed, {report['wall_s']:.0f} s)")
+        return EXIT_OK if report["failed_runs"] == 0 else 1
     try:
         report = collect(args.out, args.workers, args.sets, _materials(args.materials), args.seed,
                          engine=engine_from(args), placement_m=args.placement_mm / 1e3)
@@ -68,6 +83,8 @@ def train_lstm(args: argparse.Namespace) -> int:
     from perception.force.lstm.model import save_weights
     from perception.force.lstm.train import TrainConfig, train
 
+    if (args.data / "manifest.json").is_file() and _grasp_data(args.data):
+        return _train_grasp(args)
     names = _materials(args.material)
     args.preset = args.preset or "seed"
     if args.preset not in LSTM_PRESETS:
@@ -94,6 +111,33 @@ def train_lstm(args: argparse.Namespace) -> int:
     save_weights(path, net, metrics=metrics)
     print(json.dumps({"weights": str(path)} | metrics) if args.json else
           f"{path}: validation MSE {hist.best_val_mse:.5f} N^2 (epoch {hist.best_epoch})")
+    return EXIT_OK
+
+
+def _grasp_data(data: Path) -> bool:
+    """Whether `data` holds grasp sequences (`gripcell collect lstm --grasp`), not poke sets."""
+    from perception.force.lstm.dataset import GraspSequenceDataset
+
+    try:
+        return json.loads((data / "manifest.json").read_text()).get("format") == GraspSequenceDataset.FORMAT
+    except (OSError, ValueError, AttributeError):
+        return False  # the poke loader names what is wrong with it
+
+
+def _train_grasp(args: argparse.Namespace) -> int:
+    """`gripcell train lstm --data DIR [--ship | --out DIR]` on grasp sequences: the lstm source's network."""
+    from app.lstm.grasp_data import train_shipped
+    from perception.force.dataset import DatasetError
+
+    if args.preset not in (None, "wrist"):
+        raise BadInput(f"--preset {args.preset!r}: the lstm force source's network is the wrist preset")
+    try:
+        metrics = train_shipped(args.data, args.epochs or 60, args.seed, None if args.ship else
+                                (args.out or Path("reports/lstm")))
+    except DatasetError as err:
+        raise BadInput(str(err)) from None
+    print(json.dumps(metrics) if args.json else
+          f"{metrics['weights']}: validation MSE {metrics['val_mse']:.4f} N^2 (epoch {metrics['best_epoch']})")
     return EXIT_OK
 
 

@@ -13,6 +13,8 @@ import sys
 import tempfile
 from pathlib import Path
 
+import numpy as np
+
 from app.campaign.scaling import bench_campaign
 from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.force.commands import bench_force
@@ -51,8 +53,9 @@ def _add_run(sub: Subparsers) -> None:
     run.add_argument("--gripper", help=f"{', '.join(GRIPPERS)} or auto (the planner chooses on the overhead image)")
     run.add_argument("--object", help="object name or URDF path")
     run.add_argument("--background", help="white, green or black")
-    run.add_argument("--force-source", help="force source: oracle (the load cell), origripnet (the wrist camera) "
-                     "or open-loop (a fixed pressure per object class)")
+    run.add_argument("--force-source", help="force source: oracle (the load cell), origripnet (the wrist camera), "
+                     "fused, physics, lstm (seed 002's LSTM on the wrist frames: a deformable object's grip, the "
+                     "bed's press) or open-loop (a fixed pressure per object class)")
     run.add_argument("--break-force", type=float, help="make the object fragile: it breaks above this true force (N), "
                      "which also caps the force limit")
     run.add_argument("--force-limit", type=float, help="the grip force never to exceed (N)")
@@ -79,9 +82,9 @@ def _add_bench(sub: Subparsers) -> None:
     bench.add_argument("--sources", default="oracle,origripnet,open-loop", help="fragile: force sources to compare")
     bench.add_argument("--objects", default=None, help="fragile: comma-separated objects (default: the whole suite); "
                        "pick: how many of the evaluation set's random_urdfs (default 30)")
-    bench.add_argument("--suite", choices=["training", "held-out", "both"], default="both",
+    bench.add_argument("--suite", choices=["training", "held-out", "both", "deformable"], default="both",
                        help="fragile: the suite the force data hold (training), the one nothing was trained or tuned "
-                       "on (held-out), or both side by side")
+                       "on (held-out), both side by side, or the deformable objects (soft-sponge, ...)")
     bench.add_argument("--world", choices=["real", "clean"], default="real",
                        help="fragile: real (break forces drawn +-20 %% around the declared, the wrist camera's noise "
                        "and exposure, grained tables) or clean (the simulation as the force data saw it)")
@@ -141,7 +144,10 @@ def _run(args: argparse.Namespace) -> int:
                               pipelined=not args.sequential)
     except (ValueError, ObjectDataError) as err:  # nothing to grasp in the overhead frame, an object PyBullet
         recording.discard()  # cannot load, or unusable planner weights: nothing worth keeping was recorded
-        raise BadInput(str(err)) from None
+        hint = ""
+        if "honours limits from" in str(err) and scenario.grasp.force_limit_n < np.inf:  # a head asked for under a
+            hint = f" (pick-top has no force limit: gripcell run pick-top --gripper {scenario.cell.gripper})"  # limit
+        raise BadInput(str(err) + hint) from None
     except BaseException:  # interrupted (or a crash): the recorder closed the file marked unfinished; keep it
         path = _commit(recording)
         print(f"gripcell: the recording so far is in {path}", file=sys.stderr)

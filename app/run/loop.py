@@ -12,13 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
+from app.run.judge import Tracker
 from app.run.recorder import Recorder
 from app.run.scenario import Scenario, declared
 from controllers.grasp import TERMINAL, GraspState, GraspStateMachine, Task
 from perception.force import Pipeline, make_pipeline, source_for
-from perception.force.dataset import CONTACT_FORCE_N
-from perception.force.keypoints import quat_matrix
-from perception.force.sources import ForceEstimate
 from perception.grasp.choice import Choice, NothingToGrasp, PlanOptions, plan
 from sim_cell.camera_stream import CameraStream
 from sim_cell.grippers import GRIPPERS, gripper_specs
@@ -27,10 +25,7 @@ from sim_cell.world import SimCell
 
 AUTO = "auto"  # the gripper the planner chooses
 
-PULL_WINDOW_S = 1.0  # a pull's slip is the object's motion against the gripper within this long of its start (s)
 SECTIONS = ("physics", "rendering", "estimation", "control", "recording")
-TOUCH_FORCE_N = 0.01  # the fingers touch the object when the true force exceeds this (N): contact detection's truth.
-# The force data set's 0.1 N (seed 000's objects, gripped at newtons) would call a 0.13 N grip on a wafer 'no contact'.
 
 
 class SectionTimer:
@@ -91,7 +86,8 @@ class RunResult:
     held_lifted: bool = False  # the object was still in the grip when the lift and its hold ended: the seed's
     # Grasp-and-Hold (truth, the judge's)
     scores: dict[str, float] = field(default_factory=dict)  # each ranked candidate's raw score of its plan (calibration)
-    press_peak_n: float | None = None  # a pressing head (the bed): the highest press its wrist sensor read (N)
+    press_peak_n: float | None = None  # a pressing head (the bed): the highest press its estimate read (N)
+    press_true_n: float | None = None  # ... and its push as it jammed, by the wrist sensor (the judge's: 0.1 N noise) (N)
     contact_frames: dict[str, int] = field(default_factory=dict)  # contact detection per tick against the fingers
     # touching (true force > TOUCH_FORCE_N): true/false positives and negatives
     contact_frames_data_set: dict[str, int] = field(default_factory=dict)  # ... against the data set's 0.1 N
@@ -110,72 +106,10 @@ class RunResult:
         return out
 
 
-@dataclass
-class _Tracker:
-    """Ground-truth bookkeeping for the outcome: peak force, drops, pressure range."""
-
-    peak_force_n: float = 0.0
-    overshoot: float = 0.0  # largest (true force / target - 1) from contact to release
-    contact: dict[str, int] = field(default_factory=lambda: {"tp": 0, "fp": 0, "tn": 0, "fn": 0})
-    contact_data_set: dict[str, int] = field(default_factory=lambda: {"tp": 0, "fp": 0, "tn": 0, "fn": 0})
-    p_min: float = np.inf
-    p_max: float = -np.inf
-    carry_offset_m: float | None = None
-    dropped: bool = False
-    carried_offset_m: np.ndarray | None = None  # the object's centre less the tool's, in xy, as the lift began (judge only)
-    pull_local_m: np.ndarray | None = None  # the object's position in the tool frame as the pull began (judge only)
-    slipped_m: float | None = None  # how far the object moved against the gripper within a second of the pull (m)
-    sank_in_grip_m: float | None = None  # the most the object sank in the grip while carried, any grasp (m): its drop
-    # against the tool since the lift began (a swing about a two-plate grip's axis moves its centre, not this)
-    held_lifted: bool | None = None  # still in the grip as the lift (and its hold) ended (None: it never ended)
-    last_state: GraspState | None = None
-
-    def new_grasp(self) -> None:
-        """A regrasp: the carry is judged afresh (the failed grasp's lift left the object on or near the table)."""
-        self.carry_offset_m, self.carried_offset_m, self.dropped = None, None, False
-        self.held_lifted = None
-
-    def track_pull(self, obs: Observation, pulled_at_s: float | None) -> None:
-        """The object's motion in the tool frame from the pull on (truth: it judges whether a slip was induced)."""
-        if pulled_at_s is None or obs.stamp_s > pulled_at_s + PULL_WINDOW_S:
-            return
-        local = _in_tool(obs)
-        if self.pull_local_m is None:
-            self.pull_local_m, self.slipped_m = local, 0.0
-        self.slipped_m = max(self.slipped_m or 0.0, float(np.linalg.norm(local - self.pull_local_m)))
-
-    def update(self, obs: Observation, state: GraspState, command: float, measured: float, est: ForceEstimate,
-               target_n: float) -> None:
-        self.peak_force_n = max(self.peak_force_n, obs.load_cell_force_n)
-        if state in (GraspState.HOLD, GraspState.LIFT, GraspState.TRANSPORT, GraspState.PLACE) and target_n > 0:
-            self.overshoot = max(self.overshoot, obs.load_cell_force_n / target_n - 1.0)
-        for counts, threshold in ((self.contact, TOUCH_FORCE_N), (self.contact_data_set, CONTACT_FORCE_N)):
-            truth = obs.load_cell_force_n > threshold
-            counts[("t" if truth == est.contact else "f") + ("p" if est.contact else "n")] += 1
-        self.p_min = min(self.p_min, measured, command)
-        self.p_max = max(self.p_max, measured, command)
-        gap = obs.tcp_pose.position[2] - obs.object_pose.position[2]  # truth: judging a drop
-        if state is GraspState.LIFT and self.carry_offset_m is None:
-            self.carry_offset_m = gap
-            # truth: where the object sits against the tool, to judge where it ends
-            self.carried_offset_m = np.array(obs.object_pose.position[:2]) - np.array(obs.tcp_pose.position[:2])
-        if state in (GraspState.LIFT, GraspState.TRANSPORT) and self.carry_offset_m is not None:
-            self.dropped |= abs(gap - self.carry_offset_m) > 0.03
-            self.sank_in_grip_m = max(self.sank_in_grip_m or 0.0, gap - self.carry_offset_m)  # a slip really happened
-        if self.last_state is GraspState.LIFT and state in (GraspState.TRANSPORT, GraspState.DONE):
-            self.held_lifted = not self.dropped
-        self.last_state = state
-
-
-def _in_tool(obs: Observation) -> np.ndarray:
-    """The object's position in the tool frame (m). Truth: only the judge reads it."""
-    rot = quat_matrix(obs.tcp_pose.orientation)  # truth: the object against the gripper
-    return rot.T @ (np.array(obs.object_pose.position) - np.array(obs.tcp_pose.position))
-
-
 def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | None,
                  before_plan: Callable[[SimCell], None] | None = None, record_as: Path | None = None,
-                 on_plan: Callable[[Choice, CameraFrame], None] | None = None, pipelined: bool = False) -> RunResult:
+                 on_plan: Callable[[Choice, CameraFrame], None] | None = None, pipelined: bool = False,
+                 tap: Callable[[Observation, float], None] | None = None) -> RunResult:
     """Run one grasp as a closed loop in a fresh cell; records to record_path when given.
 
     pipelined: camera frames rendered on the other core too, by a mirror of the cell (`sim_cell/camera_stream.py`), as
@@ -183,7 +117,9 @@ def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | Non
 
     before_plan: called with the cell once it is built, before the first overhead frame (tests move the object,
     `eval planner` takes the true mask to judge the plan by).
-    on_plan: called with the first plan and the overhead frame it was made on (`eval planner` keeps both)."""
+    on_plan: called with the first plan and the overhead frame it was made on (`eval planner` keeps both).
+    tap: called every control tick with the observation and the grip command then in force (`gripcell collect lstm
+    --grasp` keeps the wrist frames with the load cell's force as their labels)."""
     timer = SectionTimer()
     wall_start = time.perf_counter()
     given = declared(scenario)
@@ -203,7 +139,7 @@ def run_scenario(scenario: Scenario, scenario_text: str, record_path: Path | Non
             if on_plan is not None:
                 on_plan(choice, frame)
             cell.change_gripper(choice.plan.gripper)  # the tool changer: the object stays where the camera saw it
-            result = _loop(cell, stream, scenario, choice, wanted, recorder, timer)
+            result = _loop(cell, stream, scenario, choice, wanted, recorder, timer, tap)
             result.wall_time_s = time.perf_counter() - wall_start
             result.real_time_factor = result.sim_time_s / max(sum(timer.seconds.values()), 1e-9)
             result.sections = {name: timer.seconds.get(name, 0.0) for name in SECTIONS}
@@ -248,7 +184,8 @@ def _regrasp(cell: Cell, scenario: Scenario, fsm: GraspStateMachine, obs: Observ
 
 
 def _loop(cell: SimCell, stream: CameraStream, scenario: Scenario, choice: Choice, wanted: str,
-          recorder: Recorder | None, timer: SectionTimer) -> RunResult:
+          recorder: Recorder | None, timer: SectionTimer, tap: Callable[[Observation, float], None] | None = None
+          ) -> RunResult:
     cfg, spec = scenario.cell, cell.gripper
     wrist_every = stream.latency_ticks
     overhead_every = max(1, round(cfg.control_hz / cfg.overhead.rate_hz))
@@ -262,9 +199,11 @@ def _loop(cell: SimCell, stream: CameraStream, scenario: Scenario, choice: Choic
     if recorder:
         recorder.log_setup(cell.visual_shapes(), fsm.force_limit_n, fsm.target_force_n, spec.actuator)
         recorder.log_plan(choice, obs.overhead)
-    tracker, logged, events, tick, break_logged = _Tracker(), 0, 0, 0, False
+    tracker, logged, events, tick, break_logged = Tracker(), 0, 0, 0, False
     end_at, command = None, 0.0
     while obs.stamp_s < scenario.max_sim_time_s and (end_at is None or obs.stamp_s < end_at):
+        if tap is not None:
+            tap(obs, command)
         with timer.section("estimation"):
             estimate = source.update(obs, command)
         with timer.section("control"):
@@ -310,7 +249,7 @@ def _loop(cell: SimCell, stream: CameraStream, scenario: Scenario, choice: Choic
                                frames_by_worker=stream.rendered_there, frames_dropped=stream.dropped)
 
 
-def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm: GraspStateMachine, tracker: _Tracker,
+def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm: GraspStateMachine, tracker: Tracker,
             obs: Observation, ticks: int, recorder: Recorder | None) -> RunResult:
     states: dict[str, float] = defaultdict(float)
     for a, b in zip(fsm.transitions, fsm.transitions[1:] + [None]):
@@ -366,6 +305,7 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
         held_lifted=bool(tracker.held_lifted),
         scores={n: c.score for n, c in choice.candidates.items() if c.score is not None},
         press_peak_n=fsm.grip.press_peak_n,
+        press_true_n=tracker.closed_at_n if fsm.grip.press_peak_n is not None else None,
         contact_frames=dict(tracker.contact),
         contact_frames_data_set=dict(tracker.contact_data_set),
         events=list(fsm.events),
@@ -374,7 +314,7 @@ def _result(scenario: Scenario, cell: SimCell, choice: Choice, wanted: str, fsm:
     )
 
 
-def _failures(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker: _Tracker, placed_error: float,
+def _failures(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker: Tracker, placed_error: float,
               resting: bool) -> list[str]:
     """Why the run failed, judged on the truth (empty: it succeeded)."""
     reasons = []

@@ -25,14 +25,17 @@ from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.run.scenario import Scenario
 from app.verbs import int_in
+from perception.force.errors import WeightsError
 
 OUTSIDE = ("objects/mug.urdf", "duck_vhacd.urdf", "teddy_vhacd.urdf", "cube_small.urdf", "sphere_small.urdf",
            "lego/lego.urdf", "jenga/jenga.urdf", "domino/domino.urdf", "soccerball.urdf", "block.urdf")
 FRESH_URDFS = range(700, 1000)  # random_urdfs outside the training (000-499) and evaluation (500-699) sets
 KEYS = ("outcome", "reason", "gripper", "confidence", "broken", "dropped", "placed_error_m", "peak_force_true_n",
-        "force_limit_n", "sim_time_s", "real_time_factor", "slips", "press_peak_n", "target_force_n", "attempts",
+        "force_limit_n", "sim_time_s", "real_time_factor", "slips", "press_peak_n", "press_true_n", "target_force_n", "attempts",
         "regrasps")
-PRESS_TOLERANCE = 0.15  # the bed's press settles within this fraction of its target
+PRESS_TOLERANCE = 0.15  # the bed's press settles within this fraction of its target, as its estimate reads it ...
+TRUE_PRESS_TOLERANCE = 0.20  # ... and pushes within this fraction of it as it jams, by the wrist sensor whatever the
+# loop estimated the press from (issue 19's bound)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -44,10 +47,12 @@ class PickJob:
     scenario: str  # a built-in scenario or a file
     gripper: str
     set: str  # "evaluation", "outside", "fresh" or "train"
+    force_source: str | None = None  # the scenario's own unless given (a head runs its own where it does not serve it)
 
     @property
     def key(self) -> str:
-        return f"{self.object.replace('/', '_')}-p{self.pose}-{self.gripper}"
+        return f"{self.object.replace('/', '_')}-p{self.pose}-{self.gripper}" + (
+            f"-{self.force_source}" if self.force_source else "")
 
 
 def fresh_objects(count: int, urdfs: range = FRESH_URDFS) -> list[str]:
@@ -83,6 +88,8 @@ def _one(job: PickJob) -> dict:
     from perception.grasp.choice import NothingToGrasp
 
     scenario = dropped_pose(load_scenario(scenario_path(job.scenario)), job.object, job.pose, job.gripper)
+    if job.force_source is not None:
+        scenario = dataclasses.replace(scenario, force_source=job.force_source)
     extents: dict = {}
     row = {"object": job.object, "pose": job.pose, "set": job.set, "yaw_rad": scenario.cell.object_yaw_rad}
     try:
@@ -92,7 +99,8 @@ def _one(job: PickJob) -> dict:
     except NothingToGrasp as err:
         row |= {"outcome": "failure", "reason": str(err), "gripper": "none", "confidence": {}, "broken": False,
                 "dropped": False, "placed_error_m": None, "peak_force_true_n": 0.0, "force_limit_n": None,
-                "sim_time_s": 0.0, "real_time_factor": 0.0, "slips": 0, "press_peak_n": None, "target_force_n": None,
+                "sim_time_s": 0.0, "real_time_factor": 0.0, "slips": 0, "press_peak_n": None, "press_true_n": None,
+                "target_force_n": None,
                 "attempts": 0, "regrasps": []}
     row["category"] = category(extents["half"]) if "half" in extents else "?"
     return row
@@ -126,7 +134,10 @@ def press_settling(runs: list[dict]) -> dict:
     pressed = [r for r in runs if r.get("press_peak_n") and r.get("target_force_n")]
     within = [r for r in pressed if abs(r["press_peak_n"] / r["target_force_n"] - 1.0) <= PRESS_TOLERANCE]
     worst = max((abs(r["press_peak_n"] / r["target_force_n"] - 1.0) for r in pressed), default=None)
-    return {"presses": len(pressed), "within": len(within), "worst_pct": None if worst is None else 100 * worst}
+    true = [abs(r["press_true_n"] / r["target_force_n"] - 1.0) for r in pressed if r.get("press_true_n") is not None]
+    return {"presses": len(pressed), "within": len(within), "worst_pct": None if worst is None else 100 * worst,
+            "true_within": sum(e <= TRUE_PRESS_TOLERANCE for e in true), "true_worst_pct": 100 * max(true, default=0.0)
+            if true else None, "true_median_pct": float(100 * np.median(true)) if true else None}
 
 
 def markdown(s: dict, header: str) -> str:
@@ -140,12 +151,14 @@ def markdown(s: dict, header: str) -> str:
         lines += [f"\n| set | {title} | runs | success |", "|---|---|---|---|"]
         for name, rows in s[key].items():
             lines += [f"| {name} | {k} | {v['runs']} | {100 * v['success']:.1f} % |" for k, v in rows.items()]
-    lines += ["\n| set | bed presses | within 15 % of the target | worst | jaws' highest true grip force |",
-              "|---|---|---|---|---|"]
+    lines += ["\n| set | bed presses | read within 15 % of the target | worst read | at the wrist within 20 % as it jammed "
+              "| median, worst at the wrist | jaws' highest true grip force |", "|---|---|---|---|---|---|---|"]
+    pct = lambda v: "-" if v is None else f"{v:.0f} %"  # noqa: E731
     for name, p in s["press"].items():
-        worst = "-" if p["worst_pct"] is None else f"{p['worst_pct']:.0f} %"
         jaws = s["jaws_peak_true_n"][name]
-        lines.append(f"| {name} | {p['presses']} | {p['within']} | {worst} | {'-' if jaws is None else f'{jaws:.1f} N'} |")
+        lines.append(f"| {name} | {p['presses']} | {p['within']} | {pct(p['worst_pct'])} | {p.get('true_within', '-')} | "
+                     f"{pct(p.get('true_median_pct'))}, {pct(p.get('true_worst_pct'))} | "
+                     f"{'-' if jaws is None else f'{jaws:.1f} N'} |")
     lines += ["\n## Failures\n"] + [f"- {f}" for f in s["failures"]]
     return "\n".join(lines) + "\n"
 
@@ -168,7 +181,14 @@ def bench_pick_command(args: argparse.Namespace) -> int:
     gripper = args.gripper or "auto"
     sets = {**{o: "evaluation" for o in evaluation}, **{o: "outside" for o in outside}, **{o: "fresh" for o in fresh},
             **{o: "train" for o in train}}
-    jobs = [PickJob(o, p, args.scenario or "pick-top", gripper, name) for o, name in sets.items()
+    if args.force_source is not None:
+        from perception.force import check_force_source
+
+        try:
+            check_force_source(args.force_source, None if gripper == "auto" else gripper)
+        except (KeyError, WeightsError) as err:
+            raise BadInput(f"--force-source: {err.args[0]}") from None
+    jobs = [PickJob(o, p, args.scenario or "pick-top", gripper, name, args.force_source) for o, name in sets.items()
             for p in range(args.poses)]
     runs_dir = args.out / "runs"
     runs_dir.mkdir(parents=True, exist_ok=True)
@@ -198,6 +218,7 @@ def bench_pick_command(args: argparse.Namespace) -> int:
     s = summary(runs)
     flags = (" --outside" if args.outside else "") + (f" --fresh {args.fresh}" if args.fresh else "") + (
         f" --train {args.train}" if args.train else "")
+    flags += f" --force-source {args.force_source}" if args.force_source else ""
     header = (f"`gripcell bench pick --objects {args.objects} --poses {args.poses}{flags}`"
               f" ({args.scenario or 'pick-top'}, --gripper {gripper}) on {machine()}")
     (args.out / "pick.json").write_text(json.dumps({"header": header, "summary": s, "runs": runs}, indent=1))

@@ -159,7 +159,7 @@ def check_names(scenario: Scenario) -> None:
         raise ScenarioError(f"cell.object_scale {c.object_scale:g} applies only to URDF objects, not to {c.object!r}")
     try:
         for gripper in GRIPPERS if c.gripper == "auto" else (c.gripper,):
-            if FORCE_SOURCES[scenario.force_source].serves is make_gripper(gripper).spec.actuator:
+            if make_gripper(gripper).spec.actuator in FORCE_SOURCES[scenario.force_source].serves:
                 check_force_source(scenario.force_source, gripper)  # a learned source checks its weights here
     except WeightsError as err:
         raise ScenarioError(str(err)) from None

@@ -42,7 +42,7 @@ def _one(job: tuple[str, str, int, float, float]) -> dict:
     pull = PullConfig(force_n=force_n, duration_s=duration_s) if force_n > 0 else None
     cell = dataclasses.replace(base.cell, gripper=gripper, seed=seed, pull=pull)
     r = run_scenario(dataclasses.replace(base, cell=cell), "", None)
-    from app.run.loop import PULL_WINDOW_S
+    from app.run.judge import PULL_WINDOW_S
 
     slips = [e for e in r.events if e[1] == "slip"]
     after = [e for e in slips if r.pulled_at_s is not None and r.pulled_at_s <= e[0] <= r.pulled_at_s + PULL_WINDOW_S]

@@ -30,8 +30,9 @@ class SourceEntry:
     """How to build a force source for a gripper, which actuator it serves, and how to check it beforehand."""
 
     make: Callable[[int, GripperSpec, float], ForceSource | Pipeline]  # (seed, the mounted gripper, the user's force limit (N))
-    serves: Actuator = Actuator.PRESSURE
-    whole: bool = False  # it is a whole pipeline (a rigid head's sensors), not a source behind the Kalman filter
+    serves: tuple[Actuator, ...] = (Actuator.PRESSURE,)  # the actuators whose grips it estimates
+    whole: tuple[Actuator, ...] = ()  # ... of which it is a whole pipeline (a rigid head's sensors), not a source
+    # behind the Kalman filter
     check: Callable[[str], None] = lambda gripper: None  # raises WeightsError if it cannot be built
     fusion: Callable[[str], Fusion] = lambda gripper: Fusion()  # what the Kalman filter fuses of it, for a gripper
 
@@ -64,6 +65,22 @@ def _physics(network: bool) -> Callable[[str], Fusion]:
     return fusion
 
 
+def _lstm(seed: int, spec: GripperSpec, force_limit_n: float) -> ForceSource | Pipeline:  # noqa: ARG001
+    """The LSTM source for the mounted gripper: the bed's press pipeline around it, or the source alone."""
+    from perception.force.lstm.source import LSTMSource
+
+    source = LSTMSource(spec.name)
+    if spec.actuator is Actuator.VACUUM:  # its press read from the images; the carried load from the wrist as before
+        return WristForcePipeline(head_mass_kg=spec.head_mass_kg, press=source)
+    return source
+
+
+def _check_lstm(gripper: str) -> None:
+    from perception.force.lstm.runtime import load_weights, shipped_path
+
+    load_weights(shipped_path(gripper))  # raises WeightsError naming what is wrong
+
+
 FORCE_SOURCES: dict[str, SourceEntry] = {
     "oracle": SourceEntry(lambda seed, spec, limit: OracleForceSource(seed=seed)),
     "origripnet": SourceEntry(_origripnet("origripnet"), check=_check_origripnet),
@@ -72,9 +89,13 @@ FORCE_SOURCES: dict[str, SourceEntry] = {
     # the deflection alone (the joint network still finds the joints in the wrist image)
     "physics": SourceEntry(_origripnet("physics"), check=_check_origripnet, fusion=_physics(network=False)),
     "open-loop": SourceEntry(lambda seed, spec, limit: OpenLoopSource(limit)),
-    "jaw-effort": SourceEntry(lambda seed, spec, limit: JawEffortPipeline(), Actuator.JAW_FORCE, whole=True),
+    "jaw-effort": SourceEntry(lambda seed, spec, limit: JawEffortPipeline(), (Actuator.JAW_FORCE,),
+                              whole=(Actuator.JAW_FORCE,)),
     "wrist-ft": SourceEntry(lambda seed, spec, limit: WristForcePipeline(head_mass_kg=spec.head_mass_kg),
-                            Actuator.VACUUM, whole=True),
+                            (Actuator.VACUUM,), whole=(Actuator.VACUUM,)),
+    # seed 002's image-sequence LSTM on the wrist frames: the origami's grip on a deformable object (behind the
+    # Kalman filter), the bed's press in place of the wrist sensor's reading
+    "lstm": SourceEntry(_lstm, (Actuator.PRESSURE, Actuator.VACUUM), whole=(Actuator.VACUUM,), check=_check_lstm),
 }
 
 __all__ = ["FORCE_SOURCES", "ForceEstimate", "ForceSource", "Pipeline", "check_force_source", "make_pipeline",
@@ -93,7 +114,7 @@ def check_force_source(name: str, gripper: str | None = None) -> None:
 def source_for(name: str, spec: GripperSpec) -> str:
     """The source that runs for the gripper: `name` if it serves the gripper's actuator, else the gripper's own."""
     check_force_source(name)
-    return name if FORCE_SOURCES[name].serves is spec.actuator else spec.force_source
+    return name if spec.actuator in FORCE_SOURCES[name].serves else spec.force_source
 
 
 def make_pipeline(name: str, seed: int, spec: GripperSpec, dt_s: float, config: PipelineConfig,
@@ -103,4 +124,4 @@ def make_pipeline(name: str, seed: int, spec: GripperSpec, dt_s: float, config: 
     A learned source raises `perception.force.errors.WeightsError` if its weights are unusable."""
     entry = FORCE_SOURCES[source_for(name, spec)]
     source = entry.make(seed, spec, force_limit_n)
-    return source if entry.whole else ForcePipeline(source, spec, dt_s, config, entry.fusion(spec.name))
+    return source if spec.actuator in entry.whole else ForcePipeline(source, spec, dt_s, config, entry.fusion(spec.name))

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from perception.force.observer import SlipConfig, SlipDetector
-from perception.force.sources import ForceEstimate
+from perception.force.sources import ForceEstimate, ForceSource
 from sim_cell.interface import Observation
 
 # Below the palm in the wrist camera of a top-down head: where the held object shows (rows, cols as fractions)
@@ -130,7 +130,8 @@ class WristSensingConfig:
     slip_share: float = 0.4  # the hanging load falling by this share of its peak at once: slip ...
     slip_drop_n: float = 1.0  # ... and by more than this (N): the head's own inertia (0.94 kg) moves the reading by
     # up to 0.8 N as the arm speeds up and slows down, which a light object's load cannot be told from
-    bump_n: float = 3.0  # a push above this before the press begins: the bed came down on something (N)
+    bump_n: float = 3.0  # a push above this (and two of the reading's sigmas) before the press begins: the bed came
+    # down on something (N); the wrist sensor's sigma is 0.02 N, an image estimate's several newtons (no false bumps)
     image: SlipConfig = SlipConfig(patch=HEAD_SLIP_PATCH, down_only=True)  # the object sliding down out of the bed,
     # in the wrist image
 
@@ -140,9 +141,13 @@ class WristForcePipeline:
 
     name = "wrist-ft"
 
-    def __init__(self, config: WristSensingConfig | None = None, head_mass_kg: float = 0.0) -> None:
+    def __init__(self, config: WristSensingConfig | None = None, head_mass_kg: float = 0.0,
+                 press: ForceSource | None = None) -> None:
         self.config = config or WristSensingConfig()
         self.head_mass_kg = head_mass_kg  # the head's own inertia in the reading, taken out with the arm's acceleration
+        self.press = press  # where the push on the fluid bed is read from, if not the wrist sensor (the `lstm` source:
+        # the pins' shape in the wrist camera); the load carried once jammed is the wrist sensor's either way
+        self.name = "wrist-ft" if press is None else press.name
         self._value = 0.0
         self._evidence_s: float | None = None
         self._peak_load_n = 0.0
@@ -170,8 +175,13 @@ class WristForcePipeline:
         # the arm speeding the head up pulls its mount as a hanging load would: 0.8 N on the bed's 0.94 kg, which
         # kept a lost object's contact alive through the lift
         reading = self._without_inertia(obs, r.wrist_force_n)
-        self._value += c.smoothing * (reading - self._value)
         jammed = command > 0.0
+        raw, variance = r.wrist_force_n, c.noise_n**2
+        if self.press is not None:
+            pressed = self.press.update(obs)  # fed every frame, so that its window spans the press
+            if not jammed:
+                reading, raw, variance = pressed.value_n, pressed.value_n, pressed.variance_n2
+        self._value += c.smoothing * (reading - self._value)
         load = -self._value
         seen = self._value > c.press_on_n or (jammed and load > c.load_on_n)
         if seen:
@@ -186,5 +196,5 @@ class WristForcePipeline:
             self._peak_load_n = 0.0
         holding = jammed and contact
         seen = self.image_slip.update(obs.wrist.rgb if obs.wrist is not None else None, holding, obs.stamp_s)
-        return ForceEstimate(self._value, c.noise_n**2, contact, obs.stamp_s, raw_n=r.wrist_force_n, slip=slip or seen,
-                             bump=not jammed and self._value > c.bump_n)
+        return ForceEstimate(self._value, variance, contact, obs.stamp_s, raw_n=raw, slip=slip or seen,
+                             bump=not jammed and self._value > c.bump_n + 2.0 * float(np.sqrt(variance)))

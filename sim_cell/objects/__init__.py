@@ -6,13 +6,17 @@ import dataclasses
 
 from sim_cell.objects.catalog import OBJECTS, TEST_ENDS, TEST_LENGTHS_MM, ObjectDef, urdf_builder
 from sim_cell.objects.shapes import cell_shapes, flat_plate
+from sim_cell.objects.soft import soft_objects
 from sim_cell.objects.urdf_file import check_urdf, find_urdf
 
-__all__ = ["FRAGILE_SUITE", "HELD_OUT_FRAGILE", "OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef", "made_fragile",
-           "resolve_object"]
+__all__ = ["DEFORMABLE_SUITE", "FRAGILE_SUITE", "HELD_OUT_FRAGILE", "OBJECTS", "TEST_ENDS", "TEST_LENGTHS_MM", "ObjectDef",
+           "made_fragile", "resolve_object"]
 
 OBJECTS.update(cell_shapes("train"))
 OBJECTS.update(cell_shapes("eval"))
+OBJECTS.update(soft_objects())
+DEFORMABLE_SUITE: tuple[str, ...] = tuple(n for n, o in OBJECTS.items() if o.category == "deformable")  # the soft
+# objects the grippers squeeze and lift (sim_cell/objects/soft.py)
 FRAGILE_SUITE: tuple[str, ...] = tuple(n for n, o in OBJECTS.items() if o.category == "fragile")  # easy to hard
 HELD_OUT_FRAGILE: tuple[str, ...] = tuple(n for n, o in OBJECTS.items() if o.category == "fragile-held-out")  # the
 # held-out suite (fragile_held_out.yaml), easy to hard: only judged on

@@ -11,7 +11,7 @@ import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import yaml
@@ -30,12 +30,22 @@ HELD_OUT_FRAGILE_FILE = Path(__file__).parent / "fragile_held_out.yaml"  # never
 Builder = Callable[[Any], int]  # pybullet client -> body id
 
 
+class Stepper(Protocol):
+    """What an object does of itself every physics step (a deformable object's springs)."""
+
+    def on_step(self, h_s: float) -> None:
+        """Act for the next physics step of h_s (s)."""
+
+
+StepperFactory = Callable[[Any, int], Stepper]  # pybullet client, the body its builder made -> that body's stepper
+
+
 @dataclass(frozen=True)
 class ObjectDef:
     """A placeable object: how to build it and what the fixture knows of it."""
 
     name: str
-    category: str  # "test", "unseen", "fragile" or "urdf"
+    category: str  # "test", "unseen", "fragile", "deformable" or "urdf"
     build: Builder  # body at the origin in its resting frame
     force_limit_n: float = 5.0  # grip force it tolerates (N)
     break_force_n: float | None = None  # None: never breaks
@@ -43,6 +53,8 @@ class ObjectDef:
     rolling_friction: float = 0.0  # PyBullet rolling friction (m): keeps a ball where the fixture put it
     squeeze_along_x: bool = False  # grip along the body's x axis (the test object's load-cell axis);
     # otherwise along the narrower horizontal side of its bounding box
+    stepper: StepperFactory | None = None  # the per-physics-step hook of an object that acts of itself, made for the
+    # body `build` returned (a deformable object's springs); None: a passive body
 
 
 @dataclass(frozen=True)

@@ -80,3 +80,37 @@ def test_more_bad_input_is_one_line(tmp_path: Path) -> None:
     PokeDataset(tmp_path / "few", create=True)
     _one_line_exit_2(gripcell("eval", "lstm", "--data", str(tmp_path / "few"), "--materials", "sponge"),
                      "the protocol needs 7")
+
+
+@pytest.mark.slow  # about 2 minutes here: two bed runs of the one loop, a short training, a run on its network
+def test_grasp_sequences_train_the_lstm_source(tmp_path: Path) -> None:
+    """`collect lstm --grasp jamming` keeps the loop's wrist frames with their labels; `train lstm` on them writes the
+    weight file the `lstm` source runs, and `gripcell run --gripper jamming --force-source lstm` presses on it."""
+    from perception.force.lstm.dataset import GraspSequenceDataset
+    from perception.force.lstm.runtime import shipped_path
+
+    data, weights = tmp_path / "bed", tmp_path / "weights"
+    col = gripcell("collect", "lstm", "--grasp", "jamming", "--runs", "2", "--out", str(data), "--json")
+    assert col.returncode == 0 and json.loads(col.stdout)["new_runs"] == 2, col.stderr
+    ds = GraspSequenceDataset(data)
+    a = ds.load(ds.episodes[0])
+    assert a["rgb"].shape[1:] == (128, 128, 3) and np.all(np.diff(a["stamp_s"]) > 0)
+    jammed = np.flatnonzero(a["command"] > 0)
+    assert len(jammed) and a["command"][-1] > 0  # it ran on until the bed had jammed, then stopped
+    assert a["wrist_force_n"][:jammed[0]].max() > 5.0  # the press the sensor read, the bed's label
+    assert abs(a["wrist_force_n"][:10]).max() < 1.0  # ... and nothing in the air at the start
+    tr = gripcell("train", "lstm", "--data", str(data), "--epochs", "2", "--out", str(weights), "--json")
+    assert tr.returncode == 0, tr.stderr
+    metrics = json.loads(tr.stdout)
+    assert metrics["gripper"] == "jamming" and metrics["val_mse"] > 0 and Path(metrics["weights"]) == \
+        shipped_path("jamming", weights)
+    run = gripcell("run", "pick-top", "--gripper", "jamming", "--force-source", "lstm", "--record",
+                   str(tmp_path / "bed.rrd"), "--json", env={"GRIPCELL_WEIGHTS_DIR": str(weights)})
+    result = json.loads(run.stdout)  # two epochs press poorly; the run's own judge says how it went
+    assert result["force_source"] == "lstm" and (tmp_path / "bed.rrd").stat().st_size > 0, run.stderr
+
+
+def test_grasp_collection_bad_input_is_one_line(tmp_path: Path) -> None:
+    _one_line_exit_2(gripcell("collect", "lstm", "--grasp", "gripper9", "--out", str(tmp_path)), "--grasp 'gripper9'")
+    _one_line_exit_2(gripcell("collect", "lstm", "--grasp", "parallel", "--out", str(tmp_path / "jaws")),
+                     "not jaw")

@@ -217,7 +217,7 @@ def test_a_pull_on_the_held_object_is_seen_as_a_slip_and_answered(gripper: str, 
                                                                   seed: int) -> None:
     """A pull on the lifted object (the cell's disturbance, truth) makes it slip; the gripper's own signals see it
     within the bench's window and the controller answers (the grip target raised, or already at its top)."""
-    from app.run.loop import PULL_WINDOW_S
+    from app.run.judge import PULL_WINDOW_S
     from sim_cell.disturbance import PullConfig
 
     scenario = load_scenario(scenario_path(scenario_name))

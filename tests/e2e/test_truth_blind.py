@@ -35,7 +35,8 @@ class _Blind:
         return self.inner.update(scrubbed(obs), command)
 
 
-def _commands(scenario_name: str, gripper: str, force_source: str, blind: bool, monkeypatch: pytest.MonkeyPatch) -> list:
+def _commands(scenario_name: str, gripper: str, force_source: str, blind: bool, monkeypatch: pytest.MonkeyPatch,
+              obj: str | None = None) -> list:
     commands: list[tuple[float, np.ndarray | None]] = []
     tick = GraspStateMachine.tick
 
@@ -50,21 +51,23 @@ def _commands(scenario_name: str, gripper: str, force_source: str, blind: bool, 
         if blind:
             m.setattr(loop, "make_pipeline", lambda *a, **k: _Blind(make(*a, **k)))
         scenario = load_scenario(scenario_path(scenario_name))
-        scenario = dataclasses.replace(scenario, force_source=force_source,
-                                       cell=dataclasses.replace(scenario.cell, gripper=gripper))
+        scenario = dataclasses.replace(scenario, force_source=force_source, cell=dataclasses.replace(
+            scenario.cell, gripper=gripper, object=obj or scenario.cell.object))
         result = run_scenario(scenario, "", None)
     assert result.outcome == "success", result.reason  # the judge still has the truth
     return commands
 
 
-@pytest.mark.parametrize(("scenario_name", "gripper", "force_source"), [
-    pytest.param("pick-top", "parallel", "oracle", marks=pytest.mark.slow),  # a rigid head runs on its own sensors
-    pytest.param("pick-top", "jamming", "oracle", marks=pytest.mark.slow),  # the bed's physics is slow
-    pytest.param("pick-and-place", "origami3", "origripnet", marks=pytest.mark.slow)])
+@pytest.mark.parametrize(("scenario_name", "gripper", "force_source", "obj"), [
+    pytest.param("pick-top", "parallel", "oracle", None, marks=pytest.mark.slow),  # a rigid head runs on its own sensors
+    pytest.param("pick-top", "jamming", "oracle", None, marks=pytest.mark.slow),  # the bed's physics is slow
+    pytest.param("pick-and-place", "origami3", "origripnet", None, marks=pytest.mark.slow),
+    pytest.param("pick-top", "jamming", "lstm", None, marks=pytest.mark.slow),  # the bed's press on the images
+    pytest.param("pick-and-place", "origami3", "lstm", "soft-sponge", marks=pytest.mark.slow)])  # a deformable grip
 def test_every_path_gives_the_same_commands_without_the_truth(scenario_name: str, gripper: str, force_source: str,
-                                                               monkeypatch: pytest.MonkeyPatch) -> None:
-    seen = _commands(scenario_name, gripper, force_source, False, monkeypatch)
-    blind = _commands(scenario_name, gripper, force_source, True, monkeypatch)
+                                                               monkeypatch: pytest.MonkeyPatch, obj: str | None) -> None:
+    seen = _commands(scenario_name, gripper, force_source, False, monkeypatch, obj)
+    blind = _commands(scenario_name, gripper, force_source, True, monkeypatch, obj)
     assert len(seen) == len(blind) > 100
     for (grip_a, arm_a), (grip_b, arm_b) in zip(seen, blind):
         assert grip_a == grip_b

@@ -77,6 +77,9 @@ PRESETS: dict[str, LSTMConfig] = {
     "seed": LSTMConfig(),  # Table 2: 40 steps, LSTM 10 -> LSTM 5 -> mean -> FC 10 ELU -> dropout -> FC 10 ELU -> 1
     "single-frame": LSTMConfig(steps=1),  # the same network fed one frame: the comparison of the same size
     "last-step": LSTMConfig(pooling=Pooling.LAST),  # the seed's network with the last step's output in place of the mean
+    # the `lstm` force source's, on the loop's wrist camera: last-step on the whole frame at 32 x 32 (the seed's centre
+    # half at 20 x 20 cut off the bed's pins pushed up through its housing and left 3 px per pin)
+    "wrist": LSTMConfig(pooling=Pooling.LAST, preprocess=LSTMPreprocess(crop_fraction=1.0, side_px=32)),
 }
 
 

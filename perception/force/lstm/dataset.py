@@ -31,3 +31,21 @@ class PokeDataset(ForceDataset):
     def __init__(self, root: Path, create: bool = False, image_shape: tuple[int, int, int] = (128, 128, 3),
                  frame_hz: float = 60.0) -> None:
         super().__init__(root, create, image_shape, frame_hz)
+
+
+GRASP_ARRAYS = ("rgb", "force_n", "wrist_force_n", "stamp_s", "command")
+
+
+class GraspSequenceDataset(ForceDataset):
+    """Wrist-camera sequences of grasps run by the one loop (an episode here is one grasp run): the frames an `lstm`
+    force source is trained on for one gripper.
+
+    Format `gripcell-grasp-seq`, version 1 (docs/force_data.md, "Grasp sequences"): each shard holds rgb (N, H, W, 3)
+    uint8 the wrist frames as the loop received them; force_n (N,) float32 the load cell's force when each frame was
+    taken (truth, a label); wrist_force_n (N,) float32 the wrist force-torque sensor's reading then (a rigid head's;
+    0 for the origami: the bed's label); stamp_s (N,) float32 each frame's time; command (N,) float32 the grip command in force
+    then (the actuator's unit; the bed: its vacuum, 0 while it is fluid)."""
+
+    FORMAT = "gripcell-grasp-seq"
+    ARRAYS = GRASP_ARRAYS
+    COLLECT = "gripcell collect lstm --grasp GRIPPER"

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import io
 import json
+import os
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,9 +27,10 @@ from perception.force.lstm.config import LSTMConfig, Pooling
 from perception.force.lstm.preprocess import prepare_frame
 
 FORMAT = "gripcell-lstm-force"
+WEIGHTS_DIR = Path(os.environ.get("GRIPCELL_WEIGHTS_DIR", Path(__file__).parents[1] / "weights"))  # as OriGripNet's
 VERSION = 1
-__all__ = ["FORMAT", "VERSION", "Dense", "LSTMEstimator", "LSTMLayer", "LSTMWeights", "WeightsError", "forward",
-           "load_metrics", "load_weights", "write_weights"]
+__all__ = ["FORMAT", "VERSION", "WEIGHTS_DIR", "Dense", "LSTMEstimator", "LSTMLayer", "LSTMWeights", "WeightsError",
+           "forward", "load_metrics", "load_weights", "shipped_path", "write_weights"]
 
 
 @dataclass(frozen=True)
@@ -110,6 +112,11 @@ def check_shapes(named: dict[str, np.ndarray], cfg: LSTMConfig) -> None:
 
 
 # ----- weight files -----------------------------------------------------------------------------
+def shipped_path(gripper: str, weights_dir: Path | None = None) -> Path:
+    """Where the `lstm` force source's network of a gripper ships (`gripcell train lstm --ship`)."""
+    return Path(weights_dir or WEIGHTS_DIR) / f"lstm_{gripper}.npz"
+
+
 def write_weights(path: Path, weights: LSTMWeights, cfg: LSTMConfig, metrics: dict | None = None) -> str:
     """Write the parameters with the config that rebuilds them (atomically); returns the file's SHA-256."""
     named = {k: np.asarray(v, np.float32) for k, v in weights.arrays().items()}
