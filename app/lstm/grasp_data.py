@@ -254,7 +254,7 @@ def train_shipped(data: Path, epochs: int, seed: int, out: Path | None,
                            "more runs of one")
     gripper = grippers.pop()
     seqs = sequences(dataset)
-    val = seqs[3::7]
+    val = seqs[3::7] or seqs[-1:]  # one run in seven; the last of a few
     tr = [s for s in seqs if s not in val]
     scale = float(max(1.0, np.ceil(np.percentile(np.concatenate([s[2] for s in tr]), 95))))  # outputs near 1
     model = dataclasses.replace(PRESETS[SHIPPED_PRESET], force_scale_n=scale)

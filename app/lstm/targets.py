@@ -134,8 +134,8 @@ def _train_grasp(args: argparse.Namespace) -> int:
     try:
         metrics = train_shipped(args.data, args.epochs or 60, args.seed, None if args.ship else
                                 (args.out or Path("reports/lstm")))
-    except DatasetError as err:
-        raise BadInput(str(err)) from None
+    except (DatasetError, ValueError) as err:  # a data set whose runs are too short for one window
+        raise BadInput(f"{args.data}: {err}") from None
     print(json.dumps(metrics) if args.json else
           f"{metrics['weights']}: validation MSE {metrics['val_mse']:.4f} N^2 (epoch {metrics['best_epoch']})")
     return EXIT_OK
