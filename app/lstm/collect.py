@@ -15,7 +15,7 @@ import numpy as np
 
 from app.campaign.engine import Done, Engine, LocalEngine
 from app.machine import machine
-from perception.force.dataset import DatasetError, write_shard
+from perception.force.dataset import DatasetError, ForceDataset, write_shard
 from perception.force.lstm.dataset import POKE_ARRAYS, PokeDataset
 from sim_cell.deformable import MATERIALS
 from sim_cell.poke import DEFAULT_POKE, PokeConfig, PokeStation, Variation, random_touches
@@ -87,15 +87,29 @@ def collect(out: Path, workers: int, sets: int = SETS_PER_MATERIAL, materials: t
                            f"{', '.join('unrecorded' if o is None else f'{1e3 * o:g}' for o in others)}, not "
                            f"{1e3 * placement_m:g}; collect into another --out")
     wanted = protocol(sets, materials, seed, placement_m)
+    tally = run_missing(dataset, wanted, _work, out, workers, engine, log, "poke sets")
+    report = {"sets": len(dataset.episodes), "new_sets": tally["done"], "failed_sets": tally["failed"],
+              "new_frames": tally["frames"], "wall_s": tally["wall_s"], "workers": workers, "out": str(out),
+              "machine": machine()}
+    if tally["ran"]:
+        (out / "collection.json").write_text(json.dumps(report, indent=1))
+    return report
+
+
+def run_missing(dataset: ForceDataset, wanted: list, work: Callable, out: Path, workers: int, engine: Engine | None,
+                log: Callable[[str], None], what: str) -> dict:
+    """Run the wanted episodes (each with an `id` and a `meta()`) that the data set lacks or holds damaged, on the
+    engine, adding each shard to the manifest as it ends (a failed one is not: the next resume runs it). `work` maps
+    (spec, root) to (spec, shard file, frames, SHA-256, seconds). The tally: done, failed, frames, ran, wall_s."""
     missing = set(dataset.missing([s.id for s in wanted], log))
     todo = [s for s in wanted if s.id in missing]
-    log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} poke sets already in {out}; {len(todo)} to run on "
+    log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} {what} already in {out}; {len(todo)} to run on "
         f"{workers} workers")
-    tally = {"done": 0, "failed": 0, "frames": 0}
+    tally = {"done": 0, "failed": 0, "frames": 0, "ran": len(todo)}
     start = time.perf_counter()
 
     def on_done(d: Done) -> None:
-        if d.error is not None:  # not in the manifest: the next resume runs it
+        if d.error is not None:
             tally["failed"] += 1
             log(f"[{tally['done'] + tally['failed']}/{len(todo)}] {todo[d.index].id} FAILED: {d.error}")
             return
@@ -106,10 +120,5 @@ def collect(out: Path, workers: int, sets: int = SETS_PER_MATERIAL, materials: t
         log(f"[{tally['done'] + tally['failed']}/{len(todo)}] {spec.id}: {n} frames in {seconds:.1f} s")
 
     if todo:
-        (engine or LocalEngine(workers)).run(_work, [(s, str(out)) for s in todo], on_done)
-    report = {"sets": len(dataset.episodes), "new_sets": tally["done"], "failed_sets": tally["failed"],
-              "new_frames": tally["frames"], "wall_s": time.perf_counter() - start, "workers": workers,
-              "out": str(out), "machine": machine()}
-    if todo:
-        (out / "collection.json").write_text(json.dumps(report, indent=1))
-    return report
+        (engine or LocalEngine(workers)).run(work, [(s, str(out)) for s in todo], on_done)
+    return tally | {"wall_s": time.perf_counter() - start}

@@ -23,7 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from app.campaign.engine import Done, Engine, LocalEngine
+from app.campaign.engine import Engine
+from app.lstm.collect import run_missing
 from app.machine import machine
 from perception.force.dataset import DatasetError, write_shard
 from perception.force.lstm.dataset import GRASP_ARRAYS, GraspSequenceDataset
@@ -158,30 +159,11 @@ def collect_grasps(out: Path, gripper: str, runs: int, workers: int, engine: Eng
         raise DatasetError(f"{out}: it holds {', '.join(sorted(map(str, others)))}'s runs; collect {gripper}'s into "
                            "another --out")
     wanted = runs_for(gripper, spec.actuator, runs)
-    missing = set(dataset.missing([s.id for s in wanted], log))
-    todo = [s for s in wanted if s.id in missing]
-    log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} {gripper} runs already in {out}; {len(todo)} to run "
-        f"on {workers} workers")
-    tally = {"done": 0, "failed": 0, "frames": 0}
-    start = time.perf_counter()
-
-    def on_done(d: Done) -> None:
-        if d.error is not None:
-            tally["failed"] += 1
-            log(f"[{tally['done'] + tally['failed']}/{len(todo)}] {todo[d.index].id} FAILED: {d.error}")
-            return
-        s, rel, n, digest, seconds = d.result
-        dataset.add(s.id, rel, n, digest, s.meta())
-        tally["done"] += 1
-        tally["frames"] += n
-        log(f"[{tally['done'] + tally['failed']}/{len(todo)}] {s.id}: {n} frames in {seconds:.1f} s")
-
-    if todo:
-        (engine or LocalEngine(workers)).run(_work, [(s, str(out)) for s in todo], on_done)
+    tally = run_missing(dataset, wanted, _work, out, workers, engine, log, f"{gripper} runs")
     report = {"runs": len(dataset.episodes), "new_runs": tally["done"], "failed_runs": tally["failed"],
-              "new_frames": tally["frames"], "wall_s": time.perf_counter() - start, "workers": workers,
-              "gripper": gripper, "out": str(out), "machine": machine()}
-    if todo:
+              "new_frames": tally["frames"], "wall_s": tally["wall_s"], "workers": workers, "gripper": gripper,
+              "out": str(out), "machine": machine()}
+    if tally["ran"]:
         (out / "collection.json").write_text(json.dumps(report, indent=1))
     return report
 

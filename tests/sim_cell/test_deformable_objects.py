@@ -20,6 +20,7 @@ from sim_cell.deformable import MATERIALS, GripBody, build_grip_body, grip_mass_
 from sim_cell.interface import ArmSetpoint, Command
 from sim_cell.objects import DEFORMABLE_SUITE, OBJECTS
 from sim_cell.world import CellConfig, SimCell
+from tests.sim_cell.test_origami import _hold
 
 DT_S = 1.0 / 240.0  # the cell's physics step (s)
 PUSHER_HALF_M = (0.006, 0.012, 0.013)  # a finger's pad: 24 mm across, 26 mm tall (m)
@@ -154,12 +155,7 @@ def _grip(cell: SimCell, pressure_pa: float, seconds: float) -> list[float]:
         s = move.update()
         cell.act(Command(ArmSetpoint(s.q, s.qd), 0.0))
         cell.step()
-    forces = []
-    for _ in range(int(seconds / cell.control_dt_s)):
-        cell.act(Command(None, pressure_pa))
-        cell.step()
-        forces.append(cell.observe(False, False).load_cell_force_n)
-    return forces
+    return _hold(cell, pressure_pa, seconds)
 
 
 @pytest.fixture(scope="module")
