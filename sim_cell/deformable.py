@@ -316,11 +316,8 @@ class GripBody:
         self._pairs = self.grip.neighbours()
 
     def on_step(self, h_s: float) -> None:  # noqa: ARG002 - the springs need no step: their mass is sized for it
-        """The springs' and the damping's forces on every column for the next physics step."""
-        self.apply_springs()
-
-    def apply_springs(self) -> None:
-        """The springs' and the damping's forces on every column (no gravity balance: it acts across the slides)."""
+        """The springs' and the damping's forces on every column for the next physics step (no gravity balance: it
+        acts across the slides)."""
         z, v = self.state()
         f = spring_forces(z, v, self.grip.stiffness_n_m, self.grip.damping_n_s_m, self._pairs, 0.0)
         self._pb.setJointMotorControlArray(self.body, self.joints, self._pb.TORQUE_CONTROL, forces=f.tolist())

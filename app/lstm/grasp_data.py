@@ -124,6 +124,7 @@ def run_one(spec: GraspRunSpec) -> dict[str, np.ndarray]:
     """One run's arrays (`GRASP_ARRAYS`)."""
     from app.run.loop import run_scenario
     from sim_cell.grippers import make_gripper
+    from sim_cell.objects import resolve_object
 
     actuator = make_gripper(spec.gripper).spec.actuator
     tap = _Tap(until_jammed=actuator is Actuator.VACUUM)
@@ -131,8 +132,6 @@ def run_one(spec: GraspRunSpec) -> dict[str, np.ndarray]:
         run_scenario(_scenario(spec, actuator), "", None, tap=tap)
     except _Enough:
         pass
-    from sim_cell.objects import resolve_object
-
     return tap.arrays(resolve_object(spec.object).break_force_n)
 
 
@@ -169,9 +168,9 @@ def collect_grasps(out: Path, gripper: str, runs: int, workers: int, engine: Eng
 
 
 # ----- training the shipped network ---------------------------------------------------------------
-def sequences(dataset: GraspSequenceDataset) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """Each run's (id, prepared frames (N, inputs), force (N,) N), in run order; the bed's cut where it jammed (its
-    press is what the source estimates)."""
+def sequences(dataset: GraspSequenceDataset, bed: bool) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Each run's (id, prepared frames (N, inputs), force (N,) N), in run order; a bed's (`bed`) cut where it jammed
+    (its press is what the source estimates)."""
     from perception.force.lstm.config import PRESETS
     from perception.force.lstm.preprocess import prepare_sequence
 
@@ -179,18 +178,11 @@ def sequences(dataset: GraspSequenceDataset) -> list[tuple[str, np.ndarray, np.n
     for ep in dataset.episodes:
         a = dataset.load(ep)
         fluid = np.flatnonzero(a["command"] > 0.0)
-        bed = _is_bed(ep.meta["gripper"])
         end = int(fluid[0]) if len(fluid) and bed else len(a["force_n"])
         label = a["wrist_force_n"] if bed else a["force_n"]  # what the source stands in for
         out.append((ep.id, prepare_sequence(a["rgb"][:end], PRESETS[SHIPPED_PRESET].preprocess),
                     label[:end].astype(np.float64)))
     return out
-
-
-def _is_bed(gripper: str) -> bool:
-    from sim_cell.grippers import make_gripper
-
-    return make_gripper(gripper).spec.actuator is Actuator.VACUUM
 
 
 NOISE_EDGES_N = (0.0, 0.25, 0.5, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 12.0, 16.0, 20.0, 25.0, 30.0)  # bins of the
@@ -228,6 +220,7 @@ def train_shipped(data: Path, epochs: int, seed: int, out: Path | None,
     from perception.force.lstm.model import save_weights
     from perception.force.lstm.runtime import shipped_path
     from perception.force.lstm.train import TrainConfig, train
+    from sim_cell.grippers import make_gripper
 
     dataset = GraspSequenceDataset(data)
     grippers = {e.meta["gripper"] for e in dataset.episodes}
@@ -235,7 +228,7 @@ def train_shipped(data: Path, epochs: int, seed: int, out: Path | None,
         raise DatasetError(f"{data}: {len(dataset.episodes)} runs of {len(grippers)} grippers; training needs two or "
                            "more runs of one")
     gripper = grippers.pop()
-    seqs = sequences(dataset)
+    seqs = sequences(dataset, make_gripper(gripper).spec.actuator is Actuator.VACUUM)
     val = seqs[3::7] or seqs[-1:]  # one run in seven; the last of a few
     tr = [s for s in seqs if s not in val]
     scale = float(max(1.0, np.ceil(np.percentile(np.concatenate([s[2] for s in tr]), 95))))  # outputs near 1
@@ -243,8 +236,7 @@ def train_shipped(data: Path, epochs: int, seed: int, out: Path | None,
     cfg = TrainConfig(model=model, epochs=epochs, seed=seed)
     net, hist = train([s[1:] for s in tr], [s[1:] for s in val], cfg, log)
     edges, sigma = noise_model(net, val, model.steps)
-    path = (out / f"lstm_{gripper}.npz") if out is not None else shipped_path(gripper)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = (out / f"lstm_{gripper}.npz") if out is not None else shipped_path(gripper)  # its folder made as written
     metrics = {"val_mse": hist.best_val_mse, "best_epoch": hist.best_epoch, "train_runs": len(tr),
                "val_runs": len(val), "val_ids": [s[0] for s in val], "gripper": gripper, "preset": SHIPPED_PRESET,
                "noise_edges_n": edges, "noise_sigma_n": sigma,

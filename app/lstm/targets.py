@@ -83,7 +83,7 @@ def train_lstm(args: argparse.Namespace) -> int:
     from perception.force.lstm.model import save_weights
     from perception.force.lstm.train import TrainConfig, train
 
-    if (args.data / "manifest.json").is_file() and _grasp_data(args.data):
+    if _grasp_data(args.data):
         return _train_grasp(args)
     names = _materials(args.material)
     args.preset = args.preset or "seed"
@@ -116,12 +116,14 @@ def train_lstm(args: argparse.Namespace) -> int:
 
 def _grasp_data(data: Path) -> bool:
     """Whether `data` holds grasp sequences (`gripcell collect lstm --grasp`), not poke sets."""
+    from perception.force.dataset import DatasetError
     from perception.force.lstm.dataset import GraspSequenceDataset
 
     try:
-        return json.loads((data / "manifest.json").read_text()).get("format") == GraspSequenceDataset.FORMAT
-    except (OSError, ValueError, AttributeError):
+        GraspSequenceDataset(data)  # reads and checks the manifest's format
+    except DatasetError:
         return False  # the poke loader names what is wrong with it
+    return True
 
 
 def _train_grasp(args: argparse.Namespace) -> int:

@@ -13,8 +13,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 from app.campaign.scaling import bench_campaign
 from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.force.commands import bench_force
@@ -144,10 +142,7 @@ def _run(args: argparse.Namespace) -> int:
                               pipelined=not args.sequential)
     except (ValueError, ObjectDataError) as err:  # nothing to grasp in the overhead frame, an object PyBullet
         recording.discard()  # cannot load, or unusable planner weights: nothing worth keeping was recorded
-        hint = ""
-        if "honours limits from" in str(err) and scenario.grasp.force_limit_n < np.inf:  # a head asked for under a
-            hint = f" (pick-top has no force limit: gripcell run pick-top --gripper {scenario.cell.gripper})"  # limit
-        raise BadInput(str(err) + hint) from None
+        raise BadInput(str(err) + _limit_hint(scenario)) from None
     except BaseException:  # interrupted (or a crash): the recorder closed the file marked unfinished; keep it
         path = _commit(recording)
         print(f"gripcell: the recording so far is in {path}", file=sys.stderr)
@@ -168,6 +163,17 @@ def _run(args: argparse.Namespace) -> int:
             print(f"slips answered {result.slips}; sensing fault: {result.fault or 'none'}; broken: {broken}")
         print(f"recording: {result.recording}")
     return EXIT_OK if result.outcome == "success" else EXIT_FAILED
+
+
+def _limit_hint(scenario) -> str:  # noqa: ANN001 - app.run.scenario.Scenario
+    """Where a gripper asked for cannot honour the scenario's force limit, the built-in scenario without one."""
+    from app.run.scenario import declared
+    from sim_cell.grippers import make_gripper
+
+    asked = scenario.cell.gripper
+    if asked not in GRIPPERS or make_gripper(asked).spec.force_floor_n <= declared(scenario).force_limit_n:
+        return ""
+    return f" (pick-top has no force limit: gripcell run pick-top --gripper {asked})"
 
 
 def _commit(recording: RecordingFile) -> Path:

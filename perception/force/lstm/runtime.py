@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import io
 import json
-import os
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,9 +24,9 @@ from perception.force.dataset import write_bytes_atomic
 from perception.force.errors import WeightsError
 from perception.force.lstm.config import LSTMConfig, Pooling
 from perception.force.lstm.preprocess import prepare_frame
+from perception.force.origripnet import WEIGHTS_DIR  # the shipped networks' one folder
 
 FORMAT = "gripcell-lstm-force"
-WEIGHTS_DIR = Path(os.environ.get("GRIPCELL_WEIGHTS_DIR", Path(__file__).parents[1] / "weights"))  # as OriGripNet's
 VERSION = 1
 __all__ = ["FORMAT", "VERSION", "WEIGHTS_DIR", "Dense", "LSTMEstimator", "LSTMLayer", "LSTMWeights", "WeightsError",
            "forward", "load_metrics", "load_weights", "shipped_path", "write_weights"]
