@@ -89,6 +89,8 @@ class SlipConfig:
     changed_by: Fraction = 0.0  # the match weakening by this share of its first one since the reference: the patch
     # changed, a slip the shift misses (a plain object sliding between the fingers shows its edges, not its face, and
     # the fingers' own edges hold the shift near zero); 0: off
+    squeeze_retake: Fraction = 0.0  # the grip force risen this share over the reference's: the squeeze reshaped the
+    # object's face (a soft object dents deeper), and the reference is taken again, no slip; 0: off
 
 
 @dataclass(frozen=True)
@@ -114,8 +116,10 @@ class PipelineConfig:
 
     observer: ObserverConfig = field(default_factory=ObserverConfig)
     contact: ContactConfig = field(default_factory=ContactConfig)
-    slip: SlipConfig = field(default_factory=lambda: SlipConfig(changed_by=0.2))  # quiet carries hold the match at
-    # 0.90 to 0.95; a 6 mm slip of a plain box between the fingers dropped it to 0.6 with its shift under a pixel
+    slip: SlipConfig = field(default_factory=lambda: SlipConfig(changed_by=0.2, squeeze_retake=0.15))  # quiet
+    # carries hold the match at 0.90 to 0.95; a 6 mm slip of a plain box between the fingers dropped it to 0.6 with its
+    # shift under a pixel. A soft object's dent deepening as the hold squeezed on from 1.3 to 2.5 N dropped it to 0.80
+    # twice (soft-sponge, seed 0): each a false slip raising the target, from 1.5 to 2.7 N of a 3 N limit
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
 
 
@@ -258,9 +262,11 @@ class SlipDetector:
         self._window: np.ndarray | None = None  # Hanning window of the patch's size
         self._contact_since: float | None = None
         self._first_response: float | None = None  # the first match's strength against the reference
+        self._reference_n = 0.0  # the grip force when the reference was taken (N)
         self.events = 0
 
-    def update(self, rgb: np.ndarray | None, contact: bool, now_s: float) -> bool:
+    def update(self, rgb: np.ndarray | None, contact: bool, now_s: float, force_n: float | None = None) -> bool:
+        """True when this frame shows a slip; force_n: the grip force estimate (N), for `squeeze_retake`."""
         if not contact:
             self._reference, self._contact_since, self._first_response = None, None, None
             return False
@@ -268,8 +274,9 @@ class SlipDetector:
         if rgb is None or now_s - self._contact_since < self.config.settle_s:
             return False
         patch = self._patch(rgb)
-        if self._reference is None:
-            self._reference = patch
+        if self._reference is None or self._squeezed_on(force_n):
+            self._reference, self._first_response = patch, None
+            self._reference_n = force_n if force_n is not None else 0.0
             return False
         (dx, dy), response = cv2.phaseCorrelate(self._reference, patch, self._window)
         first = self._first_response = response if self._first_response is None else self._first_response
@@ -282,6 +289,10 @@ class SlipDetector:
             self.events += 1
             return True
         return False
+
+    def _squeezed_on(self, force_n: float | None) -> bool:
+        share = self.config.squeeze_retake
+        return share > 0 and force_n is not None and force_n > (1.0 + share) * self._reference_n
 
     def _patch(self, rgb: np.ndarray) -> np.ndarray:
         h, w = rgb.shape[:2]
@@ -430,7 +441,8 @@ class ForcePipeline:
         contact = self.contact.update(value, 0.0 if not self.rest.tabulated else deflection)
         if contact and raw.contact_variance_n2 is not None:
             variance = max(variance, self._floor(raw.contact_variance_n2, self.physics.variance_n2))
-        slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and fault is None else None, contact, obs.stamp_s)
+        slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and fault is None else None, contact, obs.stamp_s,
+                                value)
         return replace(raw, value_n=value, variance_n2=variance, contact=contact,
                        raw_n=raw.value_n if self.fusion.network else float("nan"), slip=slip, fault=fault,
                        physics_n=self.physics.value_n)

@@ -128,6 +128,28 @@ def test_slip_is_a_shift_of_the_object_in_the_wrist_image() -> None:
     assert not s.update(_scene(4), True, 0.3)  # re-referenced after the slip
 
 
+def _dented(depth: int) -> np.ndarray:
+    img = _scene()
+    rng = np.random.default_rng(7 + depth)  # a deeper dent: a fresh shading across the object's face
+    img[60:90, 50:78] = (rng.random((30, 28, 3)) * 255).astype(np.uint8) if depth else img[60:90, 50:78]
+    return img
+
+
+def test_a_squeeze_reshaping_the_face_is_no_slip_but_the_same_change_held_still_is() -> None:
+    cfg = SlipConfig(settle_s=0.0, changed_by=0.2, squeeze_retake=0.15)
+    held = SlipDetector(cfg)
+    assert not held.update(_dented(0), True, 0.0, force_n=1.0)  # the reference
+    assert not held.update(_dented(0), True, 0.1, force_n=1.0)  # the match's first strength
+    assert held.update(_dented(1), True, 0.2, force_n=1.0)  # the face changed at the same force: slip
+    squeezed = SlipDetector(cfg)
+    assert not squeezed.update(_dented(0), True, 0.0, force_n=1.0)
+    assert not squeezed.update(_dented(0), True, 0.1, force_n=1.0)
+    assert not squeezed.update(_dented(1), True, 0.2, force_n=1.3)  # the squeeze rose 30 %: a deeper dent ...
+    assert not squeezed.update(_dented(1), True, 0.3, force_n=1.3)  # ... the new reference
+    assert squeezed.update(_dented(2), True, 0.4, force_n=1.3)  # a change at that force again: slip
+    assert squeezed.events == 1
+
+
 def test_monitor_names_missing_and_frozen_frames() -> None:
     m = SensorMonitor(MonitorConfig(), DT)
     assert m.check(_obs(0.0, _scene()), 0.0, None) is None
