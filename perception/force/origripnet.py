@@ -20,7 +20,7 @@ import numpy as np
 from perception.force.dataset import sha256_file
 from perception.force.errors import WeightsError
 from perception.force.physics import PhysicsNoise
-from perception.force.preprocess import PRESSURE_SCALE_PA, prepare_image
+from perception.force.preprocess import PRESSURE_SCALE_PA, as_trained_exposure, prepare_image
 from perception.force.sources import ContactHysteresis, ForceEstimate, Recent
 from sim_cell.interface import Observation
 
@@ -95,8 +95,8 @@ class OriGripNet:
 
     def estimate(self, rgb: np.ndarray, pressure_pa: float) -> tuple[float, np.ndarray, np.ndarray]:
         """Force (N), J-hat (K, 2) in [0, 1] and each keypoint's heat-map spread (K,) (fraction of the image)
-        from one 128 px wrist image and the measured pressure (Pa)."""
-        image = prepare_image(rgb, self.image_px)[None]
+        from one 128 px wrist image and the measured pressure (Pa), brought back to the trained exposure."""
+        image = prepare_image(as_trained_exposure(rgb), self.image_px)[None]
         pressure = np.array([pressure_pa / PRESSURE_SCALE_PA], dtype=np.float32)
         if self.session is not None:
             force, jhat, spread = self.session.run(None, {"image": image, "pressure": pressure})
