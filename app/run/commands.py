@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import sys
 import tempfile
 from pathlib import Path
@@ -155,7 +156,8 @@ def _run(args: argparse.Namespace) -> int:
         conf = ", ".join(f"{g} {p:.2f}" for g, p in result.confidence.items())
         print(f"gripper {result.gripper} ({'chosen by the planner' if result.chosen_by == 'planner' else 'as asked'}; "
               f"P(success) {conf}; planned in {result.plan_s:.2f} s); force from {result.force_source}")
-        print(f"peak grip force {result.peak_force_true_n:.2f} N (limit {result.force_limit_n:.2f} N), "
+        limit = f"limit {result.force_limit_n:.2f} N" if math.isfinite(result.force_limit_n) else "no force limit"
+        print(f"peak grip force {result.peak_force_true_n:.2f} N ({limit}), "
               f"sim {result.sim_time_s:.1f} s in {result.wall_time_s:.1f} s wall "
               f"(real-time factor {result.real_time_factor:.2f})")
         if result.slips or result.fault or result.broken:
