@@ -517,13 +517,16 @@ class GraspStateMachine:
                            f"{self.config.contact_lost_s:.2f} s", retry=self.state is GraspState.LIFT)
             return
         self._no_contact_since = None
-        if self.state is GraspState.LIFT:
+        if self.state in (GraspState.LIFT, GraspState.TRANSPORT):
             self._carried_n = est.value_n
+        # A slip's raised target may still be being reached as the place begins: that rise is the grip's own doing, not
+        # the table (a paper cup let go 3 cm short of its goal so); a regulated grip's touchdown is a rise over both
+        carried = max(self._carried_n, self.grip.effective_target_n) if self.grip.regulates() else self._carried_n
         rise = self.grip.touchdown_rise(min(self.config.touchdown_rise_n,
                                             self.config.touchdown_rise_of_limit * self.force_limit_n))
         felt = est.touchdown and self._setting_down  # the wrist sensor only once slow: the arm's own speeding up and
         # slowing down with the object read as much as a touchdown
-        if self.state is GraspState.PLACE and (felt or est.bump or est.value_n > self._carried_n + rise):
+        if self.state is GraspState.PLACE and (felt or est.bump or est.value_n > carried + rise):
             # The object met the table before the move ended (it slipped in the fingers): brake and let go.
             self._enter(GraspState.RELEASE, now, f"touchdown: force rose to {est.value_n:.2f} N")
             self._brake(now)

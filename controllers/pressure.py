@@ -32,7 +32,10 @@ class PressureConfig:
     slew_pa_s: Positive = 30e3  # fastest command change while regulating (Pa/s)
     margin_sigma: NonNegative = 2.0  # the estimate plus this many sigmas must stay under the limit
     backoff_pa_s: Positive = 40e3  # command decrease while the margin is violated (Pa/s)
-    limit_headroom: PositiveFraction = 0.9  # the target never exceeds this fraction of the limit
+    limit_headroom: PositiveFraction = 0.75  # the target never exceeds this fraction of the limit: a declared break
+    # force is known to about +-20 % (the real world's spread, sim_cell/realism.py), and the slips a soft grip answers
+    # (the object turning between the fingers as it is lifted) raised targets to 0.9 of it, where a muffin broke
+    # (2.40 N of 2.5) and the sponge reached 4.4 N of 5 on the real-world fragile bench
     slip_raise: Fraction = 0.25  # each slip raises the target by this fraction of the limit, up to the headroom
 
 

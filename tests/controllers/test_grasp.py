@@ -33,3 +33,14 @@ def test_an_object_too_wide_fails_before_moving_down() -> None:
     assert result.outcome == "failure"
     assert "does not fit" in result.reason
     assert "descend" not in result.states
+
+
+def test_a_target_raised_in_the_transport_is_no_touchdown_as_the_place_begins() -> None:
+    """The paper cup (clean cell, OriGripNet, seed 0) slips in the transport and its target is raised: the grip is
+    still rising to it as the place begins, which once read as a touchdown and let the cup go 0.3 s into the place,
+    3 cm short of its goal. The place now runs on to its set-down."""
+    from app.fragile.bench import _scenario
+
+    result = run_scenario(_scenario("paper-cup", "origripnet", 0, "clean"), "", None)
+    assert any(e[1] == "slip" and "transport: target raised" in e[2] for e in result.events), result.events
+    assert result.states["place"] > 1.0, result.states

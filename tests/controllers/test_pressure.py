@@ -80,11 +80,12 @@ def test_open_loop_ramps_to_its_schedule_and_holds_it() -> None:
 
 
 def test_a_slip_raises_the_target_within_the_headroom() -> None:
-    ctl = PressureController(PressureConfig(slip_raise=0.25), P_MAX, force_limit_n=1.0)
+    ctl = PressureController(PressureConfig(slip_raise=0.15, limit_headroom=0.75), P_MAX, force_limit_n=1.0)
     ctl.ramp(0.5)
-    assert ctl.on_slip() and ctl.target_n == pytest.approx(0.75)
-    assert ctl.on_slip() and ctl.target_n == pytest.approx(0.9)  # the headroom caps it
+    assert ctl.on_slip() and ctl.target_n == pytest.approx(0.65)
+    assert ctl.on_slip() and ctl.target_n == pytest.approx(0.75)  # the headroom caps it
     assert not ctl.on_slip() and ctl.slips == 2
+    assert PressureConfig().limit_headroom <= 0.8  # under a declared break force known to +-20 %
 
 
 def test_the_touch_ramp_slows_under_a_low_force_limit() -> None:
