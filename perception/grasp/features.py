@@ -22,13 +22,14 @@ O(1). A linear score w . phi folds further into one weighted map per strip (`Lin
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from perception.force.keypoints import quat_matrix
-from perception.grasp.rect import GraspRect
+from perception.grasp.rect import GraspRect, rect_table
 from sim_cell.interface import CameraFrame
 
 BINS = 15  # fuzzy histogram bins on 0..1
@@ -141,46 +142,116 @@ def depth_channels(points: np.ndarray, table_z_m: float = 0.0, within: tuple[int
 
 
 def fpfh(points: np.ndarray, normals: np.ndarray, window: int = FPFH_WINDOW) -> np.ndarray:
-    """Fast Point Feature Histograms (Rusu et al. 2009), 33 bins per pixel (H, W, 33).
+    """Fast Point Feature Histograms (Rusu et al. 2009), 33 bins per pixel (H, W, 33) (`fpfh_parts` on the whole
+    frame)."""
+    return fpfh_parts(points, normals, None, window).maps
+
+
+def fpfh_parts(points: np.ndarray, normals: np.ndarray, box: tuple[int, int, int, int] | None = None,
+               window: int = FPFH_WINDOW) -> Fpfh:
+    """The FPFH of a frame's points (H, W, 3) and unit normals, in its parts (`Fpfh`).
 
     SPFH: for each neighbour, the Darboux-frame angles alpha, phi, theta in 11 bins each,
-    normalised per point; FPFH(p) = SPFH(p) + mean over neighbours of SPFH(k) / distance(p, k)."""
+    normalised per point; FPFH(p) = SPFH(p) + mean over neighbours of SPFH(k) / distance(p, k).
+    box: (row0, row1, col0, col1), the FPFH there alone, zero outside (None: the whole frame). A pixel's FPFH reads
+    its neighbours' SPFH, each of which reads its own neighbours: computed on the box widened by twice the window's
+    reach, the widened part's values (wrong where the widening stops short of the image's edge) are dropped, and
+    each pixel's value in the box is the whole frame's."""
+    shape = points.shape[:2]
+    box = box or (0, shape[0], 0, shape[1])
+    if box[1] <= box[0] or box[3] <= box[2]:
+        return Fpfh(np.zeros((0, 0, FPFH_BINS)), np.zeros((0, 0, 0)), (0, 0), box, shape, window)
+    a0, a1, b0, b1 = _fpfh_reads(box, points.shape, window)
+    spfh, weights = _spfh(points[a0:a1, b0:b1], normals[a0:a1, b0:b1], window)
+    return Fpfh(spfh, weights, (a0, b0), box, shape, window)
+
+
+def _window_offsets(window: int) -> list[tuple[int, int]]:
+    """(dy, dx) of a pixel's neighbours in a window x window square, row by row."""
+    r = window // 2
+    return [(dy, dx) for dy in range(-r, r + 1) for dx in range(-r, r + 1) if (dy, dx) != (0, 0)]
+
+
+def _spfh(points: np.ndarray, normals: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each pixel's SPFH (h, w, 33) and its neighbours' FPFH weights (K, h, w): 1 / distance, 0 for a neighbour at
+    the pixel's own point (the frame's edge, padded)."""
     h, w = points.shape[:2]
     r = window // 2
-    offsets = [(dy, dx) for dy in range(-r, r + 1) for dx in range(-r, r + 1) if (dy, dx) != (0, 0)]
-    # Components first, (3, K, H, W): each product and sum below is numpy's own over the last axis, term for term
+    # Components first, (3, h, w), one neighbour at a time: each product and sum below is numpy's own over a last
+    # axis of 3, term for term, on arrays that stay in the cache
     p = np.pad(points, ((r, r), (r, r), (0, 0)), mode="edge").transpose(2, 0, 1)
     n = np.pad(normals, ((r, r), (r, r), (0, 0)), mode="edge").transpose(2, 0, 1)
-    pt = np.stack([p[:, r + dy:r + dy + h, r + dx:r + dx + w] for dy, dx in offsets], axis=1)
-    nt = np.stack([n[:, r + dy:r + dy + h, r + dx:r + dx + w] for dy, dx in offsets], axis=1)
-    u = normals.transpose(2, 0, 1)[:, None]
-    d = pt - points.transpose(2, 0, 1)[:, None]
-    dists = _norm(d)  # (K, H, W)
-    dn = d / np.maximum(dists, 1e-9)
-    v = _cross(u, dn)
-    v = v / np.maximum(_norm(v), 1e-9)
-    wv = _cross(u, v)
-    alpha, phi = _dot(v, nt), _dot(u, dn)
-    theta = np.arctan2(_dot(wv, nt), _dot(u, nt))
+    u, here = normals.transpose(2, 0, 1), points.transpose(2, 0, 1)
     base = np.arange(h * w).reshape(h, w) * FPFH_BINS
-    ok = dists > 1e-6
-    hits = []
-    for k, (value, lo, hi) in enumerate(((alpha, -1.0, 1.0), (phi, -1.0, 1.0), (theta, -np.pi, np.pi))):
-        b = np.clip(((value - lo) / (hi - lo) * 11).astype(int), 0, 10)
-        hits.append((base + 11 * k + b)[ok])
+    hits, weights = [], []
+    for dy, dx in _window_offsets(window):
+        nt = n[:, r + dy:r + dy + h, r + dx:r + dx + w]
+        d = p[:, r + dy:r + dy + h, r + dx:r + dx + w] - here
+        dist = _norm(d)
+        dn = d / np.maximum(dist, 1e-9)
+        v = _cross(u, dn)
+        v = v / np.maximum(_norm(v), 1e-9)
+        alpha, phi = _dot(v, nt), _dot(u, dn)
+        theta = np.arctan2(_dot(_cross(u, v), nt), _dot(u, nt))
+        ok = dist > 1e-6
+        for k, (value, lo, hi) in enumerate(((alpha, -1.0, 1.0), (phi, -1.0, 1.0), (theta, -np.pi, np.pi))):
+            b = np.clip(((value - lo) / (hi - lo) * 11).astype(int), 0, 10)
+            hits.append((base + 11 * k + b)[ok])
+        weights.append(np.where(ok, 1.0 / np.maximum(dist, 1e-6), 0.0))
     spfh = np.bincount(np.concatenate(hits), minlength=h * w * FPFH_BINS).astype(np.float64).reshape(h * w, FPFH_BINS)
     spfh /= np.maximum(spfh[:, :11].sum(axis=1, keepdims=True), 1.0)
-    spfh = spfh.reshape(h, w, FPFH_BINS)
-    pad_s = np.pad(spfh, ((r, r), (r, r), (0, 0)), mode="edge")
-    out = spfh.copy()
-    weight_sum = np.zeros((h, w))
-    neighbour = np.zeros_like(spfh)
-    for (dy, dx), dist in zip(offsets, dists):
-        weight = np.where(dist > 1e-6, 1.0 / np.maximum(dist, 1e-6), 0.0)
-        neighbour += weight[..., None] * pad_s[r + dy:r + dy + h, r + dx:r + dx + w]
-        weight_sum += weight
-    out += neighbour / np.maximum(weight_sum, 1e-9)[..., None]
-    return (out / 2.0).astype(np.float32)  # each of the three histograms sums to 1
+    return spfh.reshape(h, w, FPFH_BINS), np.stack(weights)
+
+
+@dataclass(frozen=True)
+class Fpfh:
+    """A frame's FPFH (H, W, 33), kept as its two parts: each pixel's SPFH and its neighbours' weights.
+
+    FPFH(p) is SPFH(p) plus its neighbours' SPFH weighted, so it is linear in the SPFH: any linear map of the 33
+    maps (a ranker's weights) is the same mean of the SPFH's own map (`dot`), a 33rd of the work, and the 33 maps
+    are made only where a feature vector needs them (`maps`)."""
+
+    spfh: np.ndarray  # (h, w, 33) of the frame's region from `at`
+    weights: np.ndarray  # (K, h, w) each neighbour's weight, in `_window_offsets` order
+    at: tuple[int, int]  # the region's first row and column in the frame
+    box: tuple[int, int, int, int]  # (row0, row1, col0, col1): where the maps are the whole frame's; zero outside
+    shape: tuple[int, int]  # the frame's (H, W)
+    window: int = FPFH_WINDOW
+
+    @functools.cached_property
+    def maps(self) -> np.ndarray:
+        """The 33 maps (H, W, 33) float32: each of the three histograms sums to 1 in the box."""
+        return self._framed(self.spfh, FPFH_BINS)
+
+    def dot(self, v: np.ndarray) -> np.ndarray:
+        """maps @ v (H, W) float32 for v (33,), to rounding, without the maps."""
+        return self._framed(self.spfh @ v, None)
+
+    def _mean_over_neighbours(self, values: np.ndarray) -> np.ndarray:
+        """(values + the neighbours' values weighted, over the weights' sum) / 2 of per-pixel values (h, w[, C])."""
+        h, w = values.shape[:2]
+        r = self.window // 2
+        extra = ((0, 0),) * (values.ndim - 2)
+        padded = np.pad(values, ((r, r), (r, r), *extra), mode="edge")
+        out = values.copy()
+        weight_sum = np.zeros((h, w))
+        neighbour = np.zeros_like(values)
+        for (dy, dx), weight in zip(_window_offsets(self.window), self.weights):
+            neighbour += (weight[..., None] if values.ndim == 3 else weight) * padded[r + dy:r + dy + h, r + dx:r + dx + w]
+            weight_sum += weight
+        total = np.maximum(weight_sum, 1e-9)
+        out += neighbour / (total[..., None] if values.ndim == 3 else total)
+        return out / 2.0
+
+    def _framed(self, values: np.ndarray, channels: int | None) -> np.ndarray:
+        """The neighbour mean of the region's per-pixel values (h, w[, C]) in a frame of zeros, in the box alone,
+        float32."""
+        out = np.zeros(self.shape + ((channels,) if channels else ()), dtype=np.float32)
+        r0, r1, c0, c1 = self.box
+        if values.size:
+            a0, b0 = self.at
+            out[r0:r1, c0:c1] = self._mean_over_neighbours(values)[r0 - a0:r1 - a0, c0 - b0:c1 - b0]
+        return out
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -198,13 +269,19 @@ def _norm(a: np.ndarray) -> np.ndarray:
     return np.sqrt(_dot(a, a))
 
 
+def fuzzy_bins(values: np.ndarray, bins: int = BINS) -> tuple[np.ndarray, np.ndarray]:
+    """Where values in 0..1 fall in the fuzzy partition (`fuzzy_memberships`): each one's lower bin i (int) and the
+    share of bin i + 1 (float32), of values' shape."""
+    t = np.clip(values, 0.0, 1.0) * (bins - 1)
+    i = np.clip(np.floor(t).astype(int), 0, bins - 2)
+    return i, (t - i).astype(np.float32)
+
+
 def fuzzy_memberships(values: np.ndarray, bins: int = BINS) -> np.ndarray:
     """Linear fuzzy partition of values in 0..1 over `bins` equally spaced centres, shape values.shape + (bins,).
 
     A value between centres c_i and c_i+1 gives bin i 1 - (x - c_i)/(c_i+1 - c_i) and bin i+1 the rest."""
-    t = np.clip(values, 0.0, 1.0) * (bins - 1)
-    i = np.clip(np.floor(t).astype(int), 0, bins - 2)
-    frac = (t - i).astype(np.float32)
+    i, frac = fuzzy_bins(values, bins)
     out = np.zeros(values.shape + (bins,), dtype=np.float32)
     np.put_along_axis(out, i[..., None], (1.0 - frac)[..., None], axis=-1)
     np.put_along_axis(out, (i + 1)[..., None], frac[..., None], axis=-1)
@@ -221,7 +298,7 @@ class PixelFeatures:
     """Per-pixel features of one overhead frame."""
 
     hist: np.ndarray  # (H, W, 20) channels in 0..1 to histogram: 17 image, then height, normal z, curvature
-    fpfh: np.ndarray  # (H, W, 33)
+    fpfh: Fpfh  # the 33-bin FPFH, in its parts
     points: np.ndarray  # (H, W, 3) world points (m)
 
 
@@ -234,13 +311,12 @@ def pixel_features(frame: CameraFrame, table_z_m: float = 0.0, fpfh_box: tuple[i
     points = point_cloud(frame) if points is None else points
     depth, normals = depth_channels(points, table_z_m, None if fpfh_box is None else _fpfh_reads(fpfh_box, points.shape))
     hist = np.concatenate([image_channels(frame.rgb), depth], axis=-1)
-    return PixelFeatures(hist, fpfh(points, normals) if fpfh_box is None else fpfh_within(points, normals, fpfh_box),
-                         points)
+    return PixelFeatures(hist, fpfh_parts(points, normals, fpfh_box), points)
 
 
 def _fpfh_reads(box: tuple[int, int, int, int], shape: tuple[int, ...], window: int = FPFH_WINDOW
                 ) -> tuple[int, int, int, int]:
-    """The box whose normals `fpfh_within(box)` reads: box widened by twice the window's reach, within the image."""
+    """The box whose normals `fpfh_parts(box)` reads: box widened by twice the window's reach, within the image."""
     reach = 2 * (window // 2)
     r0, r1, c0, c1 = box
     return max(r0 - reach, 0), min(r1 + reach, shape[0]), max(c0 - reach, 0), min(c1 + reach, shape[1])
@@ -248,27 +324,16 @@ def _fpfh_reads(box: tuple[int, int, int, int], shape: tuple[int, ...], window: 
 
 def fpfh_within(points: np.ndarray, normals: np.ndarray, box: tuple[int, int, int, int],
                 window: int = FPFH_WINDOW) -> np.ndarray:
-    """`fpfh` inside box (row0, row1, col0, col1), zero outside (H, W, 33): each pixel's value there is the whole map's.
-
-    A pixel's FPFH reads its neighbours' SPFH, each of which reads its own neighbours: computed on the box widened
-    by twice the window's reach, the widened part's values (wrong where the widening stops short of the image's
-    edge) are dropped."""
-    h, w = points.shape[:2]
-    r0, r1, c0, c1 = box
-    a0, a1, b0, b1 = _fpfh_reads(box, points.shape, window)
-    out = np.zeros((h, w, FPFH_BINS), dtype=np.float32)
-    if r1 > r0 and c1 > c0:
-        part = fpfh(points[a0:a1, b0:b1], normals[a0:a1, b0:b1], window)
-        out[r0:r1, c0:c1] = part[r0 - a0:r1 - a0, c0 - b0:c1 - b0]
-    return out
+    """`fpfh` inside box (row0, row1, col0, col1), zero outside (H, W, 33): each pixel's value there is the whole map's."""
+    return fpfh_parts(points, normals, box, window).maps
 
 
 def _integral(maps: np.ndarray) -> np.ndarray:
     """Integral image (H+1, W+1, C) of (H, W, C) maps."""
-    out = np.zeros((maps.shape[0] + 1, maps.shape[1] + 1, maps.shape[2]), dtype=np.float64)
-    out[1:, 1:] = maps.cumsum(axis=0, dtype=np.float64).cumsum(axis=1)  # in float64: float32 running sums rounded
-    # each box's sum by what lay far from it
-    return out
+    parts = [cv2.integral(np.ascontiguousarray(maps[..., i:i + 100], dtype=np.float64), sdepth=cv2.CV_64F)
+             for i in range(0, maps.shape[2], 100)]  # in float64: float32 running sums rounded each box's sum by
+    # what lay far from it
+    return np.concatenate([q[..., None] if q.ndim == 2 else q for q in parts], axis=-1)
 
 
 def _rotate(maps: np.ndarray, centre: tuple[float, float], angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
@@ -316,17 +381,16 @@ class StripSums:
             self._cache[key] = (_integral(rotated), m)
         return self._cache[key]
 
-    def of(self, rects: list[GraspRect]) -> np.ndarray:
-        """Sums (N, 3, C) of every map over each strip of each rectangle."""
+    def of(self, rects: list[GraspRect] | np.ndarray) -> np.ndarray:
+        """Sums (N, 3, C) of every map over each strip of each rectangle (or of their table, `rect_table`)."""
+        rects = rect_table(rects)
         out = np.zeros((len(rects), STRIPS, self.maps.shape[2]))
-        keys = np.array([round(r.angle_rad, 6) for r in rects])
+        keys = np.round(rects[:, 2], 6)
         for angle in np.unique(keys):
             idx = np.flatnonzero(keys == angle)
             integral, m = self._at(float(angle))
-            centres = np.array([[rects[i].cx, rects[i].cy, 1.0] for i in idx]) @ m.T
-            w = np.array([rects[i].width_px for i in idx])
-            h = np.array([rects[i].height_px for i in idx])
-            for s, box in enumerate(_boxes(centres, w, h, self.size)):
+            centres = np.column_stack([rects[idx, :2], np.ones(len(idx))]) @ m.T
+            for s, box in enumerate(_boxes(centres, rects[idx, 3], rects[idx, 4], self.size)):
                 out[idx, s] = _box_sum(integral, box)
         return out
 
@@ -338,7 +402,7 @@ def feature_maps(pixels: PixelFeatures) -> np.ndarray:
     """The maps whose strip sums give phi: fuzzy memberships (300), FPFH (33), valid pixels (1): (H, W, 334)."""
     h, w = pixels.hist.shape[:2]
     memb = fuzzy_memberships(pixels.hist).reshape(h, w, N_HIST)
-    return np.concatenate([memb, pixels.fpfh, np.ones((h, w, 1), dtype=np.float32)], axis=-1)
+    return np.concatenate([memb, pixels.fpfh.maps, np.ones((h, w, 1), dtype=np.float32)], axis=-1)
 
 
 def features_from_sums(sums: np.ndarray) -> np.ndarray:
@@ -363,12 +427,13 @@ class ObjectMoments:
         self.centre = np.array([(v * xs).sum() / t, (v * ys).sum() / t])
         self.spread = float((v * ((xs - self.centre[0]) ** 2 + (ys - self.centre[1]) ** 2)).sum() / t)
 
-    def of(self, rects: list[GraspRect]) -> np.ndarray:
-        """Context features (N, 5): distance to the centre, its square, radius of gyration about the
-        rectangle's centre, and the offset along and across the rectangle, in CONTEXT_SCALE_PX units."""
-        if not rects or self.total <= 0:
+    def of(self, rects: list[GraspRect] | np.ndarray) -> np.ndarray:
+        """Context features (N, 5) of rectangles (or their table, `rect_table`): distance to the centre, its square,
+        radius of gyration about the rectangle's centre, and the offset along and across the rectangle, in
+        CONTEXT_SCALE_PX units."""
+        if not len(rects) or self.total <= 0:
             return np.zeros((len(rects), CONTEXT))
-        r = np.array([[g.cx, g.cy, g.angle_rad] for g in rects])
+        r = rect_table(rects)[:, :3]
         d = r[:, :2] - self.centre
         dist = np.hypot(d[:, 0], d[:, 1])
         gyration = np.sqrt(self.spread + dist**2)  # parallel axis theorem
@@ -379,39 +444,74 @@ class ObjectMoments:
 
 
 class RectangleFeatures:
-    """Feature vectors phi(G) (938,) of any rectangles in one frame."""
+    """Feature vectors phi(G) (938,) of any rectangles in one frame.
 
-    def __init__(self, pixels: PixelFeatures) -> None:
+    within: (row0, row1, col0, col1), the box every rectangle to score lies in (`planner.candidate_reach`): the
+    linear score's maps are made there alone. None: anywhere in the frame."""
+
+    def __init__(self, pixels: PixelFeatures, within: tuple[int, int, int, int] | None = None) -> None:
         self.pixels = pixels
-        self.sums = StripSums(feature_maps(pixels))
+        self.within = within or (0, pixels.hist.shape[0], 0, pixels.hist.shape[1])
         self.moments = ObjectMoments(pixels)
+        self._sums: StripSums | None = None
 
-    def of(self, rects: list[GraspRect]) -> np.ndarray:
-        """Feature matrix (N, 938): the seed's 933, then the 5 context features."""
-        return np.concatenate([features_from_sums(self.sums.of(rects)), self.moments.of(rects)], axis=1)
+    @functools.cached_property
+    def bins_within(self) -> tuple[np.ndarray, np.ndarray]:
+        """The histogram channels' `fuzzy_bins` in the box (h, w, 20), for every ranker's scorer."""
+        r0, r1, c0, c1 = self.within
+        return fuzzy_bins(self.pixels.hist[r0:r1, c0:c1])
+
+    @property
+    def sums(self) -> StripSums:
+        """Strip sums of the 334 feature maps (made on first use: scoring does not need them)."""
+        if self._sums is None:
+            self._sums = StripSums(feature_maps(self.pixels))
+        return self._sums
+
+    def of(self, rects: list[GraspRect] | np.ndarray) -> np.ndarray:
+        """Feature matrix (N, 938) of rectangles (or their table, `rect_table`): the seed's 933, then the 5 context
+        features."""
+        table = rect_table(rects)
+        return np.concatenate([features_from_sums(self.sums.of(table)), self.moments.of(table)], axis=1)
+
+
+def fuzzy_dot(at: tuple[np.ndarray, np.ndarray], weights: np.ndarray) -> np.ndarray:
+    """The fuzzy memberships of values dotted with weights, the memberships never made: at, the values' `fuzzy_bins`
+    (H, W, C), and weights (K, C, BINS) give (H, W, K), fuzzy_memberships(values).reshape(H, W, C * BINS) @
+    weights.reshape(K, -1).T to float32's rounding. Each value is in two bins, so each pixel reads 2 C weights per
+    map where the product reads C * BINS."""
+    i, frac = at
+    k, channels, bins = weights.shape
+    flat = i + np.arange(channels) * bins  # each value's lower bin among the C * BINS
+    maps = [((1.0 - frac) * w[flat] + frac * w[flat + 1]).sum(axis=-1) for w in weights.reshape(k, -1).astype(np.float32)]
+    return np.stack(maps, axis=-1)
 
 
 class LinearScorer:
     """w . phi(G) + b for many rectangles at once: the weights fold into one map per strip and one FPFH map;
     the context features are a few numbers per rectangle. Built on a frame's RectangleFeatures, whose
-    membership maps and object moments it reuses."""
+    pixel features, box and object moments it reuses; the maps are made inside the box alone, zero outside."""
 
     def __init__(self, features: RectangleFeatures, weights: np.ndarray, bias: float) -> None:
-        maps = features.sums.maps
-        strips = [maps[..., :N_HIST] @ weights[s * N_HIST:(s + 1) * N_HIST].astype(np.float32) for s in range(STRIPS)]
-        fp = maps[..., N_HIST:N_HIST + FPFH_BINS] @ (weights[STRIPS * N_HIST:LOCAL_FEATURES] /
-                                                     FPFH_SCALE).astype(np.float32)
-        self._sums = StripSums(np.stack([*strips, fp, maps[..., -1]], axis=-1))
+        pixels = features.pixels
+        r0, r1, c0, c1 = features.within
+        maps = np.zeros(pixels.hist.shape[:2] + (STRIPS + 2,), dtype=np.float32)
+        strip_w = weights[:STRIPS * N_HIST].reshape(STRIPS, HIST_CHANNELS, BINS)
+        maps[r0:r1, c0:c1, :STRIPS] = fuzzy_dot(features.bins_within, strip_w)
+        maps[r0:r1, c0:c1, STRIPS] = pixels.fpfh.dot(weights[STRIPS * N_HIST:LOCAL_FEATURES] / FPFH_SCALE)[r0:r1, c0:c1]
+        maps[..., STRIPS + 1] = 1.0  # the pixel count: a strip's histograms are normalised by it
+        self._sums = StripSums(maps)
         self._moments = features.moments
         self._context = weights[LOCAL_FEATURES:]
         self.bias = bias
 
-    def score(self, rects: list[GraspRect]) -> np.ndarray:
-        """Scores (N,)."""
-        s = self._sums.of(rects)
+    def score(self, rects: list[GraspRect] | np.ndarray) -> np.ndarray:
+        """Scores (N,) of rectangles (or their table, `rect_table`)."""
+        table = rect_table(rects)
+        s = self._sums.of(table)
         count = np.maximum(s[:, :, 4], 1e-9)
         strip = sum(s[:, k, k] / count[:, k] for k in range(STRIPS))
-        return strip + s[:, :, 3].sum(axis=1) + self._moments.of(rects) @ self._context + self.bias
+        return strip + s[:, :, 3].sum(axis=1) + self._moments.of(table) @ self._context + self.bias
 
 
 def feature_layout() -> list[str]:

@@ -63,8 +63,9 @@ def prepare(frame: CameraFrame, table_rgb: tuple[int, int, int], table_z_m: floa
         raise ValueError("the depth image has NaN or infinite values")
     points = point_cloud(frame)
     mask = object_mask(frame, points, table_rgb, table_z_m, max_height_m)
-    pixels = pixel_features(frame, table_z_m, None if anywhere else candidate_reach(mask), points)
-    return Scene(frame, pixels, mask, RectangleFeatures(pixels))
+    reach = None if anywhere else candidate_reach(mask)
+    pixels = pixel_features(frame, table_z_m, reach, points)
+    return Scene(frame, pixels, mask, RectangleFeatures(pixels, reach))
 
 
 def candidate_reach(mask: np.ndarray) -> tuple[int, int, int, int]:
@@ -95,15 +96,23 @@ def object_mask(frame: CameraFrame, points: np.ndarray, table_rgb: tuple[int, in
     return labels == keep
 
 
-def candidates(mask: np.ndarray, gripper: str, stride: int = STRIDE_PX) -> list[GraspRect]:
-    """Every rectangle to score: centres on a grid over the object's pixels, each angle, each size of the gripper."""
+def candidate_table(mask: np.ndarray, gripper: str, stride: int = STRIDE_PX) -> np.ndarray:
+    """Every rectangle to score as a table (N, 5) (`rect.rect_table`): centres on a grid over the object's pixels,
+    and per centre each angle, and per angle each size of the gripper."""
     ys, xs = np.nonzero(mask[::stride, ::stride])
-    out = []
-    for cy, cx in zip(ys * stride, xs * stride):
-        for a in ANGLES_RAD:
-            for rw, rh in GRIPPER_RECTS[gripper]:
-                out.append(GraspRect(float(cx), float(cy), a, rw, rh))
-    return out
+    sizes = np.array(GRIPPER_RECTS[gripper], dtype=float)
+    per_centre = len(ANGLES_RAD) * len(sizes)
+    table = np.empty((len(xs) * per_centre, 5))
+    table[:, 0] = np.repeat(xs * stride, per_centre)
+    table[:, 1] = np.repeat(ys * stride, per_centre)
+    table[:, 2] = np.tile(np.repeat(ANGLES_RAD, len(sizes)), len(xs))
+    table[:, 3:] = np.tile(sizes, (len(xs) * len(ANGLES_RAD), 1))
+    return table
+
+
+def candidates(mask: np.ndarray, gripper: str, stride: int = STRIDE_PX) -> list[GraspRect]:
+    """`candidate_table` as rectangles."""
+    return [GraspRect(*(float(v) for v in row)) for row in candidate_table(mask, gripper, stride)]
 
 
 def centroid_rect(mask: np.ndarray, gripper: str) -> GraspRect | None:
@@ -134,22 +143,23 @@ def rank(scene: Scene, gripper: str, model: RankModel, top: int = 5) -> Ranked:
     size; off the object counts as the lowest score): a grasp whose neighbours also score well
     survives the arm's and the calibration's few millimetres, and a lone maximum on an edge does not."""
     start = time.perf_counter()
-    rects = candidates(scene.mask, gripper)
-    if not rects:
+    table = candidate_table(scene.mask, gripper)
+    if not len(table):
         return Ranked(gripper, [], np.zeros(0), 0.0, time.perf_counter() - start)
     scorer = LinearScorer(scene.features, model.weights, model.bias)
-    scores = scorer.score(rects)
-    ranking = smoothed(rects, scores, scene.mask.shape, len(GRIPPER_RECTS[gripper]))
-    kept = _spread(np.array([[r.cx, r.cy] for r in rects]), ranking, top)
-    best = [rects[i] for i in kept]
+    scores = scorer.score(table)
+    ranking = smoothed(table[:, :2], scores, scene.mask.shape, len(GRIPPER_RECTS[gripper]))
+    kept = _spread(table[:, :2], ranking, top)
+    best = [GraspRect(*(float(v) for v in table[i])) for i in kept]
     return Ranked(gripper, best, scores[kept], float(model.confidence(scores[kept[0]])), time.perf_counter() - start,
                   ranking[kept])
 
 
 def _spread(centres: np.ndarray, ranking: np.ndarray, top: int, apart_px: float = 4.0) -> list[int]:
     """The best `top` by ranking, each more than apart_px from every better one kept (greedy non-maximum
-    suppression: the best left, then every candidate near it struck out, and again)."""
-    order = np.argsort(-ranking)
+    suppression: the best left, then every candidate near it struck out, and again). Of candidates whose rankings tie,
+    the first in `candidate_table`'s order."""
+    order = np.argsort(-ranking, kind="stable")
     alive = np.ones(len(order), bool)
     ordered = centres[order]
     kept: list[int] = []
@@ -161,12 +171,14 @@ def _spread(centres: np.ndarray, ranking: np.ndarray, top: int, apart_px: float 
     return kept
 
 
-def smoothed(rects: list[GraspRect], scores: np.ndarray, shape: tuple[int, int], sizes: int,
+def smoothed(centres: np.ndarray, scores: np.ndarray, shape: tuple[int, int], sizes: int,
              stride: int = STRIDE_PX) -> np.ndarray:
-    """Each candidate's score averaged over its 3 x 3 grid neighbours of the same angle and size (see `rank`)."""
-    per_centre = len(ANGLES_RAD) * sizes  # candidates() emits every angle and size per centre, in order
-    rows = np.array([int(r.cy) // stride for r in rects[::per_centre]])
-    cols = np.array([int(r.cx) // stride for r in rects[::per_centre]])
+    """Each candidate's score averaged over its 3 x 3 grid neighbours of the same angle and size (see `rank`).
+
+    centres: (N, 2) the candidates' (cx, cy) (px), in `candidate_table`'s order."""
+    per_centre = len(ANGLES_RAD) * sizes  # candidate_table() emits every angle and size per centre, in order
+    rows = centres[::per_centre, 1].astype(int) // stride
+    cols = centres[::per_centre, 0].astype(int) // stride
     grid = np.full((shape[0] // stride + 3, shape[1] // stride + 3, per_centre), float(scores.min()))
     grid[rows + 1, cols + 1] = scores.reshape(-1, per_centre)
     box = sum(grid[1 + dy:grid.shape[0] - 1 + dy, 1 + dx:grid.shape[1] - 1 + dx]

@@ -32,6 +32,14 @@ class GraspRect:
         return np.stack([centre - u - v, centre + u - v, centre + u + v, centre - u + v])
 
 
+def rect_table(rects: list[GraspRect] | np.ndarray) -> np.ndarray:
+    """Rectangles as a table (N, 5) of (cx, cy, angle_rad, width_px, height_px), the columns the scorers read; a table
+    is returned as it is."""
+    if isinstance(rects, np.ndarray):
+        return rects
+    return np.array([[r.cx, r.cy, r.angle_rad, r.width_px, r.height_px] for r in rects], dtype=float).reshape(-1, 5)
+
+
 def wrap_angle(angle_rad: float) -> float:
     """A rectangle's direction wrapped to [-pi/2, pi/2): a rectangle is the same turned by pi."""
     return float((angle_rad + np.pi / 2) % np.pi - np.pi / 2)

@@ -14,18 +14,26 @@ from perception.grasp.features import (
     IMAGE_CHANNELS,
     LOCAL_FEATURES,
     N_HIST,
+    Fpfh,
     LinearScorer,
     ObjectMoments,
     PixelFeatures,
     RectangleFeatures,
     filter_bank,
     fpfh,
+    fpfh_parts,
     fuzzy_histogram,
     fuzzy_memberships,
     image_channels,
     normals_and_curvature,
 )
 from perception.grasp.rect import GraspRect, angle_difference, cornell_match, iou, wrap_angle
+
+
+def _fpfh(spfh: np.ndarray, weights: np.ndarray | None = None) -> Fpfh:
+    """An FPFH of given SPFH (H, W, 33) over the whole frame, its neighbours' weights given (K, H, W) or none."""
+    h, w = spfh.shape[:2]
+    return Fpfh(spfh, np.zeros((24, h, w)) if weights is None else weights, (0, 0), (0, h, 0, w), (h, w))
 
 
 def _grid(n: int = 41, spacing: float = 0.002) -> tuple[np.ndarray, np.ndarray]:
@@ -38,7 +46,7 @@ def test_uniform_image_has_no_texture_and_one_bin():
     chans = image_channels(rgb)
     assert chans.shape == (32, 32, 17)
     assert np.all(chans == 0.0)  # every filter responds the same everywhere: normalised to 0
-    pixels = PixelFeatures(np.zeros((32, 32, HIST_CHANNELS), np.float32), np.zeros((32, 32, 33), np.float32),
+    pixels = PixelFeatures(np.zeros((32, 32, HIST_CHANNELS), np.float32), _fpfh(np.zeros((32, 32, 33))),
                            np.zeros((32, 32, 3)))
     phi = RectangleFeatures(pixels).of([GraspRect(16, 16, 0.3, 12, 8)])[0]
     hist = phi[:3 * N_HIST].reshape(3, HIST_CHANNELS, BINS)
@@ -100,6 +108,17 @@ def test_fpfh_histograms_are_normalised_and_flat_on_a_plane():
     assert np.allclose(h[10, 10].max(), 1.0) and (h[10, 10] > 0).sum() == 3
 
 
+def test_a_linear_map_of_the_fpfh_is_made_without_its_33_maps():
+    """On a bumpy surface, inside a box: `Fpfh.dot` gives the maps' product with the weights, and zero outside."""
+    x, y = _grid(41)
+    points = np.stack([x, y, 0.01 * np.sin(x * 300) * np.cos(y * 200)], axis=-1)
+    normal, _ = normals_and_curvature(points)
+    parts = fpfh_parts(points, normal, (5, 30, 0, 41))
+    v = np.random.default_rng(2).normal(size=33)
+    assert np.allclose(parts.dot(v), parts.maps @ v.astype(np.float32), rtol=0.0, atol=1e-5)
+    assert parts.maps[5:30].any() and not parts.dot(v)[30:].any() and not parts.maps[:5].any()
+
+
 def test_fuzzy_histogram_conserves_mass_and_splits_linearly():
     values = np.random.default_rng(0).uniform(0, 1, 1000)
     assert fuzzy_histogram(values).sum() == pytest.approx(1.0)
@@ -112,8 +131,8 @@ def test_fuzzy_histogram_conserves_mass_and_splits_linearly():
 
 def test_linear_scorer_equals_the_explicit_dot_product():
     rng = np.random.default_rng(1)
-    pixels = PixelFeatures(rng.uniform(0, 1, (40, 48, HIST_CHANNELS)).astype(np.float32),
-                           rng.uniform(0, 1, (40, 48, 33)).astype(np.float32), np.zeros((40, 48, 3)))
+    fp = _fpfh(rng.uniform(0, 1, (40, 48, 33)), rng.uniform(0, 50, (24, 40, 48)))
+    pixels = PixelFeatures(rng.uniform(0, 1, (40, 48, HIST_CHANNELS)).astype(np.float32), fp, np.zeros((40, 48, 3)))
     rects = [GraspRect(rng.uniform(10, 38), rng.uniform(10, 30), a, rng.uniform(6, 20), rng.uniform(4, 12))
              for a in np.radians([-90, -45, 0, 22.5, 67.5]) for _ in range(6)]
     w = rng.normal(size=FEATURES)
@@ -138,7 +157,7 @@ def test_context_features_of_a_bar_against_its_moments():
     sqrt((40^2 + 10^2) / 12) px; 12 px along it the offset is 12 px along a rectangle at 0 deg and across one at 90."""
     hist = np.zeros((64, 64, HIST_CHANNELS), np.float32)
     hist[27:37, 12:52, IMAGE_CHANNELS] = 0.2  # the height channel: 3 cm of a 15 cm range
-    pixels = PixelFeatures(hist, np.zeros((64, 64, 33), np.float32), np.zeros((64, 64, 3)))
+    pixels = PixelFeatures(hist, _fpfh(np.zeros((64, 64, 33))), np.zeros((64, 64, 3)))
     moments = ObjectMoments(pixels)
     assert moments.centre == pytest.approx([31.5, 31.5])
     u = CONTEXT_SCALE_PX
@@ -152,6 +171,6 @@ def test_context_features_of_a_bar_against_its_moments():
     assert off0[2] > mid[2]  # gripped off its middle, the bar's weight has a longer arm
     phi = RectangleFeatures(pixels).of([GraspRect(43.5, 31.5, 0.0, 20, 8)])[0]
     assert phi.shape == (FEATURES,) and np.allclose(phi[LOCAL_FEATURES:], off0)
-    empty = PixelFeatures(np.zeros((16, 16, HIST_CHANNELS), np.float32), np.zeros((16, 16, 33), np.float32),
+    empty = PixelFeatures(np.zeros((16, 16, HIST_CHANNELS), np.float32), _fpfh(np.zeros((16, 16, 33))),
                           np.zeros((16, 16, 3)))
     assert np.all(ObjectMoments(empty).of([GraspRect(8, 8, 0.0, 6, 4)]) == 0.0)  # no object: no context

@@ -48,7 +48,7 @@ def test_smoothing_averages_the_nine_neighbours_of_the_same_angle_and_size():
     mask[10:30, 12:20] = True
     rects = candidates(mask, "jamming")
     scores = np.random.default_rng(0).normal(size=len(rects))
-    out = smoothed(rects, scores, mask.shape, len(GRIPPER_RECTS["jamming"]))
+    out = smoothed(np.array([[r.cx, r.cy] for r in rects]), scores, mask.shape, len(GRIPPER_RECTS["jamming"]))
     i = next(k for k, r in enumerate(rects) if (r.cx, r.cy) == (15, 21))
     same = [k for k, r in enumerate(rects) if abs(r.cx - 15) <= 3 and abs(r.cy - 21) <= 3
             and r.angle_rad == rects[i].angle_rad and r.width_px == rects[i].width_px]
