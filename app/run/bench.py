@@ -10,6 +10,7 @@ from app.run.scenario import Scenario
 
 LOOP_SCENARIOS = ("pick-and-place", "fragile", "pick-top")  # the origami default, a fragile grip on the estimate,
 # a top-down pick
+TWO_CORES = 2
 TIMING = {"wall_time_s", "sections", "real_time_factor", "plan_s", "pipelined", "frames_by_worker", "recording"}
 
 
@@ -26,6 +27,9 @@ def bench_loop(scenarios: list[tuple[Scenario, str]], record_dir: Path, sequenti
         if len(pair) == 2:
             same = _outcome(pair[True]) == _outcome(pair[False])
             runs[-2]["same_as_sequential"] = runs[-1]["same_as_sequential"] = same
+        # The least loop/physics any loop on two cores could reach: the sequential run's work (every section on one
+        # core) shared evenly by both, nothing waiting
+        runs[-1]["two_core_floor"] = runs[-1]["loop_to_physics"] / TWO_CORES
     return {"runs": runs, "machine": machine()}
 
 

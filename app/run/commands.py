@@ -255,4 +255,6 @@ def _bench_loop(args: argparse.Namespace) -> int:
         same = "  (NOT the sequential run's outcome)" if r.get("same_as_sequential") is False else ""
         print(f"{r['scenario']:<16}{r['loop']:<12}{r['real_time_factor']:6.2f}{r['loop_to_physics']:14.2f}{shares}"
               f"  {r['outcome']}, {r['gripper']} on {r['force_source']}, sim {r['sim_time_s']:.1f} s{same}")
+    floors = ", ".join(f"{r['scenario']} {r['two_core_floor']:.2f}" for r in report["runs"] if "two_core_floor" in r)
+    print(f"loop/physics at best on two cores (the sequential run's work shared evenly, nothing waiting): {floors}")
     return EXIT_OK
