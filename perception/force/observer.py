@@ -275,8 +275,7 @@ class SlipDetector:
             return False
         patch = self._patch(rgb)
         if self._reference is None or self._squeezed_on(force_n):
-            self._reference, self._first_response = patch, None
-            self._reference_n = force_n if force_n is not None else 0.0
+            self._take_reference(patch, force_n)
             return False
         (dx, dy), response = cv2.phaseCorrelate(self._reference, patch, self._window)
         first = self._first_response = response if self._first_response is None else self._first_response
@@ -285,10 +284,15 @@ class SlipDetector:
             return False
         shift = dy if self.config.down_only else np.hypot(dx, dy)
         if shift > self.config.shift_px or changed:
-            self._reference, self._first_response = patch, None
+            self._take_reference(patch, force_n)
             self.events += 1
             return True
         return False
+
+    def _take_reference(self, patch: np.ndarray, force_n: float | None) -> None:
+        """This patch and the grip force now as what later frames are matched and squeezes are measured against."""
+        self._reference, self._first_response = patch, None
+        self._reference_n = force_n if force_n is not None else 0.0
 
     def _squeezed_on(self, force_n: float | None) -> bool:
         share = self.config.squeeze_retake

@@ -150,6 +150,17 @@ def test_a_squeeze_reshaping_the_face_is_no_slip_but_the_same_change_held_still_
     assert squeezed.events == 1
 
 
+def test_after_a_slip_a_squeeze_is_measured_from_the_force_at_the_new_reference() -> None:
+    """The reference taken again at a slip carries that moment's force: a rise of 9 % over it is no squeeze, though
+    it is 20 % over the first reference's."""
+    d = SlipDetector(SlipConfig(settle_s=0.0, changed_by=0.2, squeeze_retake=0.15))
+    assert not d.update(_dented(0), True, 0.0, force_n=1.0)  # the reference, at 1.0 N
+    assert not d.update(_dented(0), True, 0.1, force_n=1.0)
+    assert d.update(_dented(1), True, 0.2, force_n=1.1)  # a slip: the reference again, at 1.1 N
+    assert d.update(_dented(2), True, 0.3, force_n=1.2)  # the face changed again at 1.2 < 1.265 N: a slip
+    assert d.events == 2
+
+
 def test_monitor_names_missing_and_frozen_frames() -> None:
     m = SensorMonitor(MonitorConfig(), DT)
     assert m.check(_obs(0.0, _scene()), 0.0, None) is None
