@@ -203,7 +203,7 @@ def _spfh(points: np.ndarray, normals: np.ndarray, window: int) -> tuple[np.ndar
     return spfh.reshape(h, w, FPFH_BINS), np.stack(weights)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Fpfh:
     """A frame's FPFH (H, W, 33), kept as its two parts: each pixel's SPFH and its neighbours' weights.
 
@@ -229,19 +229,19 @@ class Fpfh:
 
     def _mean_over_neighbours(self, values: np.ndarray) -> np.ndarray:
         """(values + the neighbours' values weighted, over the weights' sum) / 2 of per-pixel values (h, w[, C])."""
+        per_pixel = values.ndim == 2
+        values = values[..., None] if per_pixel else values
         h, w = values.shape[:2]
         r = self.window // 2
-        extra = ((0, 0),) * (values.ndim - 2)
-        padded = np.pad(values, ((r, r), (r, r), *extra), mode="edge")
+        padded = np.pad(values, ((r, r), (r, r), (0, 0)), mode="edge")
         out = values.copy()
         weight_sum = np.zeros((h, w))
         neighbour = np.zeros_like(values)
         for (dy, dx), weight in zip(_window_offsets(self.window), self.weights):
-            neighbour += (weight[..., None] if values.ndim == 3 else weight) * padded[r + dy:r + dy + h, r + dx:r + dx + w]
+            neighbour += weight[..., None] * padded[r + dy:r + dy + h, r + dx:r + dx + w]
             weight_sum += weight
-        total = np.maximum(weight_sum, 1e-9)
-        out += neighbour / (total[..., None] if values.ndim == 3 else total)
-        return out / 2.0
+        out += neighbour / np.maximum(weight_sum, 1e-9)[..., None]
+        return (out[..., 0] if per_pixel else out) / 2.0
 
     def _framed(self, values: np.ndarray, channels: int | None) -> np.ndarray:
         """The neighbour mean of the region's per-pixel values (h, w[, C]) in a frame of zeros, in the box alone,
@@ -453,7 +453,6 @@ class RectangleFeatures:
         self.pixels = pixels
         self.within = within or (0, pixels.hist.shape[0], 0, pixels.hist.shape[1])
         self.moments = ObjectMoments(pixels)
-        self._sums: StripSums | None = None
 
     @functools.cached_property
     def bins_within(self) -> tuple[np.ndarray, np.ndarray]:
@@ -461,12 +460,10 @@ class RectangleFeatures:
         r0, r1, c0, c1 = self.within
         return fuzzy_bins(self.pixels.hist[r0:r1, c0:c1])
 
-    @property
+    @functools.cached_property
     def sums(self) -> StripSums:
         """Strip sums of the 334 feature maps (made on first use: scoring does not need them)."""
-        if self._sums is None:
-            self._sums = StripSums(feature_maps(self.pixels))
-        return self._sums
+        return StripSums(feature_maps(self.pixels))
 
     def of(self, rects: list[GraspRect] | np.ndarray) -> np.ndarray:
         """Feature matrix (N, 938) of rectangles (or their table, `rect_table`): the seed's 933, then the 5 context
