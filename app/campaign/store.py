@@ -10,8 +10,10 @@ and reports.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 import pickle
 import sqlite3
 import time
@@ -49,6 +51,8 @@ class ResultStore:
         self.path = path
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
+            if not path.exists():
+                _create(path)
             self._db = sqlite3.connect(path, timeout=60.0)
             self._db.execute("PRAGMA journal_mode=WAL")  # a reader (the report) never blocks the writer
             self._db.execute(SCHEMA)
@@ -75,6 +79,19 @@ class ResultStore:
 
     def close(self) -> None:
         self._db.close()
+
+
+def _create(path: Path) -> None:
+    """A new results file, made whole under another name and then moved into place: a reader polling `path` (a
+    report, a test waiting for rows) finds no file or a file with its table, never the empty database that
+    sqlite makes on connecting."""
+    part = path.with_name(path.name + ".new")
+    part.unlink(missing_ok=True)
+    with contextlib.closing(sqlite3.connect(part)) as db:
+        db.execute("PRAGMA journal_mode=WAL")
+        db.execute(SCHEMA)
+        db.commit()
+    os.replace(part, path)
 
 
 def resumable_store(path: Path, resume: bool) -> ResultStore:

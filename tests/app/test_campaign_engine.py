@@ -57,6 +57,30 @@ def test_results_are_kept_as_each_job_ends_and_resume_runs_only_what_is_missing(
     assert ResultStore(tmp_path / "runs.sqlite").finished()[repr((5, "ok"))].figures == {"n": 5, "square": 25}
 
 
+def test_a_reader_never_finds_the_results_file_without_its_table(tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """sqlite makes an empty database as it connects: a reader polling for rows (a report, a test) found the file
+    and no table in it. Every connection to the results file now finds the table already there."""
+    import sqlite3
+
+    import app.campaign.store as store_module
+
+    path = tmp_path / "runs.sqlite"
+    connect, seen = sqlite3.connect, []
+
+    def checked(where: object, *args: object, **kwargs: object) -> sqlite3.Connection:
+        if Path(where) == path:
+            with connect(f"file:{path}?mode=ro", uri=True) as raw:  # raises where there is no file at all
+                seen.append(raw.execute("SELECT name FROM sqlite_master WHERE name = 'runs'").fetchall())
+        return connect(where, *args, **kwargs)
+
+    monkeypatch.setattr(store_module.sqlite3, "connect", checked)
+    store = ResultStore(path)
+    store.record("k", ("job",), "done", 1, None, {"n": 1}, 0.1)
+    assert seen == [[("runs",)]] and ResultStore(path).finished()["k"].figures == {"n": 1}
+    assert not (tmp_path / "runs.sqlite.new").exists()
+
+
 @pytest.mark.slow  # starts a local Ray cluster (about 10 s); CI's slow step runs it
 def test_ray_gives_the_local_pools_results_and_survives_a_dead_worker(tmp_path: Path,
                                                                       monkeypatch: pytest.MonkeyPatch) -> None:
