@@ -54,9 +54,7 @@ class ResultStore:
             if not path.exists():
                 _create(path)
             self._db = sqlite3.connect(path, timeout=60.0)
-            self._db.execute("PRAGMA journal_mode=WAL")  # a reader (the report) never blocks the writer
-            self._db.execute(SCHEMA)
-            self._db.commit()
+            _prepare(self._db)
         except (OSError, sqlite3.DatabaseError) as err:
             raise StoreError(f"{path}: cannot use as a results database ({err})") from None
 
@@ -88,10 +86,15 @@ def _create(path: Path) -> None:
     part = path.with_name(path.name + ".new")
     part.unlink(missing_ok=True)
     with contextlib.closing(sqlite3.connect(part)) as db:
-        db.execute("PRAGMA journal_mode=WAL")
-        db.execute(SCHEMA)
-        db.commit()
+        _prepare(db)
     os.replace(part, path)
+
+
+def _prepare(db: sqlite3.Connection) -> None:
+    """The results table in WAL mode (a reader, the report, never blocks the writer); a file that has them is kept."""
+    db.execute("PRAGMA journal_mode=WAL")
+    db.execute(SCHEMA)
+    db.commit()
 
 
 def resumable_store(path: Path, resume: bool) -> ResultStore:

@@ -328,23 +328,25 @@ def fpfh_within(points: np.ndarray, normals: np.ndarray, box: tuple[int, int, in
     return fpfh_parts(points, normals, box, window).maps
 
 
+def _by_channels(op, maps: np.ndarray, dtype: type | None = None) -> np.ndarray:  # noqa: ANN001 - an OpenCV call
+    """An OpenCV image operation on (H, W, C) maps of any C: on 100 channels at a time (OpenCV's limit is 512), the
+    parts stacked again, a one-channel answer kept 3-D."""
+    parts = [op(np.ascontiguousarray(maps[..., i:i + 100], dtype=dtype)) for i in range(0, maps.shape[2], 100)]
+    return np.concatenate([p[..., None] if p.ndim == 2 else p for p in parts], axis=-1)
+
+
 def _integral(maps: np.ndarray) -> np.ndarray:
-    """Integral image (H+1, W+1, C) of (H, W, C) maps."""
-    parts = [cv2.integral(np.ascontiguousarray(maps[..., i:i + 100], dtype=np.float64), sdepth=cv2.CV_64F)
-             for i in range(0, maps.shape[2], 100)]  # in float64: float32 running sums rounded each box's sum by
-    # what lay far from it
-    return np.concatenate([q[..., None] if q.ndim == 2 else q for q in parts], axis=-1)
+    """Integral image (H+1, W+1, C) of (H, W, C) maps, in float64: float32 running sums rounded each box's sum by
+    what lay far from it."""
+    return _by_channels(lambda part: cv2.integral(part, sdepth=cv2.CV_64F), maps, np.float64)
 
 
 def _rotate(maps: np.ndarray, centre: tuple[float, float], angle_rad: float) -> tuple[np.ndarray, np.ndarray]:
     """Maps turned so that direction angle_rad lies along +x, and the 2x3 transform of pixel coordinates."""
     m = cv2.getRotationMatrix2D(centre, float(np.degrees(angle_rad)), 1.0)
     h, w = maps.shape[:2]
-    parts = [cv2.warpAffine(np.ascontiguousarray(maps[..., i:i + 100]), m, (w, h), flags=cv2.INTER_LINEAR,
-                            borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-             for i in range(0, maps.shape[2], 100)]
-    parts = [p[..., None] if p.ndim == 2 else p for p in parts]
-    return np.concatenate(parts, axis=-1), m
+    return _by_channels(lambda part: cv2.warpAffine(part, m, (w, h), flags=cv2.INTER_LINEAR,
+                                                    borderMode=cv2.BORDER_CONSTANT, borderValue=0), maps), m
 
 
 def _boxes(rects_xy: np.ndarray, w: np.ndarray, h: np.ndarray, size: tuple[int, int]) -> list[tuple[np.ndarray, ...]]:
@@ -487,16 +489,19 @@ def fuzzy_dot(at: tuple[np.ndarray, np.ndarray], weights: np.ndarray) -> np.ndar
 class LinearScorer:
     """w . phi(G) + b for many rectangles at once: the weights fold into one map per strip and one FPFH map;
     the context features are a few numbers per rectangle. Built on a frame's RectangleFeatures, whose
-    pixel features, box and object moments it reuses; the maps are made inside the box alone, zero outside."""
+    pixel features, box and object moments it reuses; the maps are made inside the box alone, zero outside.
+    Its maps: one per strip (that strip's histogram weights), then the FPFH's, then the pixel count."""
+
+    FPFH, COUNT = STRIPS, STRIPS + 1
 
     def __init__(self, features: RectangleFeatures, weights: np.ndarray, bias: float) -> None:
         pixels = features.pixels
         r0, r1, c0, c1 = features.within
-        maps = np.zeros(pixels.hist.shape[:2] + (STRIPS + 2,), dtype=np.float32)
+        maps = np.zeros(pixels.hist.shape[:2] + (self.COUNT + 1,), dtype=np.float32)
         strip_w = weights[:STRIPS * N_HIST].reshape(STRIPS, HIST_CHANNELS, BINS)
         maps[r0:r1, c0:c1, :STRIPS] = fuzzy_dot(features.bins_within, strip_w)
-        maps[r0:r1, c0:c1, STRIPS] = pixels.fpfh.dot(weights[STRIPS * N_HIST:LOCAL_FEATURES] / FPFH_SCALE)[r0:r1, c0:c1]
-        maps[..., STRIPS + 1] = 1.0  # the pixel count: a strip's histograms are normalised by it
+        maps[r0:r1, c0:c1, self.FPFH] = pixels.fpfh.dot(weights[STRIPS * N_HIST:LOCAL_FEATURES] / FPFH_SCALE)[r0:r1, c0:c1]
+        maps[..., self.COUNT] = 1.0  # the pixel count: a strip's histograms are normalised by it
         self._sums = StripSums(maps)
         self._moments = features.moments
         self._context = weights[LOCAL_FEATURES:]
@@ -506,9 +511,9 @@ class LinearScorer:
         """Scores (N,) of rectangles (or their table, `rect_table`)."""
         table = rect_table(rects)
         s = self._sums.of(table)
-        count = np.maximum(s[:, :, 4], 1e-9)
+        count = np.maximum(s[:, :, self.COUNT], 1e-9)
         strip = sum(s[:, k, k] / count[:, k] for k in range(STRIPS))
-        return strip + s[:, :, 3].sum(axis=1) + self._moments.of(table) @ self._context + self.bias
+        return strip + s[:, :, self.FPFH].sum(axis=1) + self._moments.of(table) @ self._context + self.bias
 
 
 def feature_layout() -> list[str]:

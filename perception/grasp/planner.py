@@ -24,7 +24,7 @@ from perception.grasp.features import (
     point_cloud,
 )
 from perception.grasp.ranker import RankModel
-from perception.grasp.rect import GraspRect
+from perception.grasp.rect import GraspRect, table_rects
 from sim_cell.interface import CameraFrame, TopGrasp
 
 ANGLES_RAD = tuple(float(a) for a in np.radians(np.arange(-90.0, 90.0, 22.5)))  # 8 orientations
@@ -112,7 +112,7 @@ def candidate_table(mask: np.ndarray, gripper: str, stride: int = STRIDE_PX) -> 
 
 def candidates(mask: np.ndarray, gripper: str, stride: int = STRIDE_PX) -> list[GraspRect]:
     """`candidate_table` as rectangles."""
-    return [GraspRect(*(float(v) for v in row)) for row in candidate_table(mask, gripper, stride)]
+    return table_rects(candidate_table(mask, gripper, stride))
 
 
 def centroid_rect(mask: np.ndarray, gripper: str) -> GraspRect | None:
@@ -150,7 +150,7 @@ def rank(scene: Scene, gripper: str, model: RankModel, top: int = 5) -> Ranked:
     scores = scorer.score(table)
     ranking = smoothed(table[:, :2], scores, scene.mask.shape, len(GRIPPER_RECTS[gripper]))
     kept = _spread(table[:, :2], ranking, top)
-    best = [GraspRect(*(float(v) for v in table[i])) for i in kept]
+    best = table_rects(table[kept])
     return Ranked(gripper, best, scores[kept], float(model.confidence(scores[kept[0]])), time.perf_counter() - start,
                   ranking[kept])
 

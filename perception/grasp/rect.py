@@ -40,6 +40,11 @@ def rect_table(rects: list[GraspRect] | np.ndarray) -> np.ndarray:
     return np.array([[r.cx, r.cy, r.angle_rad, r.width_px, r.height_px] for r in rects], dtype=float).reshape(-1, 5)
 
 
+def table_rects(table: np.ndarray) -> list[GraspRect]:
+    """The rectangles of a table (N, 5) (`rect_table`)."""
+    return [GraspRect(*(float(v) for v in row)) for row in table]
+
+
 def wrap_angle(angle_rad: float) -> float:
     """A rectangle's direction wrapped to [-pi/2, pi/2): a rectangle is the same turned by pi."""
     return float((angle_rad + np.pi / 2) % np.pi - np.pi / 2)
