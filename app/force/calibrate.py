@@ -100,15 +100,17 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
 
     weights_dir = weights_dir or WEIGHTS_DIR
     start, dataset = time.perf_counter(), ForceDataset(data)
-    report: dict = {"machine": machine(), "command": COMMAND, "noise": {}, "table4": {}, "per_gripper": {}}
+    report: dict = {"machine": machine(), "command": COMMAND, "noise": {}, "jitter": {}, "table4": {}, "per_gripper": {}}
     unseen_all, episode_ids = [], []
     for g in GRIPPERS:
         held = _episodes(dataset, g, True, limit)
         if not held:
             raise BadInput(f"{data}: no held-out episodes of {g} (run gripcell collect force)")
         log(f"calibrate force: {g}: {len(held)} held-out episodes for the physics noise model")
-        noise = physics_noise_model(concat(replay_episodes(dataset, held, g, PhysicsNoise(), log)))
+        replays = replay_episodes(dataset, held, g, PhysicsNoise(), log)
+        noise = physics_noise_model(concat(replays))
         report["noise"][g] = noise
+        report["jitter"][g] = network_jitter(held, replays, read_manifest(weights_dir)["grippers"][g])
         model = PhysicsNoise(noise["keypoint_sigma_px"], tuple(noise["noise_edges_n"]), tuple(noise["noise_sigma_n"]),
                              spread_max=tuple(noise["keypoint_spread_max"]))
         unseen = _episodes(dataset, g, False, limit)
@@ -123,7 +125,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
     report["keypoint_px_unseen"] = float(joined.keypoint_px.mean())
     report["seconds"] = time.perf_counter() - start
     if write:
-        _record(weights_dir, read_manifest(weights_dir), report["noise"])
+        _record(weights_dir, read_manifest(weights_dir), report["noise"], report["jitter"])
     out.mkdir(parents=True, exist_ok=True)
     (out / "estimators.json").write_text(json.dumps(report, indent=1))
     (out / "estimators.md").write_text(markdown(report))
@@ -131,9 +133,20 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
     return report
 
 
-def _record(weights_dir: Path, manifest: dict, noise: dict) -> None:
+def network_jitter(held: list, replays: list[Replay], entry: dict) -> dict:
+    """The network's frame-to-frame error per bin (N), on the held-out episodes of the split its noise model was
+    measured on at shipping (`noise_split`: the fragile suite's, or the test objects')."""
+    from app.force.shipped import jitter_model
+
+    category = "fragile" if entry.get("noise_split") == "fragile_test" else "test"
+    pairs = [(r.network_n, r.true_n) for e, r in zip(held, replays) if e.meta["category"] == category]
+    return {"noise_jitter_sigma_n": jitter_model(pairs), "episodes": len(pairs), "category": category}
+
+
+def _record(weights_dir: Path, manifest: dict, noise: dict, jitter: dict) -> None:
     for g, model in noise.items():
         manifest["grippers"][g]["physics"] = model
+        manifest["grippers"][g]["noise_jitter_sigma_n"] = jitter[g]["noise_jitter_sigma_n"]
     if COMMAND not in manifest["commands"]:
         manifest["commands"].append(COMMAND)
     (weights_dir / "manifest.json").write_text(json.dumps(manifest, indent=1))
@@ -155,6 +168,13 @@ def markdown(report: dict) -> str:
     for g, n in report["noise"].items():
         bins = ", ".join(f"≥{e:g}: {s:.2f}" for e, s in zip(n["noise_edges_n"], n["noise_sigma_n"]))
         lines.append(f"| {g} | {n['keypoint_sigma_px']:.2f} | {bins} |")
+    lines += ["", "The network's error, its frame-to-frame part (the Kalman filter weighs a frame by it; the rest, a bias that "
+              "lasts the grasp, stays in the reported variance), on the held-out episodes its noise model was "
+              "measured on at shipping:", "", "| design | episodes | frame-to-frame RMS per bin of the estimate (N) |",
+              "|---|---|---|"]
+    for g, j in report.get("jitter", {}).items():
+        bins = ", ".join(f"≥{e:g}: {s:.3f}" for e, s in zip(NOISE_EDGES_N, j["noise_jitter_sigma_n"]))
+        lines.append(f"| {g} | {j['episodes']} ({j['category']}) | {bins} |")
     return "\n".join(lines) + "\n"
 
 

@@ -109,9 +109,7 @@ def replay(arrays: dict[str, np.ndarray], spec: GripperSpec, net: OriGripNet, mo
     for i in range(n):
         value, jhat, spreads = net.estimate(arrays["rgb"][i], float(arrays["pressure_pa"][i]))
         contact = rule.next(contact, value)
-        raw.append(ForceEstimate(value, net.variance_at(value), contact, float(arrays["stamp_s"][i]), jhat,
-                                 contact_variance_n2=net.contact_variance_n2, keypoint_spread=float(np.median(spreads)),
-                                 keypoint_spreads=spreads, keypoint_spread_max=net.spread_max))
+        raw.append(net.measurement(value, jhat, spreads, contact, float(arrays["stamp_s"][i])))
         kp_err[i] = np.linalg.norm(jhat * arrays["rgb"].shape[2] - arrays["keypoints_px"][i], axis=-1)
         all_spreads[i] = spreads
     fusions = {"origripnet": Fusion(noise=noise), "physics": Fusion(False, True, noise), "fused": Fusion(True, True, noise)}

@@ -50,6 +50,21 @@ def noise_model(pred: np.ndarray, true: np.ndarray) -> dict:
     return {"noise_edges_n": list(NOISE_EDGES_N), "noise_sigma_n": [float(v) for v in sigma]}
 
 
+def jitter_model(episodes: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
+    """The frame-to-frame part of the estimate's error (N) per bin of the estimate, from (estimate, true force) per
+    episode: the RMS of the error's change between steady frames, over the square root of 2. A bias that lasts the
+    grasp cancels in the change; a frame's own noise, independent of the last's, is counted twice."""
+    change, bins = [], []
+    for pred, true in episodes:
+        steady = np.abs(np.diff(true)) < STEADY_N
+        change.append(np.diff(pred - true)[steady])
+        bins.append(np.digitize(pred[1:][steady], NOISE_EDGES_N[1:]))
+    d, idx = np.concatenate(change), np.concatenate(bins)
+    sigma = np.array([np.sqrt(np.mean(d[idx == b] ** 2) / 2.0) if (idx == b).sum() >= 10 else np.nan
+                      for b in range(len(NOISE_EDGES_N))])
+    return [float(v) for v in np.where(np.isnan(sigma), np.nanmax(sigma), sigma)]  # a sparse bin takes the worst
+
+
 def _held_out_noise(c: Campaign, spec: RunSpec) -> dict:
     """The noise model of a shipped network where the force-limited controller uses it: the fragile suite's
     held-out frames (the test objects' where a design has none), in steady grips (force changed < 0.05 N

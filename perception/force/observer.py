@@ -44,11 +44,17 @@ class ObserverConfig:
     # prediction by this share of what the gain adds, so that measurements that disagree with it are fused, not gated
     # out. 0 in the loop: at 0.5 the clean fragile bench lost two light grips (81.5 -> 74.1 %); the force data's
     # replay, whose profiles step the pressure at once, needs 0.5 (`app/force/estimators.py`)
+    touch_sigma: NonNegative = 1.0  # out of contact a pressure rise may be the touch: the prediction widens by this
+    # share of what the gain would add, so that the first frames of a touch are taken up, not averaged with the open
+    # gripper's zeros; a steady pressure (the fingers waiting, carried) leaves the prediction tight
     gate_sigma: Positive = 4.0  # a measurement this many innovation sigmas off is an outlier (not used)
     max_rejects: Count = 4  # this many outliers in a row re-initialise the filter on the measurement
     initial_sigma_n: Positive = 0.05  # force uncertainty at the start, gripper open (N)
     floor_at_measurement: bool = True  # the reported variance never drops below the last measurement's own:
     # a learned estimator's error is mostly a bias that lasts a whole grasp, which averaging frames cannot remove
+    weigh_by_jitter: bool = True  # a measurement that names its frame-to-frame share of the error (the network's) is
+    # weighed by that share alone, the bias left to the floor above: weighed by its whole error, the filter took a
+    # touch as noise and lagged it by 0.2 to 0.3 s, while the true force rose past 0.5 N (a strawberry, 0.8 N limit)
 
 
 @dataclass(frozen=True)
@@ -108,6 +114,9 @@ class MonitorConfig:
     # or than the design's measured clear-view level where that is higher (`gripcell calibrate force` records it):
     # it cannot see the joints. Measured on the fragile scenario: 0.28-0.32 in clear views, 0.35-0.37 with the
     # middle 60 % of the image covered
+    occluded_frames: Count = 3  # ... in this many fresh frames in a row: a level set at a clear view's 99.5th
+    # percentile is crossed by one frame in 200 of a clear view, several times a grasp at 30 frames a second (the
+    # real-world fragile bench aborted 3 of 27 grips on single frames at 0.336-0.337, their estimates within 0.07 N)
 
 
 @dataclass(frozen=True)
@@ -125,10 +134,12 @@ class PipelineConfig:
 
 @dataclass
 class _Tick:
-    """One control tick of the observer: its stamp (s), the model's input (N/Pa times Pa), its estimate then."""
+    """One control tick of the observer: its stamp (s), the model's input (N/Pa times Pa), the pressure rise out of
+    contact (Pa), its estimate then."""
 
     stamp_s: float
     u: float
+    rise: float
     x: np.ndarray
     P: np.ndarray
 
@@ -158,15 +169,20 @@ class ForceObserver:
         return float(self.kf.P[0, 0])
 
     def predict(self, pressure_step_pa: float, in_contact: bool, stamp_s: float | None = None) -> None:
-        """One control tick of the motion model; in contact the force follows the pressure change (Pa). With the
-        tick's stamp (s), the tick is kept for a measurement of it that arrives later (`update`)."""
-        u = pressure_step_pa if in_contact else 0.0
-        self._step(u)
+        """One control tick of the motion model; in contact the force follows the pressure change (Pa), out of it a
+        pressure rise may be the touch (`touch_sigma`). With the tick's stamp (s), the tick is kept for a measurement
+        of it that arrives later (`update`)."""
+        u, rise = (pressure_step_pa, 0.0) if in_contact else (0.0, max(pressure_step_pa, 0.0))
+        self._step(u, rise)
         if stamp_s is not None:
-            self._ticks.append(_Tick(stamp_s, u, self.kf.x.copy(), self.kf.P.copy()))
+            self._ticks.append(_Tick(stamp_s, u, rise, self.kf.x.copy(), self.kf.P.copy()))
 
-    def update(self, z_n: float, variance_n2: float, stamp_s: float | None = None, stream: int = 0) -> bool:
+    def update(self, z_n: float, variance_n2: float, stamp_s: float | None = None, stream: int = 0,
+               jitter_n2: float | None = None) -> bool:
         """Fuse one measurement (N) of the given variance (N^2); False if it was gated out.
+
+        jitter_n2: the share of the variance that changes from frame to frame (N^2), which the update weighs the
+        measurement by; the gate judges it on its whole variance. None: all of it.
 
         stream: which measurement it is (0 the network's, 1 the physics'): each is gated on its own outliers, so a
         stream that fails (reads far off for a while) is left out and re-initialises nothing while the other fits.
@@ -178,40 +194,42 @@ class ForceObserver:
         back = next((i for i in range(len(ticks) - 2, -1, -1) if abs(ticks[i].stamp_s - stamp_s) < 1e-9), None) \
             if stamp_s is not None and ticks and stamp_s < ticks[-1].stamp_s else None
         if back is None:
-            fused = self._fuse(z_n, variance_n2, stream)
+            fused = self._fuse(z_n, variance_n2, stream, jitter_n2)
             if ticks:
                 ticks[-1].x, ticks[-1].P = self.kf.x.copy(), self.kf.P.copy()
             return fused
         self.kf.x, self.kf.P = ticks[back].x.copy(), ticks[back].P.copy()
-        fused = self._fuse(z_n, variance_n2, stream)
+        fused = self._fuse(z_n, variance_n2, stream, jitter_n2)
         ticks[back].x, ticks[back].P = self.kf.x.copy(), self.kf.P.copy()
         for tick in list(ticks)[back + 1:]:
-            self._step(tick.u)
+            self._step(tick.u, tick.rise)
             tick.x, tick.P = self.kf.x.copy(), self.kf.P.copy()
         return fused
 
-    def _step(self, u: float) -> None:
-        """One tick of the motion model with the force-per-pressure input u (Pa), the gain's own uncertainty in it."""
+    def _step(self, u: float, rise_pa: float = 0.0) -> None:
+        """One tick of the motion model with the force-per-pressure input u (Pa), the gain's own uncertainty in it, and
+        out of contact a pressure rise (Pa) that the force may follow (a touch)."""
         self.kf.predict(u=np.array([[u]]))
-        self.kf.P[0, 0] += (self.config.gain_sigma * self.config.gain_n_per_pa * u) ** 2
+        c = self.config
+        self.kf.P[0, 0] += (c.gain_sigma * c.gain_n_per_pa * u) ** 2 + (c.touch_sigma * c.gain_n_per_pa * rise_pa) ** 2
         self._clamp()
 
-    def _fuse(self, z_n: float, variance_n2: float, stream: int) -> bool:
+    def _fuse(self, z_n: float, variance_n2: float, stream: int, jitter_n2: float | None = None) -> bool:
         if not (np.isfinite(z_n) and np.isfinite(variance_n2)):
             self._reject(stream)
             return False
-        r = np.array([[max(variance_n2, 1e-6)]])
+        r = max(variance_n2, 1e-6)
+        weigh = r if jitter_n2 is None or not self.config.weigh_by_jitter else max(min(jitter_n2, r), 1e-6)
         innovation = z_n - self.value_n
-        s = self.variance_n2 + r[0, 0]
-        if innovation**2 > self.config.gate_sigma**2 * s:
+        if innovation**2 > self.config.gate_sigma**2 * (self.variance_n2 + r):
             if self._reject(stream) and not self._accepted[1 - stream]:  # no other stream agrees with the filter
                 self.kf.x = np.array([[z_n], [0.0]])
-                self.kf.P = np.diag([r[0, 0], 1.0])
+                self.kf.P = np.diag([r, 1.0])
                 self._accepted[stream] = True  # the filter now stands on it
             return False
         self.rejects[stream] = 0
         self._accepted[stream] = True
-        self.kf.update(np.array([[z_n]]), R=r)
+        self.kf.update(np.array([[z_n]]), R=np.array([[weigh]]))
         self._clamp()
         return True
 
@@ -322,7 +340,8 @@ class SensorMonitor:
         self._last_rgb: np.ndarray | None = None
         self._frame_pressure_pa = 0.0  # the pressure reading at the last wrist frame (Pa)
         self._same = 0
-        self._spread: float | None = None  # the last fresh frame's heat-map spread, when it was too wide
+        self._spread: float | None = None  # the last fresh frame's heat-map spread, when it was too wide ...
+        self._wide = 0  # ... and how many fresh frames in a row were
 
     def check(self, obs: Observation, command_pa: float, keypoint_spread: float | None,
               spread_max: float | None = None) -> str | None:
@@ -364,10 +383,11 @@ class SensorMonitor:
         return None
 
     def _occluded(self, obs: Observation, spread: float | None, spread_max: float) -> str | None:
-        """Judged on each fresh frame, and kept until the next one."""
+        """Judged on each fresh frame, over the last `occluded_frames`, and kept until the next one."""
         if spread is not None:
             self._spread = spread if spread > spread_max else None
-        if self._spread is None:
+            self._wide = self._wide + 1 if self._spread is not None else 0
+        if self._spread is None or self._wide < self.config.occluded_frames:
             return None
         return f"wrist image does not show the joints (heat maps {self._spread:.2f} of the image wide: occluded?)"
 
@@ -430,7 +450,7 @@ class ForcePipeline:
         self.observer.predict(step, self.contact.contact, obs.stamp_s)
         fitted = self._fit(raw, obs, step / self._dt_s)
         if fresh and fault is None and self.fusion.network:
-            self.observer.update(raw.value_n, raw.variance_n2, raw.stamp_s, stream=0)
+            self.observer.update(raw.value_n, raw.variance_n2, raw.stamp_s, stream=0, jitter_n2=raw.jitter_variance_n2)
         if fitted and fault is None and self.fusion.physics and np.isfinite(self.physics.value_n):
             self.observer.update(self.physics.value_n, self.physics.variance_n2, raw.stamp_s, stream=1)
         self._last_stamp = raw.stamp_s

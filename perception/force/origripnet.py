@@ -72,6 +72,8 @@ class OriGripNet:
     noise_edges_n: tuple[float, ...] = ()  # bins of the estimate (N) ...
     noise_sigma_n: tuple[float, ...] = ()  # ... and the RMS error measured in each on held-out steady grips (N)
     spread_max: float | None = None  # the median heat-map spread above which it sees no joints (held-out, measured)
+    noise_jitter_sigma_n: tuple[float, ...] = ()  # ... the frame-to-frame part of that error per bin (N), measured on
+    # held-out frames by `gripcell calibrate force`; () where never measured: the filter weighs a frame by its whole error
     session: Any = None  # the ONNX Runtime session over the shipped graph (runtime onnxruntime)
     joints: Any = None  # the eager networks, a JointNet ... (runtime torch)
     force: Any = None  # ... and a ForceNet
@@ -92,6 +94,23 @@ class OriGripNet:
     def contact_variance_n2(self) -> float:
         """The worst held-out contact bin's variance (N^2)."""
         return float(max(self.noise_sigma_n[1:])) ** 2 if self.noise_sigma_n else self.variance_n2
+
+    def jitter_variance_at(self, force_n: float) -> float | None:
+        """The frame-to-frame share of the variance (N^2) at an estimated force (N), its own bin's; None where it was
+        never measured."""
+        if not self.noise_jitter_sigma_n:
+            return None
+        b = int(np.digitize(force_n, self.noise_edges_n[1:]))
+        return min(float(self.noise_jitter_sigma_n[b]) ** 2, self.variance_at(force_n))
+
+    def measurement(self, value_n: float, jhat: np.ndarray, spreads: np.ndarray, contact: bool,
+                    stamp_s: float) -> ForceEstimate:
+        """One frame's estimate (N) with its noise: the variance of its bin, its frame-to-frame share, the variance
+        held in contact, and the keypoints (K, 2) with their heat maps' spreads (K,)."""
+        return ForceEstimate(value_n, self.variance_at(value_n), contact, stamp_s, jhat,
+                             contact_variance_n2=self.contact_variance_n2, keypoint_spread=float(np.median(spreads)),
+                             keypoint_spreads=spreads, keypoint_spread_max=self.spread_max,
+                             jitter_variance_n2=self.jitter_variance_at(value_n))
 
     def estimate(self, rgb: np.ndarray, pressure_pa: float) -> tuple[float, np.ndarray, np.ndarray]:
         """Force (N), J-hat (K, 2) in [0, 1] and each keypoint's heat-map spread (K,) (fraction of the image)
@@ -120,7 +139,8 @@ def load_shipped(gripper: str, weights_dir: Path = WEIGHTS_DIR, runtime: str = R
         known = ", ".join(sorted(manifest.get("grippers", {}))) or "none"
         raise WeightsError(f"no shipped OriGripNet weights for gripper {gripper!r} (shipped: {known})")
     noise = (tuple(entry.get("noise_edges_n", ())), tuple(entry.get("noise_sigma_n", ())),  # measured at shipping
-             entry.get("physics", {}).get("occlusion_spread"))  # measured by calibrate force
+             entry.get("physics", {}).get("occlusion_spread"),  # measured by calibrate force, as is ...
+             tuple(entry.get("noise_jitter_sigma_n", ())))  # ... the error's frame-to-frame part
     if runtime == "torch":
         from perception.force.weights import load_networks
 
@@ -174,8 +194,5 @@ class OriGripNetSource:
             self._last = ForceEstimate(float("nan"), float("inf"), self._last.contact, obs.wrist.stamp_s)
             return self._last
         contact = self._contact_rule.next(self._last.contact, value)
-        self._last = ForceEstimate(value, self.model.variance_at(value), contact, obs.wrist.stamp_s, self.last_joints,
-                                   contact_variance_n2=self.model.contact_variance_n2,
-                                   keypoint_spread=float(np.median(spreads)), keypoint_spreads=spreads,
-                                   keypoint_spread_max=self.model.spread_max)
+        self._last = self.model.measurement(value, self.last_joints, spreads, contact, obs.wrist.stamp_s)
         return self._last

@@ -211,8 +211,53 @@ def test_pipeline_gives_a_finite_estimate_and_names_a_nan_source() -> None:
 
 
 def test_monitor_names_an_occluded_view_until_a_clear_frame() -> None:
-    m = SensorMonitor(MonitorConfig(keypoint_spread_max=0.336), DT)
+    m = SensorMonitor(MonitorConfig(keypoint_spread_max=0.336, occluded_frames=3), DT)
     assert m.check(_obs(0.0, _scene()), 0.0, 0.30) is None
-    assert "does not show the joints" in m.check(_obs(0.033, _scene()), 0.0, 0.36)
-    assert "does not show the joints" in m.check(_obs(0.05), 0.0, None)  # between frames it holds
+    assert m.check(_obs(0.033, _scene()), 0.0, 0.36) is None  # one wide frame of a clear view is noise ...
     assert m.check(_obs(0.066, _scene(1)), 0.0, 0.31) is None
+    for k in range(3):  # ... three in a row are an occlusion
+        fault = m.check(_obs(0.1 + k / 30, _scene(k % 2)), 0.0, 0.36)
+    assert "does not show the joints" in fault
+    assert "does not show the joints" in m.check(_obs(0.2), 0.0, None)  # between frames it holds
+    assert m.check(_obs(0.233, _scene(1)), 0.0, 0.31) is None
+
+
+class _Touch:
+    """A network's reading of a touch, a frame every other tick: 0 N with a 0.025 N error, then 0.5 N from frame 10 on
+    with a 0.15 N error (the shipped network's bins), of which a `jitter` share (N) changes from frame to frame."""
+
+    name = "touch"
+
+    def __init__(self, jitter: bool) -> None:
+        self.jitter = jitter
+        self.frame = 0
+
+    def update(self, obs: Observation) -> ForceEstimate:
+        if obs.wrist is not None:
+            self.frame += 1
+        value, sigma, jitter = (0.5, 0.15, 0.04) if self.frame >= 10 else (0.0, 0.025, 0.01)
+        return ForceEstimate(value, sigma**2, False, obs.stamp_s, jitter_variance_n2=jitter**2 if self.jitter else None)
+
+
+def _touch_trace(jitter: bool, config: ObserverConfig | None = None, frames: int = 14) -> list[ForceEstimate]:
+    """The pipeline's estimates while the pressure command ramps at a touch's 6 kPa/s (read a regulator lag late)."""
+    from perception.force.observer import PipelineConfig
+
+    pipe, out = ForcePipeline(_Touch(jitter), GRIPPER, DT, PipelineConfig(observer=config or ObserverConfig())), []
+    for k in range(2 * frames):
+        command = 6e3 * k * DT
+        out.append(pipe.update(_obs(k * DT, _scene() if k % 2 == 0 else None, max(command - 480.0, 0.0)), command))
+    return out
+
+
+def test_a_touch_is_followed_within_frames_and_the_estimate_keeps_its_whole_error_in_the_variance() -> None:
+    """Five frames after a touch to 0.5 N (the pressure rising), the estimate is within 0.1 N of it. Weighed by its
+    whole error (mostly a bias that lasts the grasp, which no averaging removes) rather than its jitter, or with the
+    prediction tight while the pressure rises out of contact, it has not reached half of that three frames in, where
+    this one has gone 70 %. Each way the reported sigma is no less than the frames' whole error."""
+    followed, whole = _touch_trace(True), _touch_trace(False)
+    tight = _touch_trace(True, ObserverConfig(touch_sigma=0.0))
+    assert followed[26].value_n == pytest.approx(0.5, abs=0.1)
+    assert followed[22].value_n > 0.35
+    assert whole[22].value_n < 0.25 and tight[22].value_n < 0.25
+    assert min(trace[-1].sigma_n for trace in (followed, whole, tight)) >= 0.15 - 1e-9
