@@ -1,0 +1,50 @@
+"""The network's noise model: its whole error per bin (the reported variance) and the frame-to-frame part of it
+(what the Kalman filter weighs a frame by), and how the shipped source carries both."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from app.force.shipped import jitter_model, noise_model
+from perception.force.origripnet import WEIGHTS_DIR, OriGripNet, load_shipped, read_manifest
+
+
+def _episodes(bias_n: float, jitter_n: float, n: int = 12, frames: int = 200) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Steady grips at 0.5 N, each read with its own bias (+-bias_n) and white noise of jitter_n (N)."""
+    rng = np.random.default_rng(3)
+    out = []
+    for k in range(n):
+        true = np.full(frames, 0.5)
+        out.append((true + (bias_n if k % 2 else -bias_n) + rng.normal(0.0, jitter_n, frames), true))
+    return out
+
+
+def test_the_frame_to_frame_part_leaves_out_a_bias_that_lasts_the_grasp() -> None:
+    episodes = _episodes(bias_n=0.15, jitter_n=0.03)
+    jitter = jitter_model(episodes)
+    pred, true = np.concatenate([p for p, _ in episodes]), np.concatenate([t for _, t in episodes])
+    whole = noise_model(pred, true)["noise_sigma_n"]
+    b = int(np.digitize(0.5, [0.05, 0.3, 1.0, 2.0, 4.0, 8.0]))  # the 0.3 to 1 N bin
+    assert jitter[b] == pytest.approx(0.03, rel=0.1)
+    assert whole[b] == pytest.approx(np.hypot(0.15, 0.03), rel=0.1)
+
+
+def test_a_frame_carries_its_bins_whole_error_and_its_frame_to_frame_part() -> None:
+    edges, sigma, jitter = (0.0, 0.05, 0.3, 1.0), (0.02, 0.14, 0.12, 0.15), (0.01, 0.04, 0.05, 0.2)
+    net = OriGripNet(0.03, 64, edges, sigma, None, jitter)
+    est = net.measurement(0.5, np.zeros((8, 2)), np.full(8, 0.3), True, 1.0)
+    assert est.variance_n2 == pytest.approx(0.15**2)  # in contact: the worst contact bin's whole error
+    assert est.jitter_variance_n2 == pytest.approx(0.05**2)  # its own bin's frame-to-frame part
+    assert net.measurement(0.01, np.zeros((8, 2)), np.full(8, 0.3), False, 1.0).jitter_variance_n2 == pytest.approx(1e-4)
+    assert net.jitter_variance_at(5.0) == pytest.approx(0.15**2)  # never more than the whole
+    assert OriGripNet(0.03, 64, edges, sigma).measurement(0.5, np.zeros((8, 2)), np.full(8, 0.3), True, 1.0) \
+        .jitter_variance_n2 is None  # never measured: the filter weighs the frame by its whole error
+
+
+def test_the_shipped_source_reads_the_frame_to_frame_part_calibrate_force_recorded() -> None:
+    entry = read_manifest()["grippers"]["origami3"]
+    assert "noise_jitter_sigma_n" in entry, f"{WEIGHTS_DIR}/manifest.json: run gripcell calibrate force"
+    net = load_shipped("origami3")
+    assert net.noise_jitter_sigma_n == tuple(entry["noise_jitter_sigma_n"])
+    assert all(j <= s for j, s in zip(net.noise_jitter_sigma_n[1:], net.noise_sigma_n[1:]))  # a part of the whole
