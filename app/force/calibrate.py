@@ -4,6 +4,10 @@
    shapes), the shipped networks and the loop's pipeline are replayed (`app.force.estimators`): the joint
    network's keypoint error and the physics estimate's RMS error per bin of its own value are its noise model,
    written to the weights' manifest (`grippers.<design>.physics`), where the `fused` and `physics` sources read it.
+   On the same replays, the network's frame-to-frame error per bin of its estimate (the change of its error between
+   steady frames), on the held-out episodes of the split its whole error was measured on at shipping, is written
+   beside that whole error (`grippers.<design>.noise_jitter_sigma_n`): the Kalman filter weighs a frame by it. The
+   data's frames are 15 a second, the loop's 30; a frame's own noise, independent of the last's, is the same at both.
 2. On the unseen objects (cylinder, sphere, cup), never trained on, Table IV's measures (MSE, MAE, MAPE) for the
    network's raw estimate and for the filtered estimate of each source (origripnet, physics, fused), with their
    contact scores (Table III's), and a figure of each estimator's error against the true force.
@@ -23,13 +27,13 @@ import numpy as np
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.verbs import int_in
+from perception.force.metrics import NOISE_EDGES_N, jitter_model, rms_per_bin
 
 if TYPE_CHECKING:  # the replay loads the cell and the networks: imported where it runs, not at the command line's start
     from app.force.estimators import Replay
     from perception.force.dataset import ForceDataset
 
 GRIPPERS = ("origami3", "origami2")
-NOISE_EDGES_N = (0.0, 0.05, 0.3, 1.0, 2.0, 4.0, 8.0)  # the bins the network's noise model has too (N)
 COMMAND = "gripcell calibrate force --data data/force"
 PLACED_PX = 1.5  # a keypoint this close to its marker found it (px); its heat map's spread is a seen one's
 
@@ -47,18 +51,14 @@ def physics_noise_model(r: Replay) -> dict:
     found theirs (within PLACED_PX); and the median spread above which the frame shows no joints (the monitor's
     occlusion fault): the 99.5th percentile of it over frames whose keypoints found their markers."""
     ok = np.isfinite(r.physics_n)
-    pred, true = r.physics_n[ok], r.true_n[ok]
-    idx = np.digitize(pred, NOISE_EDGES_N[1:])
-    sigma = np.array([np.sqrt(np.mean((pred - true)[idx == b] ** 2)) if (idx == b).sum() >= 10 else np.nan
-                      for b in range(len(NOISE_EDGES_N))])
-    sigma = np.where(np.isnan(sigma), np.nanmax(sigma), sigma)  # a sparse bin takes the worst
+    sigma = rms_per_bin(r.physics_n[ok] - r.true_n[ok], r.physics_n[ok])
     placed = r.keypoint_err_px < PLACED_PX  # (N, K): the keypoints that found their marker
     spread_max = [float(np.percentile(r.spreads[placed[:, k], k], 99)) if placed[:, k].sum() >= 10 else 1.0
                   for k in range(r.spreads.shape[1])]
     clear = np.median(r.spreads, axis=1)[r.keypoint_px < PLACED_PX]  # frames whose keypoints found their markers
     return {"keypoint_sigma_px": float(np.sqrt(np.mean(r.keypoint_err_px**2) / 2.0)),
             "occlusion_spread": float(np.percentile(clear, 99.5)) if len(clear) >= 100 else None,
-            "noise_edges_n": list(NOISE_EDGES_N), "noise_sigma_n": [float(v) for v in sigma],
+            "noise_edges_n": list(NOISE_EDGES_N), "noise_sigma_n": sigma,
             "keypoint_spread_max": spread_max, "frames": int(ok.sum())}
 
 
@@ -135,12 +135,17 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
 
 def network_jitter(held: list, replays: list[Replay], entry: dict) -> dict:
     """The network's frame-to-frame error per bin (N), on the held-out episodes of the split its noise model was
-    measured on at shipping (`noise_split`: the fragile suite's, or the test objects')."""
-    from app.force.shipped import jitter_model
-
+    measured on at shipping (`noise_split`: the fragile suite's, or the test objects'); BadInput if the manifest's
+    bins are not these or the episodes hold too few steady frames (`--episodes` too small)."""
+    if tuple(entry.get("noise_edges_n", NOISE_EDGES_N)) != NOISE_EDGES_N:
+        raise BadInput(f"the shipped noise model's bins {entry['noise_edges_n']} are not {list(NOISE_EDGES_N)}")
     category = "fragile" if entry.get("noise_split") == "fragile_test" else "test"
     pairs = [(r.network_n, r.true_n) for e, r in zip(held, replays) if e.meta["category"] == category]
-    return {"noise_jitter_sigma_n": jitter_model(pairs), "episodes": len(pairs), "category": category}
+    sigma = jitter_model(pairs)
+    if not sigma:
+        raise BadInput(f"too few steady held-out {category} frames ({len(pairs)} episodes) for the network's "
+                       "frame-to-frame error: collect them, or raise --episodes")
+    return {"noise_jitter_sigma_n": sigma, "episodes": len(pairs), "category": category}
 
 
 def _record(weights_dir: Path, manifest: dict, noise: dict, jitter: dict) -> None:

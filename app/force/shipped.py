@@ -35,34 +35,9 @@ def _quick_episodes(c: Campaign, g: str) -> list:
     return picked + fragile[:QUICK_FRAGILE_EPISODES]
 
 
-NOISE_EDGES_N = (0.0, 0.05, 0.3, 1.0, 2.0, 4.0, 8.0)  # bins of the estimate (N) the error is measured in
-
-
 def noise_model(pred: np.ndarray, true: np.ndarray) -> dict:
     """The estimate's RMS error (N) per bin of the estimate itself: the force observer's measurement noise."""
-    idx = np.digitize(pred, NOISE_EDGES_N[1:])
-    sigma = []
-    for b in range(len(NOISE_EDGES_N)):
-        err = (pred - true)[idx == b]
-        sigma.append(float(np.sqrt(np.mean(err**2))) if len(err) >= 10 else float("nan"))
-    sigma = np.array(sigma)
-    sigma = np.where(np.isnan(sigma), np.nanmax(sigma), sigma)  # a sparse bin takes the worst
-    return {"noise_edges_n": list(NOISE_EDGES_N), "noise_sigma_n": [float(v) for v in sigma]}
-
-
-def jitter_model(episodes: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
-    """The frame-to-frame part of the estimate's error (N) per bin of the estimate, from (estimate, true force) per
-    episode: the RMS of the error's change between steady frames, over the square root of 2. A bias that lasts the
-    grasp cancels in the change; a frame's own noise, independent of the last's, is counted twice."""
-    change, bins = [], []
-    for pred, true in episodes:
-        steady = np.abs(np.diff(true)) < STEADY_N
-        change.append(np.diff(pred - true)[steady])
-        bins.append(np.digitize(pred[1:][steady], NOISE_EDGES_N[1:]))
-    d, idx = np.concatenate(change), np.concatenate(bins)
-    sigma = np.array([np.sqrt(np.mean(d[idx == b] ** 2) / 2.0) if (idx == b).sum() >= 10 else np.nan
-                      for b in range(len(NOISE_EDGES_N))])
-    return [float(v) for v in np.where(np.isnan(sigma), np.nanmax(sigma), sigma)]  # a sparse bin takes the worst
+    return {"noise_edges_n": list(metrics.NOISE_EDGES_N), "noise_sigma_n": metrics.rms_per_bin(pred - true, pred)}
 
 
 def _held_out_noise(c: Campaign, spec: RunSpec) -> dict:
@@ -75,11 +50,9 @@ def _held_out_noise(c: Campaign, spec: RunSpec) -> dict:
     steady = np.ones(len(frames), bool)
     for ep in np.unique(frames.episode):
         idx = np.flatnonzero(frames.episode == ep)
-        steady[idx[1:]] = np.abs(np.diff(frames.force[idx])) < STEADY_N
+        steady[idx[1:]] = np.abs(np.diff(frames.force[idx])) < metrics.STEADY_N
     return noise_model(pred[steady], frames.force[steady]) | {"noise_frames": int(steady.sum()), "noise_split": split}
 
-
-STEADY_N = 0.05  # a frame whose true force moved less than this since the last is a steady grip (N)
 
 
 def _write_quick_set(c: Campaign, dest: Path) -> None:

@@ -8,6 +8,33 @@ from perception.force.sources import ContactHysteresis
 
 MAPE_EPS_N = 0.05  # the seed's small epsilon for MAPE where the true force is zero (N): 5x the load cell's noise
 CONTACT_WINDOW_S = 1.0  # Table III counts frames within this time of a true contact change (s)
+NOISE_EDGES_N = (0.0, 0.05, 0.3, 1.0, 2.0, 4.0, 8.0)  # bins of an estimate (N) its error is measured in: the force
+# observer's noise models (the network's, its frame-to-frame part, the physics estimate's)
+STEADY_N = 0.05  # a frame whose true force moved less than this since the last is a steady grip (N)
+
+
+def rms_per_bin(err_n: np.ndarray, estimate_n: np.ndarray, min_frames: int = 10) -> list[float]:
+    """The RMS of err_n (N) per bin of the estimate (N) (`NOISE_EDGES_N`); a bin with fewer than min_frames takes the
+    worst bin's; [] when every bin has too few."""
+    idx = np.digitize(estimate_n, NOISE_EDGES_N[1:])
+    sigma = np.array([np.sqrt(np.mean(err_n[idx == b] ** 2)) if (idx == b).sum() >= min_frames else np.nan
+                      for b in range(len(NOISE_EDGES_N))])
+    if np.isnan(sigma).all():
+        return []
+    return [float(v) for v in np.where(np.isnan(sigma), np.nanmax(sigma), sigma)]
+
+
+def jitter_model(episodes: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
+    """The frame-to-frame part of an estimate's error (N) per bin of the estimate, from (estimate, true force) per
+    episode: the RMS of the error's change between steady frames, over the square root of 2. A bias that lasts the
+    grasp cancels in the change; a frame's own noise, independent of the last's, is counted twice. [] without
+    enough frames."""
+    change, later = [np.empty(0)], [np.empty(0)]
+    for pred, true in episodes:
+        steady = np.abs(np.diff(true)) < STEADY_N
+        change.append(np.diff(pred - true)[steady])
+        later.append(pred[1:][steady])
+    return [v / np.sqrt(2.0) for v in rms_per_bin(np.concatenate(change), np.concatenate(later))]
 
 
 def errors(true_n: np.ndarray, pred_n: np.ndarray, eps_n: float = MAPE_EPS_N) -> dict[str, float]:

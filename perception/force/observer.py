@@ -219,7 +219,8 @@ class ForceObserver:
             self._reject(stream)
             return False
         r = max(variance_n2, 1e-6)
-        weigh = r if jitter_n2 is None or not self.config.weigh_by_jitter else max(min(jitter_n2, r), 1e-6)
+        by_jitter = self.config.weigh_by_jitter and jitter_n2 is not None and np.isfinite(jitter_n2)
+        weigh = max(min(jitter_n2, r), 1e-6) if by_jitter else r
         innovation = z_n - self.value_n
         if innovation**2 > self.config.gate_sigma**2 * (self.variance_n2 + r):
             if self._reject(stream) and not self._accepted[1 - stream]:  # no other stream agrees with the filter
@@ -343,12 +344,21 @@ class SensorMonitor:
         self._spread: float | None = None  # the last fresh frame's heat-map spread, when it was too wide ...
         self._wide = 0  # ... and how many fresh frames in a row were
 
+    @property
+    def doubtful(self) -> bool:
+        """The last fresh frame's heat maps were too wide: perhaps occluded, not yet for `occluded_frames`. Its force
+        and its image are left out (not fused, no slip judged on it), the grip goes on."""
+        return self._spread is not None
+
     def check(self, obs: Observation, command_pa: float, keypoint_spread: float | None,
-              spread_max: float | None = None) -> str | None:
-        """The first fault that shows, or None; spread_max: the design's own clear-view level, measured, which raises
-        the configured one where it is higher (origami2's network spreads its heat maps wider than origami3's)."""
+              spread_max: float | None = None, fresh: bool = True) -> str | None:
+        """The first fault that shows, or None; keypoint_spread: this frame's median heat-map spread (None: the source
+        gives none); fresh: whether the frame is new (a held one is not judged again); spread_max: the design's own
+        clear-view level, measured, which raises the configured one where it is higher (origami2's network spreads
+        its heat maps wider than origami3's). Every check sees every tick, whichever fault shows first."""
         level = max(spread_max or 0.0, self.config.keypoint_spread_max)
-        return self._camera(obs) or self._pressure(obs, command_pa) or self._occluded(obs, keypoint_spread, level)
+        faults = (self._camera(obs), self._pressure(obs, command_pa), self._occluded(keypoint_spread, level, fresh))
+        return next((f for f in faults if f is not None), None)
 
     def _camera(self, obs: Observation) -> str | None:
         c = self.config
@@ -382,12 +392,14 @@ class SensorMonitor:
             return f"pressure sensor noisy ({noise / 1000:.1f} kPa)"
         return None
 
-    def _occluded(self, obs: Observation, spread: float | None, spread_max: float) -> str | None:
-        """Judged on each fresh frame, over the last `occluded_frames`, and kept until the next one."""
-        if spread is not None:
-            self._spread = spread if spread > spread_max else None
-            self._wide = self._wide + 1 if self._spread is not None else 0
-        if self._spread is None or self._wide < self.config.occluded_frames:
+    def _occluded(self, spread: float | None, spread_max: float, fresh: bool) -> str | None:
+        """Judged on each fresh frame, over the last `occluded_frames`, and kept until the next one; a fresh frame
+        without a spread (a NaN estimate) breaks the run."""
+        if fresh:
+            wide = spread is not None and spread > spread_max
+            self._spread = spread if wide else None
+            self._wide = self._wide + 1 if wide else 0
+        if not self.doubtful or self._wide < self.config.occluded_frames:
             return None
         return f"wrist image does not show the joints (heat maps {self._spread:.2f} of the image wide: occluded?)"
 
@@ -439,7 +451,7 @@ class ForcePipeline:
         if raw.pressure_pa is not None:  # an open-loop source: nothing to filter
             return raw
         fresh = self._last_stamp is None or raw.stamp_s > self._last_stamp
-        fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread if fresh else None, raw.keypoint_spread_max)
+        fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread, raw.keypoint_spread_max, fresh)
         if self.fusion.network and not np.isfinite(raw.value_n):
             fault = fault or "force estimate is not a number"
         # The regulator's expected response to the commands drives the model: the sensor's noise would
@@ -448,10 +460,12 @@ class ForcePipeline:
         step = 0.0 if self._last_pressure is None else pressure - self._last_pressure
         self._last_pressure = pressure
         self.observer.predict(step, self.contact.contact, obs.stamp_s)
-        fitted = self._fit(raw, obs, step / self._dt_s)
-        if fresh and fault is None and self.fusion.network:
+        fitted = not self.monitor.doubtful and self._fit(raw, obs, step / self._dt_s)  # a doubtful frame's keypoints
+        # leave the angles as they were
+        seen = fault is None and not self.monitor.doubtful  # a frame that may be occluded is not used
+        if fresh and seen and self.fusion.network:
             self.observer.update(raw.value_n, raw.variance_n2, raw.stamp_s, stream=0, jitter_n2=raw.jitter_variance_n2)
-        if fitted and fault is None and self.fusion.physics and np.isfinite(self.physics.value_n):
+        if fitted and seen and self.fusion.physics and np.isfinite(self.physics.value_n):
             self.observer.update(self.physics.value_n, self.physics.variance_n2, raw.stamp_s, stream=1)
         self._last_stamp = raw.stamp_s
         return self._estimate(raw, obs, pressure, fault)
@@ -465,11 +479,12 @@ class ForcePipeline:
         contact = self.contact.update(value, 0.0 if not self.rest.tabulated else deflection)
         if contact and raw.contact_variance_n2 is not None:
             variance = max(variance, self._floor(raw.contact_variance_n2, self.physics.variance_n2))
-        slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and fault is None else None, contact, obs.stamp_s,
+        usable = fault is None and not self.monitor.doubtful
+        slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and usable else None, contact, obs.stamp_s,
                                 value)
         return replace(raw, value_n=value, variance_n2=variance, contact=contact,
                        raw_n=raw.value_n if self.fusion.network else float("nan"), slip=slip, fault=fault,
-                       physics_n=self.physics.value_n)
+                       physics_n=self.physics.value_n, jitter_variance_n2=None)  # the frame's jitter is not the filter's
 
     def _floor(self, network_n2: float, physics_n2: float) -> float:
         """The variance (N^2) the estimate never drops under: what the measurements fused give together, each known

@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.force.shipped import jitter_model, noise_model
+from app.force.shipped import noise_model
+from perception.force.metrics import NOISE_EDGES_N, jitter_model
 from perception.force.origripnet import WEIGHTS_DIR, OriGripNet, load_shipped, read_manifest
 
 
@@ -25,7 +26,7 @@ def test_the_frame_to_frame_part_leaves_out_a_bias_that_lasts_the_grasp() -> Non
     jitter = jitter_model(episodes)
     pred, true = np.concatenate([p for p, _ in episodes]), np.concatenate([t for _, t in episodes])
     whole = noise_model(pred, true)["noise_sigma_n"]
-    b = int(np.digitize(0.5, [0.05, 0.3, 1.0, 2.0, 4.0, 8.0]))  # the 0.3 to 1 N bin
+    b = int(np.digitize(0.5, NOISE_EDGES_N[1:]))  # the 0.3 to 1 N bin
     assert jitter[b] == pytest.approx(0.03, rel=0.1)
     assert whole[b] == pytest.approx(np.hypot(0.15, 0.03), rel=0.1)
 

@@ -65,6 +65,24 @@ def test_a_measurement_a_camera_period_late_gives_the_estimate_it_would_have_on_
     assert abs(late.value_n - truth[-1]) < abs(lagging.value_n - truth[-1])
 
 
+def test_a_late_frame_out_of_contact_is_replayed_through_the_same_widened_predictions() -> None:
+    """Out of contact, a pressure rise widens each tick's prediction (a touch may begin); a frame a camera period
+    late, fused at its own tick, gives what the same frames on time give: the ticks since are predicted again with
+    their own rises. Dropping the rises in the replay would leave the late filter narrower."""
+    on_time, late = ForceObserver(ObserverConfig(), DT), ForceObserver(ObserverConfig(), DT)
+    for k in range(120):
+        stamp, step = k * DT, 100.0 if k % 3 else 0.0  # the pressure ramping in steps, no contact yet
+        for kf in (on_time, late):
+            kf.predict(step, False, stamp)
+        reading = 0.3 if k >= 60 else 0.0
+        if k % 2 == 0 and k <= 116:
+            on_time.update(reading, 0.05**2, stamp, jitter_n2=0.02**2)
+        if k % 2 == 0 and k >= 2:
+            late.update(0.3 if k - 2 >= 60 else 0.0, 0.05**2, stamp - 2 * DT, jitter_n2=0.02**2)
+    assert late.value_n == pytest.approx(on_time.value_n, abs=1e-9)
+    assert late.variance_n2 == pytest.approx(on_time.variance_n2, rel=1e-9)
+
+
 def test_prediction_alone_grows_the_variance_and_follows_the_pressure_in_contact() -> None:
     kf = ForceObserver(ObserverConfig(gain_n_per_pa=1e-4), DT)
     for _ in range(5):  # a jump from the open gripper's 0 N is gated, then taken up
@@ -215,11 +233,14 @@ def test_monitor_names_an_occluded_view_until_a_clear_frame() -> None:
     assert m.check(_obs(0.0, _scene()), 0.0, 0.30) is None
     assert m.check(_obs(0.033, _scene()), 0.0, 0.36) is None  # one wide frame of a clear view is noise ...
     assert m.check(_obs(0.066, _scene(1)), 0.0, 0.31) is None
-    for k in range(3):  # ... three in a row are an occlusion
-        fault = m.check(_obs(0.1 + k / 30, _scene(k % 2)), 0.0, 0.36)
-    assert "does not show the joints" in fault
-    assert "does not show the joints" in m.check(_obs(0.2), 0.0, None)  # between frames it holds
+    faults = [m.check(_obs(0.1 + k / 30, _scene(k % 2)), 0.0, 0.36) for k in range(3)]  # ... three in a row are an
+    assert faults[:2] == [None, None] and "does not show the joints" in faults[2]  # occlusion
+    assert "does not show the joints" in m.check(_obs(0.2), 0.0, None, fresh=False)  # between frames it holds
     assert m.check(_obs(0.233, _scene(1)), 0.0, 0.31) is None
+    for k in range(2):
+        m.check(_obs(0.266 + k / 30, _scene(k % 2)), 0.0, 0.36)
+    m.check(_obs(0.333, _scene()), 0.0, None)  # a fresh frame without a spread (a NaN estimate) breaks the run
+    assert m.check(_obs(0.366, _scene(1)), 0.0, 0.36) is None
 
 
 class _Touch:
@@ -230,13 +251,13 @@ class _Touch:
 
     def __init__(self, jitter: bool) -> None:
         self.jitter = jitter
-        self.frame = 0
+        self.frame, self.stamp = 0, 0.0
 
     def update(self, obs: Observation) -> ForceEstimate:
         if obs.wrist is not None:
-            self.frame += 1
+            self.frame, self.stamp = self.frame + 1, obs.stamp_s
         value, sigma, jitter = (0.5, 0.15, 0.04) if self.frame >= 10 else (0.0, 0.025, 0.01)
-        return ForceEstimate(value, sigma**2, False, obs.stamp_s, jitter_variance_n2=jitter**2 if self.jitter else None)
+        return ForceEstimate(value, sigma**2, False, self.stamp, jitter_variance_n2=jitter**2 if self.jitter else None)
 
 
 def _touch_trace(jitter: bool, config: ObserverConfig | None = None, frames: int = 14) -> list[ForceEstimate]:
@@ -251,13 +272,40 @@ def _touch_trace(jitter: bool, config: ObserverConfig | None = None, frames: int
 
 
 def test_a_touch_is_followed_within_frames_and_the_estimate_keeps_its_whole_error_in_the_variance() -> None:
-    """Five frames after a touch to 0.5 N (the pressure rising), the estimate is within 0.1 N of it. Weighed by its
-    whole error (mostly a bias that lasts the grasp, which no averaging removes) rather than its jitter, or with the
-    prediction tight while the pressure rises out of contact, it has not reached half of that three frames in, where
-    this one has gone 70 %. Each way the reported sigma is no less than the frames' whole error."""
-    followed, whole = _touch_trace(True), _touch_trace(False)
-    tight = _touch_trace(True, ObserverConfig(touch_sigma=0.0))
-    assert followed[26].value_n == pytest.approx(0.5, abs=0.1)
-    assert followed[22].value_n > 0.35
-    assert whole[22].value_n < 0.25 and tight[22].value_n < 0.25
+    """Five frames after the touch's first (0.5 N, the pressure rising), the estimate is within 0.1 N of it, and two
+    frames after, past 60 % of it. Weighed by its whole error (mostly a bias that lasts the grasp, which no averaging
+    removes) rather than its jitter, or with the prediction tight while the pressure rises out of contact, it is under
+    30 % there. Each way the reported sigma is no less than the frames' whole error."""
+    followed, whole = _touch_trace(True, frames=16), _touch_trace(False, frames=16)
+    tight = _touch_trace(True, ObserverConfig(touch_sigma=0.0), frames=16)
+    touch = 2 * 9  # the tick of the touch's first frame (the tenth, a frame every other tick)
+    assert followed[touch + 2 * 5].value_n == pytest.approx(0.5, abs=0.1)
+    assert followed[touch + 2 * 2].value_n > 0.3
+    assert whole[touch + 2 * 2].value_n < 0.15 and tight[touch + 2 * 2].value_n < 0.15
     assert min(trace[-1].sigma_n for trace in (followed, whole, tight)) >= 0.15 - 1e-9
+
+
+class _OneWideFrame:
+    """0.5 N on clear frames (heat maps 0.30 wide), and one frame read 0.85 N through heat maps 0.36 wide: within the
+    gate (0.1 N of whole error), weighed by a 0.02 N jitter."""
+
+    name = "one-wide"
+
+    def __init__(self, wide_frame: int) -> None:
+        self.wide_frame, self.frame, self.stamp = wide_frame, 0, 0.0
+
+    def update(self, obs: Observation) -> ForceEstimate:
+        if obs.wrist is not None:
+            self.frame, self.stamp = self.frame + 1, obs.stamp_s
+        wide = self.frame == self.wide_frame
+        return ForceEstimate(0.85 if wide else 0.5, 0.1**2, False, self.stamp, keypoint_spread=0.36 if wide else 0.30,
+                             jitter_variance_n2=0.02**2)
+
+
+def test_a_frame_that_may_be_occluded_is_left_out_and_the_grip_goes_on() -> None:
+    pipe = ForcePipeline(_OneWideFrame(wide_frame=40), GRIPPER, DT)
+    out = [pipe.update(_obs(k * DT, _scene(k % 4 == 0) if k % 2 == 0 else None), 0.0) for k in range(84)]
+    wide_tick = 2 * 39  # the fortieth frame's tick
+    assert all(e.fault is None for e in out)
+    assert max(e.value_n for e in out[wide_tick:wide_tick + 6]) == pytest.approx(0.5, abs=0.03)
+    assert out[-1].value_n == pytest.approx(0.5, abs=0.05)
