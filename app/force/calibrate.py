@@ -99,7 +99,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
     from perception.force.physics import PhysicsNoise
 
     weights_dir = weights_dir or WEIGHTS_DIR
-    start, dataset = time.perf_counter(), ForceDataset(data)
+    start, dataset, manifest = time.perf_counter(), ForceDataset(data), read_manifest(weights_dir)
     report: dict = {"machine": machine(), "command": COMMAND, "noise": {}, "jitter": {}, "table4": {}, "per_gripper": {}}
     unseen_all, episode_ids = [], []
     for g in GRIPPERS:
@@ -110,7 +110,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
         replays = replay_episodes(dataset, held, g, PhysicsNoise(), log)
         noise = physics_noise_model(concat(replays))
         report["noise"][g] = noise
-        report["jitter"][g] = network_jitter(held, replays, read_manifest(weights_dir)["grippers"][g])
+        report["jitter"][g] = network_jitter(held, replays, manifest["grippers"][g])
         model = PhysicsNoise(noise["keypoint_sigma_px"], tuple(noise["noise_edges_n"]), tuple(noise["noise_sigma_n"]),
                              spread_max=tuple(noise["keypoint_spread_max"]))
         unseen = _episodes(dataset, g, False, limit)
@@ -125,7 +125,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
     report["keypoint_px_unseen"] = float(joined.keypoint_px.mean())
     report["seconds"] = time.perf_counter() - start
     if write:
-        _record(weights_dir, read_manifest(weights_dir), report["noise"], report["jitter"])
+        _record(weights_dir, manifest, report["noise"], report["jitter"])
     out.mkdir(parents=True, exist_ok=True)
     (out / "estimators.json").write_text(json.dumps(report, indent=1))
     (out / "estimators.md").write_text(markdown(report))

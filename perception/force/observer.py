@@ -460,18 +460,21 @@ class ForcePipeline:
         step = 0.0 if self._last_pressure is None else pressure - self._last_pressure
         self._last_pressure = pressure
         self.observer.predict(step, self.contact.contact, obs.stamp_s)
-        fitted = not self.monitor.doubtful and self._fit(raw, obs, step / self._dt_s)  # a doubtful frame's keypoints
-        # leave the angles as they were
-        seen = fault is None and not self.monitor.doubtful  # a frame that may be occluded is not used
+        doubtful = self.monitor.doubtful  # a frame that may be occluded is not used: its keypoints leave the angles
+        # as they were, its force is not fused, no slip is judged on its image
+        fitted = not doubtful and self._fit(raw, obs, step / self._dt_s)
+        seen = fault is None and not doubtful
         if fresh and seen and self.fusion.network:
             self.observer.update(raw.value_n, raw.variance_n2, raw.stamp_s, stream=0, jitter_n2=raw.jitter_variance_n2)
         if fitted and seen and self.fusion.physics and np.isfinite(self.physics.value_n):
             self.observer.update(self.physics.value_n, self.physics.variance_n2, raw.stamp_s, stream=1)
         self._last_stamp = raw.stamp_s
-        return self._estimate(raw, obs, pressure, fault)
+        return self._estimate(raw, obs, pressure, fault, seen)
 
-    def _estimate(self, raw: ForceEstimate, obs: Observation, pressure_pa: float, fault: str | None) -> ForceEstimate:
-        """This tick's estimate from the filter, the variance floors, contact and slip."""
+    def _estimate(self, raw: ForceEstimate, obs: Observation, pressure_pa: float, fault: str | None,
+                  seen: bool) -> ForceEstimate:
+        """This tick's estimate from the filter, the variance floors, contact and slip (judged on the frame if seen:
+        no fault, not doubtful)."""
         value, variance = self.observer.value_n, self.observer.variance_n2
         if self.config.observer.floor_at_measurement:
             variance = max(variance, self._floor(raw.variance_n2, self.physics.variance_n2))
@@ -479,8 +482,7 @@ class ForcePipeline:
         contact = self.contact.update(value, 0.0 if not self.rest.tabulated else deflection)
         if contact and raw.contact_variance_n2 is not None:
             variance = max(variance, self._floor(raw.contact_variance_n2, self.physics.variance_n2))
-        usable = fault is None and not self.monitor.doubtful
-        slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and usable else None, contact, obs.stamp_s,
+        slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and seen else None, contact, obs.stamp_s,
                                 value)
         return replace(raw, value_n=value, variance_n2=variance, contact=contact,
                        raw_n=raw.value_n if self.fusion.network else float("nan"), slip=slip, fault=fault,
