@@ -99,3 +99,57 @@ def test_weight_files_check_what_they_hold(tmp_path: Path) -> None:
         load(path, "force")
     with pytest.raises(WeightsError, match="missing"):
         load(tmp_path / "none.pt", "force")
+
+
+def test_weighting_toward_low_forces_pulls_an_ambiguous_fit_to_the_lighter_grip() -> None:
+    # Two grips the inputs cannot tell apart, 0.2 N and 2.0 N, half the frames each. Plain MSE fits their mean, 1.1 N,
+    # 0.9 N off both; weighted by 1/(|F| + 0.3)^2 the fit goes to the weighted mean, 0.28 N: an error the light grip's
+    # limit can bear, paid for at the heavy one, whose limit is ten times as far.
+    n = 32
+    force = np.where(np.arange(n) % 2 == 0, 0.2, 2.0).astype(np.float32)
+    frames = Frames(np.zeros((n, 64, 64, 3), np.uint8), np.full(n, 0.5, np.float32), np.full((n, K, 2), 0.5, np.float32),
+                    force, np.ones(n, bool), np.zeros(n, int), [])
+    fits = {}
+    for low in (0.0, 0.3):
+        torch.manual_seed(0)
+        net = ForceNet(Variant.parse("p+j"), "compact", K)
+        cfg = TrainConfig(epochs=300, batch=n, lr=1e-2, weight_decay=0.0, low_force_n=low)
+        result = train_force(net, frames, frames.joints, frames, frames.joints, cfg, log=lambda s: None)
+        with torch.no_grad():
+            fits[low] = float(net(None, torch.from_numpy(frames.pressure), torch.from_numpy(frames.joints)).mean())
+        assert result["val_mse"] == pytest.approx(float(np.mean((fits[low] - force) ** 2)), rel=1e-3)
+    assert fits[0.0] == pytest.approx(1.1, abs=0.05)
+    w_light, w_heavy = 1 / 0.5**2, 1 / 2.3**2
+    assert fits[0.3] == pytest.approx((0.2 * w_light + 2.0 * w_heavy) / (w_light + w_heavy), abs=0.05)
+
+
+def test_low_force_weights_average_one_and_scale_by_the_inverse_square() -> None:
+    from perception.force.train import low_force_weights
+
+    w = low_force_weights(np.array([0.0, 0.2, 2.0, -0.2]), 0.3)
+    assert w.mean() == pytest.approx(1.0) and w[1] / w[2] == pytest.approx((2.3 / 0.5) ** 2) and w[1] == w[3]
+    assert (low_force_weights(np.array([0.0, 5.0]), 0.0) == 1.0).all()
+
+
+def test_weighted_training_on_many_open_frames_does_not_kill_the_clamped_output(monkeypatch) -> None:  # noqa: ANN001
+    # Half the frames open (0 N), the rest a ramp to 2 N: weighted toward low forces, the zeros push every output under
+    # the clamp at zero, where a plain ReLU gives no gradient and the fit never comes back (seeds 0 to 3: a constant
+    # loss, 0.65 N^2 plain MSE). The training's leak keeps it alive.
+    from perception.force import train
+
+    rng = np.random.default_rng(0)
+    n = 64
+    p = rng.uniform(0, 1, n).astype(np.float32)
+    force = np.where(p < 0.5, 0.0, 4 * (p - 0.5)).astype(np.float32)
+    frames = Frames(np.zeros((n, 64, 64, 3), np.uint8), p, np.full((n, K, 2), 0.5, np.float32), force, force > 0,
+                    np.zeros(n, int), [])
+    cfg = TrainConfig(epochs=100, batch=16, lr=1e-2, weight_decay=0.0, low_force_n=0.3)
+
+    def fit() -> float:
+        torch.manual_seed(0)
+        return train_force(ForceNet(Variant.parse("p+j"), "compact", K), frames, frames.joints, frames, frames.joints,
+                           cfg, log=lambda s: None)["val_mse"]
+
+    assert fit() < 0.01
+    monkeypatch.setattr(train, "LOW_FORCE_LEAK", 0.0)
+    assert fit() > 0.5
