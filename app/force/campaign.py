@@ -157,12 +157,6 @@ class Campaign:
         self.joint_nets[key] = net
         return net
 
-    def run_path(self, spec: RunSpec) -> Path:
-        """A force network's weights under OUT/runs: its spec's key, and the training's weighting where it is not the
-        seed's plain MSE (so a weighted network never stands in for a plain one)."""
-        low = self.cfg.low_force_n
-        return self.runs / f"{spec.key}{f'_low{low:g}' if low > 0 else ''}.pt"
-
     @staticmethod
     def _checkpoint(path: Path, gripper: str):  # noqa: ANN205
         """Save every epoch's weights to <run>.last.pt; the best epoch's go to <run>.pt at the end."""
@@ -170,7 +164,7 @@ class Campaign:
 
     def force_net(self, spec: RunSpec) -> ForceNet:
         """The trained network of a run: loaded if it was trained before, else trained now."""
-        path = self.run_path(spec)
+        path = self.runs / f"{spec.key}.pt"
         data = self.gripper(spec.gripper, spec.preset)
         if path.exists():
             return load(path, "force", spec.gripper)[0]
@@ -190,21 +184,19 @@ class Campaign:
             val = Frames.concat([val, getattr(data, f"{extra}_val")])
             jtrain = np.concatenate([jtrain, jhat[f"{extra}_train"]])
             jval = np.concatenate([jval, jhat[f"{extra}_val"]])
-        self.log(f"training {path.stem} on {len(train)} frames (validation {len(val)})")
+        self.log(f"training {spec.key} on {len(train)} frames (validation {len(val)})")
         cfg = self.cfg if variant.image else replace(self.cfg, epochs=self.cfg.mlp_epochs)
         result = train_force(net, train, jtrain, val, jval, cfg, self.log, self._checkpoint(path, spec.gripper))
-        save(path, net, spec.gripper, {"val_mse": result["val_mse"], "train_frames": len(train),
-                                       "train_s": result["train_s"], "low_force_n": self.cfg.low_force_n,
+        save(path, net, spec.gripper, {"val_mse": result["val"], "train_frames": len(train), "train_s": result["train_s"],
                                        "history": result["history"]})
-        weighting = f"MSE weighted to low forces, {self.cfg.low_force_n:g} N" if self.cfg.low_force_n > 0 else "MSE"
-        save_loss_curve(result["history"], ("train_loss", "val"), path.with_suffix(".png"), f"{path.stem} ({weighting}, N^2)")
+        save_loss_curve(result["history"], ("train_loss", "val"), path.with_suffix(".png"), f"{spec.key} (MSE, N^2)")
         return net
 
     def run_metrics(self, spec: RunSpec) -> dict:
         """A trained run's errors on the held-out test episodes and on the unseen objects.
 
         Kept in <run>.eval.json with the weights' SHA-256, so a paper-preset run is evaluated once."""
-        weights = self.run_path(spec)
+        weights = self.runs / f"{spec.key}.pt"
         cache = weights.with_suffix(".eval.json")
         if cache.exists() and weights.exists():
             cached = json.loads(cache.read_text())

@@ -15,7 +15,7 @@ from app.campaign.commands import engine_from
 from app.errors import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, BadInput
 from app.lstm.targets import add_lstm_options, collect_lstm, eval_lstm, train_lstm
 from app.planner.commands import add_planner_options, collect_planner, eval_planner, train_planner
-from app.verbs import ByTarget, Handler, Subparsers, add_engine_arguments, int_in, number_in
+from app.verbs import ByTarget, Handler, Subparsers, add_engine_arguments, int_in
 
 
 def register(sub: Subparsers) -> dict[str, Handler]:
@@ -46,9 +46,6 @@ def register(sub: Subparsers) -> dict[str, Handler]:
                     "default reports/force); lstm: the weight file's (default reports/lstm)")
     tr.add_argument("--json", action="store_true")
     tr.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0)
-    tr.add_argument("--low-force-n", type=number_in(0.0, 100.0), default=None, metavar="F0",
-                    help="force: weigh each frame's squared error by 1/(|F| + F0)^2 (N), toward low forces "
-                         "(default 0: the seed's plain MSE)")
     tr.add_argument("--sensor-jitter", action="store_true", help="jitter both networks' training images with a camera's "
                     "read noise and exposure (the shipped networks were trained without)")
     tr.add_argument("--ship", action="store_true", help="force: train the shipped network of --gripper (on its shipped "
@@ -102,8 +99,6 @@ def _train_config(args: argparse.Namespace):  # noqa: ANN202
         cfg = dataclasses.replace(cfg, frame_stride=args.frame_stride)
     if getattr(args, "sensor_jitter", False):
         cfg = dataclasses.replace(cfg, sensor_jitter=True)
-    if getattr(args, "low_force_n", None):
-        cfg = dataclasses.replace(cfg, low_force_n=args.low_force_n)
     return cfg
 
 
@@ -135,7 +130,7 @@ def _train(args: argparse.Namespace) -> int:
         else:
             spec = RunSpec(args.gripper, args.variant, args.train_on, args.background, args.random, args.preset)
             campaign.force_net(spec)
-            path = campaign.run_path(spec)
+            path = campaign.runs / f"{spec.key}.pt"
             report = campaign.run_metrics(spec)
     except (ValueError, DatasetError, WeightsError) as err:
         raise BadInput(str(err)) from None
@@ -153,8 +148,7 @@ def _ship_one(campaign, gripper: str, train_on: str, as_json: bool) -> int:  # n
     if gripper not in ("origami3", "origami2"):
         raise BadInput(f"--gripper {gripper!r}: only the origami designs have force networks (origami3, origami2)")
     jitter = " --sensor-jitter" * campaign.cfg.sensor_jitter
-    low = f" --low-force-n {campaign.cfg.low_force_n:g}" if campaign.cfg.low_force_n > 0 else ""
-    command = f"gripcell train force --ship --gripper {gripper} --train-on {train_on}{jitter}{low} --data data/force"
+    command = f"gripcell train force --ship --gripper {gripper} --train-on {train_on}{jitter} --data data/force"
     manifest = ship(campaign, WEIGHTS_DIR, SHIP_COMMANDS + [command], designs=(gripper,), train_on={gripper: train_on})
     entry = manifest["grippers"][gripper]
     if as_json:

@@ -82,7 +82,7 @@ def figures(c: Campaign, traces: dict) -> list[str]:
     import shutil
 
     for g in GRIPPERS:  # the loss curves of the shipped networks, beside the report
-        for src, dst in ((c.run_path(RunSpec(g, 'img+p+j')).with_suffix(".png").name, f"loss_origripnet_{g}.png"),
+        for src, dst in ((f"{RunSpec(g, 'img+p+j').key}.png", f"loss_origripnet_{g}.png"),
                          (f"joints_{g}_compact.png", f"loss_joints_{g}.png")):
             if (c.runs / src).exists():
                 shutil.copyfile(c.runs / src, c.out / dst)

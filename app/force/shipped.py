@@ -114,7 +114,7 @@ def ship(c: Campaign, dest: Path, commands: list[str] = SHIP_COMMANDS, designs: 
         spec = RunSpec(g, "img+p+j", (train_on or SHIP_TRAIN_ON)[g])
         c.force_net(spec)
         files = {"force": f"origripnet_{g}.pt", "joints": f"joints_{g}.pt"}
-        shutil.copyfile(c.run_path(spec), dest / files["force"])
+        shutil.copyfile(c.runs / f"{spec.key}.pt", dest / files["force"])
         shutil.copyfile(c.joints_path(spec), dest / files["joints"])
         manifest["grippers"][g] = files | {"campaign": c.run_metrics(spec), "train_on": spec.train_on} | \
             _held_out_noise(c, spec)

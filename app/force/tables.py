@@ -117,8 +117,8 @@ def preset_table(c: Campaign) -> dict:
         spec = RunSpec("origami3", "img+p+j", preset=name)
         row = {k: speed["presets"][name][k] for k in ("ms_per_frame", "runtime", "parameters", "image_px")}
         joints_path = c.runs / f"joints_origami3_{name}.pt"
-        if c.run_path(spec).exists() and joints_path.exists():
-            info = load(c.run_path(spec), "force", "origami3")[1]["metrics"]
+        if (c.runs / f"{spec.key}.pt").exists() and joints_path.exists():
+            info = load(c.runs / f"{spec.key}.pt", "force", "origami3")[1]["metrics"]
             joints = load(joints_path, "joints", "origami3")[1]["metrics"]
             row |= c.run_metrics(spec) | {"train_frames": info["train_frames"], "train_s": info["train_s"],
                                           "epochs": len(info["history"]), "joint_px": joints["test_px"],

@@ -229,12 +229,6 @@ class ForceNet(nn.Module):
 
     def forward(self, image_u8: torch.Tensor | None, pressure: torch.Tensor | None,
                 joints: torch.Tensor | None) -> torch.Tensor:
-        # Grip force is a compression: the output is clamped at zero, so no contact reads exactly 0 N.
-        return torch.relu(self.logit(image_u8, pressure, joints))
-
-    def logit(self, image_u8: torch.Tensor | None, pressure: torch.Tensor | None,
-              joints: torch.Tensor | None) -> torch.Tensor:
-        """The force (N) before the clamp at zero, (B,): negative where the network reads no contact."""
         parts = []
         if self.variant.image:
             parts.append(self.trunk(_normalise(image_u8))[-1].mean(dim=(2, 3)))
@@ -242,4 +236,5 @@ class ForceNet(nn.Module):
             parts.append(pressure.view(-1, 1).float())
         if self.variant.joints:
             parts.append(joints.flatten(1).float())
-        return self.fc(torch.cat(parts, dim=1)).squeeze(1)
+        # Grip force is a compression: the output is clamped at zero, so no contact reads exactly 0 N.
+        return torch.relu(self.fc(torch.cat(parts, dim=1))).squeeze(1)

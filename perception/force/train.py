@@ -43,8 +43,6 @@ class TrainConfig:
     sensor_jitter: bool = False  # a camera's read noise and exposure on both networks' training images (off: the shipped
     # networks were trained without it, and a retraining with it, on the wide set, broke the cream puff; see README)
     frame_stride: int = 3  # keep every n-th frame of an episode (15 Hz frames are near duplicates)
-    low_force_n: float = 0.0  # force network: weigh each frame's squared error by 1 / (|F| + this)^2 (N), normalised
-    # to a mean of 1, so an error of 0.1 N at 0.2 N counts as much as 0.5 N at 2 N; 0: the seed's plain MSE
     seed: int = 0
 
 
@@ -232,39 +230,18 @@ def force_inputs(net: ForceNet, frames: Frames, jhat: np.ndarray, idx: np.ndarra
     return image, pressure, joints
 
 
-LOW_FORCE_LEAK = 0.01  # weighted toward low forces, the open frames' zeros outweigh the rest and push every output
-# under the clamp at zero, where it has no gradient and never comes back (measured: a constant loss over 12 epochs);
-# in training the clamp leaks this slope below zero (the loop's network clamps as before)
-
-
-def low_force_weights(force_n: np.ndarray, low_force_n: float) -> np.ndarray:
-    """Per-frame weights (N,) of the squared error: 1 / (|F| + low_force_n)^2 normalised to a mean of 1 over the
-    frames given; all ones where low_force_n is 0 (plain MSE)."""
-    if low_force_n <= 0.0:
-        return np.ones(len(force_n), np.float32)
-    w = 1.0 / (np.abs(force_n.astype(np.float64)) + low_force_n) ** 2
-    return (w / w.mean()).astype(np.float32)
-
-
 def train_force(net: ForceNet, train: Frames, jhat_train: np.ndarray, val: Frames, jhat_val: np.ndarray,
                 cfg: TrainConfig, log: Log = stderr_log, checkpoint: Checkpoint | None = None) -> dict:
-    """Fit the force network by MSE (N^2), weighted toward low forces with `cfg.low_force_n`; the best epoch is the one
-    of the least validation loss, weighted the same way. The result's `val_mse` is that epoch's plain MSE (N^2)."""
-    w_train = torch.from_numpy(low_force_weights(train.force, cfg.low_force_n))
-    w_val = low_force_weights(val.force, cfg.low_force_n)
-
-    leak = LOW_FORCE_LEAK if cfg.low_force_n > 0 else 0.0
+    """Fit the force network by MSE (N^2); validation is the MSE on the validation frames."""
 
     def batch_loss(idx: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
-        z = net.logit(*force_inputs(net, train, jhat_train, idx, rng, train=cfg.augment, jitter=cfg.sensor_jitter))
-        pred = nn.functional.leaky_relu(z, leak)
-        return torch.mean(w_train[idx] * (pred - torch.from_numpy(train.force[idx])) ** 2)
+        pred = net(*force_inputs(net, train, jhat_train, idx, rng, train=cfg.augment, jitter=cfg.sensor_jitter))
+        return nn.functional.mse_loss(pred, torch.from_numpy(train.force[idx]))
 
     def evaluate() -> float:
-        return float(np.mean(w_val * (predict_force(net, val, jhat_val) - val.force) ** 2))
+        return float(np.mean((predict_force(net, val, jhat_val) - val.force) ** 2))
 
-    result = _fit(net, len(train), batch_loss, evaluate, cfg, log, net.variant.name, checkpoint)
-    return result | {"val_mse": float(np.mean((predict_force(net, val, jhat_val) - val.force) ** 2))}
+    return _fit(net, len(train), batch_loss, evaluate, cfg, log, net.variant.name, checkpoint)
 
 
 @torch.no_grad()
