@@ -21,6 +21,8 @@ QUICK_FRAGILE_EPISODES = 8  # ... and held-out fragile-suite episodes, where the
 SHIP_TRAIN_ON = {"origami3": "round+flat+fragile", "origami2": "round+flat"}  # origami3 grips the fragile suite.
 # round+flat+fragile+shapes (with its wide joint network, --sensor-jitter) was tried and not shipped: unseen objects
 # better (MAPE 12.5 %, keypoints 0.77 px), the fragile suite worse (the cream puff broke 3 of 3; README)
+# Without --sensor-jitter (2026-12-24) it was better on the fragile suite too, but its joint network's heat maps are as
+# wide in a clear view as covered, so the occlusion check went blind (README)
 
 
 def _quick_episodes(c: Campaign, g: str) -> list:
