@@ -209,6 +209,8 @@ class GripperSpec:
     pin_bed: PinBed | None = None  # the jamming bed: its pins' layout and push; None for other heads
     head_mass_kg: float = 0.0  # a top-down head's mass below its wrist sensor (kg): what its inertia adds to the reading
     plate_m: tuple[float, float] = (0.0, 0.0)  # the jaws: a plate's thickness along the squeeze and width across it (m)
+    marker_rgb: tuple[tuple[float, float, float], ...] = ()  # each joint marker's colour by design (RGB fractions), in
+    # the order of the joint network's keypoints (finger-major); (): no coloured markers
     chain: FingerChain | None = None  # the fingers' kinematics by design, for joint angles from keypoints; None:
     # no markers to fit (a rigid head)
     spring: JointSpring | None = None  # the finger joints' spring law by design, for the grip force from the joints'

@@ -15,14 +15,13 @@ from perception.force.train import Frames, predict_force, predict_joints
 
 SHIP_COMMANDS = ["gripcell collect force --out data/force --workers 2",
                  "gripcell collect force --out data/force --suite fragile --workers 2",
+                 "gripcell collect force --out data/force --suite shapes --workers 2",
                  "gripcell eval force --data data/force --out reports/force --ship"]
 QUICK_EPISODES = 6  # held-out test-object episodes per gripper in the quick set, beside one per unseen object
 QUICK_FRAGILE_EPISODES = 8  # ... and held-out fragile-suite episodes, where the gripper has them
-SHIP_TRAIN_ON = {"origami3": "round+flat+fragile", "origami2": "round+flat"}  # origami3 grips the fragile suite.
-# round+flat+fragile+shapes (with its wide joint network, --sensor-jitter) was tried and not shipped: unseen objects
-# better (MAPE 12.5 %, keypoints 0.77 px), the fragile suite worse (the cream puff broke 3 of 3; README)
-# Without --sensor-jitter (2026-12-24) it was better on the fragile suite too, but its joint network's heat maps are as
-# wide in a clear view as covered, so the occlusion check went blind (README)
+SHIP_TRAIN_ON = {"origami3": "round+flat+fragile+shapes", "origami2": "round+flat"}  # origami3 grips the fragile suite:
+# trained on it, the test objects and the shapes suite, with its joint network on the same frames (2026-12-24; README).
+# With --sensor-jitter as well it was tried and not shipped (the cream puff broke 3 of 3; README)
 
 
 def _quick_episodes(c: Campaign, g: str) -> list:

@@ -1,4 +1,5 @@
-"""Joint keypoints in the wrist image: projection of the cell's markers into pixels."""
+"""Joint keypoints in the wrist image: projection of the cell's markers into pixels, and whether a marker shows where
+the joint network puts it."""
 
 from __future__ import annotations
 
@@ -24,3 +25,33 @@ def project(points_m: np.ndarray, frame: CameraFrame) -> np.ndarray:
     uv = cam[..., :2] / cam[..., 2:3]
     k = frame.intrinsics
     return np.stack([k[0, 0] * uv[..., 0] + k[0, 2], k[1, 1] * uv[..., 1] + k[1, 2]], axis=-1)
+
+
+MARKER_WINDOW_PX = 3  # a marker is looked for this far (px) around its keypoint, either way
+MARKER_CHROMA = 0.12  # a pixel shows a marker when its chromaticity, r, g, b over their sum, is this close to the
+# marker's (exposure cancels in it) ...
+MARKER_SATURATION = 0.4  # ... and it is this saturated, (max - min) / max: the markers are vivid, a hand or a grey
+# cover is not. Measured: a clear view's markers 0.00 to 0.01 off, under the camera's noise and exposure too; a covered
+# keypoint over 1.3 (the unsaturated penalty) or over 0.4 (another colour)
+
+
+def markers_seen(rgb: np.ndarray, keypoints_uv: np.ndarray, marker_rgb: np.ndarray) -> np.ndarray:
+    """Which markers (K,) bool show their colour where the joint network put them: rgb (H, W, 3) uint8, keypoints_uv
+    (K, 2) fractions of the width and height, marker_rgb (K, 3) their colours by design (fractions). An occluded
+    marker does not: the network's heat map still puts its keypoint somewhere, on whatever covers it."""
+    h, w = rgb.shape[:2]
+    ref = np.asarray(marker_rgb, float)
+    ref = ref / np.maximum(ref.sum(axis=1, keepdims=True), 1e-9)
+    seen = np.zeros(len(ref), bool)
+    r = MARKER_WINDOW_PX
+    for k, (u, v) in enumerate(np.asarray(keypoints_uv, float).reshape(-1, 2)):
+        if not (np.isfinite(u) and np.isfinite(v)):
+            continue
+        x, y = int(round(u * w)), int(round(v * h))
+        win = rgb[max(0, y - r):max(0, y + r + 1), max(0, x - r):max(0, x + r + 1)].reshape(-1, 3).astype(float) + 1.0
+        if not len(win):
+            continue
+        chroma = win / win.sum(axis=1, keepdims=True)
+        vivid = (win.max(axis=1) - win.min(axis=1)) / win.max(axis=1) >= MARKER_SATURATION
+        seen[k] = bool((vivid & (np.linalg.norm(chroma - ref[k], axis=1) < MARKER_CHROMA)).any())
+    return seen

@@ -28,6 +28,7 @@ import numpy as np
 
 from perception.force.joint_angles import JointAngleEstimator, measured_palm
 from perception.force.kalman import KalmanFilter, white_noise_q
+from perception.force.keypoints import markers_seen
 from perception.force.physics import NO_PHYSICS, GripStatics, PhysicsNoise, RestAngles
 from perception.force.sources import HISTORY_TICKS, ForceEstimate, ForceSource, Recent
 from sim_cell.bounds import Count, Fraction, NonNegative, Positive, PositiveFraction, Seconds, SecondsOrZero
@@ -114,6 +115,11 @@ class MonitorConfig:
     # or than the design's measured clear-view level where that is higher (`gripcell calibrate force` records it):
     # it cannot see the joints. Measured on the fragile scenario: 0.28-0.32 in clear views, 0.35-0.37 with the
     # middle 60 % of the image covered
+    markers_seen_min: Fraction = 0.5  # where the design's markers have colours, a fresh frame in which fewer than this
+    # fraction of them show where the joint network puts them (`keypoints.markers_seen`) looks occluded, and the heat
+    # maps' spread is not judged: a joint network trained on many shapes spreads its heat maps as wide in a clear view
+    # (0.32 to 0.36) as with the middle 60 % covered (0.34 to 0.36), where 6 of 8 markers show in a clear view, even
+    # with an object in the fingers, and 1 or 2 covered
     occluded_frames: Count = 3  # ... in this many fresh frames in a row: a level set at a clear view's 99.5th
     # percentile is crossed by one frame in 200 of a clear view, several times a grasp at 30 frames a second (the
     # real-world fragile bench aborted 3 of 27 grips on single frames at 0.336-0.337, their estimates within 0.07 N)
@@ -341,23 +347,26 @@ class SensorMonitor:
         self._last_rgb: np.ndarray | None = None
         self._frame_pressure_pa = 0.0  # the pressure reading at the last wrist frame (Pa)
         self._same = 0
-        self._spread: float | None = None  # the last fresh frame's heat-map spread, when it was too wide ...
-        self._wide = 0  # ... and how many fresh frames in a row were
+        self._blind: str | None = None  # what the last fresh frame showed, when it looked occluded ...
+        self._wide = 0  # ... and how many fresh frames in a row did
 
     @property
     def doubtful(self) -> bool:
-        """The last fresh frame's heat maps were too wide: perhaps occluded, not yet for `occluded_frames`. Its force
-        and its image are left out (not fused, no slip judged on it), the grip goes on."""
-        return self._spread is not None
+        """The last fresh frame looked occluded (too few markers seen, or heat maps too wide), not yet for
+        `occluded_frames`. Its force and its image are left out (not fused, no slip judged on it), the grip goes on."""
+        return self._blind is not None
 
     def check(self, obs: Observation, command_pa: float, keypoint_spread: float | None,
-              spread_max: float | None = None, fresh: bool = True) -> str | None:
+              spread_max: float | None = None, fresh: bool = True, markers_seen: float | None = None) -> str | None:
         """The first fault that shows, or None; keypoint_spread: this frame's median heat-map spread (None: the source
         gives none); fresh: whether the frame is new (a held one is not judged again); spread_max: the design's own
         clear-view level, measured, which raises the configured one where it is higher (origami2's network spreads
-        its heat maps wider than origami3's). Every check sees every tick, whichever fault shows first."""
+        its heat maps wider than origami3's); markers_seen: the fraction of the markers that showed where the joint
+        network put them (None: no marker colours to look for), which judges the view in the spread's place. Every
+        check sees every tick, whichever fault shows first."""
         level = max(spread_max or 0.0, self.config.keypoint_spread_max)
-        faults = (self._camera(obs), self._pressure(obs, command_pa), self._occluded(keypoint_spread, level, fresh))
+        faults = (self._camera(obs), self._pressure(obs, command_pa),
+                  self._occluded(keypoint_spread, level, fresh, markers_seen))
         return next((f for f in faults if f is not None), None)
 
     def _camera(self, obs: Observation) -> str | None:
@@ -392,16 +401,20 @@ class SensorMonitor:
             return f"pressure sensor noisy ({noise / 1000:.1f} kPa)"
         return None
 
-    def _occluded(self, spread: float | None, spread_max: float, fresh: bool) -> str | None:
+    def _occluded(self, spread: float | None, spread_max: float, fresh: bool, seen: float | None) -> str | None:
         """Judged on each fresh frame, over the last `occluded_frames`, and kept until the next one; a fresh frame
-        without a spread (a NaN estimate) breaks the run."""
+        without keypoints (a NaN estimate) breaks the run."""
         if fresh:
-            wide = spread is not None and spread > spread_max
-            self._spread = spread if wide else None
-            self._wide = self._wide + 1 if wide else 0
+            if seen is not None:
+                blind = f"{seen:.0%} of its markers where the joint network puts them" if \
+                    seen < self.config.markers_seen_min else None
+            else:
+                blind = f"heat maps {spread:.2f} of the image wide" if spread is not None and spread > spread_max else None
+            self._blind = blind
+            self._wide = self._wide + 1 if blind is not None else 0
         if not self.doubtful or self._wide < self.config.occluded_frames:
             return None
-        return f"wrist image does not show the joints (heat maps {self._spread:.2f} of the image wide: occluded?)"
+        return f"wrist image does not show the joints ({self._blind}: occluded?)"
 
 
 @dataclass(frozen=True)
@@ -431,6 +444,7 @@ class ForcePipeline:
         self.contact = ContactDetector(self.config.contact)
         self.slip = SlipDetector(self.config.slip)
         self.monitor = SensorMonitor(self.config.monitor, dt_s)
+        self._marker_rgb = np.asarray(gripper.marker_rgb, float).reshape(-1, 3)  # what the view check looks for
         self.joints = JointAngleEstimator(gripper) if gripper.chain is not None else None
         self.statics = GripStatics(gripper, self.fusion.noise) if gripper.spring is not None and gripper.chain else None
         self.physics = NO_PHYSICS  # the last frame's physics estimate
@@ -443,6 +457,14 @@ class ForcePipeline:
         self._recent = Recent()  # the last ticks' readings, for the frame a camera period old
         self._dt_s = dt_s
 
+    def _markers_seen(self, raw: ForceEstimate, obs: Observation) -> float | None:
+        """The fraction of the design's markers that show their colour where this frame's keypoints are; None without
+        marker colours, keypoints or the frame."""
+        if not len(self._marker_rgb) or raw.keypoints_uv is None or obs.wrist is None or \
+                len(raw.keypoints_uv) != len(self._marker_rgb):
+            return None
+        return float(markers_seen(obs.wrist.rgb, raw.keypoints_uv, self._marker_rgb).mean())
+
     def update(self, obs: Observation, command_pa: float) -> ForceEstimate:
         """This tick's estimate; command_pa: the pressure command last sent (Pa), for the sensor checks."""
         self.command_pa = command_pa
@@ -451,7 +473,8 @@ class ForcePipeline:
         if raw.pressure_pa is not None:  # an open-loop source: nothing to filter
             return raw
         fresh = self._last_stamp is None or raw.stamp_s > self._last_stamp
-        fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread, raw.keypoint_spread_max, fresh)
+        fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread, raw.keypoint_spread_max, fresh,
+                                   self._markers_seen(raw, obs) if fresh else None)
         if self.fusion.network and not np.isfinite(raw.value_n):
             fault = fault or "force estimate is not a number"
         # The regulator's expected response to the commands drives the model: the sensor's noise would

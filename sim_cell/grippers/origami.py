@@ -120,6 +120,7 @@ class OrigamiGripper(Gripper):
             rest_pa=tuple(float(p) for p in np.linspace(0.0, d.pressure_max_pa, 33)),
             rest_rad=tuple(tuple(float(a) for a in self.rest_angles(p).ravel())
                            for p in np.linspace(0.0, d.pressure_max_pa, 33)),
+            marker_rgb=tuple(tuple(float(c) for c in rgb) for rgb in self._colors.reshape(-1, 3)),
             chain=self._chain(),
             spring=self.spring,
         )

@@ -309,3 +309,34 @@ def test_a_frame_that_may_be_occluded_is_left_out_and_the_grip_goes_on() -> None
     assert all(e.fault is None for e in out)
     assert max(e.value_n for e in out[wide_tick:wide_tick + 6]) == pytest.approx(0.5, abs=0.03)
     assert out[-1].value_n == pytest.approx(0.5, abs=0.05)
+
+
+def test_monitor_judges_the_view_by_the_markers_where_their_colours_are_known() -> None:
+    # A joint network that spreads its heat maps as wide in a clear view as covered (the wide set's: 0.32 to 0.36)
+    # names no occlusion while the markers show; with fewer than half of them seen for three frames, it does.
+    m = SensorMonitor(MonitorConfig(keypoint_spread_max=0.336, occluded_frames=3), DT)
+    for k in range(4):  # wide heat maps, 6 of 8 markers seen: a clear view
+        assert m.check(_obs(k / 30, _scene(k % 2)), 0.0, 0.36, markers_seen=0.75) is None
+    faults = [m.check(_obs(0.2 + k / 30, _scene(k % 2)), 0.0, 0.30, markers_seen=0.25) for k in range(3)]
+    assert faults[:2] == [None, None] and "25% of its markers" in faults[2] and "does not show the joints" in faults[2]
+    assert m.check(_obs(0.333, _scene(1)), 0.0, 0.36, markers_seen=0.75) is None
+
+
+def test_a_covered_marker_is_not_seen_where_its_keypoint_lands() -> None:
+    from perception.force.keypoints import markers_seen
+
+    rng = np.random.default_rng(0)
+    palette = np.array([[1.0, 0.1, 0.1], [1.0, 0.85, 0.0], [0.1, 0.45, 1.0], [1.0, 0.0, 1.0]])
+    uv = np.array([[0.2, 0.2], [0.5, 0.45], [0.55, 0.6], [0.8, 0.8]])
+    image = np.full((128, 128, 3), (140, 120, 110), np.uint8)  # a dull table
+    for (u, v), rgb in zip(uv, palette):
+        x, y = int(u * 128), int(v * 128)
+        image[y - 2:y + 3, x - 2:x + 3] = (rgb * 200).astype(np.uint8)
+    assert markers_seen(image, uv, palette).all()
+    darker = np.clip(image * 0.7 + rng.normal(0, 3, image.shape), 0, 255).astype(np.uint8)  # exposure, read noise
+    assert markers_seen(darker, uv + 2 / 128, palette).all()  # and a keypoint 2 px off its marker
+    covered = image.copy()
+    covered[38:90, 38:90] = (96, 80, 70)  # the middle 40 % covered, as the occlusion fault does
+    assert markers_seen(covered, uv, palette).tolist() == [True, False, False, True]
+    assert not markers_seen(image, uv[[1, 0, 3, 2]], palette).any()  # another marker's colour is not this one's
+    assert not markers_seen(image, np.full((4, 2), np.nan), palette).any()
