@@ -31,8 +31,8 @@ MARKER_WINDOW_PX = 3  # a marker is looked for this far (px) around its keypoint
 MARKER_CHROMA = 0.12  # a pixel shows a marker when its chromaticity, r, g, b over their sum, is this close to the
 # marker's (exposure cancels in it) ...
 MARKER_SATURATION = 0.4  # ... and it is this saturated, (max - min) / max: the markers are vivid, a hand or a grey
-# cover is not. Measured: a clear view's markers 0.00 to 0.01 off, under the camera's noise and exposure too; a covered
-# keypoint over 1.3 (the unsaturated penalty) or over 0.4 (another colour)
+# cover is not. A marker's own colour, under the camera's noise and exposure, sits within 0.01 of it; the markers'
+# colours are 0.18 or more apart in chromaticity (tests/sim_cell/test_origami.py)
 
 
 def markers_seen(rgb: np.ndarray, keypoints_uv: np.ndarray, marker_rgb: np.ndarray) -> np.ndarray:

@@ -118,8 +118,9 @@ class MonitorConfig:
     markers_seen_min: Fraction = 0.5  # where the design's markers have colours, a fresh frame in which fewer than this
     # fraction of them show where the joint network puts them (`keypoints.markers_seen`) looks occluded, and the heat
     # maps' spread is not judged: a joint network trained on many shapes spreads its heat maps as wide in a clear view
-    # (0.32 to 0.36) as with the middle 60 % covered (0.34 to 0.36), where 6 of 8 markers show in a clear view, even
-    # with an object in the fingers, and 1 or 2 covered
+    # (0.32 to 0.36) as with the middle 60 % covered (0.34 to 0.36). Seen in a clear view: origami3 6 of 8 in every
+    # frame, origami2 4 of 6 (3 in 3 % of the real world's frames); covered, 2 of 8 and 2 to 4 of 6
+    # (tests/e2e/test_fragile_loop.py, test_the_wrist_view_is_judged_by_the_markers_the_joint_network_finds)
     occluded_frames: Count = 3  # ... in this many fresh frames in a row: a level set at a clear view's 99.5th
     # percentile is crossed by one frame in 200 of a clear view, several times a grasp at 30 frames a second (the
     # real-world fragile bench aborted 3 of 27 grips on single frames at 0.336-0.337, their estimates within 0.07 N)
@@ -348,7 +349,7 @@ class SensorMonitor:
         self._frame_pressure_pa = 0.0  # the pressure reading at the last wrist frame (Pa)
         self._same = 0
         self._blind: str | None = None  # what the last fresh frame showed, when it looked occluded ...
-        self._wide = 0  # ... and how many fresh frames in a row did
+        self._blind_run = 0  # ... and how many fresh frames in a row did
 
     @property
     def doubtful(self) -> bool:
@@ -357,16 +358,16 @@ class SensorMonitor:
         return self._blind is not None
 
     def check(self, obs: Observation, command_pa: float, keypoint_spread: float | None,
-              spread_max: float | None = None, fresh: bool = True, markers_seen: float | None = None) -> str | None:
+              spread_max: float | None = None, fresh: bool = True, seen_fraction: float | None = None) -> str | None:
         """The first fault that shows, or None; keypoint_spread: this frame's median heat-map spread (None: the source
         gives none); fresh: whether the frame is new (a held one is not judged again); spread_max: the design's own
         clear-view level, measured, which raises the configured one where it is higher (origami2's network spreads
-        its heat maps wider than origami3's); markers_seen: the fraction of the markers that showed where the joint
+        its heat maps wider than origami3's); seen_fraction: the fraction of the markers that showed where the joint
         network put them (None: no marker colours to look for), which judges the view in the spread's place. Every
         check sees every tick, whichever fault shows first."""
         level = max(spread_max or 0.0, self.config.keypoint_spread_max)
         faults = (self._camera(obs), self._pressure(obs, command_pa),
-                  self._occluded(keypoint_spread, level, fresh, markers_seen))
+                  self._occluded(keypoint_spread, level, fresh, seen_fraction))
         return next((f for f in faults if f is not None), None)
 
     def _camera(self, obs: Observation) -> str | None:
@@ -406,13 +407,13 @@ class SensorMonitor:
         without keypoints (a NaN estimate) breaks the run."""
         if fresh:
             if seen is not None:
-                blind = f"{seen:.0%} of its markers where the joint network puts them" if \
+                blind = f"{seen:.0%} of its markers seen where the joint network puts them" if \
                     seen < self.config.markers_seen_min else None
             else:
                 blind = f"heat maps {spread:.2f} of the image wide" if spread is not None and spread > spread_max else None
             self._blind = blind
-            self._wide = self._wide + 1 if blind is not None else 0
-        if not self.doubtful or self._wide < self.config.occluded_frames:
+            self._blind_run = self._blind_run + 1 if blind is not None else 0
+        if not self.doubtful or self._blind_run < self.config.occluded_frames:
             return None
         return f"wrist image does not show the joints ({self._blind}: occluded?)"
 
@@ -461,7 +462,7 @@ class ForcePipeline:
         """The fraction of the design's markers that show their colour where this frame's keypoints are; None without
         marker colours, keypoints or the frame."""
         if not len(self._marker_rgb) or raw.keypoints_uv is None or obs.wrist is None or \
-                len(raw.keypoints_uv) != len(self._marker_rgb):
+                obs.wrist.stamp_s != raw.stamp_s or len(raw.keypoints_uv) != len(self._marker_rgb):
             return None
         return float(markers_seen(obs.wrist.rgb, raw.keypoints_uv, self._marker_rgb).mean())
 

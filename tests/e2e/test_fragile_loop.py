@@ -80,3 +80,34 @@ def test_the_filter_follows_a_touch_so_a_strawberry_is_not_squeezed_half_again_p
     r = run_scenario(dataclasses.replace(base, force_source="origripnet", cell=cell), "", None)
     assert r.outcome == "success" and not r.broken, r.reason
     assert r.overshoot_pct < 40.0
+
+
+@pytest.mark.parametrize(("gripper", "clear_min", "covered_max"), [
+    ("origami3", 0.75, 0.25), pytest.param("origami2", 0.5, 0.67, marks=pytest.mark.slow)])
+def test_the_wrist_view_is_judged_by_the_markers_the_joint_network_finds(gripper: str, clear_min: float,
+                                                                          covered_max: float,
+                                                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    """In a clear view at least half the markers show their colour where the joint network puts them, in every frame
+    (origami3: 6 of 8, the two base markers do not show; origami2: 4 of 6); with the middle 60 % of the image covered
+    fewer show, and the run aborts naming the markers. (The shipped origami3 joint network spreads its heat maps as
+    wide in a clear view as covered: judged by the spread, this tomato broke at 2.73 N of its 2 N limit.)"""
+    from perception.force.observer import ForcePipeline
+
+    seen: list[tuple[float, float]] = []
+    real = ForcePipeline._markers_seen
+
+    def probe(self: ForcePipeline, raw, obs):  # noqa: ANN001, ANN202
+        fraction = real(self, raw, obs)
+        if fraction is not None:
+            seen.append((obs.stamp_s, fraction))
+        return fraction
+
+    monkeypatch.setattr(ForcePipeline, "_markers_seen", probe)
+    base = load_scenario(scenario_path("fragile"))
+    cell = dataclasses.replace(base.cell, object="tomato", gripper=gripper, fault=FaultConfig("occlusion", start_s=2.3))
+    r = run_scenario(dataclasses.replace(base, force_source="origripnet", cell=cell), "", None)
+    clear = [f for t, f in seen if t < 2.3]
+    covered = [f for t, f in seen if t >= 2.3]
+    assert len(clear) > 30 and min(clear) >= clear_min
+    assert covered and max(covered[:3]) <= covered_max
+    assert not r.broken and "aborted safely" in r.reason and "of its markers seen where" in r.fault, r.reason

@@ -316,10 +316,10 @@ def test_monitor_judges_the_view_by_the_markers_where_their_colours_are_known() 
     # names no occlusion while the markers show; with fewer than half of them seen for three frames, it does.
     m = SensorMonitor(MonitorConfig(keypoint_spread_max=0.336, occluded_frames=3), DT)
     for k in range(4):  # wide heat maps, 6 of 8 markers seen: a clear view
-        assert m.check(_obs(k / 30, _scene(k % 2)), 0.0, 0.36, markers_seen=0.75) is None
-    faults = [m.check(_obs(0.2 + k / 30, _scene(k % 2)), 0.0, 0.30, markers_seen=0.25) for k in range(3)]
-    assert faults[:2] == [None, None] and "25% of its markers" in faults[2] and "does not show the joints" in faults[2]
-    assert m.check(_obs(0.333, _scene(1)), 0.0, 0.36, markers_seen=0.75) is None
+        assert m.check(_obs(k / 30, _scene(k % 2)), 0.0, 0.36, seen_fraction=0.75) is None
+    faults = [m.check(_obs(0.2 + k / 30, _scene(k % 2)), 0.0, 0.30, seen_fraction=0.25) for k in range(3)]
+    assert faults[:2] == [None, None] and "25% of its markers seen" in faults[2] and "does not show the joints" in faults[2]
+    assert m.check(_obs(0.333, _scene(1)), 0.0, 0.36, seen_fraction=0.75) is None
 
 
 def test_a_covered_marker_is_not_seen_where_its_keypoint_lands() -> None:

@@ -94,3 +94,19 @@ def test_same_seed_same_world() -> None:
             return float(np.sum(forces)), cell.object.start_pose.position
 
     assert run() == run()
+
+
+@pytest.mark.parametrize("gripper", ["origami3", "origami2"])
+def test_the_spec_names_the_markers_colours_as_drawn_and_far_enough_apart_to_tell(gripper: str) -> None:
+    # Perception looks for each marker by the colour the spec gives it (perception/force/keypoints.py): it must be the
+    # colour the cell draws, in the keypoints' order, and no two markers within the match's chromaticity tolerance.
+    from perception.force.keypoints import MARKER_CHROMA
+
+    with SimCell(CellConfig(gripper=gripper)) as cell:
+        drawn = cell.gripper_model.marker_colors().reshape(-1, 3)
+        spec = cell.gripper
+    assert np.array_equal(np.array(spec.marker_rgb), drawn)
+    assert len(spec.marker_rgb) == sum(len(f) for f in spec.chain.markers)
+    chroma = drawn / drawn.sum(axis=1, keepdims=True)
+    apart = np.linalg.norm(chroma[:, None] - chroma[None], axis=2) + np.eye(len(chroma)) * 9
+    assert apart.min() > 1.4 * MARKER_CHROMA
