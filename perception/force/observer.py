@@ -406,11 +406,12 @@ class SensorMonitor:
         """Judged on each fresh frame, over the last `occluded_frames`, and kept until the next one; a fresh frame
         without keypoints (a NaN estimate) breaks the run."""
         if fresh:
-            if seen is not None:
-                blind = f"{seen:.0%} of its markers seen where the joint network puts them" if \
-                    seen < self.config.markers_seen_min else None
-            else:
-                blind = f"heat maps {spread:.2f} of the image wide" if spread is not None and spread > spread_max else None
+            blind = None
+            if seen is not None:  # the markers judge the view where their colours are known ...
+                if seen < self.config.markers_seen_min:
+                    blind = f"{seen:.0%} of its markers seen where the joint network puts them"
+            elif spread is not None and spread > spread_max:  # ... else the heat maps' spread
+                blind = f"heat maps {spread:.2f} of the image wide"
             self._blind = blind
             self._blind_run = self._blind_run + 1 if blind is not None else 0
         if not self.doubtful or self._blind_run < self.config.occluded_frames:

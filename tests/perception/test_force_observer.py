@@ -336,7 +336,7 @@ def test_a_covered_marker_is_not_seen_where_its_keypoint_lands() -> None:
     darker = np.clip(image * 0.7 + rng.normal(0, 3, image.shape), 0, 255).astype(np.uint8)  # exposure, read noise
     assert markers_seen(darker, uv + 2 / 128, palette).all()  # and a keypoint 2 px off its marker
     covered = image.copy()
-    covered[38:90, 38:90] = (96, 80, 70)  # the middle 40 % covered, as the occlusion fault does
+    covered[38:90, 38:90] = (96, 80, 70)  # the middle 40 % covered, in the occlusion fault's grey
     assert markers_seen(covered, uv, palette).tolist() == [True, False, False, True]
     assert not markers_seen(image, uv[[1, 0, 3, 2]], palette).any()  # another marker's colour is not this one's
     assert not markers_seen(image, np.full((4, 2), np.nan), palette).any()
