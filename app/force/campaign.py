@@ -1,6 +1,7 @@
 """The force campaign: the networks `gripcell eval force` and `train force` need, trained once and cached.
 
-Every network is trained under OUT/runs (so a rerun only evaluates) on one gripper design's frames,
+Every network is trained under OUT/runs (so a rerun only evaluates; a training config other than the default's
+under a subfolder of it named for what differs, `runs_folder`) on one gripper design's frames,
 split by episode, with J-hat from that design's joint network; `Campaign` trains or reloads them and
 measures them on the held-out splits.
 """
@@ -8,7 +9,7 @@ measures them on the held-out splits.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +62,15 @@ class RunSpec:
         return f"{self.gripper}_{self.preset}_{self.variant}_{self.train_on}_{self.background or 'all'}{rand}"
 
 
+def runs_folder(out: Path, cfg: TrainConfig) -> Path:
+    """Where a campaign keeps its trained networks: OUT/runs for the default training config, else the subfolder
+    named for the fields that differ from it (`runs/epochs-1_sensor-jitter`), so that a network trained otherwise
+    (seed, epochs, camera jitter) never overwrites the default's or is reloaded in its place."""
+    parts = [f.name.replace("_", "-") + ("" if value is True else f"-{value}")
+             for f in fields(cfg) if (value := getattr(cfg, f.name)) != f.default]
+    return out / "runs" / "_".join(parts) if parts else out / "runs"
+
+
 class GripperData:
     """One gripper design's frames, split by episode, with J-hat from its joint network."""
 
@@ -107,7 +117,7 @@ class Campaign:
     def __init__(self, data: Path, out: Path, cfg: TrainConfig, log: Log = stderr_log) -> None:
         self.dataset = ForceDataset(data)
         self.out = out
-        self.runs = out / "runs"
+        self.runs = runs_folder(out, cfg)
         self.cfg = cfg
         self.log = log
         self.data: dict[tuple[str, str], GripperData] = {}

@@ -103,6 +103,17 @@ def _tiny_data_set(root: Path, shapes: bool) -> None:
             add(gripper, "unseen", obj, "hold", "train", 0, None)
 
 
+def test_networks_trained_under_another_config_live_apart_from_the_defaults(tmp_path: Path) -> None:
+    from app.force.campaign import runs_folder
+    from perception.force.train import TrainConfig
+
+    assert runs_folder(tmp_path, TrainConfig()) == tmp_path / "runs"
+    jittered = runs_folder(tmp_path, TrainConfig(sensor_jitter=True))
+    reseeded = runs_folder(tmp_path, TrainConfig(seed=2, epochs=3))
+    assert jittered == tmp_path / "runs" / "sensor-jitter" and reseeded == tmp_path / "runs" / "epochs-3_seed-2"
+    assert runs_folder(tmp_path, TrainConfig(augment=False)) == tmp_path / "runs" / "augment-False"
+
+
 @pytest.mark.slow  # a minute here (two networks trained an epoch, the ONNX export): CI's slow step runs it
 def test_one_design_is_shipped_with_its_wide_joint_network_and_the_other_left(tmp_path: Path) -> None:
     weights = tmp_path / "weights"
@@ -121,7 +132,10 @@ def test_one_design_is_shipped_with_its_wide_joint_network_and_the_other_left(tm
     assert after["grippers"]["origami2"] == before["grippers"]["origami2"]  # the other design as it was shipped
     assert after["files"]["joints_origami3.pt"] != before["files"]["joints_origami3.pt"]
     assert after["files"]["origripnet_origami2.pt"] == before["files"]["origripnet_origami2.pt"]
-    assert (tmp_path / "campaign" / "runs" / "joints_origami3_compact_wide.pt").exists()
+    # trained under their own config's folder: a default run of the same spec is neither overwritten nor reused
+    kept = tmp_path / "campaign" / "runs" / "epochs-1_joint-epochs-1_mlp-epochs-1_sensor-jitter"
+    assert (kept / "joints_origami3_compact_wide.pt").exists()
+    assert not (tmp_path / "campaign" / "runs" / "joints_origami3_compact_wide.pt").exists()
     assert ("gripcell train force --ship --gripper origami3 --train-on round+flat+fragile+shapes --sensor-jitter "
             "--data data/force") in after["commands"]
     assert set(after["quick"]) == {"origami3", "origami2"}
