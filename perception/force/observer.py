@@ -459,13 +459,21 @@ class ForcePipeline:
         self._recent = Recent()  # the last ticks' readings, for the frame a camera period old
         self._dt_s = dt_s
 
-    def _markers_seen(self, raw: ForceEstimate, obs: Observation) -> float | None:
-        """The fraction of the design's markers that show their colour where this frame's keypoints are; None without
+    def _markers_seen(self, raw: ForceEstimate, obs: Observation) -> np.ndarray | None:
+        """Which of the design's markers (K,) bool show their colour where this frame's keypoints are; None without
         marker colours, keypoints or the frame."""
         if not len(self._marker_rgb) or raw.keypoints_uv is None or obs.wrist is None or \
                 obs.wrist.stamp_s != raw.stamp_s or len(raw.keypoints_uv) != len(self._marker_rgb):
             return None
-        return float(markers_seen(obs.wrist.rgb, raw.keypoints_uv, self._marker_rgb).mean())
+        return markers_seen(obs.wrist.rgb, raw.keypoints_uv, self._marker_rgb)
+
+    def _marker_weight(self, raw: ForceEstimate, seen: np.ndarray | None) -> np.ndarray | None:
+        """1 for each keypoint the fit may use, 0 for one whose marker was not seen (K,); None: all. The markers'
+        colours decide where the design has them (the view check's own answer, marker by marker), else the heat
+        maps' spread (`PhysicsNoise.marker_weight`)."""
+        if seen is not None:
+            return seen.astype(float)
+        return self.statics.noise.marker_weight(raw.keypoint_spreads) if self.statics is not None else None
 
     def update(self, obs: Observation, command_pa: float) -> ForceEstimate:
         """This tick's estimate; command_pa: the pressure command last sent (Pa), for the sensor checks."""
@@ -475,8 +483,9 @@ class ForcePipeline:
         if raw.pressure_pa is not None:  # an open-loop source: nothing to filter
             return raw
         fresh = self._last_stamp is None or raw.stamp_s > self._last_stamp
+        marks = self._markers_seen(raw, obs) if fresh else None
         fault = self.monitor.check(obs, self.command_pa, raw.keypoint_spread, raw.keypoint_spread_max, fresh,
-                                   self._markers_seen(raw, obs) if fresh else None)
+                                   None if marks is None else float(marks.mean()))
         if self.fusion.network and not np.isfinite(raw.value_n):
             fault = fault or "force estimate is not a number"
         # The regulator's expected response to the commands drives the model: the sensor's noise would
@@ -487,7 +496,7 @@ class ForcePipeline:
         self.observer.predict(step, self.contact.contact, obs.stamp_s)
         doubtful = self.monitor.doubtful  # a frame that may be occluded is not used: its keypoints leave the angles
         # as they were, its force is not fused, no slip is judged on its image
-        fitted = not doubtful and self._fit(raw, obs, step / self._dt_s)
+        fitted = not doubtful and self._fit(raw, obs, step / self._dt_s, marks)
         seen = fault is None and not doubtful
         if fresh and seen and self.fusion.network:
             self.observer.update(raw.value_n, raw.variance_n2, raw.stamp_s, stream=0, jitter_n2=raw.jitter_variance_n2)
@@ -520,17 +529,19 @@ class ForcePipeline:
                  if used and np.isfinite(v) and v > 0]
         return 1.0 / sum(1.0 / v for v in parts) if parts else 0.0
 
-    def _fit(self, raw: ForceEstimate, obs: Observation, pressure_rate_pa_s: float) -> bool:
+    def _fit(self, raw: ForceEstimate, obs: Observation, pressure_rate_pa_s: float,
+             marks: np.ndarray | None = None) -> bool:
         """Fit the joint angles (fingers, joints) (rad) to the source's keypoints, once per wrist frame, and make the
         physics estimate from them; True when this tick did. Held between frames. Never the cell's own joint
-        readings: the fluidic fingers have no encoders."""
+        readings: the fluidic fingers have no encoders. marks: which markers this frame shows (`_markers_seen`); a
+        keypoint whose marker it does not show leaves the fit."""
         fresh = raw.keypoints_uv is not None and raw.stamp_s != self._fit_stamp
         if self.joints is None or not fresh or obs.wrist is None or obs.wrist.stamp_s != raw.stamp_s:
             return False
         self._fit_stamp = raw.stamp_s
         then = self._recent.at_frame(obs)  # the arm's encoders (through its kinematics) and the pressure at the frame
         palm = measured_palm(then, self.joints.chain)
-        seen = self.statics.noise.marker_weight(raw.keypoint_spreads) if self.statics is not None else None
+        seen = self._marker_weight(raw, marks)
         q, residual_px = self.joints.estimate(raw.keypoints_uv, obs.wrist, palm, self.finger_q, seen)
         if not np.isfinite(q).all():  # a frame the network found nothing in keeps the last angles
             self.physics = NO_PHYSICS

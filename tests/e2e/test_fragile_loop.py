@@ -97,10 +97,10 @@ def test_the_wrist_view_is_judged_by_the_markers_the_joint_network_finds(gripper
     real = ForcePipeline._markers_seen
 
     def probe(self: ForcePipeline, raw, obs):  # noqa: ANN001, ANN202
-        fraction = real(self, raw, obs)
-        if fraction is not None:
-            seen.append((obs.stamp_s, fraction))
-        return fraction
+        marks = real(self, raw, obs)
+        if marks is not None:
+            seen.append((obs.stamp_s, float(marks.mean())))
+        return marks
 
     monkeypatch.setattr(ForcePipeline, "_markers_seen", probe)
     base = load_scenario(scenario_path("fragile"))

@@ -95,32 +95,74 @@ def test_occluded_markers_drop_their_joints_and_the_other_finger_stands_in(grip)
 
 
 class _Reading:
-    """A source with fixed keypoints' spreads: one keypoint's heat map too diffuse to have seen its marker."""
+    """A source whose keypoints' heat maps all read diffuse (0.9 of the image), but `clear`'s (0.2)."""
 
     name = "reading"
 
-    def __init__(self, inner: OriGripNetSource, blind: int) -> None:
-        self.inner, self.blind = inner, blind
+    def __init__(self, inner: OriGripNetSource, clear: tuple[int, ...] = ()) -> None:
+        self.inner, self.clear = inner, clear
 
     def update(self, obs: Observation):  # noqa: ANN201
         est = self.inner.update(obs)
         if est.keypoint_spreads is None:
             return est
-        spreads = np.full(len(est.keypoint_spreads), 0.2)
-        spreads[self.blind] = 0.9
+        spreads = np.full(len(est.keypoint_spreads), 0.9)
+        spreads[list(self.clear)] = 0.2
         return replace(est, keypoint_spreads=spreads)
 
 
-def test_a_keypoint_the_network_did_not_see_leaves_the_fit(grip) -> None:  # noqa: ANN001
-    """In the pipeline: finger 1's tip keypoint with a diffuse heat map is out of the fit (its tip joint unbound),
-    and the physics estimate still comes from both fingers' proximal joints."""
+def _covered(obs: Observation, marker: int) -> Observation:
+    """The observation with one marker painted over on the wrist frame, in the occlusion fault's grey."""
+    if obs.wrist is None:
+        return obs
+    h, w = obs.wrist.rgb.shape[:2]
+    u, v = np.round(project(obs.markers_m, obs.wrist).reshape(-1, 2)[marker]).astype(int)  # truth: where to paint
+    rgb = obs.wrist.rgb.copy()
+    rgb[max(0, v - 4):v + 5, max(0, u - 4):u + 5] = (96, 80, 70)
+    return replace(obs, wrist=replace(obs.wrist, rgb=rgb))
+
+
+def _fit_weights(pipe: ForcePipeline) -> list[np.ndarray]:
+    """Every marker weight the pipeline's joint fit is given from now on."""
+    weights, fit = [], pipe.joints.estimate
+
+    def estimate(keypoints_uv, wrist, palm, previous_q=None, marker_weight=None):  # noqa: ANN001, ANN202
+        weights.append(np.asarray(marker_weight, float))
+        return fit(keypoints_uv, wrist, palm, previous_q, marker_weight)
+
+    pipe.joints.estimate = estimate
+    return weights
+
+
+def test_a_marker_the_frame_does_not_show_leaves_the_fit_whatever_the_heat_maps_say(grip) -> None:  # noqa: ANN001
+    """In the pipeline, where the design's markers have colours: finger 1's tip painted over leaves the joint fit in
+    every frame, and the markers in view stay in it although every heat map reads diffuse; the physics estimate
+    comes from both fingers. (By the spread alone every keypoint would leave, and there would be no estimate.)"""
     cell, run, commands = grip
-    noise = PhysicsNoise(spread_max=(0.5,) * 8)
-    pipe = ForcePipeline(_Reading(OriGripNetSource("origami3"), blind=7), cell.gripper, cell.control_dt_s,
-                         fusion=Fusion(True, True, noise))
+    pipe = ForcePipeline(_Reading(OriGripNetSource("origami3")), cell.gripper, cell.control_dt_s,
+                         fusion=Fusion(True, True, PhysicsNoise(spread_max=(0.5,) * 8)))
+    weights = _fit_weights(pipe)
+    for obs, command in zip(run, commands):
+        pipe.update(_covered(obs, 7), command)
+    w = np.array(weights)
+    assert len(w) > 60 and not w[:, 7].any()  # the painted tip, never
+    assert w[:, [1, 2, 3, 5, 6]].mean() > 0.95  # the joints' and finger 0's tip markers in view (the base ones, 0 and
+    # 4, show no colour where the network puts them, and move with no joint)
+    assert np.isfinite(pipe.physics.finger_n).all() and pipe.physics.value_n > 0.5
+
+
+def test_without_marker_colours_the_heat_maps_spread_decides_which_keypoints_the_fit_keeps(grip) -> None:  # noqa: ANN001
+    """A design drawn without marker colours falls back to the spread: finger 1's tip keypoint diffuse leaves the fit,
+    the others stay, and the physics estimate still comes from both fingers' proximal joints."""
+    cell, run, commands = grip
+    spec = replace(cell.gripper, marker_rgb=())
+    pipe = ForcePipeline(_Reading(OriGripNetSource("origami3"), clear=tuple(range(7))), spec, cell.control_dt_s,
+                         fusion=Fusion(True, True, PhysicsNoise(spread_max=(0.5,) * 8)))
+    weights = _fit_weights(pipe)
     for obs, command in zip(run, commands):
         pipe.update(obs, command)
-    assert noise.marker_weight(np.full(8, 0.2)).all() and not noise.marker_weight(np.full(8, 0.9)).any()
+    expected = np.array([1.0] * 7 + [0.0])
+    assert len(weights) > 60 and all((w == expected).all() for w in weights)
     assert np.isfinite(pipe.physics.finger_n).all()
 
 
