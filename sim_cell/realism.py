@@ -32,6 +32,12 @@ class SensorConfig:
         return self.noise_sigma > 0 or self.exposure_spread > 0 or self.exposure_swing > 0
 
 
+REAL_SENSOR = SensorConfig(noise_sigma=3.0, exposure_spread=0.15, exposure_swing=0.1)  # the real world's wrist camera:
+# read noise of 3/255, the run's exposure within +-15 % and swinging +-10 % over 4 s
+REAL_BREAK_SPREAD = 0.2  # the real world's objects break within +-20 % of their declared force (the controller knows
+# the declared one)
+
+
 class WristSensor:
     """Applies a `SensorConfig` to each wrist frame: the same frame (by its stamp) always comes out the same."""
 

@@ -21,7 +21,7 @@ from sim_cell.grippers import make_gripper
 from sim_cell.interface import Actuator, CameraFrame, Command, GripperSpec, ObjectSpec, Observation, Pose, Shot, VisualShape
 from sim_cell.load_cell import squeeze_force
 from sim_cell.objects import made_fragile, resolve_object
-from sim_cell.realism import SensorConfig, WristSensor, drawn_break_force, table_texture
+from sim_cell.realism import REAL_BREAK_SPREAD, REAL_SENSOR, SensorConfig, WristSensor, drawn_break_force, table_texture
 from sim_cell.regulator import PressureRegulator, RegulatorConfig
 
 BROKEN_RGBA = (0.35, 0.05, 0.05, 1.0)  # what a broken object looks like
@@ -70,6 +70,12 @@ class CellConfig:
     break_force_spread: Fraction = 0.0  # the object truly breaks at its declared force drawn within +- this share
     # (seeded); what the controller is told stays the declared one
     gui: bool = False  # open PyBullet's GUI instead of DIRECT
+
+    def in_the_real_world(self) -> CellConfig:
+        """This cell as the real world would give it (sim_cell/realism.py): the wrist camera's noise and exposure, a
+        grained table, and break forces drawn around the declared ones."""
+        return dataclasses.replace(self, wrist_sensor=REAL_SENSOR, table_texture=True,
+                                   break_force_spread=REAL_BREAK_SPREAD)
 
 
 @dataclass(frozen=True)

@@ -49,6 +49,7 @@ class EpisodeSpec:
     background: str
     profile: str
     seed: int
+    world: str = "clean"  # "real": the wrist camera's noise and exposure and a grained table (`CellConfig.in_the_real_world`)
 
     def meta(self) -> dict:
         obj = resolve_object(self.object)
@@ -81,8 +82,12 @@ PROFILE_REPEATS = {"gentle": 4}  # profiles with more seeds than REPEATS: the lo
 FRAGILE_PRESSURE_FRAC = 0.75  # fragile episodes keep their profiles under this fraction of P_max: low forces
 
 
-def protocol(seed: int = 0, suite: str = "seed000") -> list[EpisodeSpec]:
-    """Every episode of a suite's protocol, in a seeded order so that any prefix spans the factors."""
+WORLDS = ("clean", "real")  # the cell as simulated, or as the real world gives it (episode ids end in `_real`)
+
+
+def protocol(seed: int = 0, suite: str = "seed000", world: str = "clean") -> list[EpisodeSpec]:
+    """Every episode of a suite's protocol, in a seeded order so that any prefix spans the factors; world: the clean
+    cell's, or the real world's (their own episodes and seeds, beside the clean ones in one data set)."""
     specs = []
     grippers, objects = SUITES[suite]
     for g in grippers:
@@ -94,8 +99,9 @@ def protocol(seed: int = 0, suite: str = "seed000") -> list[EpisodeSpec]:
                           for r in range(PROFILE_REPEATS.get(p, REPEATS))]
             for b, p, r in combos:
                 key = f"{g}_{o.split('/')[1] if o.startswith('random_urdfs/') else o}_{b}_{p}_{r}"
+                key += "_real" * (world == "real")
                 s = int(hashlib.sha256(f"{seed}:{key}".encode()).hexdigest()[:8], 16)
-                specs.append(EpisodeSpec(key, g, o, b, p, s))
+                specs.append(EpisodeSpec(key, g, o, b, p, s, world))
     order = np.random.default_rng(seed).permutation(len(specs))
     return [specs[i] for i in order]
 
@@ -209,6 +215,8 @@ def run_episode(spec: EpisodeSpec) -> dict[str, np.ndarray]:
     config = CellConfig(gripper=spec.gripper, object=spec.object, background=spec.background, seed=spec.seed,
                         object_yaw_rad=float(rng.uniform(-0.15, 0.15)),
                         break_force_n=float("inf") if fragile else None)  # labels need it whole
+    if spec.world == "real":
+        config = config.in_the_real_world()
     with _squeezed_along_x(config) as cell:
         obs = cell.observe(wrist=False, overhead=False)
         arm = _Arm(cell, obs.arm_q)
@@ -283,10 +291,11 @@ def _work(spec: EpisodeSpec, root: str) -> tuple[EpisodeSpec, str, int, str, flo
 
 def collect(out: Path, episodes: int | None, workers: int, seed: int = 0,
             log: Callable[[str], None] = lambda s: print(s, file=sys.stderr), suite: str = "seed000",
-            engine: Engine | None = None) -> dict:
-    """Collect a suite's first `episodes` episodes into `out`, skipping those already there."""
+            engine: Engine | None = None, world: str = "clean") -> dict:
+    """Collect a suite's first `episodes` episodes (in the clean cell or the real world) into `out`, skipping those
+    already there."""
     dataset = ForceDataset(out, create=True, frame_hz=FRAME_HZ)
-    wanted = protocol(seed, suite)[: episodes if episodes is not None else None]
+    wanted = protocol(seed, suite, world)[: episodes if episodes is not None else None]
     missing = set(dataset.missing([s.id for s in wanted], log))
     todo = [s for s in wanted if s.id in missing]
     log(f"collect: {len(wanted) - len(todo)} of {len(wanted)} episodes already in {out}; {len(todo)} to run on {workers} workers")

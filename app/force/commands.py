@@ -28,6 +28,9 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     col.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0, help="protocol order and episode seeds")
     col.add_argument("--suite", default="seed000", choices=["seed000", "fragile", "shapes"],
                      help="seed000: the OriGripNet paper's objects, both designs; fragile: the fragile suite, origami3")
+    col.add_argument("--world", default="clean", choices=["clean", "real"],
+                     help="force: the clean cell, or the real world's wrist camera (noise, exposure) and grained table "
+                     "(episodes of their own, beside the clean ones)")
     col.add_argument("--json", action="store_true")
     tr = sub.add_parser("train", help="train a force-estimation network")
     tr.add_argument("what", choices=["force", "joints", "planner", "lstm"])
@@ -63,9 +66,20 @@ def register(sub: Subparsers) -> dict[str, Handler]:
                                        "and recorded in their manifest (--out DIR: written there, recorded nowhere)")
     ex.add_argument("what", choices=["force"])
     ex.add_argument("--out", type=Path, default=None)
-    return {"collect": ByTarget({"force": _collect, "planner": collect_planner, "lstm": collect_lstm}),
+    return {"collect": ByTarget({"force": _collect, "planner": _no_force_options(collect_planner),
+                                 "lstm": _no_force_options(collect_lstm)}),
             "train": ByTarget({"force": _train, "joints": _train, "planner": train_planner, "lstm": train_lstm}),
             "eval": ByTarget({"force": _eval, "planner": eval_planner, "lstm": eval_lstm}), "export": _export}
+
+
+def _no_force_options(handler: Handler) -> Handler:
+    """A collection other than the force data's, refusing the options only the force data take."""
+    def run(args: argparse.Namespace) -> int:
+        for option, default in (("suite", "seed000"), ("world", "clean")):
+            if getattr(args, option) != default:
+                raise BadInput(f"--{option} {getattr(args, option)}: only `gripcell collect force` takes it")
+        return handler(args)
+    return run
 
 
 def _collect(args: argparse.Namespace) -> int:
@@ -73,7 +87,8 @@ def _collect(args: argparse.Namespace) -> int:
     from perception.force.dataset import DatasetError
 
     try:
-        report = collect(args.out, args.episodes, args.workers, args.seed, suite=args.suite, engine=engine_from(args))
+        report = collect(args.out, args.episodes, args.workers, args.seed, suite=args.suite, engine=engine_from(args),
+                         world=args.world)
     except DatasetError as err:
         raise BadInput(str(err)) from None
     except KeyboardInterrupt:

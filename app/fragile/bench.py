@@ -21,11 +21,6 @@ from app.campaign.engine import Engine, as_engine, run_jobs
 from app.campaign.store import ResultStore, resumable_store
 from app.errors import EXIT_FAILED, EXIT_OK, BadInput
 from app.machine import machine
-from sim_cell.realism import SensorConfig
-
-REAL_SENSOR = SensorConfig(noise_sigma=3.0, exposure_spread=0.15, exposure_swing=0.1)  # read noise of 3/255, the run's
-# exposure within +-15 % and swinging +-10 % over 4 s
-REAL_BREAK_SPREAD = 0.2  # each run's object breaks within +-20 % of its declared force: the controller knows the declared
 
 
 def _scenario(obj: str, source: str, seed: int = 0, world: str = "clean"):  # noqa: ANN202 - an app.run.scenario.Scenario
@@ -35,7 +30,7 @@ def _scenario(obj: str, source: str, seed: int = 0, world: str = "clean"):  # no
     base = load_scenario(scenario_path("fragile"))
     cell = dataclasses.replace(base.cell, object=obj, seed=seed)
     if world == "real":
-        cell = dataclasses.replace(cell, wrist_sensor=REAL_SENSOR, table_texture=True, break_force_spread=REAL_BREAK_SPREAD)
+        cell = cell.in_the_real_world()
     return dataclasses.replace(base, force_source=source, cell=cell)
 
 

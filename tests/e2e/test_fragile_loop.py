@@ -72,11 +72,8 @@ def test_the_filter_follows_a_touch_so_a_strawberry_is_not_squeezed_half_again_p
     """The real world (the camera's noise, the grained table, a drawn break force): while the filter weighed each
     frame by its whole error, mostly a bias that lasts the grasp, it lagged the touch and the pressure ramped on, to
     79 % over the 0.4 N target at this seed (0.71 N of the 0.8 N limit); weighed by its frame-to-frame part, 28 %."""
-    from app.fragile.bench import REAL_BREAK_SPREAD, REAL_SENSOR
-
     base = load_scenario(scenario_path("fragile"))
-    cell = dataclasses.replace(base.cell, object="strawberry", seed=1, wrist_sensor=REAL_SENSOR, table_texture=True,
-                               break_force_spread=REAL_BREAK_SPREAD)
+    cell = dataclasses.replace(base.cell, object="strawberry", seed=1).in_the_real_world()
     r = run_scenario(dataclasses.replace(base, force_source="origripnet", cell=cell), "", None)
     assert r.outcome == "success" and not r.broken, r.reason
     assert r.overshoot_pct < 40.0

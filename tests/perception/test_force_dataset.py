@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -85,6 +86,22 @@ def test_episode_follows_its_profile() -> None:
     assert frames["pressure_pa"].max() > 30e3 and frames["pressure_pa"][-1] < 5e3
     assert frames["force_n"].max() > 1.0 and frames["force_n"][0] == 0.0
     np.testing.assert_array_equal(frames["contact"], frames["force_n"] > 0.1)
+
+
+def test_a_real_world_episode_labels_the_same_grip_on_the_real_worlds_frames() -> None:
+    """`collect force --world real`: episodes of their own (ids ending in _real, their own seeds); the same spec in
+    the real world grips alike (the camera's noise and the table's grain act on the image only), and its frames are
+    the noisy camera's, with the markers still where the labels put them."""
+    clean = protocol(0, "fragile")
+    real = protocol(0, "fragile", "real")
+    assert len(real) == len(clean) and all(s.id.endswith("_real") and s.world == "real" for s in real)
+    assert not {s.id for s in real} & {s.id for s in clean} and {s.seed for s in real} != {s.seed for s in clean}
+    spec = EpisodeSpec("t", "origami3", "test-flat-30", "green", "steps", 4)
+    a, b = run_episode(spec), run_episode(dataclasses.replace(spec, world="real"))
+    np.testing.assert_allclose(a["force_n"], b["force_n"], atol=1e-6)
+    np.testing.assert_allclose(a["keypoints_px"], b["keypoints_px"], atol=1e-4)
+    changed = np.abs(a["rgb"].astype(int) - b["rgb"].astype(int))
+    assert (changed > 0).mean() > 0.5 and changed.mean() > 2.0  # read noise of 3/255 on every pixel, and the exposure
 
 
 @pytest.mark.slow  # among the default run's longest (33 to 53 s beside an evaluation): CI's slow step runs it
