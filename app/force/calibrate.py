@@ -135,17 +135,20 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
 
 def network_jitter(held: list, replays: list[Replay], entry: dict) -> dict:
     """The network's frame-to-frame error per bin (N), on the held-out episodes of the split its noise model was
-    measured on at shipping (`noise_split`: the fragile suite's, or the test objects'); BadInput if the manifest's
+    measured on at shipping (`noise_split`: the fragile suite's, or the test objects'; `noise_world`: in the clean
+    cell, or the real world); BadInput if the manifest's
     bins are not these or the episodes hold too few steady frames (`--episodes` too small)."""
     if tuple(entry.get("noise_edges_n", NOISE_EDGES_N)) != NOISE_EDGES_N:
         raise BadInput(f"the shipped noise model's bins {entry['noise_edges_n']} are not {list(NOISE_EDGES_N)}")
     category = "fragile" if entry.get("noise_split") == "fragile_test" else "test"
-    pairs = [(r.network_n, r.true_n) for e, r in zip(held, replays) if e.meta["category"] == category]
+    world = entry.get("noise_world", "clean")
+    pairs = [(r.network_n, r.true_n) for e, r in zip(held, replays)
+             if e.meta["category"] == category and e.meta.get("world", "clean") == world]
     sigma = jitter_model(pairs)
     if not sigma:
         raise BadInput(f"too few steady held-out {category} frames ({len(pairs)} episodes) for the network's "
                        "frame-to-frame error: collect them, or raise --episodes")
-    return {"noise_jitter_sigma_n": sigma, "episodes": len(pairs), "category": category}
+    return {"noise_jitter_sigma_n": sigma, "episodes": len(pairs), "category": category, "world": world}
 
 
 def _record(weights_dir: Path, manifest: dict, noise: dict, jitter: dict) -> None:
@@ -179,7 +182,8 @@ def markdown(report: dict) -> str:
               "|---|---|---|"]
     for g, j in report.get("jitter", {}).items():
         bins = ", ".join(f"≥{e:g}: {s:.3f}" for e, s in zip(NOISE_EDGES_N, j["noise_jitter_sigma_n"]))
-        lines.append(f"| {g} | {j['episodes']} ({j['category']}) | {bins} |")
+        where = j["category"] + (", real world" if j.get("world") == "real" else "")
+        lines.append(f"| {g} | {j['episodes']} ({where}) | {bins} |")
     return "\n".join(lines) + "\n"
 
 

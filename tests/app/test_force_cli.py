@@ -78,7 +78,8 @@ def _tiny_data_set(root: Path, shapes: bool) -> None:
     ds = ForceDataset(root, create=True)
     rng = np.random.default_rng(0)
 
-    def add(gripper: str, category: str, obj: str, profile: str, split: str, k: int, end: str | None) -> None:
+    def add(gripper: str, category: str, obj: str, profile: str, split: str, k: int, end: str | None,
+            world: str = "clean") -> None:
         joints = 3 if gripper == "origami3" else 2
         episode = next(f"{gripper}-{category}-{obj}-{profile}-{k}-{i}" for i in range(10_000)
                        if split_of(f"{gripper}-{category}-{obj}-{profile}-{k}-{i}") == split)
@@ -89,7 +90,8 @@ def _tiny_data_set(root: Path, shapes: bool) -> None:
                   "force_n": rng.uniform(0, 3, n).astype(np.float32), "contact": np.ones(n, bool),
                   "command_pa": np.zeros(n, np.float32), "stamp_s": np.arange(n, dtype=np.float32) / 15}
         ds.add(episode, *write_shard(root, episode, arrays), {"gripper": gripper, "category": category, "object": obj,
-                                                              "end": end, "background": "white", "profile": profile})
+                                                              "end": end, "background": "white", "profile": profile,
+                                                              "world": world})
 
     for gripper in ("origami3", "origami2"):
         for split in ("train", "val", "test"):
@@ -99,6 +101,7 @@ def _tiny_data_set(root: Path, shapes: bool) -> None:
                 add(gripper, "fragile", "wafer", "gentle", split, 0, None)
                 if shapes:
                     add(gripper, "urdf", "random_urdfs/016/016.urdf", "steps", split, 0, None)
+                    add(gripper, "fragile", "wafer", "gentle", split, 1, None, world="real")
         for obj in UNSEEN_OBJECTS:
             add(gripper, "unseen", obj, "hold", "train", 0, None)
 
@@ -129,6 +132,7 @@ def test_one_design_is_shipped_with_its_wide_joint_network_and_the_other_left(tm
     assert proc.returncode == 0, proc.stderr
     after = json.loads((weights / "manifest.json").read_text())
     assert after["grippers"]["origami3"]["train_on"] == "round+flat+fragile+shapes"
+    assert after["grippers"]["origami3"]["noise_world"] == "real"  # the margin's noise model: the real world's frames
     assert after["grippers"]["origami2"] == before["grippers"]["origami2"]  # the other design as it was shipped
     assert after["files"]["joints_origami3.pt"] != before["files"]["joints_origami3.pt"]
     assert after["files"]["origripnet_origami2.pt"] == before["files"]["origripnet_origami2.pt"]
