@@ -11,6 +11,9 @@
 2. On the unseen objects (cylinder, sphere, cup), never trained on, Table IV's measures (MSE, MAE, MAPE) for the
    network's raw estimate and for the filtered estimate of each source (origripnet, physics, fused), with their
    contact scores (Table III's), and a figure of each estimator's error against the true force.
+3. Where the data set holds the real world's episodes (`collect force --world real`), the network's whole error per
+   bin on them beside the clean cell's: whether the margin its shipped noise model sets holds on the real world's
+   camera. They are measured only; no model is fitted to them. Steps 1 and 2 read the clean cell's episodes.
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import numpy as np
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.verbs import int_in
-from perception.force.metrics import NOISE_EDGES_N, jitter_model, rms_per_bin
+from perception.force.metrics import NOISE_EDGES_N, jitter_model, rms_per_bin, steady
 
 if TYPE_CHECKING:  # the replay loads the cell and the networks: imported where it runs, not at the command line's start
     from app.force.estimators import Replay
@@ -80,14 +83,45 @@ def rows(r: Replay, frame_hz: float, episode: np.ndarray) -> dict:
     return out
 
 
-def _episodes(dataset: ForceDataset, gripper: str, held_out: bool, limit: int) -> list:
+def _episodes(dataset: ForceDataset, gripper: str, held_out: bool, limit: int, world: str = "clean") -> list:
     from perception.force.dataset import split_of
 
+    eps = [e for e in dataset.select(gripper=gripper) if e.meta.get("world", "clean") == world]
     if held_out:
-        eps = [e for e in dataset.select(gripper=gripper) if e.meta["category"] != "unseen" and split_of(e.id) == "test"]
+        eps = [e for e in eps if e.meta["category"] != "unseen" and split_of(e.id) == "test"]
     else:
-        eps = dataset.select(gripper=gripper, category="unseen")
+        eps = [e for e in eps if e.meta["category"] == "unseen"]
     return eps[:limit] if limit else eps
+
+
+def real_world_error(dataset: ForceDataset, limit: int, log) -> dict:  # noqa: ANN001
+    """The shipped network's RMS error (N) per bin of its estimate, measured as its shipped noise model is (steady
+    frames of held-out episodes), on the real world's frames (`collect force --world real`) beside the clean cell's
+    of the same suites: whether the margin that noise model sets holds on the real world's camera. Per design
+    with real-world episodes; {} without."""
+    from perception.force.origripnet import load_shipped
+
+    out = {}
+    for g in GRIPPERS:
+        real = _episodes(dataset, g, True, limit, "real")
+        if not real:
+            continue
+        categories = {e.meta["category"] for e in real}
+        net, row = load_shipped(g), {}
+        for world, eps in (("clean", [e for e in _episodes(dataset, g, True, limit) if e.meta["category"] in categories]),
+                           ("real", real)):
+            log(f"calibrate force: {g}: the network on {len(eps)} held-out {world} episodes of {', '.join(sorted(categories))}")
+            err, pred = [np.empty(0)], [np.empty(0)]
+            for e in eps:
+                a = dataset.load(e)
+                est = np.array([net.estimate(a["rgb"][i], float(a["pressure_pa"][i]))[0] for i in range(len(a["force_n"]))])
+                keep = steady(a["force_n"])
+                err.append((est - a["force_n"])[keep])
+                pred.append(est[keep])
+            row[world] = {"episodes": len(eps), "frames": int(sum(len(x) for x in err)),
+                          "sigma_n": rms_per_bin(np.concatenate(err), np.concatenate(pred))}
+        out[g] = row | {"categories": sorted(categories)}
+    return out
 
 
 def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool, limit: int = 0,
@@ -120,6 +154,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
         episode_ids.extend(e.id for e in unseen)
         report["per_gripper"][g] = rows(concat(replays), dataset.frame_hz, ids)
         unseen_all.append((concat(replays), ids))
+    report["real_world"] = real_world_error(dataset, limit, log)
     joined = concat([r for r, _ in unseen_all])
     report["table4"] = rows(joined, dataset.frame_hz, np.concatenate([i for _, i in unseen_all]))
     report["keypoint_px_unseen"] = float(joined.keypoint_px.mean())
@@ -135,20 +170,17 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
 
 def network_jitter(held: list, replays: list[Replay], entry: dict) -> dict:
     """The network's frame-to-frame error per bin (N), on the held-out episodes of the split its noise model was
-    measured on at shipping (`noise_split`: the fragile suite's, or the test objects'; `noise_world`: in the clean
-    cell, or the real world); BadInput if the manifest's
+    measured on at shipping (`noise_split`: the fragile suite's, or the test objects'); BadInput if the manifest's
     bins are not these or the episodes hold too few steady frames (`--episodes` too small)."""
     if tuple(entry.get("noise_edges_n", NOISE_EDGES_N)) != NOISE_EDGES_N:
         raise BadInput(f"the shipped noise model's bins {entry['noise_edges_n']} are not {list(NOISE_EDGES_N)}")
     category = "fragile" if entry.get("noise_split") == "fragile_test" else "test"
-    world = entry.get("noise_world", "clean")
-    pairs = [(r.network_n, r.true_n) for e, r in zip(held, replays)
-             if e.meta["category"] == category and e.meta.get("world", "clean") == world]
+    pairs = [(r.network_n, r.true_n) for e, r in zip(held, replays) if e.meta["category"] == category]
     sigma = jitter_model(pairs)
     if not sigma:
         raise BadInput(f"too few steady held-out {category} frames ({len(pairs)} episodes) for the network's "
                        "frame-to-frame error: collect them, or raise --episodes")
-    return {"noise_jitter_sigma_n": sigma, "episodes": len(pairs), "category": category, "world": world}
+    return {"noise_jitter_sigma_n": sigma, "episodes": len(pairs), "category": category}
 
 
 def _record(weights_dir: Path, manifest: dict, noise: dict, jitter: dict) -> None:
@@ -182,8 +214,17 @@ def markdown(report: dict) -> str:
               "|---|---|---|"]
     for g, j in report.get("jitter", {}).items():
         bins = ", ".join(f"≥{e:g}: {s:.3f}" for e, s in zip(NOISE_EDGES_N, j["noise_jitter_sigma_n"]))
-        where = j["category"] + (", real world" if j.get("world") == "real" else "")
-        lines.append(f"| {g} | {j['episodes']} ({where}) | {bins} |")
+        lines.append(f"| {g} | {j['episodes']} ({j['category']}) | {bins} |")
+    if report.get("real_world"):
+        lines += ["", "The network's whole error on the real world's wrist camera (`collect force --world real`: read noise, "
+                  "exposure, a grained table) beside the clean cell's, held-out episodes of the same suites, steady frames, "
+                  "as its shipped noise model (the margin's) is measured:", "",
+                  "| design | world | episodes | frames | RMS per bin of the estimate (N) |", "|---|---|---|---|---|"]
+        for g, row in report["real_world"].items():
+            for world in ("clean", "real"):
+                w = row[world]
+                bins = ", ".join(f"≥{e:g}: {s:.3f}" for e, s in zip(NOISE_EDGES_N, w["sigma_n"]))
+                lines.append(f"| {g} | {world} | {w['episodes']} | {w['frames']} | {bins} |")
     return "\n".join(lines) + "\n"
 
 

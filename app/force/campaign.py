@@ -75,7 +75,9 @@ class GripperData:
     """One gripper design's frames, split by episode, with J-hat from its joint network."""
 
     def __init__(self, dataset: ForceDataset, gripper: str, image_px: int, cfg: TrainConfig, log: Log) -> None:
-        eps = dataset.select(gripper=gripper)
+        # The real world's episodes (`collect force --world real`) judge the shipped network in `calibrate force`; they
+        # never train one: trained on, they left its real-world error where it was and the fragile bench worse (README)
+        eps = [e for e in dataset.select(gripper=gripper) if e.meta.get("world", "clean") == "clean"]
         test_objects = [e for e in eps if e.meta["category"] == "test"]
         self.gripper = gripper
         log(f"{gripper}: reading {len(eps)} episodes")

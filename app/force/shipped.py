@@ -43,22 +43,16 @@ def noise_model(pred: np.ndarray, true: np.ndarray) -> dict:
 
 def _held_out_noise(c: Campaign, spec: RunSpec) -> dict:
     """The noise model of a shipped network where the force-limited controller uses it: the fragile suite's
-    held-out frames (the test objects' where a design has none), in the real world where the data set holds its
-    episodes (`collect force --world real`: the margin must hold on the real world's camera, whose error is the
-    larger), in steady grips (force changed < 0.05 N since the last frame). Fast transients are the Kalman
-    filter's motion model's to follow."""
+    held-out frames (the test objects' where a design has none), in steady grips (force changed < 0.05 N
+    since the last frame). Fast transients are the Kalman filter's motion model's to follow."""
     data = c.gripper(spec.gripper, spec.preset)
     split = "fragile_test" if len(data.fragile_test) else "test"
-    frames = getattr(data, split)
-    real = np.array([frames.episodes[i].meta.get("world", "clean") == "real" for i in frames.episode], bool)
-    world = "real" if real.any() else "clean"
-    pred, frames = c.predict(spec, split, real if real.any() else None)
+    pred, frames = c.predict(spec, split)
     steady = np.ones(len(frames), bool)
     for ep in np.unique(frames.episode):
         idx = np.flatnonzero(frames.episode == ep)
-        steady[idx[1:]] = np.abs(np.diff(frames.force[idx])) < metrics.STEADY_N
-    return noise_model(pred[steady], frames.force[steady]) | {"noise_frames": int(steady.sum()), "noise_split": split,
-                                                              "noise_world": world}
+        steady[idx] = metrics.steady(frames.force[idx])
+    return noise_model(pred[steady], frames.force[steady]) | {"noise_frames": int(steady.sum()), "noise_split": split}
 
 
 

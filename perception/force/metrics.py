@@ -13,6 +13,12 @@ NOISE_EDGES_N = (0.0, 0.05, 0.3, 1.0, 2.0, 4.0, 8.0)  # bins of an estimate (N) 
 STEADY_N = 0.05  # a frame whose true force moved less than this since the last is a steady grip (N)
 
 
+def steady(true_n: np.ndarray) -> np.ndarray:
+    """Which frames of one episode (N,) bool are in a steady grip: the first, and each whose true force moved less
+    than `STEADY_N` since the last."""
+    return np.r_[True, np.abs(np.diff(np.asarray(true_n, float))) < STEADY_N][: len(true_n)]
+
+
 def rms_per_bin(err_n: np.ndarray, estimate_n: np.ndarray, min_frames: int = 10) -> list[float]:
     """The RMS of err_n (N) per bin of the estimate (N) (`NOISE_EDGES_N`); a bin with fewer than min_frames takes the
     worst bin's; [] when every bin has too few."""

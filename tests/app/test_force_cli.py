@@ -99,11 +99,52 @@ def _tiny_data_set(root: Path, shapes: bool) -> None:
                 add(gripper, "test", f"test-{('flat', 'round')[k % 2]}-20", profile, split, k, ("flat", "round")[k % 2])
             if gripper == "origami3":
                 add(gripper, "fragile", "wafer", "gentle", split, 0, None)
+                add(gripper, "fragile", "wafer", "gentle", split, 1, None, world="real")
                 if shapes:
                     add(gripper, "urdf", "random_urdfs/016/016.urdf", "steps", split, 0, None)
-                    add(gripper, "fragile", "wafer", "gentle", split, 1, None, world="real")
         for obj in UNSEEN_OBJECTS:
             add(gripper, "unseen", obj, "hold", "train", 0, None)
+
+
+def test_the_real_worlds_episodes_are_in_no_split_a_network_trains_or_is_shipped_on(tmp_path: Path) -> None:
+    """They judge (`calibrate force`); trained on, they made the fragile bench worse (README)."""
+    from app.force.campaign import GripperData
+    from perception.force.train import TrainConfig
+
+    _tiny_data_set(tmp_path, shapes=True)
+    ds = ForceDataset(tmp_path)
+    assert any(e.meta["world"] == "real" for e in ds.episodes)
+    data = GripperData(ds, "origami3", 64, TrainConfig(frame_stride=1), lambda s: None)
+    for split in ("train", "val", "test", "unseen", "fragile_train", "fragile_val", "fragile_test", "shapes_train"):
+        frames = getattr(data, split)
+        assert all(frames.episodes[i].meta.get("world", "clean") == "clean" for i in np.unique(frames.episode)), split
+    assert len(data.fragile_train) and len(data.fragile_test)
+
+
+def test_calibrate_measures_the_network_on_each_worlds_own_frames(tmp_path: Path) -> None:
+    """`calibrate force`'s real-world rows: the network's error per bin on the real world's held-out episodes beside
+    the clean ones' of the same suite. Here the real world's camera is covered (every frame the occlusion's grey) over
+    the same grip: its error is the larger; without real-world episodes there are no rows."""
+    from app.force.calibrate import real_world_error
+    from perception.force.dataset import split_of
+
+    quick = np.load(WEIGHTS_DIR / "quick_set.npz")
+    ep = quick["origami3__episode"]
+    gripped = max(np.unique(ep), key=lambda k: quick["origami3__force_n"][ep == k].max())
+    arrays = {k: quick[f"origami3__{k}"][ep == gripped] for k in ("rgb", "pressure_pa", "keypoints_px", "force_n", "contact")}
+    n = len(arrays["force_n"])
+    arrays |= {"command_pa": np.zeros(n, np.float32), "stamp_s": np.arange(n, dtype=np.float32) / 15}
+    ds = ForceDataset(tmp_path, create=True)
+    for world, rgb in (("clean", arrays["rgb"]), ("real", np.full_like(arrays["rgb"], (96, 80, 70)))):
+        episode = next(f"origami3_wafer_{world}_{i}" for i in range(1000) if split_of(f"origami3_wafer_{world}_{i}") == "test")
+        ds.add(episode, *write_shard(tmp_path, episode, arrays | {"rgb": rgb}),
+               {"gripper": "origami3", "category": "fragile", "object": "wafer", "world": world})
+        if world == "clean":
+            assert real_world_error(ForceDataset(tmp_path), 0, lambda s: None) == {}
+    row = real_world_error(ForceDataset(tmp_path), 0, lambda s: None)["origami3"]
+    assert row["categories"] == ["fragile"] and row["clean"]["episodes"] == row["real"]["episodes"] == 1
+    assert row["clean"]["frames"] == row["real"]["frames"] > 50
+    assert max(row["real"]["sigma_n"][1:]) > 2 * max(row["clean"]["sigma_n"][1:])
 
 
 def test_networks_trained_under_another_config_live_apart_from_the_defaults(tmp_path: Path) -> None:
@@ -132,7 +173,6 @@ def test_one_design_is_shipped_with_its_wide_joint_network_and_the_other_left(tm
     assert proc.returncode == 0, proc.stderr
     after = json.loads((weights / "manifest.json").read_text())
     assert after["grippers"]["origami3"]["train_on"] == "round+flat+fragile+shapes"
-    assert after["grippers"]["origami3"]["noise_world"] == "real"  # the margin's noise model: the real world's frames
     assert after["grippers"]["origami2"] == before["grippers"]["origami2"]  # the other design as it was shipped
     assert after["files"]["joints_origami3.pt"] != before["files"]["joints_origami3.pt"]
     assert after["files"]["origripnet_origami2.pt"] == before["files"]["origripnet_origami2.pt"]
