@@ -75,11 +75,6 @@ class ContactConfig:
     # an estimator that reads low must not keep the ramp going
     force_off_n: NonNegative = 0.04  # contact ends below this force ... (N)
     deflection_off_rad: NonNegative = 0.012  # ... and this deflection (rad)
-    free_offset_s: SecondsOrZero = 0.5  # the fit reads free fingers off phi(P) by an offset of its own (more closed by
-    # about 0.015 rad on the fragile scenario's ramp, where a 0.1 to 0.15 N touch deflects them about as much): it is
-    # tracked over this time constant while the force reads under `force_off_n` and no contact is on, and the two
-    # rules with a force take the deflection above it, where it reads more closed (never less: a touch the estimate
-    # misses must not become the offset). The strong rule reads the deflection as it is. 0: no offset
     # The deflection thresholds are set on the angles fitted to the joint network's keypoints, whose error
     # dwarfs the true angles' (0.012 / 0.014 / 0.006 rad were set on those). Measured on the fragile suite with
     # the fingers free: 5.9 % of the frames read above 0.018 rad, 0.3 % above 0.04 (the true angles: 1.7 %,
@@ -264,32 +259,21 @@ class ForceObserver:
 class ContactDetector:
     """Contact with hysteresis: on from the force and the joints together (or a strong force), off when both fall."""
 
-    def __init__(self, config: ContactConfig, dt_s: float = 1.0 / 60.0) -> None:
+    def __init__(self, config: ContactConfig) -> None:
         self.config = config
         self.contact = False
-        self.free_offset_rad: float | None = None  # the free fingers' deflection as the fit reads it (rad)
-        self._share = min(dt_s / config.free_offset_s, 1.0) if config.free_offset_s > 0 else 0.0
 
     def update(self, force_n: float, deflection_rad: float | None) -> bool:
         """Contact now, from the filtered force (N) and the mean deflection (rad); None: joint angles unknown."""
         c = self.config
         if deflection_rad is None:
             self.contact = force_n > (c.force_off_n if self.contact else c.force_on_n)
-            return self.contact
-        held = deflection_rad - min(self._free_offset(force_n, deflection_rad), 0.0)
-        if self.contact:
-            self.contact = force_n > c.force_off_n or held > c.deflection_off_rad
+        elif self.contact:
+            self.contact = force_n > c.force_off_n or deflection_rad > c.deflection_off_rad
         else:
-            self.contact = ((force_n > c.force_on_n and held > c.deflection_on_rad)
+            self.contact = ((force_n > c.force_on_n and deflection_rad > c.deflection_on_rad)
                             or force_n > c.force_strong_n or deflection_rad > c.deflection_strong_rad)
         return self.contact
-
-    def _free_offset(self, force_n: float, deflection_rad: float) -> float:
-        """The free fingers' deflection (rad), followed while nothing is felt, held otherwise; 0 until first seen."""
-        if self._share > 0 and not self.contact and force_n < self.config.force_off_n:
-            last = self.free_offset_rad
-            self.free_offset_rad = deflection_rad if last is None else last + self._share * (deflection_rad - last)
-        return self.free_offset_rad if self.free_offset_rad is not None else 0.0
 
 
 class SlipDetector:
@@ -459,7 +443,7 @@ class ForcePipeline:
         self.rest = RestAngles(gripper)
         self.config = config or PipelineConfig()
         self.observer = ForceObserver(self.config.observer, dt_s)
-        self.contact = ContactDetector(self.config.contact, dt_s)
+        self.contact = ContactDetector(self.config.contact)
         self.slip = SlipDetector(self.config.slip)
         self.monitor = SensorMonitor(self.config.monitor, dt_s)
         self._marker_rgb = np.asarray(gripper.marker_rgb, float).reshape(-1, 3)  # what the view check looks for
