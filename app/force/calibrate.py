@@ -86,12 +86,30 @@ def rows(r: Replay, frame_hz: float, episode: np.ndarray) -> dict:
 def _episodes(dataset: ForceDataset, gripper: str, held_out: bool, limit: int, world: str = "clean") -> list:
     from perception.force.dataset import split_of
 
-    eps = [e for e in dataset.select(gripper=gripper) if e.meta.get("world", "clean") == world]
+    eps = [e for e in dataset.select(gripper=gripper) if e.world == world]
     if held_out:
         eps = [e for e in eps if e.meta["category"] != "unseen" and split_of(e.id) == "test"]
     else:
         eps = [e for e in eps if e.meta["category"] == "unseen"]
     return eps[:limit] if limit else eps
+
+
+MAPE_BINS_N = (0.0, 0.05, 0.3, 1.0, 2.0, 4.0, np.inf)  # bins of the true force the MAPE is split over (N)
+
+
+def mape_by_force(true_n: np.ndarray, pred_n: np.ndarray) -> list[dict]:
+    """Where an estimate's MAPE comes from, per bin of the true force (`MAPE_BINS_N`): the share of the frames, their
+    own MAPE (%), their share of the whole MAPE, and their mean error (N)."""
+    from perception.force.metrics import MAPE_EPS_N
+
+    ape = 100.0 * np.abs(pred_n - true_n) / np.maximum(np.abs(true_n), MAPE_EPS_N)
+    rows = []
+    for lo, hi in zip(MAPE_BINS_N[:-1], MAPE_BINS_N[1:]):
+        m = (true_n >= lo) & (true_n < hi)
+        if m.any():
+            rows.append({"from_n": lo, "to_n": hi, "frames": float(m.mean()), "mape": float(ape[m].mean()),
+                         "share": float(ape[m].sum() / ape.sum()), "mean_error_n": float(np.mean(pred_n[m] - true_n[m]))})
+    return rows
 
 
 def real_world_error(dataset: ForceDataset, limit: int, log) -> dict:  # noqa: ANN001
@@ -108,8 +126,8 @@ def real_world_error(dataset: ForceDataset, limit: int, log) -> dict:  # noqa: A
             continue
         categories = {e.meta["category"] for e in real}
         net, row = load_shipped(g), {}
-        for world, eps in (("clean", [e for e in _episodes(dataset, g, True, limit) if e.meta["category"] in categories]),
-                           ("real", real)):
+        clean = [e for e in _episodes(dataset, g, True, 0) if e.meta["category"] in categories]
+        for world, eps in (("clean", clean[:limit] if limit else clean), ("real", real)):
             log(f"calibrate force: {g}: the network on {len(eps)} held-out {world} episodes of {', '.join(sorted(categories))}")
             err, pred = [np.empty(0)], [np.empty(0)]
             for e in eps:
@@ -158,6 +176,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
     joined = concat([r for r, _ in unseen_all])
     report["table4"] = rows(joined, dataset.frame_hz, np.concatenate([i for _, i in unseen_all]))
     report["keypoint_px_unseen"] = float(joined.keypoint_px.mean())
+    report["mape_by_force"] = mape_by_force(joined.true_n, joined.network_n)
     report["seconds"] = time.perf_counter() - start
     if write:
         _record(weights_dir, manifest, report["noise"], report["jitter"])
@@ -203,6 +222,11 @@ def markdown(report: dict) -> str:
         contact = (f"{100 * r['false_contact_rate']:.1f} % | {100 * r['recall_grip']:.1f} / {100 * r['recall_release']:.1f} %"
                    if "recall_grip" in r else "| ")
         lines.append(f"| {name} | {r['mse']:.4f} | {r['mae']:.3f} | {r['mape']:.1f} | {contact} |")
+    lines += ["", "Where the raw network's MAPE comes from, by the frame's true force:", "",
+              "| true force (N) | frames | their MAPE (%) | share of the MAPE | mean error (N) |", "|---|---|---|---|---|"]
+    for b in report.get("mape_by_force", []):
+        lines.append(f"| {b['from_n']:g} to {b['to_n']:g} | {100 * b['frames']:.1f} % | {b['mape']:.1f} | "
+                     f"{100 * b['share']:.0f} % | {b['mean_error_n']:+.3f} |")
     lines += ["", "The physics estimate's noise model (held-out episodes of the trained-on objects, recorded in the "
               "weights' manifest):", "", "| design | keypoint σ (px) | RMS error per bin of the estimate (N) |", "|---|---|---|"]
     for g, n in report["noise"].items():

@@ -77,7 +77,7 @@ class GripperData:
     def __init__(self, dataset: ForceDataset, gripper: str, image_px: int, cfg: TrainConfig, log: Log) -> None:
         # The real world's episodes (`collect force --world real`) judge the shipped network in `calibrate force`; they
         # never train one: trained on, they left its real-world error where it was and the fragile bench worse (README)
-        eps = [e for e in dataset.select(gripper=gripper) if e.meta.get("world", "clean") == "clean"]
+        eps = [e for e in dataset.select(gripper=gripper) if e.world == "clean"]
         test_objects = [e for e in eps if e.meta["category"] == "test"]
         self.gripper = gripper
         log(f"{gripper}: reading {len(eps)} episodes")

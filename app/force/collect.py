@@ -82,9 +82,6 @@ PROFILE_REPEATS = {"gentle": 4}  # profiles with more seeds than REPEATS: the lo
 FRAGILE_PRESSURE_FRAC = 0.75  # fragile episodes keep their profiles under this fraction of P_max: low forces
 
 
-WORLDS = ("clean", "real")  # the cell as simulated, or as the real world gives it (episode ids end in `_real`)
-
-
 def protocol(seed: int = 0, suite: str = "seed000", world: str = "clean") -> list[EpisodeSpec]:
     """Every episode of a suite's protocol, in a seeded order so that any prefix spans the factors; world: the clean
     cell's, or the real world's (their own episodes and seeds, beside the clean ones in one data set)."""

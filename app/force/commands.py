@@ -28,7 +28,7 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     col.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0, help="protocol order and episode seeds")
     col.add_argument("--suite", default="seed000", choices=["seed000", "fragile", "shapes"],
                      help="seed000: the OriGripNet paper's objects, both designs; fragile: the fragile suite, origami3")
-    col.add_argument("--world", default="clean", choices=["clean", "real"],
+    col.add_argument("--world", default="clean", choices=["clean", "real"],  # EpisodeSpec.world's values
                      help="force: the clean cell, or the real world's wrist camera (noise, exposure) and grained table "
                      "(episodes of their own, beside the clean ones)")
     col.add_argument("--json", action="store_true")

@@ -49,7 +49,12 @@ class Episode:
     file: str  # shard path relative to the data set root
     frames: int
     sha256: str
-    meta: dict  # gripper, object, category, end, length_mm, background, profile, seed
+    meta: dict  # gripper, object, category, end, length_mm, background, profile, seed, world
+
+    @property
+    def world(self) -> str:
+        """The clean cell's episode, or the real world's (`collect force --world real`); clean where not recorded."""
+        return self.meta.get("world", "clean")
 
 
 def sha256_file(path: Path) -> str:

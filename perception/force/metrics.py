@@ -16,7 +16,7 @@ STEADY_N = 0.05  # a frame whose true force moved less than this since the last 
 def steady(true_n: np.ndarray) -> np.ndarray:
     """Which frames of one episode (N,) bool are in a steady grip: the first, and each whose true force moved less
     than `STEADY_N` since the last."""
-    return np.r_[True, np.abs(np.diff(np.asarray(true_n, float))) < STEADY_N][: len(true_n)]
+    return np.r_[True, np.abs(np.diff(np.asarray(true_n))) < STEADY_N][: len(true_n)]
 
 
 def rms_per_bin(err_n: np.ndarray, estimate_n: np.ndarray, min_frames: int = 10) -> list[float]:
@@ -37,9 +37,9 @@ def jitter_model(episodes: list[tuple[np.ndarray, np.ndarray]]) -> list[float]:
     enough frames."""
     change, later = [np.empty(0)], [np.empty(0)]
     for pred, true in episodes:
-        steady = np.abs(np.diff(true)) < STEADY_N
-        change.append(np.diff(pred - true)[steady])
-        later.append(pred[1:][steady])
+        kept = steady(true)[1:]
+        change.append(np.diff(pred - true)[kept])
+        later.append(pred[1:][kept])
     return [v / np.sqrt(2.0) for v in rms_per_bin(np.concatenate(change), np.concatenate(later))]
 
 

@@ -95,7 +95,8 @@ class PhysicsNoise:
     unsteady_share: float = 0.5  # this share of the damping lag's correction is taken as its uncertainty too:
     # the fingers' faster modes (13 Hz) are not in it
     spread_max: tuple[float, ...] = ()  # per keypoint, the heat-map spread (fraction of the image) above which the
-    # keypoint saw no marker and leaves the fit (occluded); () keeps every keypoint
+    # keypoint saw no marker and leaves the fit (occluded), for a design without marker colours (with them, the
+    # colour check decides: `ForcePipeline._marker_weight`); () keeps every keypoint
 
     def marker_weight(self, spreads: np.ndarray | None) -> np.ndarray | None:
         """1 for each keypoint the joint network saw, 0 for one too diffuse (K,); None: all seen."""

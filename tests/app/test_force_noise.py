@@ -49,3 +49,15 @@ def test_the_shipped_source_reads_the_frame_to_frame_part_calibrate_force_record
     net = load_shipped("origami3")
     assert net.noise_jitter_sigma_n == tuple(entry["noise_jitter_sigma_n"])
     assert all(j <= s for j, s in zip(net.noise_jitter_sigma_n[1:], net.noise_sigma_n[1:]))  # a part of the whole
+
+
+def test_the_mape_is_split_by_the_true_force_as_computed_by_hand() -> None:
+    """Per bin of the true force: APEs 20 and 0 % under 0.05 N (|Y| floored at 0.05), 100 % at 0.1 N, 20 % at 0.5 N,
+    10 % at 3 N, 0 at 5 N; 150 in all, so the lightest bin holds 20 / 150 of the MAPE."""
+    from app.force.calibrate import mape_by_force
+
+    rows = mape_by_force(np.array([0.0, 0.0, 0.1, 0.5, 3.0, 5.0]), np.array([0.01, 0.0, 0.2, 0.4, 3.3, 5.0]))
+    assert [r["from_n"] for r in rows] == [0.0, 0.05, 0.3, 2.0, 4.0]  # 1 to 2 N holds no frame
+    assert [r["mape"] for r in rows] == pytest.approx([10.0, 100.0, 20.0, 10.0, 0.0])
+    assert rows[0]["share"] == pytest.approx(20 / 150) and rows[0]["frames"] == pytest.approx(2 / 6)
+    assert rows[2]["mean_error_n"] == pytest.approx(-0.1) and sum(r["share"] for r in rows) == pytest.approx(1.0)
