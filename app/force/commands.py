@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import sys
 from pathlib import Path
@@ -73,7 +74,9 @@ def register(sub: Subparsers) -> dict[str, Handler]:
 
 
 def _no_force_options(handler: Handler) -> Handler:
-    """A collection other than the force data's, refusing the options only the force data take."""
+    """A collection other than the force data's, refusing the options this module adds to the shared `collect`
+    parser for the force data alone; still the other subsystem's handler (`functools.wraps`)."""
+    @functools.wraps(handler)
     def run(args: argparse.Namespace) -> int:
         for option, default in (("suite", "seed000"), ("world", "clean")):
             if getattr(args, option) != default:
