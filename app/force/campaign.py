@@ -3,11 +3,14 @@
 Every network is trained under OUT/runs (so a rerun only evaluates; a training config other than the default's
 under a subfolder of it named for what differs, `runs_folder`) on one gripper design's frames,
 split by episode, with J-hat from that design's joint network; `Campaign` trains or reloads them and
-measures them on the held-out splits.
+measures them on the held-out splits. A network is reloaded only if it learned from what it would learn from now
+(its episodes' checksums and its joint network, `data_fingerprint`): a data set collected again or grown trains it
+again.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
@@ -60,6 +63,17 @@ class RunSpec:
     def key(self) -> str:
         rand = f"_rand-{self.random}" if self.random else ""
         return f"{self.gripper}_{self.preset}_{self.variant}_{self.train_on}_{self.background or 'all'}{rand}"
+
+
+def data_fingerprint(parts: list[tuple[Frames, np.ndarray | None]], *extra: str) -> str:
+    """What a network learns from, as a short SHA-256: the episodes (id and shard checksum) whose frames it trains and
+    validates on (each part's frames, under its mask where given), and `extra` (the joint network behind its J-hat)."""
+    keys = set()
+    for frames, mask in parts:
+        used = frames.episode if mask is None else frames.episode[mask]
+        keys |= {f"{frames.episodes[i].id}:{frames.episodes[i].sha256}" for i in np.unique(used)}
+    digest = hashlib.sha256("\n".join(sorted(keys) + list(extra)).encode())
+    return digest.hexdigest()[:16]
 
 
 def runs_folder(out: Path, cfg: TrainConfig) -> Path:
@@ -148,9 +162,12 @@ class Campaign:
     def _joint_net(self, data: GripperData, preset_name: str, wide: bool = False) -> JointNet:
         key = (data.gripper, preset_name + "_wide" * wide)
         path = self.runs / f"joints_{data.gripper}_{preset_name}{'_wide' * wide}.pt"
-        if path.exists():
-            net, info = load(path, "joints", data.gripper)
-            self.joint_report[key] = info["metrics"]
+        splits = [getattr(data, f"{x}{s}") for x in ("",) + (tuple(f"{e}_" for e in EXTRAS) if wide else ())
+                  for s in ("train", "val")]
+        fingerprint = data_fingerprint([(f, None) for f in splits if len(f)])
+        cached = self._cached(path, "joints", data.gripper, fingerprint)
+        if cached is not None:
+            net, self.joint_report[key] = cached
         else:
             net = JointNet(preset_name, data.keypoints)
             train, val = (data.wide("train"), data.wide("val")) if wide else (data.train, data.val)
@@ -159,7 +176,7 @@ class Campaign:
                                   self._checkpoint(path, data.gripper))
             report = {"val_px": result["val"], "test_px": joint_pixel_error(net, data.test),
                       "unseen_px": joint_pixel_error(net, data.unseen), "train_frames": len(train),
-                      "train_s": result["train_s"], "history": result["history"]}
+                      "train_s": result["train_s"], "history": result["history"], "data": fingerprint}
             if len(data.fragile_test):
                 report["fragile_px"] = joint_pixel_error(net, data.fragile_test)
             save(path, net, data.gripper, report)
@@ -174,18 +191,35 @@ class Campaign:
         """Save every epoch's weights to <run>.last.pt; the best epoch's go to <run>.pt at the end."""
         return lambda net, record: save(path.with_suffix(".last.pt"), net, gripper, {"epoch": record})
 
+    def _cached(self, path: Path, kind: str, gripper: str, fingerprint: str) -> tuple[JointNet | ForceNet, dict] | None:
+        """A network trained before on what it would learn from now (`data_fingerprint`), with its recorded metrics;
+        None when there is none, or
+        it learned from other data (the data set collected again or grown, another joint network): then it is
+        trained again. A run saved before fingerprints were kept is reloaded as it is."""
+        if not path.exists():
+            return None
+        net, info = load(path, kind, gripper)
+        if info["metrics"].get("data", fingerprint) == fingerprint:
+            return net, info["metrics"]
+        self.log(f"{path}: trained on other data than the data set gives now; training it again")
+        return None
+
     def force_net(self, spec: RunSpec) -> ForceNet:
-        """The trained network of a run: loaded if it was trained before, else trained now."""
+        """The trained network of a run: loaded if it was trained before on the same data, else trained now."""
         path = self.runs / f"{spec.key}.pt"
         data = self.gripper(spec.gripper, spec.preset)
-        if path.exists():
-            return load(path, "force", spec.gripper)[0]
-        variant = Variant.parse(spec.variant, spec.random)
-        net = ForceNet(variant, spec.preset, data.keypoints)
         ends = TRAIN_SETS[spec.train_on]
         tr = episode_mask(data.train, ends, spec.background)
         va = episode_mask(data.val, ends, spec.background)
         jhat = self._jhat(spec)
+        extras = [getattr(data, f"{x}_{s}") for x in EXTRA_SUITES.get(spec.train_on, ()) for s in ("train", "val")]
+        fingerprint = data_fingerprint([(data.train, tr), (data.val, va)] + [(f, None) for f in extras if len(f)],
+                                       sha256_file(self.joints_path(spec)))
+        cached = self._cached(path, "force", spec.gripper, fingerprint)
+        if cached is not None:
+            return cached[0]
+        variant = Variant.parse(spec.variant, spec.random)
+        net = ForceNet(variant, spec.preset, data.keypoints)
         train, val = data.train.subset(tr), data.val.subset(va)
         jtrain, jval = jhat["train"][tr], jhat["val"][va]
         for extra in EXTRA_SUITES.get(spec.train_on, ()):
@@ -200,7 +234,7 @@ class Campaign:
         cfg = self.cfg if variant.image else replace(self.cfg, epochs=self.cfg.mlp_epochs)
         result = train_force(net, train, jtrain, val, jval, cfg, self.log, self._checkpoint(path, spec.gripper))
         save(path, net, spec.gripper, {"val_mse": result["val"], "train_frames": len(train), "train_s": result["train_s"],
-                                       "history": result["history"]})
+                                       "history": result["history"], "data": fingerprint})
         save_loss_curve(result["history"], ("train_loss", "val"), path.with_suffix(".png"), f"{spec.key} (MSE, N^2)")
         return net
 

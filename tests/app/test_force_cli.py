@@ -147,6 +147,31 @@ def test_calibrate_measures_the_network_on_each_worlds_own_frames(tmp_path: Path
     assert max(row["real"]["sigma_n"][1:]) > 2 * max(row["clean"]["sigma_n"][1:])
 
 
+def test_a_cached_network_is_trained_again_when_the_data_it_learned_from_changed(tmp_path: Path) -> None:
+    """A run is reloaded while its training episodes are the same; one more training episode, and it is trained
+    again (a data set collected again or grown had been served the old networks)."""
+    from app.force.campaign import Campaign, RunSpec
+    from perception.force.dataset import split_of
+    from perception.force.train import TrainConfig
+
+    _tiny_data_set(tmp_path / "data", shapes=False)
+    said: list[str] = []
+    cfg = TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1)
+    spec = RunSpec("origami3", "p+j")
+    Campaign(tmp_path / "data", tmp_path / "out", cfg, said.append).force_net(spec)
+    assert sum("training origami3_compact_p+j" in s for s in said) == 1
+    said.clear()
+    Campaign(tmp_path / "data", tmp_path / "out", cfg, said.append).force_net(spec)
+    assert not any("training" in s for s in said), said  # the same data: reloaded, joints and force
+    ds = ForceDataset(tmp_path / "data")
+    like = next(e for e in ds.select(gripper="origami3", category="test") if split_of(e.id) == "train")
+    new = next(f"extra-{i}" for i in range(1000) if split_of(f"extra-{i}") == "train")
+    ds.add(new, *write_shard(tmp_path / "data", new, ds.load(like)), like.meta)
+    Campaign(tmp_path / "data", tmp_path / "out", cfg, said.append).force_net(spec)
+    assert any("trained on other data" in s for s in said), said
+    assert sum("training origami3_compact_p+j" in s for s in said) == 1
+
+
 def test_networks_trained_under_another_config_live_apart_from_the_defaults(tmp_path: Path) -> None:
     from app.force.campaign import runs_folder
     from perception.force.train import TrainConfig
