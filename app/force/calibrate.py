@@ -30,7 +30,7 @@ import numpy as np
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.verbs import int_in
-from perception.force.metrics import NOISE_EDGES_N, jitter_model, rms_per_bin, steady
+from perception.force.metrics import NOISE_EDGES_N, jitter_model, mape_by_force, rms_per_bin, steady
 
 if TYPE_CHECKING:  # the replay loads the cell and the networks: imported where it runs, not at the command line's start
     from app.force.estimators import Replay
@@ -94,29 +94,22 @@ def _episodes(dataset: ForceDataset, gripper: str, held_out: bool, limit: int, w
     return eps[:limit] if limit else eps
 
 
-MAPE_BINS_N = (0.0, 0.05, 0.3, 1.0, 2.0, 4.0, np.inf)  # bins of the true force the MAPE is split over (N)
+def _network_on(dataset: ForceDataset, net, episode, known: dict) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """The network's estimate and the true force (N) per frame of an episode: as replayed before where `known` holds
+    it (episode id -> the pair), else estimated now."""
+    if episode.id in known:
+        return known[episode.id]
+    a = dataset.load(episode)
+    return np.array([net.estimate(im, float(p))[0] for im, p in zip(a["rgb"], a["pressure_pa"])]), a["force_n"]
 
 
-def mape_by_force(true_n: np.ndarray, pred_n: np.ndarray) -> list[dict]:
-    """Where an estimate's MAPE comes from, per bin of the true force (`MAPE_BINS_N`): the share of the frames, their
-    own MAPE (%), their share of the whole MAPE, and their mean error (N)."""
-    from perception.force.metrics import MAPE_EPS_N
-
-    ape = 100.0 * np.abs(pred_n - true_n) / np.maximum(np.abs(true_n), MAPE_EPS_N)
-    rows = []
-    for lo, hi in zip(MAPE_BINS_N[:-1], MAPE_BINS_N[1:]):
-        m = (true_n >= lo) & (true_n < hi)
-        if m.any():
-            rows.append({"from_n": lo, "to_n": hi, "frames": float(m.mean()), "mape": float(ape[m].mean()),
-                         "share": float(ape[m].sum() / ape.sum()), "mean_error_n": float(np.mean(pred_n[m] - true_n[m]))})
-    return rows
-
-
-def real_world_error(dataset: ForceDataset, limit: int, log) -> dict:  # noqa: ANN001
-    """The shipped network's RMS error (N) per bin of its estimate, measured as its shipped noise model is (steady
-    frames of held-out episodes), on the real world's frames (`collect force --world real`) beside the clean cell's
-    of the same suites: whether the margin that noise model sets holds on the real world's camera. Per design
-    with real-world episodes; {} without."""
+def real_world_error(dataset: ForceDataset, limit: int, log, known: dict[str, dict] | None = None) -> dict:  # noqa: ANN001
+    """The shipped network's RMS error (N) per bin of its estimate, measured as its shipped noise model is
+    (`shipped.noise_model` over steady frames of held-out episodes), on the real world's frames (`collect force
+    --world real`) beside the clean cell's of the same suites: whether the margin that noise model sets holds on
+    the real world's camera. Per design with real-world episodes; {} without. known: per design, episode id ->
+    (estimate, true force) already replayed (step 1's held-out episodes), not estimated again."""
+    from app.force.shipped import noise_model
     from perception.force.origripnet import load_shipped
 
     out = {}
@@ -129,15 +122,11 @@ def real_world_error(dataset: ForceDataset, limit: int, log) -> dict:  # noqa: A
         clean = [e for e in _episodes(dataset, g, True, 0) if e.meta["category"] in categories]
         for world, eps in (("clean", clean[:limit] if limit else clean), ("real", real)):
             log(f"calibrate force: {g}: the network on {len(eps)} held-out {world} episodes of {', '.join(sorted(categories))}")
-            err, pred = [np.empty(0)], [np.empty(0)]
-            for e in eps:
-                a = dataset.load(e)
-                est = np.array([net.estimate(a["rgb"][i], float(a["pressure_pa"][i]))[0] for i in range(len(a["force_n"]))])
-                keep = steady(a["force_n"])
-                err.append((est - a["force_n"])[keep])
-                pred.append(est[keep])
-            row[world] = {"episodes": len(eps), "frames": int(sum(len(x) for x in err)),
-                          "sigma_n": rms_per_bin(np.concatenate(err), np.concatenate(pred))}
+            pairs = [_network_on(dataset, net, e, (known or {}).get(g, {})) for e in eps]
+            kept = [steady(true) for _, true in pairs]
+            pred = np.concatenate([np.empty(0)] + [p[k] for (p, _), k in zip(pairs, kept)])
+            true = np.concatenate([np.empty(0)] + [t[k] for (_, t), k in zip(pairs, kept)])
+            row[world] = {"episodes": len(eps), "frames": len(pred), "sigma_n": noise_model(pred, true)["noise_sigma_n"]}
         out[g] = row | {"categories": sorted(categories)}
     return out
 
@@ -153,13 +142,15 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
     weights_dir = weights_dir or WEIGHTS_DIR
     start, dataset, manifest = time.perf_counter(), ForceDataset(data), read_manifest(weights_dir)
     report: dict = {"machine": machine(), "command": COMMAND, "noise": {}, "jitter": {}, "table4": {}, "per_gripper": {}}
-    unseen_all, episode_ids = [], []
+    unseen_all, episode_ids, known = [], [], {}
     for g in GRIPPERS:
         held = _episodes(dataset, g, True, limit)
         if not held:
             raise BadInput(f"{data}: no held-out episodes of {g} (run gripcell collect force)")
         log(f"calibrate force: {g}: {len(held)} held-out episodes for the physics noise model")
         replays = replay_episodes(dataset, held, g, PhysicsNoise(), log)
+        known[g] = {e.id: (r.network_n, r.true_n.astype(np.float32)) for e, r in zip(held, replays)}  # the shards'
+        # float32 forces, as a shard read again gives them
         noise = physics_noise_model(concat(replays))
         report["noise"][g] = noise
         report["jitter"][g] = network_jitter(held, replays, manifest["grippers"][g])
@@ -172,7 +163,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
         episode_ids.extend(e.id for e in unseen)
         report["per_gripper"][g] = rows(concat(replays), dataset.frame_hz, ids)
         unseen_all.append((concat(replays), ids))
-    report["real_world"] = real_world_error(dataset, limit, log)
+    report["real_world"] = real_world_error(dataset, limit, log, known)
     joined = concat([r for r, _ in unseen_all])
     report["table4"] = rows(joined, dataset.frame_hz, np.concatenate([i for _, i in unseen_all]))
     report["keypoint_px_unseen"] = float(joined.keypoint_px.mean())

@@ -110,9 +110,13 @@ class GripperData:
         self.jhat: dict[str, np.ndarray] = {}  # J-hat of every split from the test objects' joint network ...
         self.jhat_wide: dict[str, np.ndarray] = {}  # ... and from the wide one, once it is asked for
 
+    def parts(self, split: str, wide: bool = False) -> list[Frames]:
+        """A split of the test objects, and with `wide` the fragile and shapes suites' same split (unjoined)."""
+        return [getattr(self, split)] + ([getattr(self, f"{x}_{split}") for x in EXTRAS] if wide else [])
+
     def wide(self, split: str) -> Frames:
         """A split of the test objects with the fragile and shapes suites' same split: the wide networks' frames."""
-        return Frames.concat([getattr(self, split), getattr(self, f"fragile_{split}"), getattr(self, f"shapes_{split}")])
+        return Frames.concat(self.parts(split, wide=True))
 
     def attach_joints(self, net: JointNet, wide: bool = False) -> None:
         target = self.jhat_wide if wide else self.jhat
@@ -162,9 +166,7 @@ class Campaign:
     def _joint_net(self, data: GripperData, preset_name: str, wide: bool = False) -> JointNet:
         key = (data.gripper, preset_name + "_wide" * wide)
         path = self.runs / f"joints_{data.gripper}_{preset_name}{'_wide' * wide}.pt"
-        splits = [getattr(data, f"{x}{s}") for x in ("",) + (tuple(f"{e}_" for e in EXTRAS) if wide else ())
-                  for s in ("train", "val")]
-        fingerprint = data_fingerprint([(f, None) for f in splits if len(f)])
+        fingerprint = data_fingerprint([(f, None) for s in ("train", "val") for f in data.parts(s, wide)])
         cached = self._cached(path, "joints", data.gripper, fingerprint)
         if cached is not None:
             net, self.joint_report[key] = cached
@@ -193,9 +195,8 @@ class Campaign:
 
     def _cached(self, path: Path, kind: str, gripper: str, fingerprint: str) -> tuple[JointNet | ForceNet, dict] | None:
         """A network trained before on what it would learn from now (`data_fingerprint`), with its recorded metrics;
-        None when there is none, or
-        it learned from other data (the data set collected again or grown, another joint network): then it is
-        trained again. A run saved before fingerprints were kept is reloaded as it is."""
+        None when there is none, or it learned from other data (the data set collected again or grown, another joint
+        network): then it is trained again. A run saved before fingerprints were kept is reloaded as it is."""
         if not path.exists():
             return None
         net, info = load(path, kind, gripper)
@@ -213,7 +214,7 @@ class Campaign:
         va = episode_mask(data.val, ends, spec.background)
         jhat = self._jhat(spec)
         extras = [getattr(data, f"{x}_{s}") for x in EXTRA_SUITES.get(spec.train_on, ()) for s in ("train", "val")]
-        fingerprint = data_fingerprint([(data.train, tr), (data.val, va)] + [(f, None) for f in extras if len(f)],
+        fingerprint = data_fingerprint([(data.train, tr), (data.val, va)] + [(f, None) for f in extras],
                                        sha256_file(self.joints_path(spec)))
         cached = self._cached(path, "force", spec.gripper, fingerprint)
         if cached is not None:

@@ -55,6 +55,24 @@ def errors(true_n: np.ndarray, pred_n: np.ndarray, eps_n: float = MAPE_EPS_N) ->
     }
 
 
+MAPE_BINS_N = (0.0, 0.05, 0.3, 1.0, 2.0, 4.0, np.inf)  # bins of the true force a MAPE is split over (N)
+
+
+def mape_by_force(true_n: np.ndarray, pred_n: np.ndarray) -> list[dict[str, float]]:
+    """Where an estimate's MAPE (`errors`) comes from, per bin of the true force (`MAPE_BINS_N`) holding frames: the
+    share of the frames, their own MAPE (%), their share of the whole MAPE, and their mean error (N)."""
+    true_n, pred_n = np.asarray(true_n, float), np.asarray(pred_n, float)
+    whole = errors(true_n, pred_n)["mape"] * len(true_n)
+    rows = []
+    for lo, hi in zip(MAPE_BINS_N[:-1], MAPE_BINS_N[1:]):
+        m = (true_n >= lo) & (true_n < hi)
+        if m.any():
+            mape = errors(true_n[m], pred_n[m])["mape"]
+            rows.append({"from_n": lo, "to_n": hi, "frames": float(m.mean()), "mape": mape,
+                         "share": mape * m.sum() / whole, "mean_error_n": float(np.mean(pred_n[m] - true_n[m]))})
+    return rows
+
+
 def contact_flags(pred_n: np.ndarray, episode: np.ndarray, rule: ContactHysteresis | None = None) -> np.ndarray:
     """Contact declared from a force-estimate sequence by hysteresis, restarted at each episode."""
     rule = rule or ContactHysteresis()

@@ -529,8 +529,7 @@ class ForcePipeline:
                  if used and np.isfinite(v) and v > 0]
         return 1.0 / sum(1.0 / v for v in parts) if parts else 0.0
 
-    def _fit(self, raw: ForceEstimate, obs: Observation, pressure_rate_pa_s: float,
-             marks: np.ndarray | None = None) -> bool:
+    def _fit(self, raw: ForceEstimate, obs: Observation, pressure_rate_pa_s: float, marks: np.ndarray | None) -> bool:
         """Fit the joint angles (fingers, joints) (rad) to the source's keypoints, once per wrist frame, and make the
         physics estimate from them; True when this tick did. Held between frames. Never the cell's own joint
         readings: the fluidic fingers have no encoders. marks: which markers this frame shows (`_markers_seen`); a

@@ -54,7 +54,7 @@ def test_the_shipped_source_reads_the_frame_to_frame_part_calibrate_force_record
 def test_the_mape_is_split_by_the_true_force_as_computed_by_hand() -> None:
     """Per bin of the true force: APEs 20 and 0 % under 0.05 N (|Y| floored at 0.05), 100 % at 0.1 N, 20 % at 0.5 N,
     10 % at 3 N, 0 at 5 N; 150 in all, so the lightest bin holds 20 / 150 of the MAPE."""
-    from app.force.calibrate import mape_by_force
+    from perception.force.metrics import mape_by_force
 
     rows = mape_by_force(np.array([0.0, 0.0, 0.1, 0.5, 3.0, 5.0]), np.array([0.01, 0.0, 0.2, 0.4, 3.3, 5.0]))
     assert [r["from_n"] for r in rows] == [0.0, 0.05, 0.3, 2.0, 4.0]  # 1 to 2 N holds no frame
