@@ -41,7 +41,7 @@ class Scenario:
     """One run: the cell, the grasp task, the force source and the run's limits."""
 
     name: FileName = "pick-and-place"  # used in recording names
-    force_source: str = "oracle"  # registry name of the force source
+    force_source: str = "origripnet"  # registry name of the force source (the load cell, `oracle`, only as a baseline)
     max_sim_time_s: Seconds = 40.0  # the run stops here whatever the state (s)
     place_tolerance_m: Length = 0.03  # object centre within this of the goal counts as placed (m)
     settle_after_s: SecondsOrZero = 0.5  # physics keeps running this long after the end, to record it (s)

@@ -1,7 +1,8 @@
 # The default scenario: pick the seed's test object (Flat end, 20 mm module) with the
-# 3-joint origami gripper and place it 22 cm to the side, force from the load cell.
+# 3-joint origami gripper and place it 22 cm to the side, the grip closed on OriGripNet's estimate from the
+# wrist camera (the load cell only judges; --force-source oracle closes it on the load cell, a baseline).
 name: pick-and-place
-force_source: oracle
+force_source: origripnet
 max_sim_time_s: 40.0
 place_tolerance_m: 0.03
 cell:

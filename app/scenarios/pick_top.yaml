@@ -3,7 +3,7 @@
 # limit is given, so every gripper is a candidate (the jamming bed cannot regulate its squeeze).
 # Any object: gripcell run pick-top --object random_urdfs/512/512.urdf [--gripper jamming|parallel|origami3]
 name: pick-top
-force_source: oracle
+force_source: origripnet  # the origami's, if chosen; the jaws and the bed read their own sensors
 max_sim_time_s: 60.0  # three grasps of the bed (its press slows once it meets the object: 12 s a grasp) and a carry
 place_tolerance_m: 0.03
 cell:

@@ -40,7 +40,7 @@ def _run(name: str, pipelined: bool, monkeypatch: pytest.MonkeyPatch) -> tuple[d
 
 @pytest.mark.parametrize("name", ["pick-and-place", pytest.param("fragile", marks=pytest.mark.slow)])
 def test_pipelined_and_sequential_loops_run_the_same_grasp(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
-    """The default scenario (oracle) and the fragile one (OriGripNet on the wrist frames): every field of the result
+    """The default scenario and the fragile one (both on OriGripNet, the wrist frames): every field of the result
     but the timing is the same both ways, the worker rendered the frames pipelined, and each frame reached the
     estimate one wrist period (1/30 s) after it was taken."""
     piped, seen = _run(name, True, monkeypatch)
