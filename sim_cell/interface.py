@@ -201,7 +201,8 @@ class GripperSpec:
     rest_rad: tuple[tuple[float, ...], ...] = ()  # free rest angle phi(P) of every finger joint (flat) at each
     approach: Approach = Approach.SIDE
     actuator: Actuator = Actuator.PRESSURE
-    force_source: str = "oracle"  # the force source its own sensors feed (registry name in perception.force)
+    force_source: str = "origripnet"  # the force source its own sensors feed (registry name in perception.force): the
+    # origami's is its wrist camera's
     force_floor_n: float = 0.0  # the lowest grip-force limit its force control can honour (N): a limit below this
     # rules the gripper out of the choice
     head_depth_m: float = 0.0  # a top-down head: from the tool frame down to its lowest point at rest (m)

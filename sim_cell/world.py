@@ -222,7 +222,8 @@ class SimCell:
         for j in self._finger_flat:
             pb.changeDynamics(
                 self._robot, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
-                lateralFriction=g.pad_friction, frictionAnchor=True, physicsClientId=c,
+                lateralFriction=g.pad_friction, spinningFriction=g.pad_spin_friction_m, frictionAnchor=True,
+                physicsClientId=c,
             )
 
     def _place_object(self) -> tuple[int, ObjectSpec]:

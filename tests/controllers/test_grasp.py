@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
+
 from app.run.loop import RunResult, run_scenario
 from app.run.scenario import DEFAULT_SCENARIO, load_scenario
 from controllers.grasp import StateTimeouts
@@ -35,12 +37,15 @@ def test_an_object_too_wide_fails_before_moving_down() -> None:
     assert "descend" not in result.states
 
 
-def test_a_target_raised_in_the_transport_is_no_touchdown_as_the_place_begins() -> None:
-    """The paper cup (clean cell, OriGripNet, seed 0) slips in the transport and its target is raised: the grip is
-    still rising to it as the place begins, which once read as a touchdown and let the cup go 0.3 s into the place,
-    3 cm short of its goal. The place now runs on to its set-down."""
+def test_a_target_raised_in_the_transport_is_no_touchdown_as_the_place_begins(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The paper cup (clean cell, OriGripNet, seed 0) held by point contacts (no torsional friction at the finger
+    pads: a hinge about the squeeze axis) slips in the transport and its target is raised: the grip is still rising
+    to it as the place begins, which once read as a touchdown and let the cup go 0.3 s into the place, 3 cm short of
+    its goal. The place now runs on to its set-down."""
     from app.fragile.bench import _scenario
+    from sim_cell.grippers.base import Gripper
 
-    result = run_scenario(_scenario("paper-cup", "origripnet", 0, "clean"), "", None)
+    monkeypatch.setattr(Gripper, "pad_spin_friction_m", 0.0)  # the hinge: the slip this guard is for
+    result = run_scenario(_scenario("paper-cup", "origripnet", 0, "clean"), "", None, pipelined=False)
     assert any(e[1] == "slip" and "transport: target raised" in e[2] for e in result.events), result.events
     assert result.states["place"] > 1.0, result.states

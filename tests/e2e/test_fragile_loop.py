@@ -26,6 +26,18 @@ def test_origripnet_carries_a_fragile_object_without_breaking_it() -> None:
     assert r.contact_frames["fp"] <= 0.05 * (r.contact_frames["fp"] + r.contact_frames["tn"])
 
 
+def test_a_light_cup_held_in_the_fingers_stays_upright_through_the_carry() -> None:
+    """The fingers' soft contact patches resist a twist about the squeeze axis (`pad_spin_friction_m`). With point
+    contacts alone the two fingers were a hinge: the paper cup, held at 0.6 N in the real world's cell, swung about
+    the axis to 47 degrees in the carry (slips seen, the target raised), was set down tilted, fell on its side and
+    ended 3.2 cm from its goal."""
+    base = load_scenario(scenario_path("fragile"))
+    cell = dataclasses.replace(base.cell, object="paper-cup", seed=0).in_the_real_world()
+    r = run_scenario(dataclasses.replace(base, force_source="origripnet", cell=cell), "", None)
+    assert r.outcome == "success", r.reason
+    assert r.slips == 0 and r.placed_error_m < 0.01, (r.slips, r.placed_error_m)
+
+
 def test_open_loop_has_no_feedback_to_stop_it_from_crushing_a_delicate_object() -> None:
     r = _fragile("cream-puff", source="open-loop")
     assert r.broken and r.outcome == "failure" and "broke" in r.reason

@@ -210,7 +210,7 @@ def test_the_centroid_baseline_grasps_at_the_masks_centroid_unrotated() -> None:
 
 
 @pytest.mark.parametrize(("gripper", "scenario_name", "pull_n", "seed"), [
-    ("origami3", "pick-and-place", 4.2, 3),  # an 11 mm slip of the grip OriGripNet holds (3.7 N moved it 0.6 mm; 4.7 N tore it out)
+    ("origami3", "pick-and-place", 4.2, 3),  # an 18 mm slip of the grip OriGripNet holds (4.6 N tore it out)
     ("parallel", "pick-and-place", 4.5, 0),  # 5 N slid the small box 3.3 cm out of the jaws held at 3.5 N (its 4 N limit)
     pytest.param("jamming", "pick-top", 40.0, 0, marks=pytest.mark.slow)])
 def test_a_pull_on_the_held_object_is_seen_as_a_slip_and_answered(gripper: str, scenario_name: str, pull_n: float,

@@ -89,3 +89,28 @@ def test_the_scrub_removes_what_the_oracle_needs() -> None:
     blind = make_pipeline("oracle", 0, spec, 1 / 60, PipelineConfig(), 4.0).update(scrubbed(obs), 0.0)
     assert np.isfinite(est.raw_n) and est.fault is None  # it read the load cell's 2 N (through its noise)
     assert not np.isfinite(blind.raw_n) and blind.fault is not None  # nothing to read: a sensing fault
+
+
+SCENARIO_FILES = ("pick_and_place.yaml", "fragile.yaml", "pick_top.yaml", "campaigns/short_pick.yaml")
+
+
+@pytest.mark.parametrize("scenario_file", SCENARIO_FILES)
+def test_no_shipped_scenario_closes_a_grip_on_the_load_cell(scenario_file: str) -> None:
+    """Every shipped scenario (the default included, and the campaigns' short pick, which names no source) runs each
+    gripper on its own sensors: the load cell's `oracle` is a baseline a user asks for by name, never a default."""
+    from perception.force import source_for
+    from sim_cell.grippers import GRIPPERS, make_gripper
+
+    scenario = load_scenario(scenario_path("fragile").parent / scenario_file)
+    ran = {g: source_for(scenario.force_source, make_gripper(g).spec) for g in GRIPPERS}
+    assert "oracle" not in ran.values(), ran
+
+
+def test_a_source_that_does_not_serve_the_gripper_falls_back_to_its_own_sensors_not_the_load_cell() -> None:
+    from perception.force import FORCE_SOURCES, source_for
+    from sim_cell.grippers import GRIPPERS, make_gripper
+
+    fallen = {(name, g): source_for(name, make_gripper(g).spec) for name in FORCE_SOURCES if name != "oracle"
+              for g in GRIPPERS}
+    assert "oracle" not in fallen.values(), fallen
+    assert fallen[("jaw-effort", "origami3")] == "origripnet"  # the origami's own: its wrist camera
