@@ -38,11 +38,15 @@ from perception.force.weights import load, save
 GRIPPERS = ("origami3", "origami2")
 TRAIN_SETS = {"round": ("round",), "flat": ("flat",), "round+flat": ("round", "flat"),
               "round+flat+fragile": ("round", "flat"),  # ... and the fragile suite's training episodes
-              "round+flat+fragile+shapes": ("round", "flat")}  # ... and the shapes suite's (`collect --suite shapes`)
-EXTRA_SUITES = {"round+flat+fragile": ("fragile",), "round+flat+fragile+shapes": ("fragile", "shapes")}  # the other
-# suites' training episodes each train set adds to the test objects'
-WITH_SHAPES = ("round+flat+fragile+shapes",)  # its joint network is trained on the same frames (`wide`), not on the
-# test objects alone: the keypoints of many shapes and heights in the fingers
+              "round+flat+fragile+shapes": ("round", "flat"),  # ... and the shapes suite's (`collect --suite shapes`)
+              "round+flat+shapes": ("round", "flat")}  # the test objects and the shapes suite (a design that grips no
+# fragile suite: origami2)
+EXTRA_SUITES = {"round+flat+fragile": ("fragile",), "round+flat+fragile+shapes": ("fragile", "shapes"),
+                "round+flat+shapes": ("shapes",)}  # the other suites' training episodes each train set adds to the
+# test objects'
+WITH_SHAPES = ("round+flat+fragile+shapes", "round+flat+shapes")  # their joint network is trained on the same frames
+# (`wide`: the test objects' and every other suite's the design has), not on the test objects alone: the keypoints of
+# many shapes and heights in the fingers
 JUDGED = ("test", "unseen", "fragile")  # the categories the tables judge; every other collected one is a shape
 EXTRAS = ("fragile", "shapes")
 SPLITS = ("train", "val", "test", "unseen") + tuple(f"{x}_{s}" for x in EXTRAS for s in ("train", "val", "test"))

@@ -74,7 +74,8 @@ def _shape_objects() -> tuple[str, ...]:
 SUITES = {  # which grippers and objects each collection protocol covers
     "seed000": (GRIPPERS, lambda: TEST_OBJECTS + UNSEEN_OBJECTS),  # the OriGripNet paper's protocol
     "fragile": (("origami3",), lambda: FRAGILE_SUITE),  # the fragile suite, for the force-limited scenarios
-    "shapes": (("origami3",), _shape_objects),  # many shapes, for keypoints and low forces that carry over
+    "shapes": (GRIPPERS, _shape_objects),  # many shapes, for keypoints and low forces that carry over (both designs:
+    # the joint networks of each learn the markers behind objects of many heights)
 }
 SUITE_PROFILES = {"seed000": PROFILES, "fragile": FRAGILE_PROFILES, "shapes": ("slow", "steps", "carry", "gentle")}
 ONE_BACKGROUND = {"shapes"}  # suites that take each object and profile once, on one background in turn (seeded)

@@ -19,8 +19,9 @@ SHIP_COMMANDS = ["gripcell collect force --out data/force --workers 2",
                  "gripcell eval force --data data/force --out reports/force --ship"]
 QUICK_EPISODES = 6  # held-out test-object episodes per gripper in the quick set, beside one per unseen object
 QUICK_FRAGILE_EPISODES = 8  # ... and held-out fragile-suite episodes, where the gripper has them
-SHIP_TRAIN_ON = {"origami3": "round+flat+fragile+shapes", "origami2": "round+flat"}  # origami3 grips the fragile suite:
-# trained on it, the test objects and the shapes suite, with its joint network on the same frames (2026-12-24; README).
+SHIP_TRAIN_ON = {"origami3": "round+flat+fragile+shapes", "origami2": "round+flat+shapes"}  # origami3 grips the
+# fragile suite: trained on it, the test objects and the shapes suite, with its joint network on the same frames
+# (2026-12-24; README); origami2 on the test objects and the shapes suite, its joint network too (2026-12-25).
 # With --sensor-jitter as well it was tried and not shipped (the cream puff broke 3 of 3; README)
 
 

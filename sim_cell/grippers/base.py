@@ -51,7 +51,7 @@ class Gripper(ABC):
     pad_spin_friction_m = 0.001  # torsional friction of a finger's contact patch (m): 2/3 of a 1.5 mm patch radius
     # (Bullet scales it by the object's friction). Point contacts alone left the two fingers a hinge: a paper cup held
     # at 0.6 N swung about the squeeze axis to 47 degrees in the carry and fell over when let go. From 0.002 the
-    # soft sponge's load cell read 10 % over what its springs carry (0.004, the jaws' pads: 16 %)
+    # soft sponge's load cell read 11 % over what its springs carry (0.004, the jaws' pads: 16 %)
 
     # ----- what a head mounted by constraints does (the finger chains live in the robot's URDF) -----
     def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:  # noqa: B027
