@@ -162,9 +162,10 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
         replays = replay_episodes(dataset, unseen, g, model, log, noise["occlusion_spread"])
         ids = np.concatenate([np.full(len(r.true_n), len(episode_ids) + k) for k, r in enumerate(replays)])
         episode_ids.extend(e.id for e in unseen)
-        report["per_gripper"][g] = rows(concat(replays), dataset.frame_hz, ids)
-        report["keypoint_px_unseen_by_design"][g] = float(concat(replays).keypoint_px.mean())
-        unseen_all.append((concat(replays), ids))
+        design = concat(replays)
+        report["per_gripper"][g] = rows(design, dataset.frame_hz, ids)
+        report["keypoint_px_unseen_by_design"][g] = float(design.keypoint_px.mean())
+        unseen_all.append((design, ids))
     report["real_world"] = real_world_error(dataset, limit, log, known)
     joined = concat([r for r, _ in unseen_all])
     report["table4"] = rows(joined, dataset.frame_hz, np.concatenate([i for _, i in unseen_all]))
@@ -208,8 +209,8 @@ def markdown(report: dict) -> str:
     lines = [f"# The loop's force estimators on the unseen objects ({report['machine']})", "",
              f"`{report['command']}`, {report['seconds']:.0f} s. Table IV's measures over every frame of the unseen "
              "objects' episodes (cylinder, sphere, cup; both designs), MAPE with |Y| floored at 0.05 N; contact against "
-             f"the data set's 0.1 N. The joint networks' keypoints are {report['keypoint_px_unseen']:.2f} px off there ("
-             + ", ".join(f"{g} {px:.2f} px" for g, px in report.get("keypoint_px_unseen_by_design", {}).items()) + ").",
+             f"the data set's 0.1 N. The joint networks' keypoints are {report['keypoint_px_unseen']:.2f} px off there"
+             + "".join(f"; {g} {px:.2f} px" for g, px in report.get("keypoint_px_unseen_by_design", {}).items()) + ".",
              "", "| estimator | MSE (N²) | MAE (N) | MAPE (%) | false contacts | recall grip / release |",
              "|---|---|---|---|---|---|"]
     for name, r in report["table4"].items():

@@ -28,7 +28,8 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     add_engine_arguments(col)
     col.add_argument("--seed", type=int_in(0, 2**32 - 1), default=0, help="protocol order and episode seeds")
     col.add_argument("--suite", default="seed000", choices=["seed000", "fragile", "shapes"],
-                     help="seed000: the OriGripNet paper's objects, both designs; fragile: the fragile suite, origami3")
+                     help="seed000: the OriGripNet paper's objects, both designs; fragile: the fragile suite, origami3; "
+                     "shapes: the cell's shapes and random_urdfs 000-499, both designs")
     col.add_argument("--world", default="clean", choices=["clean", "real"],  # EpisodeSpec.world's values
                      help="force: the clean cell, or the real world's wrist camera (noise, exposure) and grained table "
                      "(episodes of their own, beside the clean ones)")
@@ -39,8 +40,8 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     tr.add_argument("--variant", default="img+p+j", help="img, img+j, img+p, img+p+j or p+j")
     tr.add_argument("--preset", default=None, help="force: compact (default) or paper; lstm: seed (default) or last-step")
     tr.add_argument("--gripper", default="origami3", help="gripper design the network is for")
-    tr.add_argument("--train-on", default=None, help="round, flat or round+flat test objects (default), with +fragile or "
-                    "+fragile+shapes the other suites too (--ship: default the shipped set of --gripper)")
+    tr.add_argument("--train-on", default=None, help="round, flat or round+flat test objects (default), with +fragile, "
+                    "+fragile+shapes or +shapes the other suites too (--ship: default the shipped set of --gripper)")
     tr.add_argument("--background", default=None, help="train on one background only")
     tr.add_argument("--random", default="", help="feed random values in place of: p, j or p+j (Table II)")
     tr.add_argument("--epochs", type=int_in(1, 100_000), default=None,

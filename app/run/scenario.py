@@ -140,7 +140,7 @@ def _short(value: Any) -> str:
 def check_names(scenario: Scenario) -> None:
     """Every registry name is looked up before a cell is built, and a learned force source checks its
     weights: ScenarioError with one line for the first that is off."""
-    from perception.force import FORCE_SOURCES, check_force_source
+    from perception.force import check_force_source, source_for
     from perception.force.errors import WeightsError
     from sim_cell.grippers import GRIPPERS, make_gripper
     from sim_cell.objects import resolve_object
@@ -158,9 +158,9 @@ def check_names(scenario: Scenario) -> None:
     if c.object_scale != 1.0 and odef.category != "urdf":
         raise ScenarioError(f"cell.object_scale {c.object_scale:g} applies only to URDF objects, not to {c.object!r}")
     try:
-        for gripper in GRIPPERS if c.gripper == "auto" else (c.gripper,):
-            if make_gripper(gripper).spec.actuator in FORCE_SOURCES[scenario.force_source].serves:
-                check_force_source(scenario.force_source, gripper)  # a learned source checks its weights here
+        for gripper in GRIPPERS if c.gripper == "auto" else (c.gripper,):  # the source that will run (a gripper
+            # it does not serve runs its own, a learned one too) checks its weights here, before the run starts
+            check_force_source(source_for(scenario.force_source, make_gripper(gripper).spec), gripper)
     except WeightsError as err:
         raise ScenarioError(str(err)) from None
 

@@ -48,10 +48,11 @@ class Gripper(ABC):
     tcp_link = "tcp"
     palm_link = "palm"
     pad_friction = 2.5  # fingertip lateral friction coefficient
-    pad_spin_friction_m = 0.001  # torsional friction of a finger's contact patch (m): 2/3 of a 1.5 mm patch radius
-    # (Bullet scales it by the object's friction). Point contacts alone left the two fingers a hinge: a paper cup held
-    # at 0.6 N swung about the squeeze axis to 47 degrees in the carry and fell over when let go. From 0.002 the
-    # soft sponge's load cell read 11 % over what its springs carry (0.004, the jaws' pads: 16 %)
+    pad_spin_friction_m: float = 0.001  # torsional friction of a finger's contact patch (m; Bullet multiplies it by
+    # the object's friction). Point contacts alone left the two fingers a hinge: a paper cup held at 0.6 N swung
+    # about the squeeze axis to 47 degrees in the carry and fell over when let go. The value is chosen by trial, not
+    # from a patch's size: 1 to 4 mm all kept the cup upright, and from 2 mm the soft sponge's load cell read 11 % over
+    # what its springs carry (4 mm, the jaws' pads' value: 16 %), so the smallest
 
     # ----- what a head mounted by constraints does (the finger chains live in the robot's URDF) -----
     def mount(self, pb: Any, client: int, robot: int, tcp_link: int, rng: np.random.Generator) -> None:  # noqa: B027

@@ -123,6 +123,7 @@ class OrigamiGripper(Gripper):
             marker_rgb=tuple(tuple(float(c) for c in rgb) for rgb in self._colors.reshape(-1, 3)),
             chain=self._chain(),
             spring=self.spring,
+            force_source="origripnet",  # its own sensor for the grip force: the wrist camera
         )
 
     @cached_property

@@ -12,10 +12,11 @@ from sim_cell.faults import FAULTS, FaultConfig
 
 
 def _fragile(obj: str, source: str = "origripnet", fault: str | None = None, seed: int = 0,
-             fault_at_s: float = 3.2) -> RunResult:
+             fault_at_s: float = 3.2, real_world: bool = False) -> RunResult:
     base = load_scenario(scenario_path("fragile"))
     cell = dataclasses.replace(base.cell, object=obj, seed=seed,
                                fault=FaultConfig(fault, start_s=fault_at_s) if fault else None)
+    cell = cell.in_the_real_world() if real_world else cell
     return run_scenario(dataclasses.replace(base, force_source=source, cell=cell), "", None)
 
 
@@ -26,14 +27,12 @@ def test_origripnet_carries_a_fragile_object_without_breaking_it() -> None:
     assert r.contact_frames["fp"] <= 0.05 * (r.contact_frames["fp"] + r.contact_frames["tn"])
 
 
-def test_a_light_cup_held_in_the_fingers_stays_upright_through_the_carry() -> None:
+def test_a_light_cup_held_in_the_fingers_does_not_turn_in_the_carry() -> None:
     """The fingers' soft contact patches resist a twist about the squeeze axis (`pad_spin_friction_m`). With point
     contacts alone the two fingers were a hinge: the paper cup, held at 0.6 N in the real world's cell, swung about
-    the axis to 47 degrees in the carry (slips seen, the target raised), was set down tilted, fell on its side and
-    ended 3.2 cm from its goal."""
-    base = load_scenario(scenario_path("fragile"))
-    cell = dataclasses.replace(base.cell, object="paper-cup", seed=0).in_the_real_world()
-    r = run_scenario(dataclasses.replace(base, force_source="origripnet", cell=cell), "", None)
+    the axis to 47 degrees in the carry (six slips seen, the target raised), was set down tilted, fell on its side
+    and ended 3.2 cm from its goal. Now no slip is seen and it lands where it was to go."""
+    r = _fragile("paper-cup", real_world=True)
     assert r.outcome == "success", r.reason
     assert r.slips == 0 and r.placed_error_m < 0.01, (r.slips, r.placed_error_m)
 

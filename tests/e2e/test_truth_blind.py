@@ -91,7 +91,10 @@ def test_the_scrub_removes_what_the_oracle_needs() -> None:
     assert not np.isfinite(blind.raw_n) and blind.fault is not None  # nothing to read: a sensing fault
 
 
-SCENARIO_FILES = ("pick_and_place.yaml", "fragile.yaml", "pick_top.yaml", "campaigns/short_pick.yaml")
+SCENARIO_DIR = scenario_path("fragile").parent
+SCENARIO_FILES = sorted(str(p.relative_to(SCENARIO_DIR)) for p in SCENARIO_DIR.rglob("*.yaml")
+                        if "\nscenario:" not in "\n" + p.read_text())  # every shipped scenario file; a campaign's
+# grid (it names a scenario, and the sources it compares) is not one
 
 
 @pytest.mark.parametrize("scenario_file", SCENARIO_FILES)
@@ -101,15 +104,18 @@ def test_no_shipped_scenario_closes_a_grip_on_the_load_cell(scenario_file: str) 
     from perception.force import source_for
     from sim_cell.grippers import GRIPPERS, make_gripper
 
-    scenario = load_scenario(scenario_path("fragile").parent / scenario_file)
+    scenario = load_scenario(SCENARIO_DIR / scenario_file)
     ran = {g: source_for(scenario.force_source, make_gripper(g).spec) for g in GRIPPERS}
     assert "oracle" not in ran.values(), ran
 
 
 def test_a_source_that_does_not_serve_the_gripper_falls_back_to_its_own_sensors_not_the_load_cell() -> None:
+    """A source named for a gripper it does not serve (the jaws' drive on the origami) runs the gripper's own: no
+    gripper's own is the load cell."""
     from perception.force import FORCE_SOURCES, source_for
     from sim_cell.grippers import GRIPPERS, make_gripper
 
+    assert all(make_gripper(g).spec.force_source != "oracle" for g in GRIPPERS)
     fallen = {(name, g): source_for(name, make_gripper(g).spec) for name in FORCE_SOURCES if name != "oracle"
               for g in GRIPPERS}
     assert "oracle" not in fallen.values(), fallen
