@@ -86,7 +86,7 @@ def rows(r: Replay, frame_hz: float, episode: np.ndarray) -> dict:
 def _episodes(dataset: ForceDataset, gripper: str, held_out: bool, limit: int, world: str = "clean") -> list:
     from perception.force.dataset import split_of
 
-    eps = [e for e in dataset.select(gripper=gripper) if e.world == world]
+    eps = dataset.select(gripper=gripper, world=world)
     if held_out:
         eps = [e for e in eps if e.meta["category"] != "unseen" and split_of(e.id) == "test"]
     else:

@@ -95,7 +95,7 @@ class GripperData:
     def __init__(self, dataset: ForceDataset, gripper: str, image_px: int, cfg: TrainConfig, log: Log) -> None:
         # The real world's episodes (`collect force --world real`) judge the shipped network in `calibrate force`; they
         # never train one: trained on, they left its real-world error where it was and the fragile bench worse (README)
-        eps = [e for e in dataset.select(gripper=gripper) if e.world == "clean"]
+        eps = dataset.select(gripper=gripper, world="clean")
         test_objects = [e for e in eps if e.meta["category"] == "test"]
         self.gripper = gripper
         log(f"{gripper}: reading {len(eps)} episodes")
@@ -217,24 +217,22 @@ class Campaign:
         tr = episode_mask(data.train, ends, spec.background)
         va = episode_mask(data.val, ends, spec.background)
         jhat = self._jhat(spec)
-        extras = [getattr(data, f"{x}_{s}") for x in EXTRA_SUITES.get(spec.train_on, ()) for s in ("train", "val")]
-        fingerprint = data_fingerprint([(data.train, tr), (data.val, va)] + [(f, None) for f in extras],
-                                       sha256_file(self.joints_path(spec)))
+        extras = EXTRA_SUITES.get(spec.train_on, ())  # the other suites' training and validation episodes it adds
+        fingerprint = data_fingerprint([(data.train, tr), (data.val, va)] + [(getattr(data, f"{x}_{s}"), None)
+                                        for x in extras for s in ("train", "val")], sha256_file(self.joints_path(spec)))
         cached = self._cached(path, "force", spec.gripper, fingerprint)
         if cached is not None:
             return cached[0]
-        variant = Variant.parse(spec.variant, spec.random)
-        net = ForceNet(variant, spec.preset, data.keypoints)
-        train, val = data.train.subset(tr), data.val.subset(va)
-        jtrain, jval = jhat["train"][tr], jhat["val"][va]
-        for extra in EXTRA_SUITES.get(spec.train_on, ()):
+        for extra in extras:
             if not len(getattr(data, f"{extra}_train")):
                 raise DatasetError(f"{self.dataset.root}: no {extra}-suite episodes for {spec.gripper} "
                                    f"(collect them with: gripcell collect force --suite {extra})")
-            train = Frames.concat([train, getattr(data, f"{extra}_train")])
-            val = Frames.concat([val, getattr(data, f"{extra}_val")])
-            jtrain = np.concatenate([jtrain, jhat[f"{extra}_train"]])
-            jval = np.concatenate([jval, jhat[f"{extra}_val"]])
+        variant = Variant.parse(spec.variant, spec.random)
+        net = ForceNet(variant, spec.preset, data.keypoints)
+        train = Frames.concat([data.train.subset(tr)] + [getattr(data, f"{x}_train") for x in extras])
+        val = Frames.concat([data.val.subset(va)] + [getattr(data, f"{x}_val") for x in extras])
+        jtrain = np.concatenate([jhat["train"][tr]] + [jhat[f"{x}_train"] for x in extras])
+        jval = np.concatenate([jhat["val"][va]] + [jhat[f"{x}_val"] for x in extras])
         self.log(f"training {spec.key} on {len(train)} frames (validation {len(val)})")
         cfg = self.cfg if variant.image else replace(self.cfg, epochs=self.cfg.mlp_epochs)
         result = train_force(net, train, jtrain, val, jval, cfg, self.log, self._checkpoint(path, spec.gripper))

@@ -28,13 +28,15 @@ SHIP_TRAIN_ON = {"origami3": "round+flat+fragile+shapes", "origami2": "round+fla
 def _quick_episodes(c: Campaign, g: str) -> list:
     from app.force.collect import PROFILES, UNSEEN_OBJECTS
 
-    clean = [e for e in c.dataset.select(gripper=g) if e.world == "clean"]  # the real world's judge, never the reference
-    test = [e for e in clean if e.meta["category"] == "test" and split_of(e.id) == "test"]
+    def clean(category: str) -> list:  # the real world's episodes judge, never the reference
+        return c.dataset.select(gripper=g, category=category, world="clean")
+
+    test = [e for e in clean("test") if split_of(e.id) == "test"]
     picked = [next(e for e in test if e.meta["profile"] == p) for p in PROFILES][:QUICK_EPISODES]
     picked += [e for e in test if e not in picked][: QUICK_EPISODES - len(picked)]
-    unseen = [e for e in clean if e.meta["category"] == "unseen"]
+    unseen = clean("unseen")
     picked += [next(e for e in unseen if e.meta["object"] == o) for o in UNSEEN_OBJECTS]
-    fragile = [e for e in clean if e.meta["category"] == "fragile" and split_of(e.id) == "test"]
+    fragile = [e for e in clean("fragile") if split_of(e.id) == "test"]
     return picked + fragile[:QUICK_FRAGILE_EPISODES]
 
 

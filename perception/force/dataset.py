@@ -49,12 +49,8 @@ class Episode:
     file: str  # shard path relative to the data set root
     frames: int
     sha256: str
-    meta: dict  # gripper, object, category, end, length_mm, background, profile, seed, world
-
-    @property
-    def world(self) -> str:
-        """The clean cell's episode, or the real world's (`collect force --world real`); clean where not recorded."""
-        return self.meta.get("world", "clean")
+    meta: dict  # gripper, object, category, end, length_mm, background, profile, seed, world ("clean", or "real":
+    # `collect force --world real`)
 
 
 def sha256_file(path: Path) -> str:
@@ -139,7 +135,9 @@ class ForceDataset:
 
     @property
     def episodes(self) -> list[Episode]:
-        return [Episode(k, **v) for k, v in sorted(self.manifest["episodes"].items())]
+        # a data set collected before the real world's episodes records no world: its episodes are the clean cell's
+        return [Episode(k, **{**v, "meta": {"world": "clean", **v["meta"]}})
+                for k, v in sorted(self.manifest["episodes"].items())]
 
     def has(self, episode_id: str) -> bool:
         entry = self.manifest["episodes"].get(episode_id)
