@@ -13,7 +13,12 @@
    contact scores (Table III's), and a figure of each estimator's error against the true force.
 3. Where the data set holds the real world's episodes (`collect force --world real`), the network's whole error per
    bin on them beside the clean cell's: whether the margin its shipped noise model sets holds on the real world's
-   camera. They are measured only; no model is fitted to them. Steps 1 and 2 read the clean cell's episodes.
+   camera; and on the same grips collected again from their seeds in the clean cell's camera and table, which part
+   of that error is the camera's. They are measured only; no model is fitted to them. Steps 1 and 2 read the clean
+   cell's episodes.
+4. Table III's protocol (the flat objects on the black background) through the loop's contact detector, beside the
+   raw hysteresis Table III scores: `app/force/loop_contact.py` (it trains Table III's Img+P+J networks into
+   OUT/runs, as `eval force` does, where they are not there on the same data).
 """
 
 from __future__ import annotations
@@ -109,7 +114,6 @@ def real_world_error(dataset: ForceDataset, limit: int, log, known: dict[str, di
     --world real`) beside the clean cell's of the same suites: whether the margin that noise model sets holds on
     the real world's camera. Per design with real-world episodes; {} without. known: per design, episode id ->
     (estimate, true force) already replayed (step 1's held-out episodes), not estimated again."""
-    from app.force.shipped import noise_model
     from perception.force.origripnet import load_shipped
 
     out = {}
@@ -122,19 +126,39 @@ def real_world_error(dataset: ForceDataset, limit: int, log, known: dict[str, di
         clean = [e for e in _episodes(dataset, g, True, 0) if e.meta["category"] in categories]
         for world, eps in (("clean", clean[:limit] if limit else clean), ("real", real)):
             log(f"calibrate force: {g}: the network on {len(eps)} held-out {world} episodes of {', '.join(sorted(categories))}")
-            pairs = [_network_on(dataset, net, e, (known or {}).get(g, {})) for e in eps]
-            kept = [steady(true) for _, true in pairs]
-            pred = np.concatenate([np.empty(0)] + [p[k] for (p, _), k in zip(pairs, kept)])
-            true = np.concatenate([np.empty(0)] + [t[k] for (_, t), k in zip(pairs, kept)])
-            row[world] = {"episodes": len(eps), "frames": len(pred), "sigma_n": noise_model(pred, true)["noise_sigma_n"]}
+            row[world] = _error_row([_network_on(dataset, net, e, (known or {}).get(g, {})) for e in eps])
+        log(f"calibrate force: {g}: the same {len(real)} real-world grips again, in the clean cell's camera and table")
+        row["real_camera_clean"] = _error_row([_camera_removed(net, e) for e in real])
         out[g] = row | {"categories": sorted(categories)}
     return out
+
+
+def _error_row(pairs: list[tuple[np.ndarray, np.ndarray]]) -> dict:
+    """Episodes' (estimate, true force) pairs (N) as a row: the RMS error per bin of the estimate on steady frames."""
+    from app.force.shipped import noise_model
+
+    kept = [steady(true) for _, true in pairs]
+    pred = np.concatenate([np.empty(0)] + [p[k] for (p, _), k in zip(pairs, kept)])
+    true = np.concatenate([np.empty(0)] + [t[k] for (_, t), k in zip(pairs, kept)])
+    return {"episodes": len(pairs), "frames": len(pred), "sigma_n": noise_model(pred, true)["noise_sigma_n"]}
+
+
+def _camera_removed(net, episode) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - an OriGripNet, an Episode
+    """A real-world episode collected again with the clean cell's wrist camera and table: its seed gives the same grip
+    (the same true forces to the load cell's noise), only the frames differ. The network's estimate and the true force
+    (N) per frame: which part of the real world's error is its camera's."""
+    from app.force.collect import EpisodeSpec, run_episode
+
+    m = episode.meta
+    a = run_episode(EpisodeSpec(m["id"], m["gripper"], m["object"], m["background"], m["profile"], int(m["seed"])))
+    return np.array([net.estimate(im, float(p))[0] for im, p in zip(a["rgb"], a["pressure_pa"])]), a["force_n"]
 
 
 def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool, limit: int = 0,
                     log=lambda s: print(s, file=sys.stderr)) -> dict:  # noqa: ANN001
     """Measure, record (unless not `write`) and report; see the module's docstring."""
     from app.force.estimators import concat, replay_episodes
+    from app.force.loop_contact import table3_loop
     from perception.force.dataset import ForceDataset
     from perception.force.origripnet import WEIGHTS_DIR, read_manifest
     from perception.force.physics import PhysicsNoise
@@ -159,7 +183,8 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
                              spread_max=tuple(noise["keypoint_spread_max"]))
         unseen = _episodes(dataset, g, False, limit)
         log(f"calibrate force: {g}: {len(unseen)} unseen-object episodes for Table IV")
-        replays = replay_episodes(dataset, unseen, g, model, log, noise["occlusion_spread"])
+        replays = replay_episodes(dataset, unseen, g, model, log, noise["occlusion_spread"],  # as measured just now:
+                                  report["jitter"][g]["noise_jitter_sigma_n"])  # the manifest may not hold them yet
         ids = np.concatenate([np.full(len(r.true_n), len(episode_ids) + k) for k, r in enumerate(replays)])
         episode_ids.extend(e.id for e in unseen)
         design = concat(replays)
@@ -167,6 +192,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
         report["keypoint_px_unseen_by_design"][g] = float(design.keypoint_px.mean())
         unseen_all.append((design, ids))
     report["real_world"] = real_world_error(dataset, limit, log, known)
+    report["table3_loop"] = table3_loop(data, out, log, limit)
     joined = concat([r for r, _ in unseen_all])
     report["table4"] = rows(joined, dataset.frame_hz, np.concatenate([i for _, i in unseen_all]))
     report["keypoint_px_unseen"] = float(joined.keypoint_px.mean())
@@ -239,12 +265,36 @@ def markdown(report: dict) -> str:
                   "exposure, a grained table) beside the clean cell's, held-out episodes of the same suites, steady frames, "
                   "as its shipped noise model (the margin's) is measured:", "",
                   "| design | world | episodes | frames | RMS per bin of the estimate (N) |", "|---|---|---|---|---|"]
+        names = {"clean": "clean", "real": "real", "real_camera_clean": "real, the same grips in the clean camera"}
         for g, row in report["real_world"].items():
-            for world in ("clean", "real"):
+            for world, name in names.items():
+                if world not in row:  # a report written before the row was measured
+                    continue
                 w = row[world]
                 bins = ", ".join(f"≥{e:g}: {s:.3f}" for e, s in zip(NOISE_EDGES_N, w["sigma_n"]))
-                lines.append(f"| {g} | {world} | {w['episodes']} | {w['frames']} | {bins} |")
+                lines.append(f"| {g} | {name} | {w['episodes']} | {w['frames']} | {bins} |")
+        lines += ["", "The last row is the real world's episodes collected again from their seeds in the clean cell's camera "
+                  "and table: the same grips, other frames. Where it reads as the real row, the real world's error is the "
+                  "grips' own (the network's bias on those objects and poses), not its camera's."]
+    if report.get("table3_loop"):
+        lines += _table3_lines(report["table3_loop"])
     return "\n".join(lines) + "\n"
+
+
+def _table3_lines(t: dict) -> list[str]:
+    """Table III's protocol through the loop's contact detector (`app/force/loop_contact.py`), as markdown lines."""
+    from app.force.loop_contact import ROWS
+
+    lines = ["", "Table III's protocol through the loop's contact detector: its own Img+P+J networks (trained on the flat "
+             "objects on the black background, as `eval force` trains them), their held-out episodes replayed through "
+             "the loop's pipeline; the mean of both designs (the seed's recall avg: 90.5 %):", "",
+             "| estimator | recall grip / release (%) | false contacts (%) | origami3 / origami2 false contacts (%) |",
+             "|---|---|---|---|"]
+    for row in ROWS:
+        r, per = t[row], [t["per_gripper"][g][row]["false_contact_rate"] for g in ("origami3", "origami2")]
+        lines.append(f"| {row} | {100 * r['recall_grip']:.1f} / {100 * r['recall_release']:.1f} | "
+                     f"{100 * r['false_contact_rate']:.1f} | {100 * per[0]:.1f} / {100 * per[1]:.1f} |")
+    return lines
 
 
 def _figure(r: Replay, path: Path) -> None:

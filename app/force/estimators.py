@@ -159,11 +159,14 @@ def fuse_frame(network_n: float, network_n2: float, physics_n: float, physics_n2
 
 
 def replay_episodes(dataset: ForceDataset, episodes: list[Episode], gripper: str, noise: PhysicsNoise,
-                    log: callable = print, occlusion_spread: float | None = None) -> list[Replay]:  # type: ignore[valid-type]
+                    log: callable = print, occlusion_spread: float | None = None,  # type: ignore[valid-type]
+                    jitter_sigma_n: tuple[float, ...] | None = None) -> list[Replay]:
     """`replay` over episodes of one design, with its shipped networks; occlusion_spread: the design's measured
-    clear-view level of the heat maps' spread, where it is not yet in the manifest."""
+    clear-view level of the heat maps' spread, and jitter_sigma_n: the network's frame-to-frame error per bin (N),
+    where either was measured now and is not yet (or not so) in the manifest."""
     spec, net, mount = make_gripper(gripper).spec, load_shipped(gripper), camera_mount(gripper)
     net.spread_max = occlusion_spread if occlusion_spread is not None else net.spread_max
+    net.noise_jitter_sigma_n = tuple(jitter_sigma_n) if jitter_sigma_n is not None else net.noise_jitter_sigma_n
     out = []
     for k, ep in enumerate(episodes):
         out.append(replay(dataset.load(ep), spec, net, mount, dataset.frame_hz, noise))

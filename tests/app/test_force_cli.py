@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from perception.force.dataset import ForceDataset, write_shard
-from perception.force.origripnet import WEIGHTS_DIR
+from perception.force.origripnet import WEIGHTS_DIR, read_manifest
 from tests.conftest import HANG_GUARD_S
 
 
@@ -69,9 +69,10 @@ def test_bad_weights_are_one_line(tmp_path: Path) -> None:
                      "missing")
 
 
-def _tiny_data_set(root: Path, shapes: bool) -> None:
+def _tiny_data_set(root: Path, shapes: bool, background: str = "white") -> None:
     """Blank frames under every category the campaign reads, each split present, both designs: enough for the shipped
-    run of origami3 to train (one epoch), be measured and shipped."""
+    run of origami3 to train (one epoch), be measured and shipped. background: the test objects' (Table III's
+    protocol trains on the flat ones on black); their contact alternates frame by frame."""
     from app.force.collect import PROFILES, UNSEEN_OBJECTS
     from perception.force.dataset import split_of
 
@@ -87,11 +88,12 @@ def _tiny_data_set(root: Path, shapes: bool) -> None:
         arrays = {"rgb": rng.integers(0, 255, (n, 128, 128, 3), dtype=np.uint8),
                   "pressure_pa": rng.uniform(0, 8e4, n).astype(np.float32),
                   "keypoints_px": rng.uniform(20, 100, (n, 2 * (joints + 1), 2)).astype(np.float32),
-                  "force_n": rng.uniform(0, 3, n).astype(np.float32), "contact": np.ones(n, bool),
+                  "force_n": rng.uniform(0, 3, n).astype(np.float32),
+                  "contact": np.arange(n) % 2 == 0 if category == "test" else np.ones(n, bool),
                   "command_pa": np.zeros(n, np.float32), "stamp_s": np.arange(n, dtype=np.float32) / 15}
         ds.add(episode, *write_shard(root, episode, arrays), {"gripper": gripper, "category": category, "object": obj,
-                                                              "end": end, "background": "white", "profile": profile,
-                                                              "world": world})
+                                                              "end": end, "profile": profile, "world": world,
+                                                              "background": background if category == "test" else "white"})
 
     for gripper in ("origami3", "origami2"):
         for split in ("train", "val", "test"):
@@ -121,30 +123,61 @@ def test_the_real_worlds_episodes_are_in_no_split_a_network_trains_or_is_shipped
     assert len(data.fragile_train) and len(data.fragile_test)
 
 
-def test_calibrate_measures_the_network_on_each_worlds_own_frames(tmp_path: Path) -> None:
-    """`calibrate force`'s real-world rows: the network's error per bin on the real world's held-out episodes beside
-    the clean ones' of the same suite. Here the real world's camera is covered (every frame the occlusion's grey) over
-    the same grip: its error is the larger; without real-world episodes there are no rows."""
-    from app.force.calibrate import real_world_error
-    from perception.force.dataset import split_of
-
+def _gripped_quick_episode() -> dict[str, np.ndarray]:
+    """The quick set's origami3 episode gripped hardest, as a data set episode's arrays (15 frames a second)."""
     quick = np.load(WEIGHTS_DIR / "quick_set.npz")
     ep = quick["origami3__episode"]
     gripped = max(np.unique(ep), key=lambda k: quick["origami3__force_n"][ep == k].max())
     arrays = {k: quick[f"origami3__{k}"][ep == gripped] for k in ("rgb", "pressure_pa", "keypoints_px", "force_n", "contact")}
     n = len(arrays["force_n"])
-    arrays |= {"command_pa": np.zeros(n, np.float32), "stamp_s": np.arange(n, dtype=np.float32) / 15}
+    return arrays | {"command_pa": np.zeros(n, np.float32), "stamp_s": np.arange(n, dtype=np.float32) / 15}
+
+
+def test_calibrates_replay_filters_with_the_frame_to_frame_error_it_has_just_measured(tmp_path: Path) -> None:
+    """The unseen objects' replay weighs each frame by the jitter model passed to it, not the manifest's: the first
+    calibrate after a ship had filtered with the model of the networks shipped before (or none)."""
+    from app.force.estimators import replay_episodes
+    from perception.force.physics import PhysicsNoise
+
+    ds = ForceDataset(tmp_path, create=True)
+    ds.add("origami3_wafer_0", *write_shard(tmp_path, "origami3_wafer_0", _gripped_quick_episode()),
+           {"gripper": "origami3", "category": "unseen", "object": "wafer"})
+    ds = ForceDataset(tmp_path)
+    shipped = read_manifest()["grippers"]["origami3"]["noise_jitter_sigma_n"]
+
+    def filtered(jitter: tuple[float, ...] | None) -> np.ndarray:
+        return replay_episodes(ds, ds.episodes, "origami3", PhysicsNoise(), lambda s: None, None, jitter)[0] \
+            .filtered_n["origripnet"]
+
+    assert np.array_equal(filtered(None), filtered(tuple(shipped)))  # none given: the manifest's
+    assert not np.allclose(filtered(tuple(10.0 * np.asarray(shipped))), filtered(None), atol=1e-3)
+
+
+def test_calibrate_measures_the_network_on_each_worlds_own_frames(tmp_path: Path) -> None:
+    """`calibrate force`'s real-world rows: the network's error per bin on the real world's held-out episodes beside
+    the clean ones' of the same suite, and the same grips collected again from their seeds in the clean camera. Here
+    the real world's camera is covered (every frame the occlusion's grey) over the same grip: its error is the larger,
+    and the grip collected again in the clean camera reads as a clean one; without real-world episodes there are no
+    rows."""
+    from app.force.calibrate import real_world_error
+    from perception.force.dataset import split_of
+
+    arrays = _gripped_quick_episode()
     ds = ForceDataset(tmp_path, create=True)
     for world, rgb in (("clean", arrays["rgb"]), ("real", np.full_like(arrays["rgb"], (96, 80, 70)))):
         episode = next(f"origami3_wafer_{world}_{i}" for i in range(1000) if split_of(f"origami3_wafer_{world}_{i}") == "test")
         ds.add(episode, *write_shard(tmp_path, episode, arrays | {"rgb": rgb}),
-               {"gripper": "origami3", "category": "fragile", "object": "wafer", "world": world})
+               {"id": episode, "gripper": "origami3", "category": "fragile", "object": "wafer", "world": world,
+                "background": "white", "profile": "slow", "seed": 5})
         if world == "clean":
             assert real_world_error(ForceDataset(tmp_path), 0, lambda s: None) == {}
     row = real_world_error(ForceDataset(tmp_path), 0, lambda s: None)["origami3"]
     assert row["categories"] == ["fragile"] and row["clean"]["episodes"] == row["real"]["episodes"] == 1
     assert row["clean"]["frames"] == row["real"]["frames"] > 50
     assert max(row["real"]["sigma_n"][1:]) > 2 * max(row["clean"]["sigma_n"][1:])
+    again = row["real_camera_clean"]  # the spec's slow ramp, collected in the cell: a grip of its own, in contact
+    assert again["episodes"] == 1 and again["frames"] > 50
+    assert max(again["sigma_n"][1:]) < max(row["real"]["sigma_n"][1:]) / 2
 
 
 def test_a_cached_network_is_trained_again_when_the_data_it_learned_from_changed(tmp_path: Path) -> None:
@@ -170,6 +203,26 @@ def test_a_cached_network_is_trained_again_when_the_data_it_learned_from_changed
     Campaign(tmp_path / "data", tmp_path / "out", cfg, said.append).force_net(spec)
     assert any("trained on other data" in s for s in said), said
     assert sum("training origami3_compact_p+j" in s for s in said) == 1
+
+
+@pytest.mark.slow  # half a minute here (four networks trained an epoch): CI's slow step runs it
+def test_table_iii_through_the_loop_scores_its_raw_row_as_table_iii_does(tmp_path: Path) -> None:
+    """`calibrate force`'s Table III through the loop's contact: the same network and episodes as `eval force`'s Table
+    III (its raw row is that table's figure, design by design), and the loop's own rows scored on the same frames."""
+    from app.force.campaign import Campaign
+    from app.force.loop_contact import ROWS, table3_loop
+    from app.force.tables import table3
+    from perception.force.train import TrainConfig
+
+    _tiny_data_set(tmp_path / "data", shapes=False, background="black")
+    cfg = TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1)
+    got = table3_loop(tmp_path / "data", tmp_path / "campaign", lambda s: None, cfg=cfg)
+    table = table3(Campaign(tmp_path / "data", tmp_path / "campaign", cfg, lambda s: None))["img+p+j"]["per_gripper"]
+    for g in ("origami3", "origami2"):
+        assert got["per_gripper"][g][ROWS[0]] == pytest.approx(table[g])
+        for row in ROWS[1:]:
+            scores = got["per_gripper"][g][row]
+            assert 0.0 <= scores["false_contact_rate"] <= 1.0 and 0.0 <= scores["recall_avg"] <= 1.0
 
 
 def test_networks_trained_under_another_config_live_apart_from_the_defaults(tmp_path: Path) -> None:
