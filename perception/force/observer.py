@@ -71,14 +71,15 @@ class ContactConfig:
     force_on_n: NonNegative = 0.08  # filtered force above this ... (N)
     deflection_on_rad: NonNegative = 0.018  # ... with the joints held this far from phi(P) on average: contact (rad)
     force_strong_n: NonNegative = 0.3  # filtered force above this is contact whatever the joints say (N)
-    deflection_strong_rad: NonNegative = 0.04  # joints held this far from phi(P) is contact whatever the force says (rad):
-    # an estimator that reads low must not keep the ramp going
     force_off_n: NonNegative = 0.04  # contact ends below this force ... (N)
     deflection_off_rad: NonNegative = 0.012  # ... and this deflection (rad)
     # The deflection thresholds are set on the angles fitted to the joint network's keypoints, whose error
     # dwarfs the true angles' (0.012 / 0.014 / 0.006 rad were set on those). Measured on the fragile suite with
     # the fingers free: 5.9 % of the frames read above 0.018 rad, 0.3 % above 0.04 (the true angles: 1.7 %,
-    # 0.3 %); in 0.3-1 N grips 76 % read above 0.018 and 49 % above 0.04.
+    # 0.3 %); in 0.3-1 N grips 76 % read above 0.018 and 49 % above 0.04. The joints alone are never contact: a
+    # rule that took 0.04 rad as contact whatever the force said fired on fits thrown off by an object hiding
+    # markers (past 0.08 rad with open fingers), most of the loop's false contacts on the held-out episodes of both
+    # designs, and the fragile bench did not need it (the same successes, peaks and holds without it; README)
 
 
 @dataclass(frozen=True)
@@ -271,8 +272,7 @@ class ContactDetector:
         elif self.contact:
             self.contact = force_n > c.force_off_n or deflection_rad > c.deflection_off_rad
         else:
-            self.contact = ((force_n > c.force_on_n and deflection_rad > c.deflection_on_rad)
-                            or force_n > c.force_strong_n or deflection_rad > c.deflection_strong_rad)
+            self.contact = (force_n > c.force_on_n and deflection_rad > c.deflection_on_rad) or force_n > c.force_strong_n
         return self.contact
 
 
