@@ -35,11 +35,12 @@ import numpy as np
 from app.errors import EXIT_OK, BadInput
 from app.machine import machine
 from app.verbs import int_in
-from perception.force.metrics import NOISE_EDGES_N, jitter_model, mape_by_force, rms_per_bin, steady
+from perception.force.metrics import NOISE_EDGES_N, jitter_model, mape_by_force, rms_per_bin, steady_frames
 
 if TYPE_CHECKING:  # the replay loads the cell and the networks: imported where it runs, not at the command line's start
     from app.force.estimators import Replay
-    from perception.force.dataset import ForceDataset
+    from perception.force.dataset import Episode, ForceDataset
+    from perception.force.origripnet import OriGripNet
 
 GRIPPERS = ("origami3", "origami2")
 COMMAND = "gripcell calibrate force --data data/force"
@@ -50,7 +51,8 @@ def add_force_options(cal: argparse.ArgumentParser) -> None:
     """Options of the `force` target on the `calibrate` verb."""
     cal.add_argument("--data", type=Path, default=Path("data/force"), help="force: the data set (gripcell collect force)")
     cal.add_argument("--episodes", type=int_in(0, 1_000_000), default=0,
-                     help="force: at most N episodes per design and set (0: all)")
+                     help="force: at most N episodes per design and set (0: all); Table III's networks, trained "
+                          "where OUT/runs lacks them on this data, still train on every episode of their protocol")
 
 
 def physics_noise_model(r: Replay) -> dict:
@@ -105,15 +107,17 @@ def _network_on(dataset: ForceDataset, net, episode, known: dict) -> tuple[np.nd
     if episode.id in known:
         return known[episode.id]
     a = dataset.load(episode)
-    return np.array([net.estimate(im, float(p))[0] for im, p in zip(a["rgb"], a["pressure_pa"])]), a["force_n"]
+    return _estimates(net, a), a["force_n"]
 
 
 def real_world_error(dataset: ForceDataset, limit: int, log, known: dict[str, dict] | None = None) -> dict:  # noqa: ANN001
     """The shipped network's RMS error (N) per bin of its estimate, measured as its shipped noise model is
     (`shipped.noise_model` over steady frames of held-out episodes), on the real world's frames (`collect force
     --world real`) beside the clean cell's of the same suites: whether the margin that noise model sets holds on
-    the real world's camera. Per design with real-world episodes; {} without. known: per design, episode id ->
-    (estimate, true force) already replayed (step 1's held-out episodes), not estimated again."""
+    the real world's camera; and on the same grips collected again from their seeds in the clean camera and table
+    (`real_camera_clean`), which part of it is the camera's. Per design with real-world episodes; {} without. known:
+    per design, episode id -> (estimate, true force) already replayed (step 1's held-out episodes), not estimated
+    again."""
     from perception.force.origripnet import load_shipped
 
     out = {}
@@ -128,7 +132,9 @@ def real_world_error(dataset: ForceDataset, limit: int, log, known: dict[str, di
             log(f"calibrate force: {g}: the network on {len(eps)} held-out {world} episodes of {', '.join(sorted(categories))}")
             row[world] = _error_row([_network_on(dataset, net, e, (known or {}).get(g, {})) for e in eps])
         log(f"calibrate force: {g}: the same {len(real)} real-world grips again, in the clean cell's camera and table")
-        row["real_camera_clean"] = _error_row([_camera_removed(net, e) for e in real])
+        again = [_camera_removed(dataset, net, e) for e in real]
+        row["real_camera_clean"] = _error_row([(p, t) for p, t, _ in again]) | {
+            "true_force_rms_off_n": float(np.sqrt(np.mean([d * d for _, _, d in again])))}
         out[g] = row | {"categories": sorted(categories)}
     return out
 
@@ -137,21 +143,29 @@ def _error_row(pairs: list[tuple[np.ndarray, np.ndarray]]) -> dict:
     """Episodes' (estimate, true force) pairs (N) as a row: the RMS error per bin of the estimate on steady frames."""
     from app.force.shipped import noise_model
 
-    kept = [steady(true) for _, true in pairs]
-    pred = np.concatenate([np.empty(0)] + [p[k] for (p, _), k in zip(pairs, kept)])
-    true = np.concatenate([np.empty(0)] + [t[k] for (_, t), k in zip(pairs, kept)])
+    pred, true = steady_frames(pairs)
     return {"episodes": len(pairs), "frames": len(pred), "sigma_n": noise_model(pred, true)["noise_sigma_n"]}
 
 
-def _camera_removed(net, episode) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - an OriGripNet, an Episode
-    """A real-world episode collected again with the clean cell's wrist camera and table: its seed gives the same grip
-    (the same true forces to the load cell's noise), only the frames differ. The network's estimate and the true force
-    (N) per frame: which part of the real world's error is its camera's."""
+def _estimates(net: OriGripNet, arrays: dict[str, np.ndarray]) -> np.ndarray:
+    """The network's force estimate (N) on every frame of an episode's arrays."""
+    return np.array([net.estimate(im, float(p))[0] for im, p in zip(arrays["rgb"], arrays["pressure_pa"])])
+
+
+def _camera_removed(dataset: ForceDataset, net: OriGripNet, episode: Episode) -> tuple[np.ndarray, np.ndarray, float]:
+    """A real-world episode collected again with the clean cell's wrist camera and table: its seed gives the same grip,
+    only the frames differ. The network's estimate and the true force (N) per frame, and how far that true force is
+    from the stored episode's, RMS (N; the load cell's own noise where the grip is the same): which part of the real
+    world's error is its camera's."""
+    import dataclasses
+
     from app.force.collect import EpisodeSpec, run_episode
 
-    m = episode.meta
-    a = run_episode(EpisodeSpec(m["id"], m["gripper"], m["object"], m["background"], m["profile"], int(m["seed"])))
-    return np.array([net.estimate(im, float(p))[0] for im, p in zip(a["rgb"], a["pressure_pa"])]), a["force_n"]
+    fields = {f.name for f in dataclasses.fields(EpisodeSpec)} - {"world"}
+    again = run_episode(EpisodeSpec(**{k: v for k, v in episode.meta.items() if k in fields}))
+    stored = dataset.load(episode)["force_n"]
+    n = min(len(stored), len(again["force_n"]))
+    return _estimates(net, again), again["force_n"], float(np.sqrt(np.mean((stored[:n] - again["force_n"][:n]) ** 2)))
 
 
 def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool, limit: int = 0,
@@ -167,7 +181,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
     start, dataset, manifest = time.perf_counter(), ForceDataset(data), read_manifest(weights_dir)
     report: dict = {"machine": machine(), "command": COMMAND, "noise": {}, "jitter": {}, "table4": {}, "per_gripper": {},
                     "keypoint_px_unseen_by_design": {}}
-    unseen_all, episode_ids, known = [], [], {}
+    unseen_all, episode_ids, known, models = [], [], {}, {}
     for g in GRIPPERS:
         held = _episodes(dataset, g, True, limit)
         if not held:
@@ -181,6 +195,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
         report["jitter"][g] = network_jitter(held, replays, manifest["grippers"][g])
         model = PhysicsNoise(noise["keypoint_sigma_px"], tuple(noise["noise_edges_n"]), tuple(noise["noise_sigma_n"]),
                              spread_max=tuple(noise["keypoint_spread_max"]))
+        models[g] = model
         unseen = _episodes(dataset, g, False, limit)
         log(f"calibrate force: {g}: {len(unseen)} unseen-object episodes for Table IV")
         replays = replay_episodes(dataset, unseen, g, model, log, noise["occlusion_spread"],  # as measured just now:
@@ -192,7 +207,7 @@ def calibrate_force(data: Path, out: Path, weights_dir: Path | None, write: bool
         report["keypoint_px_unseen_by_design"][g] = float(design.keypoint_px.mean())
         unseen_all.append((design, ids))
     report["real_world"] = real_world_error(dataset, limit, log, known)
-    report["table3_loop"] = table3_loop(data, out, log, limit)
+    report["table3_loop"] = table3_loop(data, out, models, log, limit)
     joined = concat([r for r, _ in unseen_all])
     report["table4"] = rows(joined, dataset.frame_hz, np.concatenate([i for _, i in unseen_all]))
     report["keypoint_px_unseen"] = float(joined.keypoint_px.mean())
@@ -273,9 +288,13 @@ def markdown(report: dict) -> str:
                 w = row[world]
                 bins = ", ".join(f"≥{e:g}: {s:.3f}" for e, s in zip(NOISE_EDGES_N, w["sigma_n"]))
                 lines.append(f"| {g} | {name} | {w['episodes']} | {w['frames']} | {bins} |")
-        lines += ["", "The last row is the real world's episodes collected again from their seeds in the clean cell's camera "
-                  "and table: the same grips, other frames. Where it reads as the real row, the real world's error is the "
-                  "grips' own (the network's bias on those objects and poses), not its camera's."]
+        off = [row["real_camera_clean"]["true_force_rms_off_n"] for row in report["real_world"].values()
+               if "true_force_rms_off_n" in row.get("real_camera_clean", {})]
+        if off:
+            lines += ["", "The row of the same grips in the clean camera is each design's real-world episodes collected "
+                      "again from their seeds in the clean cell's camera and table: other frames of the same grips (their "
+                      f"true forces {max(off):.4f} N RMS from the stored ones'). Where it reads as the real row, the real "
+                      "world's error is the grips' own (the network's bias on those objects and poses), not its camera's."]
     if report.get("table3_loop"):
         lines += _table3_lines(report["table3_loop"])
     return "\n".join(lines) + "\n"
@@ -283,17 +302,20 @@ def markdown(report: dict) -> str:
 
 def _table3_lines(t: dict) -> list[str]:
     """Table III's protocol through the loop's contact detector (`app/force/loop_contact.py`), as markdown lines."""
-    from app.force.loop_contact import ROWS
+    from app.force.loop_contact import ROWS, VARIANT
+    from app.force.report import SEED_TABLE3
 
+    seed = np.mean(SEED_TABLE3[VARIANT])
     lines = ["", "Table III's protocol through the loop's contact detector: its own Img+P+J networks (trained on the flat "
              "objects on the black background, as `eval force` trains them), their held-out episodes replayed through "
-             "the loop's pipeline; the mean of both designs (the seed's recall avg: 90.5 %):", "",
-             "| estimator | recall grip / release (%) | false contacts (%) | origami3 / origami2 false contacts (%) |",
+             f"the loop's pipeline; the mean of both designs (the seed's recall avg: {seed:.1f} %):", "",
+             f"| estimator | recall grip / release (%) | false contacts (%) | {' / '.join(GRIPPERS)} false contacts (%) |",
              "|---|---|---|---|"]
     for row in ROWS:
-        r, per = t[row], [t["per_gripper"][g][row]["false_contact_rate"] for g in ("origami3", "origami2")]
+        r = t[row]
+        per = " / ".join(f"{100 * t['per_gripper'][g][row]['false_contact_rate']:.1f}" for g in GRIPPERS)
         lines.append(f"| {row} | {100 * r['recall_grip']:.1f} / {100 * r['recall_release']:.1f} | "
-                     f"{100 * r['false_contact_rate']:.1f} | {100 * per[0]:.1f} / {100 * per[1]:.1f} |")
+                     f"{100 * r['false_contact_rate']:.1f} | {per} |")
     return lines
 
 

@@ -266,7 +266,8 @@ def add_calibrate_command(sub: argparse._SubParsersAction) -> None:
     cal.add_argument("--dry-run", dest="write", action="store_false", help="report the fit, leave the weights (and "
                      "their manifest) as they are")
     cal.add_argument("--out", type=Path, default=None, help="where the report goes (planner: calibration.{json,png} in "
-                     "reports/planner; force: estimators.{md,json} and estimators_error.png in reports/force)")
+                     "reports/planner; force: estimators.{md,json} and estimators_error.png in reports/force, "
+                     "Table III's networks in its runs/)")
     cal.add_argument("--reuse", type=Path, default=None,
                      help="an earlier calibration.json of the same rankers: its tried poses are kept, not tried again")
     cal.add_argument("--resume", action="store_true", help="keep the poses an interrupted calibration left in "

@@ -19,6 +19,14 @@ def steady(true_n: np.ndarray) -> np.ndarray:
     return np.r_[True, np.abs(np.diff(np.asarray(true_n))) < STEADY_N][: len(true_n)]
 
 
+def steady_frames(pairs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Episodes' (estimate, true force) pairs (N, per frame) joined over their steady frames (`steady`): (estimate,
+    true force) (N)."""
+    kept = [steady(true) for _, true in pairs]
+    return (np.concatenate([np.empty(0)] + [p[k] for (p, _), k in zip(pairs, kept)]),
+            np.concatenate([np.empty(0)] + [t[k] for (_, t), k in zip(pairs, kept)]))
+
+
 def rms_per_bin(err_n: np.ndarray, estimate_n: np.ndarray, min_frames: int = 10) -> list[float]:
     """The RMS of err_n (N) per bin of the estimate (N) (`NOISE_EDGES_N`); a bin with fewer than min_frames takes the
     worst bin's; [] when every bin has too few."""

@@ -76,10 +76,11 @@ class ContactConfig:
     # The deflection thresholds are set on the angles fitted to the joint network's keypoints, whose error
     # dwarfs the true angles' (0.012 / 0.014 / 0.006 rad were set on those). Measured on the fragile suite with
     # the fingers free: 5.9 % of the frames read above 0.018 rad, 0.3 % above 0.04 (the true angles: 1.7 %,
-    # 0.3 %); in 0.3-1 N grips 76 % read above 0.018 and 49 % above 0.04. The joints alone are never contact: a
-    # rule that took 0.04 rad as contact whatever the force said fired on fits thrown off by an object hiding
-    # markers (past 0.08 rad with open fingers), most of the loop's false contacts on the held-out episodes of both
-    # designs, and the fragile bench did not need it (the same successes, peaks and holds without it; README)
+    # 0.3 %); in 0.3-1 N grips 76 % read above 0.018 and 49 % above 0.04. The joints alone never start contact
+    # (once on, the deflection still holds it, with the force, until both fall): a rule that took 0.04 rad alone as
+    # contact fired on fits thrown off by an object hiding markers, most of the loop's false contacts on the unseen
+    # objects (`calibrate force`: 9.5 % of no-contact frames, 2.1 % without it), and the fragile bench did not need it
+    # (every outcome the same without it; README). The `physics` source, which reads low, lost recall with it
 
 
 @dataclass(frozen=True)

@@ -212,11 +212,13 @@ def test_table_iii_through_the_loop_scores_its_raw_row_as_table_iii_does(tmp_pat
     from app.force.campaign import Campaign
     from app.force.loop_contact import ROWS, table3_loop
     from app.force.tables import table3
+    from perception.force.origripnet import physics_noise
     from perception.force.train import TrainConfig
 
     _tiny_data_set(tmp_path / "data", shapes=False, background="black")
     cfg = TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1)
-    got = table3_loop(tmp_path / "data", tmp_path / "campaign", lambda s: None, cfg=cfg)
+    physics = {g: physics_noise(g) for g in ("origami3", "origami2")}
+    got = table3_loop(tmp_path / "data", tmp_path / "campaign", physics, lambda s: None, cfg=cfg)
     table = table3(Campaign(tmp_path / "data", tmp_path / "campaign", cfg, lambda s: None))["img+p+j"]["per_gripper"]
     for g in ("origami3", "origami2"):
         assert got["per_gripper"][g][ROWS[0]] == pytest.approx(table[g])

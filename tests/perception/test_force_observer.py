@@ -122,8 +122,9 @@ def test_contact_needs_force_and_deflection_and_has_hysteresis() -> None:
     assert c.update(0.05, 0.001)  # above the off force: stays
     assert not c.update(0.01, 0.001)
     assert c.update(0.5, 0.0)  # a strong force is contact on its own
-    assert not ContactDetector(ContactConfig()).update(0.0, 0.2)  # the joints alone are not: a fit an object's
-    # occlusion threw off read past 0.08 rad with open fingers (the false contacts `calibrate force` found on unseen objects)
+    assert c.update(0.01, 0.02)  # once on, the joints held open keep it on
+    assert not ContactDetector(ContactConfig()).update(0.0, 0.2)  # the joints alone do not start it: a fit an
+    # object's occlusion threw off (the loop's false contacts `calibrate force` found on the unseen objects)
 
 
 def test_joint_deflection_is_zero_at_rest_and_positive_when_held_open() -> None:
