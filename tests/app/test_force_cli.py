@@ -102,8 +102,8 @@ def _tiny_data_set(root: Path, shapes: bool, background: str = "white") -> None:
             if gripper == "origami3":
                 add(gripper, "fragile", "wafer", "gentle", split, 0, None)
                 add(gripper, "fragile", "wafer", "gentle", split, 1, None, world="real")
-                if shapes:
-                    add(gripper, "urdf", "random_urdfs/016/016.urdf", "steps", split, 0, None)
+            if shapes:  # `collect force --suite shapes` collects both designs
+                add(gripper, "urdf", "random_urdfs/016/016.urdf", "steps", split, 0, None)
         for obj in UNSEEN_OBJECTS:
             add(gripper, "unseen", obj, "hold", "train", 0, None)
 
@@ -225,6 +225,27 @@ def test_table_iii_through_the_loop_scores_its_raw_row_as_table_iii_does(tmp_pat
         for row in ROWS[1:]:
             scores = got["per_gripper"][g][row]
             assert 0.0 <= scores["false_contact_rate"] <= 1.0 and 0.0 <= scores["recall_avg"] <= 1.0
+
+
+@pytest.mark.slow  # 20 s here (a wide joint network and a force network trained an epoch): CI's slow step runs it
+def test_the_test_objects_and_shapes_train_set_adds_the_shapes_and_no_fragile_episode(tmp_path: Path) -> None:
+    """`round+flat+shapes` (origami2's shipped set): the test objects' training frames and the shapes suite's, with
+    the wide joint network trained on the same frames; origami3's fragile episodes, and the real world's, stay out."""
+    from app.force.campaign import Campaign, RunSpec, episode_mask
+    from perception.force.train import TrainConfig
+    from perception.force.weights import load
+
+    _tiny_data_set(tmp_path / "data", shapes=True)
+    c = Campaign(tmp_path / "data", tmp_path / "campaign", TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1),
+                 lambda s: None)
+    for gripper in ("origami2", "origami3"):
+        spec = RunSpec(gripper, "img+p+j", "round+flat+shapes")
+        c.force_net(spec)
+        data = c.gripper(gripper)
+        _, info = load(c.runs / f"{spec.key}.pt", "force", gripper)
+        expected = int(episode_mask(data.train, ("round", "flat"), None).sum()) + len(data.shapes_train)
+        assert len(data.shapes_train) > 0 and info["metrics"]["train_frames"] == expected
+        assert c.joints_path(spec).name == f"joints_{gripper}_compact_wide.pt" and c.joints_path(spec).exists()
 
 
 def test_networks_trained_under_another_config_live_apart_from_the_defaults(tmp_path: Path) -> None:
