@@ -128,11 +128,13 @@ def real_world_error(dataset: ForceDataset, limit: int, log, known: dict[str, di
         categories = {e.meta["category"] for e in real}
         net, row = load_shipped(g), {}
         clean = [e for e in _episodes(dataset, g, True, 0) if e.meta["category"] in categories]
+        pairs = {}
         for world, eps in (("clean", clean[:limit] if limit else clean), ("real", real)):
             log(f"calibrate force: {g}: the network on {len(eps)} held-out {world} episodes of {', '.join(sorted(categories))}")
-            row[world] = _error_row([_network_on(dataset, net, e, (known or {}).get(g, {})) for e in eps])
+            pairs[world] = [_network_on(dataset, net, e, (known or {}).get(g, {})) for e in eps]
+            row[world] = _error_row(pairs[world])
         log(f"calibrate force: {g}: the same {len(real)} real-world grips again, in the clean cell's camera and table")
-        again = [_camera_removed(dataset, net, e) for e in real]
+        again = [_camera_removed(net, e, stored) for e, (_, stored) in zip(real, pairs["real"])]
         row["real_camera_clean"] = _error_row([(p, t) for p, t, _ in again]) | {
             "true_force_rms_off_n": float(np.sqrt(np.mean([d * d for _, _, d in again])))}
         out[g] = row | {"categories": sorted(categories)}
@@ -152,18 +154,14 @@ def _estimates(net: OriGripNet, arrays: dict[str, np.ndarray]) -> np.ndarray:
     return np.array([net.estimate(im, float(p))[0] for im, p in zip(arrays["rgb"], arrays["pressure_pa"])])
 
 
-def _camera_removed(dataset: ForceDataset, net: OriGripNet, episode: Episode) -> tuple[np.ndarray, np.ndarray, float]:
+def _camera_removed(net: OriGripNet, episode: Episode, stored: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """A real-world episode collected again with the clean cell's wrist camera and table: its seed gives the same grip,
     only the frames differ. The network's estimate and the true force (N) per frame, and how far that true force is
-    from the stored episode's, RMS (N; the load cell's own noise where the grip is the same): which part of the real
-    world's error is its camera's."""
-    import dataclasses
-
+    from the stored episode's (`stored`, N per frame), RMS (N; the load cell's own noise where the grip is the same):
+    which part of the real world's error is its camera's."""
     from app.force.collect import EpisodeSpec, run_episode
 
-    fields = {f.name for f in dataclasses.fields(EpisodeSpec)} - {"world"}
-    again = run_episode(EpisodeSpec(**{k: v for k, v in episode.meta.items() if k in fields}))
-    stored = dataset.load(episode)["force_n"]
+    again = run_episode(EpisodeSpec.of(episode.meta))
     n = min(len(stored), len(again["force_n"]))
     return _estimates(net, again), again["force_n"], float(np.sqrt(np.mean((stored[:n] - again["force_n"][:n]) ** 2)))
 

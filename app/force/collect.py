@@ -51,6 +51,12 @@ class EpisodeSpec:
     seed: int
     world: str = "clean"  # "real": the wrist camera's noise and exposure and a grained table (`CellConfig.in_the_real_world`)
 
+    @classmethod
+    def of(cls, meta: dict, world: str = "clean") -> EpisodeSpec:
+        """The spec a collected episode's meta was written from (`meta`), in a world of choice: the same grip."""
+        return cls(meta["id"], meta["gripper"], meta["object"], meta["background"], meta["profile"], int(meta["seed"]),
+                   world)
+
     def meta(self) -> dict:
         obj = resolve_object(self.object)
         parts = self.object.split("-")

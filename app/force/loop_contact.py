@@ -37,18 +37,13 @@ def table3_loop(data: Path, runs_out: Path, physics: dict[str, PhysicsNoise], lo
     `runs/`, as `eval force` keeps them); physics: each design's physics noise model (calibrate's, measured now);
     limit: at most this many episodes a design (0: all); cfg: the training's (`eval force`'s default)."""
     from app.force.campaign import GRIPPERS, Campaign, RunSpec
+    from perception.force.train import TrainConfig
 
-    c = Campaign(data, runs_out, cfg or _default_config(), log)
+    c = Campaign(data, runs_out, cfg or TrainConfig(), log)
     per = {g: _design(c, RunSpec(g, VARIANT, "flat", "black"), physics[g], limit, log) for g in GRIPPERS}
     mean = {row: {k: float(np.nanmean([per[g][row][k] for g in GRIPPERS])) for k in per[GRIPPERS[0]][row]}
             for row in ROWS}
     return mean | {"per_gripper": per, "runs": [RunSpec(g, VARIANT, "flat", "black").key for g in GRIPPERS]}
-
-
-def _default_config() -> TrainConfig:
-    from perception.force.train import TrainConfig
-
-    return TrainConfig()
 
 
 def _design(c: Campaign, spec: RunSpec, physics: PhysicsNoise, limit: int, log: Callable[[str], None]) -> dict:
