@@ -24,6 +24,7 @@ from perception.force.train import (
     Frames,
     Log,
     TrainConfig,
+    force_epochs,
     joint_pixel_error,
     load_frames,
     predict_force,
@@ -78,6 +79,14 @@ def data_fingerprint(parts: list[tuple[Frames, np.ndarray | None]], *extra: str)
         keys |= {f"{frames.episodes[i].id}:{frames.episodes[i].sha256}" for i in np.unique(used)}
     digest = hashlib.sha256("\n".join(sorted(keys) + list(extra)).encode())
     return digest.hexdigest()[:16]
+
+
+def trained_to_budget(info: dict, cfg: TrainConfig) -> bool:
+    """Whether a saved force network's metrics show the epochs the config gives its frames now (`force_epochs`): the
+    budget's default may have changed since it was saved into OUT/runs. One saved before its history was kept is
+    taken as it is."""
+    done = len(info.get("history", ()))
+    return done == 0 or done == force_epochs(info.get("train_frames", 0), cfg)
 
 
 def runs_folder(out: Path, cfg: TrainConfig) -> Path:
@@ -220,21 +229,24 @@ class Campaign:
         extras = EXTRA_SUITES.get(spec.train_on, ())  # the other suites' training and validation episodes it adds
         fingerprint = data_fingerprint([(data.train, tr), (data.val, va)] + [(getattr(data, f"{x}_{s}"), None)
                                         for x in extras for s in ("train", "val")], sha256_file(self.joints_path(spec)))
+        variant = Variant.parse(spec.variant, spec.random)
+        cfg = self.cfg if variant.image else replace(self.cfg, epochs=self.cfg.mlp_epochs)
         cached = self._cached(path, "force", spec.gripper, fingerprint)
-        if cached is not None:
+        if cached is not None and trained_to_budget(cached[1], cfg):
             return cached[0]
+        if cached is not None:
+            self.log(f"{path}: trained for {len(cached[1]['history'])} epochs, where the budget is now "
+                     f"{force_epochs(cached[1]['train_frames'], cfg)} (TrainConfig.min_steps); training it again")
         for extra in extras:
             if not len(getattr(data, f"{extra}_train")):
                 raise DatasetError(f"{self.dataset.root}: no {extra}-suite episodes for {spec.gripper} "
                                    f"(collect them with: gripcell collect force --suite {extra})")
-        variant = Variant.parse(spec.variant, spec.random)
         net = ForceNet(variant, spec.preset, data.keypoints)
         train = Frames.concat([data.train.subset(tr)] + [getattr(data, f"{x}_train") for x in extras])
         val = Frames.concat([data.val.subset(va)] + [getattr(data, f"{x}_val") for x in extras])
         jtrain = np.concatenate([jhat["train"][tr]] + [jhat[f"{x}_train"] for x in extras])
         jval = np.concatenate([jhat["val"][va]] + [jhat[f"{x}_val"] for x in extras])
         self.log(f"training {spec.key} on {len(train)} frames (validation {len(val)})")
-        cfg = self.cfg if variant.image else replace(self.cfg, epochs=self.cfg.mlp_epochs)
         result = train_force(net, train, jtrain, val, jval, cfg, self.log, self._checkpoint(path, spec.gripper))
         save(path, net, spec.gripper, {"val_mse": result["val"], "train_frames": len(train), "train_s": result["train_s"],
                                        "history": result["history"], "data": fingerprint})

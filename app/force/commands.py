@@ -45,7 +45,8 @@ def register(sub: Subparsers) -> dict[str, Handler]:
     tr.add_argument("--background", default=None, help="train on one background only")
     tr.add_argument("--random", default="", help="feed random values in place of: p, j or p+j (Table II)")
     tr.add_argument("--epochs", type=int_in(1, 100_000), default=None,
-                    help="passes over the training frames (default: the campaign's)")
+                    help="passes over the training frames, exactly (default: the campaign's, 12, or more for a "
+                    "force network of few frames, to make 1,400 optimiser steps)")
     tr.add_argument("--frame-stride", type=int_in(1, 1000), default=None, help="train on every n-th frame (default 3)")
     tr.add_argument("--out", type=Path, default=None, help="force: the campaign's directory (checkpoints in OUT/runs; "
                     "default reports/force); lstm: the weight file's (default reports/lstm)")
@@ -113,7 +114,7 @@ def _train_config(args: argparse.Namespace):  # noqa: ANN202
 
     cfg = TrainConfig(seed=args.seed)
     if args.epochs is not None:
-        cfg = dataclasses.replace(cfg, epochs=args.epochs, joint_epochs=args.epochs, mlp_epochs=args.epochs)
+        cfg = dataclasses.replace(cfg, epochs=args.epochs, joint_epochs=args.epochs, mlp_epochs=args.epochs, min_steps=0)
     if args.frame_stride is not None:
         cfg = dataclasses.replace(cfg, frame_stride=args.frame_stride)
     if getattr(args, "sensor_jitter", False):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -33,7 +33,11 @@ def stderr_log(line: str) -> None:
 class TrainConfig:
     """One training run's budget and optimiser (the seed's Adam settings by default)."""
 
-    epochs: int = 12  # passes over the training frames (CNN force networks)
+    epochs: int = 12  # passes over the training frames (CNN force networks) ...
+    min_steps: int = 1400  # ... or more, to make at least this many optimiser steps (batches) a force network: a
+    # network of a subset had too few (Table III's, on the flat objects on black, about 1,300 frames: 252 steps from
+    # 12 epochs, its validation MSE still falling at 1.2 to 2 N^2), where the Round+Flat networks' 12 epochs over
+    # about 7,800 frames are 1,476. 0: exactly `epochs` (`--epochs`)
     joint_epochs: int = 10  # passes for the joint network
     mlp_epochs: int = 60  # passes for P+J, which has no CNN and trains in seconds
     batch: int = 64  # frames per step
@@ -230,9 +234,15 @@ def force_inputs(net: ForceNet, frames: Frames, jhat: np.ndarray, idx: np.ndarra
     return image, pressure, joints
 
 
+def force_epochs(frames: int, cfg: TrainConfig) -> int:
+    """The epochs a force network trains for on this many frames: `epochs`, or more to make `min_steps`."""
+    return max(cfg.epochs, -(-cfg.min_steps // max(-(-frames // cfg.batch), 1)))
+
+
 def train_force(net: ForceNet, train: Frames, jhat_train: np.ndarray, val: Frames, jhat_val: np.ndarray,
                 cfg: TrainConfig, log: Log = stderr_log, checkpoint: Checkpoint | None = None) -> dict:
-    """Fit the force network by MSE (N^2); validation is the MSE on the validation frames."""
+    """Fit the force network by MSE (N^2) for `force_epochs`; validation is the MSE on the validation frames."""
+    cfg = replace(cfg, epochs=force_epochs(len(train), cfg))
 
     def batch_loss(idx: np.ndarray, rng: np.random.Generator) -> torch.Tensor:
         pred = net(*force_inputs(net, train, jhat_train, idx, rng, train=cfg.augment, jitter=cfg.sensor_jitter))

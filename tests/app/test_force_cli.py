@@ -189,7 +189,7 @@ def test_a_cached_network_is_trained_again_when_the_data_it_learned_from_changed
 
     _tiny_data_set(tmp_path / "data", shapes=False)
     said: list[str] = []
-    cfg = TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1)
+    cfg = TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1, min_steps=0)
     spec = RunSpec("origami3", "p+j")
     Campaign(tmp_path / "data", tmp_path / "out", cfg, said.append).force_net(spec)
     assert sum("training origami3_compact_p+j" in s for s in said) == 1
@@ -205,6 +205,38 @@ def test_a_cached_network_is_trained_again_when_the_data_it_learned_from_changed
     assert sum("training origami3_compact_p+j" in s for s in said) == 1
 
 
+def test_a_force_network_of_few_frames_trains_to_the_step_budget_and_a_cached_one_short_of_it_again(
+        tmp_path: Path) -> None:
+    """A network of few frames trains for as many epochs as `min_steps` needs (Table III's, on about 1,300 frames, had
+    252 steps from 12 epochs); a network cached in the runs folder under another budget is trained again, not served."""
+    import dataclasses
+
+    from app.force.campaign import Campaign, RunSpec, trained_to_budget
+    from perception.force.train import TrainConfig, force_epochs
+    from perception.force.weights import load
+
+    assert force_epochs(1296, TrainConfig()) == 67  # 21 batches of 64 an epoch: 1,407 steps
+    assert force_epochs(7832, TrainConfig()) == 12  # the Round+Flat networks' 12 epochs already make 1,476
+    assert force_epochs(1296, TrainConfig(min_steps=0)) == 12
+    _tiny_data_set(tmp_path / "data", shapes=False)
+    said: list[str] = []
+    cfg = TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1, min_steps=0)
+    spec = RunSpec("origami3", "p+j")
+    c = Campaign(tmp_path / "data", tmp_path / "out", cfg, said.append)
+    c.force_net(spec)
+    info = load(c.runs / f"{spec.key}.pt", "force", "origami3")[1]["metrics"]
+    per_epoch = -(-info["train_frames"] // cfg.batch)
+    assert len(info["history"]) == 1 and trained_to_budget(info, cfg)
+    more = dataclasses.replace(cfg, min_steps=3 * per_epoch)  # the same folder's budget raised, as a new default is
+    assert not trained_to_budget(info, more)
+    said.clear()
+    raised = Campaign(tmp_path / "data", tmp_path / "out", more, said.append)
+    raised.runs = c.runs  # the first one's folder: what OUT/runs holds when the default's budget changes
+    raised.force_net(spec)
+    assert any("trained for 1 epochs, where the budget is now 3" in s for s in said), said
+    assert len(load(c.runs / f"{spec.key}.pt", "force", "origami3")[1]["metrics"]["history"]) == 3
+
+
 @pytest.mark.slow  # half a minute here (four networks trained an epoch): CI's slow step runs it
 def test_table_iii_through_the_loop_scores_its_raw_row_as_table_iii_does(tmp_path: Path) -> None:
     """`calibrate force`'s Table III through the loop's contact: the same network and episodes as `eval force`'s Table
@@ -216,7 +248,7 @@ def test_table_iii_through_the_loop_scores_its_raw_row_as_table_iii_does(tmp_pat
     from perception.force.train import TrainConfig
 
     _tiny_data_set(tmp_path / "data", shapes=False, background="black")
-    cfg = TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1)
+    cfg = TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1, min_steps=0)
     physics = {g: physics_noise(g) for g in ("origami3", "origami2")}
     got = table3_loop(tmp_path / "data", tmp_path / "campaign", physics, lambda s: None, cfg=cfg)
     table = table3(Campaign(tmp_path / "data", tmp_path / "campaign", cfg, lambda s: None))["img+p+j"]["per_gripper"]
@@ -236,7 +268,7 @@ def test_the_test_objects_and_shapes_train_set_adds_the_shapes_and_no_fragile_ep
     from perception.force.weights import load
 
     _tiny_data_set(tmp_path / "data", shapes=True)
-    c = Campaign(tmp_path / "data", tmp_path / "campaign", TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1),
+    c = Campaign(tmp_path / "data", tmp_path / "campaign", TrainConfig(epochs=1, joint_epochs=1, mlp_epochs=1, min_steps=0),
                  lambda s: None)
     for gripper in ("origami2", "origami3"):
         spec = RunSpec(gripper, "img+p+j", "round+flat+shapes")

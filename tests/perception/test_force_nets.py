@@ -73,7 +73,7 @@ def tiny_frames() -> Frames:
 def test_tiny_training_lowers_the_loss(tiny_frames: Frames) -> None:
     # 20 epochs and a seeded start: over 10 epochs from an unseeded start the last loss ran 0.33 to 0.59 of the
     # first (seeds 0 to 5 and one CI run), too close to the bound; over 20 from seeds 0 to 3, 0.18 to 0.31.
-    cfg = TrainConfig(epochs=20, batch=16)
+    cfg = TrainConfig(epochs=20, batch=16, min_steps=0)
     torch.manual_seed(0)
     net = ForceNet(Variant.parse("img+p+j"), "compact", K)
     result = train_force(net, tiny_frames, tiny_frames.joints, tiny_frames, tiny_frames.joints, cfg, log=lambda s: None)
