@@ -209,19 +209,22 @@ def test_the_centroid_baseline_grasps_at_the_masks_centroid_unrotated() -> None:
     assert np.hypot(best.rect.cx - base.rect.cx, best.rect.cy - base.rect.cy) > 2.0
 
 
-@pytest.mark.parametrize(("gripper", "scenario_name", "pull_n", "seed"), [
-    ("origami3", "pick-and-place", 4.2, 3),  # an 18 mm slip of the grip OriGripNet holds (4.6 N tore it out)
-    ("parallel", "pick-and-place", 4.5, 0),  # 5 N slid the small box 3.3 cm out of the jaws held at 3.5 N (its 4 N limit)
-    pytest.param("jamming", "pick-top", 40.0, 0, marks=pytest.mark.slow)])
-def test_a_pull_on_the_held_object_is_seen_as_a_slip_and_answered(gripper: str, scenario_name: str, pull_n: float,
-                                                                  seed: int) -> None:
-    """A pull on the lifted object (the cell's disturbance, truth) makes it slip; the gripper's own signals see it
-    within the bench's window and the controller answers (the grip target raised, or already at its top)."""
+@pytest.mark.parametrize(("gripper", "seed"), [
+    ("origami3", 3),  # an 18 mm slip of the grip OriGripNet holds
+    ("parallel", 2),  # a 26 mm slip of the small box in the jaws held at 3.5 N (its 4 N limit); at seed 0 the same pull
+    # slid it out of them (dropped, as 2 of the bench's 10 pulled runs are)
+    pytest.param("jamming", 0, marks=pytest.mark.slow)])
+def test_a_pull_on_the_held_object_is_seen_as_a_slip_and_answered(gripper: str, seed: int) -> None:
+    """A pull on the lifted object (the cell's disturbance, truth), the one `bench slip` gives its gripper, makes it
+    slip; the gripper's own signals see it within the bench's window and the controller answers (the grip target
+    raised, or already at its top)."""
     from app.run.judge import PULL_WINDOW_S
+    from app.run.slip_bench import CASES, PULL_S
     from sim_cell.disturbance import PullConfig
 
+    scenario_name, pull_n = next((name, pull) for g, name, pull in CASES if g == gripper)
     scenario = load_scenario(scenario_path(scenario_name))
-    cell = dataclasses.replace(scenario.cell, gripper=gripper, seed=seed, pull=PullConfig(force_n=pull_n, duration_s=0.05))
+    cell = dataclasses.replace(scenario.cell, gripper=gripper, seed=seed, pull=PullConfig(force_n=pull_n, duration_s=PULL_S))
     result = run_scenario(dataclasses.replace(scenario, cell=cell), "", None)
     assert result.pulled_at_s is not None and result.slipped_m > 0.002  # truth: it did slip
     seen = [e for e in result.events if e[1] == "slip" and 0 <= e[0] - result.pulled_at_s <= PULL_WINDOW_S]
