@@ -5,7 +5,8 @@ under a subfolder of it named for what differs, `runs_folder`) on one gripper de
 split by episode, with J-hat from that design's joint network; `Campaign` trains or reloads them and
 measures them on the held-out splits. A network is reloaded only if it learned from what it would learn from now
 (its episodes' checksums and its joint network, `data_fingerprint`): a data set collected again or grown trains it
-again.
+again; and a force network only if it trained for the epochs the config gives its frames now (`trained_to_budget`):
+a changed step budget trains it again.
 """
 
 from __future__ import annotations
@@ -83,16 +84,17 @@ def data_fingerprint(parts: list[tuple[Frames, np.ndarray | None]], *extra: str)
 
 def trained_to_budget(info: dict, cfg: TrainConfig) -> bool:
     """Whether a saved force network's metrics show the epochs the config gives its frames now (`force_epochs`): the
-    budget's default may have changed since it was saved into OUT/runs. One saved before its history was kept is
-    taken as it is."""
+    budget's default may have changed since it was saved into OUT/runs. One saved before its history and frame count
+    were kept is taken as it is."""
     done = len(info.get("history", ()))
-    return done == 0 or done == force_epochs(info.get("train_frames", 0), cfg)
+    return done == 0 or "train_frames" not in info or done == force_epochs(info["train_frames"], cfg)
 
 
 def runs_folder(out: Path, cfg: TrainConfig) -> Path:
     """Where a campaign keeps its trained networks: OUT/runs for the default training config, else the subfolder
-    named for the fields that differ from it (`runs/epochs-1_sensor-jitter`), so that a network trained otherwise
-    (seed, epochs, camera jitter) never overwrites the default's or is reloaded in its place."""
+    named for the fields that differ from it (`runs/sensor-jitter`; `--epochs 1` gives `epochs-1_min-steps-0_...`), so
+    that a network trained otherwise (seed, epochs, camera jitter) never overwrites the default's or is reloaded in its
+    place."""
     parts = [f.name.replace("_", "-") + ("" if value is True else f"-{value}")
              for f in fields(cfg) if (value := getattr(cfg, f.name)) != f.default]
     return out / "runs" / "_".join(parts) if parts else out / "runs"
@@ -235,7 +237,7 @@ class Campaign:
         if cached is not None and trained_to_budget(cached[1], cfg):
             return cached[0]
         if cached is not None:
-            self.log(f"{path}: trained for {len(cached[1]['history'])} epochs, where the budget is now "
+            self.log(f"{path}: trained {len(cached[1]['history'])} epoch(s), where the budget is now "
                      f"{force_epochs(cached[1]['train_frames'], cfg)} (TrainConfig.min_steps); training it again")
         for extra in extras:
             if not len(getattr(data, f"{extra}_train")):

@@ -33,12 +33,12 @@ def stderr_log(line: str) -> None:
 class TrainConfig:
     """One training run's budget and optimiser (the seed's Adam settings by default)."""
 
-    epochs: int = 12  # passes over the training frames (CNN force networks) ...
-    min_steps: int = 1400  # ... or more, to make at least this many optimiser steps (batches) a force network: a
-    # network of a subset had too few (Table III's, on the flat objects on black, about 1,300 frames: 252 steps from
-    # 12 epochs, its validation MSE still falling at 1.2 to 2 N^2), where the Round+Flat networks' 12 epochs over
-    # about 7,800 frames are 1,476. 0: exactly `epochs` (`--epochs`)
-    joint_epochs: int = 10  # passes for the joint network
+    epochs: int = 12  # passes over the training frames (CNN force networks; P+J's are `mlp_epochs`) ...
+    min_steps: int = 1400  # ... or more passes, where a force network's frames are few, until it has had this many
+    # optimiser steps (batches), P+J's included. The networks of a subset had too few: Table III's (the flat objects
+    # on black, about 1,300 frames) 252 steps from 12 epochs, their validation MSE still falling at 1.2 to 2 N^2; the
+    # Round+Flat networks' 12 epochs over about 7,800 frames are 1,476. 0: exactly the epochs (`--epochs`)
+    joint_epochs: int = 10  # passes for the joint network (no step budget: it always trains on every test object)
     mlp_epochs: int = 60  # passes for P+J, which has no CNN and trains in seconds
     batch: int = 64  # frames per step
     lr: float = 1e-3  # Adam learning rate
@@ -125,7 +125,7 @@ def _fit(net: nn.Module, frames: int, batch_loss: Callable[[np.ndarray, np.rando
     torch.manual_seed(cfg.seed)
     rng = np.random.default_rng(cfg.seed)
     opt = _optimiser(net, cfg)
-    steps = cfg.epochs * -(-frames // cfg.batch)
+    steps = cfg.epochs * batches_per_epoch(frames, cfg)
     schedule = torch.optim.lr_scheduler.CosineAnnealingLR(opt, max(steps, 1))
     history: list[dict] = []
     best: tuple[float, dict | None] = (np.inf, None)
@@ -234,9 +234,14 @@ def force_inputs(net: ForceNet, frames: Frames, jhat: np.ndarray, idx: np.ndarra
     return image, pressure, joints
 
 
+def batches_per_epoch(frames: int, cfg: TrainConfig) -> int:
+    """Optimiser steps in one pass over this many frames (the last batch may be short)."""
+    return -(-frames // cfg.batch)
+
+
 def force_epochs(frames: int, cfg: TrainConfig) -> int:
     """The epochs a force network trains for on this many frames: `epochs`, or more to make `min_steps`."""
-    return max(cfg.epochs, -(-cfg.min_steps // max(-(-frames // cfg.batch), 1)))
+    return max(cfg.epochs, -(-cfg.min_steps // max(batches_per_epoch(frames, cfg), 1)))
 
 
 def train_force(net: ForceNet, train: Frames, jhat_train: np.ndarray, val: Frames, jhat_val: np.ndarray,

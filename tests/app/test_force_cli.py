@@ -233,7 +233,7 @@ def test_a_force_network_of_few_frames_trains_to_the_step_budget_and_a_cached_on
     raised = Campaign(tmp_path / "data", tmp_path / "out", more, said.append)
     raised.runs = c.runs  # the first one's folder: what OUT/runs holds when the default's budget changes
     raised.force_net(spec)
-    assert any("trained for 1 epochs, where the budget is now 3" in s for s in said), said
+    assert any("trained 1 epoch(s), where the budget is now 3" in s for s in said), said
     assert len(load(c.runs / f"{spec.key}.pt", "force", "origami3")[1]["metrics"]["history"]) == 3
 
 
@@ -310,7 +310,7 @@ def test_one_design_is_shipped_with_its_wide_joint_network_and_the_other_left(tm
     assert after["files"]["joints_origami3.pt"] != before["files"]["joints_origami3.pt"]
     assert after["files"]["origripnet_origami2.pt"] == before["files"]["origripnet_origami2.pt"]
     # trained under their own config's folder: a default run of the same spec is neither overwritten nor reused
-    kept = tmp_path / "campaign" / "runs" / "epochs-1_joint-epochs-1_mlp-epochs-1_sensor-jitter"
+    kept = tmp_path / "campaign" / "runs" / "epochs-1_min-steps-0_joint-epochs-1_mlp-epochs-1_sensor-jitter"
     assert (kept / "joints_origami3_compact_wide.pt").exists()
     assert not (tmp_path / "campaign" / "runs" / "joints_origami3_compact_wide.pt").exists()
     assert ("gripcell train force --ship --gripper origami3 --train-on round+flat+fragile+shapes --sensor-jitter "
