@@ -80,7 +80,8 @@ class ContactConfig:
     # (once on, the deflection still holds it, with the force, until both fall): a rule that took 0.04 rad alone as
     # contact fired on fits thrown off by an object hiding markers, most of the loop's false contacts on the unseen
     # objects (`calibrate force`: 9.5 % of no-contact frames, 2.1 % without it), and the fragile bench did not need it
-    # (every outcome the same without it; README). The `physics` source, which reads low, lost recall with it
+    # (every outcome the same without it; README). The `physics` source, which reads low, leaned on it: its recall
+    # fell without it (97.6 / 98.2 to 70.7 / 75.7 %)
 
 
 @dataclass(frozen=True)

@@ -212,7 +212,7 @@ def test_a_force_network_of_few_frames_trains_to_the_step_budget_and_a_cached_on
     import dataclasses
 
     from app.force.campaign import Campaign, RunSpec, trained_to_budget
-    from perception.force.train import TrainConfig, force_epochs
+    from perception.force.train import TrainConfig, batches_per_epoch, force_epochs
     from perception.force.weights import load
 
     assert force_epochs(1296, TrainConfig()) == 67  # 21 batches of 64 an epoch: 1,407 steps
@@ -225,7 +225,7 @@ def test_a_force_network_of_few_frames_trains_to_the_step_budget_and_a_cached_on
     c = Campaign(tmp_path / "data", tmp_path / "out", cfg, said.append)
     c.force_net(spec)
     info = load(c.runs / f"{spec.key}.pt", "force", "origami3")[1]["metrics"]
-    per_epoch = -(-info["train_frames"] // cfg.batch)
+    per_epoch = batches_per_epoch(info["train_frames"], cfg)
     assert len(info["history"]) == 1 and trained_to_budget(info, cfg)
     more = dataclasses.replace(cfg, min_steps=3 * per_epoch)  # the same folder's budget raised, as a new default is
     assert not trained_to_budget(info, more)
