@@ -434,7 +434,9 @@ class GraspStateMachine:
         room = self.force_limit_n - margin
         if room >= c.min_target_fraction * self.target_force_n:
             self._uncertain_since = None
-            self.grip.ceiling_n = max(room - c.ceiling_gap * self.force_limit_n, 0.0)
+            # the ceiling only comes down within a grasp: a light grip's estimate dips in and out of contact, and out
+            # of it the open fingers' small uncertainty would lift the ceiling again (the wafer, 0.23 to 0.45 N)
+            self.grip.ceiling_n = min(self.grip.ceiling_n, max(room - c.ceiling_gap * self.force_limit_n, 0.0))
             return True
         self._uncertain_since = self._uncertain_since if self._uncertain_since is not None else now
         if now - self._uncertain_since >= c.uncertain_s:
@@ -508,16 +510,19 @@ class GraspStateMachine:
 
     def _guard_carry(self, est: ForceEstimate, now: float) -> None:
         if not est.contact:
-            self._no_contact_since = self._no_contact_since if self._no_contact_since is not None else now
             if self.state is GraspState.PLACE and self._setting_down:  # it may already stand on the table
                 self._enter(GraspState.RELEASE, now, "set down: contact ended at the place height")
                 return
-            if now - self._no_contact_since >= self.config.contact_lost_s:
-                self.fail(now, f"object lost during {self.state.value}: no contact for "
-                           f"{self.config.contact_lost_s:.2f} s", retry=self.state is GraspState.LIFT)
-            return
+            if not est.in_view:  # contact lost, and the wrist image no longer shows the object (or cannot tell): a
+                # light grip's estimate dips to nothing while the object still hangs in the fingers (the meringue's,
+                # under 0.04 N at 0.1 to 0.19 N true), and a loss called so vented it
+                self._no_contact_since = self._no_contact_since if self._no_contact_since is not None else now
+                if now - self._no_contact_since >= self.config.contact_lost_s:
+                    self.fail(now, f"object lost during {self.state.value}: no contact for "
+                               f"{self.config.contact_lost_s:.2f} s", retry=self.state is GraspState.LIFT)
+                return
         self._no_contact_since = None
-        if self.state in (GraspState.LIFT, GraspState.TRANSPORT):
+        if est.contact and self.state in (GraspState.LIFT, GraspState.TRANSPORT):
             self._carried_n = est.value_n
         # A slip's raised target may still be being reached as the place begins: that rise is the grip's own doing, not
         # the table (a paper cup let go 3 cm short of its goal so); a regulated grip's touchdown is a rise over both

@@ -101,6 +101,10 @@ class SlipConfig:
     # the fingers' own edges hold the shift near zero); 0: off
     squeeze_retake: Fraction = 0.0  # the grip force risen this share over the reference's: the squeeze reshaped the
     # object's face (a soft object dents deeper), and the reference is taken again, no slip; 0: off
+    in_view_response: Fraction = 0.5  # a frame whose phase correlation with the last reference is at least this strong
+    # still shows the held object between the fingers, in contact or not. Measured with OriGripNet: held 0.96 to 1.07
+    # (the wafer in the clean cell, the meringue in the real world's noisy camera), 0.02 to 0.24 within 0.2 s of the
+    # object leaving the fingers
 
 
 @dataclass(frozen=True)
@@ -291,10 +295,14 @@ class SlipDetector:
         self._contact_since: float | None = None
         self._first_response: float | None = None  # the first match's strength against the reference
         self._reference_n = 0.0  # the grip force when the reference was taken (N)
+        self._held: np.ndarray | None = None  # the last reference, kept through a loss of contact: what `in_view` matches
+        self.in_view: bool | None = None  # the last frame still showed the held object; None: no reference yet
         self.events = 0
 
     def update(self, rgb: np.ndarray | None, contact: bool, now_s: float, force_n: float | None = None) -> bool:
-        """True when this frame shows a slip; force_n: the grip force estimate (N), for `squeeze_retake`."""
+        """True when this frame shows a slip; force_n: the grip force estimate (N), for `squeeze_retake`. Sets `in_view`
+        from the frame too."""
+        self._view(rgb)
         if not contact:
             self._reference, self._contact_since, self._first_response = None, None, None
             return False
@@ -317,9 +325,19 @@ class SlipDetector:
             return True
         return False
 
+    def _view(self, rgb: np.ndarray | None) -> None:
+        """Whether this frame still shows the patch of the last settled grip (`in_view`); no frame leaves it as it was.
+        The camera rides on the palm, so a held object stays where its reference saw it, in contact or not: a light
+        grip's estimate dips to nothing while the object hangs in the fingers, and one that is gone shows the world
+        below instead."""
+        if rgb is None or self._held is None:
+            return
+        _, response = cv2.phaseCorrelate(self._held, self._patch(rgb), self._window)
+        self.in_view = response >= self.config.in_view_response
+
     def _take_reference(self, patch: np.ndarray, force_n: float | None) -> None:
         """This patch and the grip force now as what later frames are matched and squeezes are measured against."""
-        self._reference, self._first_response = patch, None
+        self._reference, self._held, self._first_response, self.in_view = patch, patch, None, True
         self._reference_n = force_n if force_n is not None else 0.0
 
     def _squeezed_on(self, force_n: float | None) -> bool:
@@ -520,7 +538,7 @@ class ForcePipeline:
             variance = max(variance, self._floor(raw.contact_variance_n2, self.physics.variance_n2))
         slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and seen else None, contact, obs.stamp_s,
                                 value)
-        return replace(raw, value_n=value, variance_n2=variance, contact=contact,
+        return replace(raw, value_n=value, variance_n2=variance, contact=contact, in_view=self.slip.in_view,
                        raw_n=raw.value_n if self.fusion.network else float("nan"), slip=slip, fault=fault,
                        physics_n=self.physics.value_n, jitter_variance_n2=None)  # the frame's jitter is not the filter's
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from app.run.loop import RunResult, run_scenario
@@ -49,3 +50,53 @@ def test_a_target_raised_in_the_transport_is_no_touchdown_as_the_place_begins(mo
     result = run_scenario(_scenario("paper-cup", "origripnet", 0, "clean"), "", None, pipelined=False)
     assert any(e[1] == "slip" and "transport: target raised" in e[2] for e in result.events), result.events
     assert result.states["place"] > 1.0, result.states
+
+
+def test_the_margins_ceiling_only_comes_down_within_a_grasp(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The wafer in the real world (OriGripNet, seed 0, a 0.5 N limit): a light grip's estimate dips in and out of
+    contact, and out of it the open fingers' small uncertainty applied, which lifted the margin's ceiling on the
+    target again (0.23 to 0.45 N in HOLD). Within a grasp the ceiling now only comes down."""
+    from app.fragile.bench import _scenario
+    from controllers.grasp import GraspState, GraspStateMachine
+
+    seen: list[tuple[GraspState, float, int]] = []
+    tick = GraspStateMachine.tick
+
+    def watched(self: GraspStateMachine, obs, estimate):  # noqa: ANN001, ANN202 - the state machine's own tick
+        command = tick(self, obs, estimate)
+        seen.append((self.state, self.grip.ceiling_n, id(self.grip)))
+        return command
+
+    monkeypatch.setattr(GraspStateMachine, "tick", watched)
+    run_scenario(_scenario("wafer", "origripnet", 0, "real"), "", None, pipelined=False)
+    held = [(ceiling, grip) for state, ceiling, grip in seen if state is GraspState.HOLD]
+    assert any(np.isfinite(ceiling) for ceiling, _ in held), "the margin never capped the target: no case to test"
+    rises = [(a, b) for (a, grip_a), (b, grip_b) in zip(held, held[1:]) if grip_a == grip_b and b > a]
+    assert not rises, rises[:5]
+
+
+@pytest.mark.parametrize("view", ["the camera's", None, False])
+def test_a_loss_of_contact_in_the_transport_is_no_loss_while_the_wrist_image_still_shows_the_object(
+        monkeypatch: pytest.MonkeyPatch, view: object) -> None:
+    """The wafer (clean cell, OriGripNet, seed 0) carried with its estimate read as nothing for the whole transport,
+    as a light grip's estimate dips (the meringue's in the real world, 0.1 to 0.19 N true): the wrist image, still
+    showing the wafer between the fingers, keeps that from being called a loss, and the wafer is placed. An image
+    that cannot tell (None) or no longer shows it (False) leaves the loss to the estimate: lost, as before."""
+    from app.fragile.bench import _scenario
+    from controllers.grasp import GraspState, GraspStateMachine
+
+    tick = GraspStateMachine.tick
+
+    def blind(self: GraspStateMachine, obs, estimate):  # noqa: ANN001, ANN202 - the state machine's own tick
+        if self.state is GraspState.TRANSPORT:
+            seen = estimate.in_view if view == "the camera's" else view
+            estimate = dataclasses.replace(estimate, value_n=0.0, contact=False, in_view=seen)
+        return tick(self, obs, estimate)
+
+    monkeypatch.setattr(GraspStateMachine, "tick", blind)
+    result = run_scenario(_scenario("wafer", "origripnet", 0, "clean"), "", None, pipelined=False)
+    if view == "the camera's":
+        assert result.outcome == "success", result.reason
+        assert result.states["transport"] > 0.5, result.states
+    else:
+        assert result.outcome == "failure" and "object lost during transport" in result.reason, result.reason

@@ -149,6 +149,25 @@ def test_slip_is_a_shift_of_the_object_in_the_wrist_image() -> None:
     assert not s.update(_scene(4), True, 0.3)  # re-referenced after the slip
 
 
+def _gone() -> np.ndarray:
+    """The fingers' view once the object has left them: the world below, no object patch."""
+    return (np.random.default_rng(11).random((128, 128, 3)) * 40).astype(np.uint8)
+
+
+def test_the_held_object_stays_in_view_through_a_loss_of_contact_until_it_leaves_the_image() -> None:
+    s = SlipDetector(SlipConfig(settle_s=0.0))
+    s.update(_scene(), False, 0.0)
+    assert s.in_view is None  # no settled grip yet: nothing to compare with
+    s.update(_scene(), True, 0.1)  # the reference of the settled grip
+    assert s.in_view is True
+    s.update(_scene(1), False, 0.2)  # the estimate lost contact, the object hangs where it was (a pixel lower)
+    assert s.in_view is True
+    s.update(None, False, 0.25)  # no frame this tick: as it was
+    assert s.in_view is True
+    s.update(_gone(), False, 0.3)
+    assert s.in_view is False
+
+
 def _dented(depth: int) -> np.ndarray:
     img = _scene()
     rng = np.random.default_rng(7 + depth)  # a deeper dent: a fresh shading across the object's face
