@@ -101,7 +101,7 @@ class SlipConfig:
     # the fingers' own edges hold the shift near zero); 0: off
     squeeze_retake: Fraction = 0.0  # the grip force risen this share over the reference's: the squeeze reshaped the
     # object's face (a soft object dents deeper), and the reference is taken again, no slip; 0: off
-    in_view_response: Fraction = 0.5  # a frame whose phase correlation with the last reference is at least this strong
+    in_view_response: Fraction = 0.5  # a frame whose phase correlation with the first reference is at least this strong
     # still shows the held object between the fingers, in contact or not. Measured with OriGripNet: held 0.96 to 1.07
     # (the wafer in the clean cell, the meringue in the real world's noisy camera), 0.02 to 0.24 within 0.2 s of the
     # object leaving the fingers
@@ -295,7 +295,7 @@ class SlipDetector:
         self._contact_since: float | None = None
         self._first_response: float | None = None  # the first match's strength against the reference
         self._reference_n = 0.0  # the grip force when the reference was taken (N)
-        self._held: np.ndarray | None = None  # the last reference, kept through a loss of contact: what `in_view` matches
+        self._held: np.ndarray | None = None  # the first reference, kept through a loss of contact: what `in_view` matches
         self.in_view: bool | None = None  # the last frame still showed the held object; None: no reference yet
         self.events = 0
 
@@ -326,7 +326,7 @@ class SlipDetector:
         return False
 
     def _view(self, rgb: np.ndarray | None) -> None:
-        """Whether this frame still shows the patch of the last settled grip (`in_view`); no frame leaves it as it was.
+        """Whether this frame still shows the patch of the grasp's settled grip (`in_view`); no frame leaves it as it was.
         The camera rides on the palm, so a held object stays where its reference saw it, in contact or not: a light
         grip's estimate dips to nothing while the object hangs in the fingers, and one that is gone shows the world
         below instead."""
@@ -337,7 +337,10 @@ class SlipDetector:
 
     def _take_reference(self, patch: np.ndarray, force_n: float | None) -> None:
         """This patch and the grip force now as what later frames are matched and squeezes are measured against."""
-        self._reference, self._held, self._first_response, self.in_view = patch, patch, None, True
+        self._reference, self._first_response = patch, None
+        if self._held is None:  # the grasp's first settled grip: a reference taken again at a slip may already be of
+            # the empty fingers (a pulled object fell while the estimate still read it held, and its fall read as slips)
+            self._held, self.in_view = patch, True
         self._reference_n = force_n if force_n is not None else 0.0
 
     def _squeezed_on(self, force_n: float | None) -> bool:

@@ -168,6 +168,18 @@ def test_the_held_object_stays_in_view_through_a_loss_of_contact_until_it_leaves
     assert s.in_view is False
 
 
+def test_the_held_object_is_matched_against_the_first_settled_grip_not_a_reference_taken_again_at_a_slip() -> None:
+    """A pulled object fell while the estimate still read it held: its fall read as a slip, and the slip's new reference
+    was of the empty fingers. Matched against that, the empty view would pass for the object."""
+    s = SlipDetector(SlipConfig(settle_s=0.0))
+    s.update(_scene(), True, 0.0)  # the settled grip
+    s.update(_scene(6), True, 0.1)  # the object drops through the view: a slip, the reference taken again
+    assert s.events == 1
+    s.update(_gone(), True, 0.2)  # ... and again, of the empty fingers, as the estimate lags the fall
+    s.update(_gone(), True, 0.3)
+    assert s.in_view is False
+
+
 def _dented(depth: int) -> np.ndarray:
     img = _scene()
     rng = np.random.default_rng(7 + depth)  # a deeper dent: a fresh shading across the object's face
