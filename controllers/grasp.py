@@ -213,6 +213,7 @@ class GraspStateMachine:
         self._no_contact_since: float | None = None
         self._uncertain_since: float | None = None
         self._setting_down = False  # PLACE is in its slow, guarded last stretch
+        self._on_sight = False  # carried with the contact lost and the wrist image still showing the object
         self._pressing = False  # GRIP is in a guarded press (the bed)
         self._press_pose: Pose | None = None  # ... down to here
         self._press_slowed = False  # ... slowed to its touch motion once it met the object
@@ -510,17 +511,18 @@ class GraspStateMachine:
 
     def _guard_carry(self, est: ForceEstimate, now: float) -> None:
         if not est.contact:
-            if self.state is GraspState.PLACE and self._setting_down:  # it may already stand on the table
+            if self.state is GraspState.PLACE and self._setting_down and not self._on_sight:  # it may already stand on
+                # the table; carried on sight, there was no contact to end: the set-down goes on to its end
                 self._enter(GraspState.RELEASE, now, "set down: contact ended at the place height")
                 return
-            if not est.in_view:  # contact lost, and the wrist image no longer shows the object (or cannot tell): a
-                # light grip's estimate dips to nothing while the object still hangs in the fingers (the meringue's,
-                # under 0.04 N at 0.1 to 0.19 N true), and a loss called so vented it
+            if not est.in_view:  # contact lost, and the wrist image no longer shows the object (or cannot tell)
                 self._no_contact_since = self._no_contact_since if self._no_contact_since is not None else now
                 if now - self._no_contact_since >= self.config.contact_lost_s:
                     self.fail(now, f"object lost during {self.state.value}: no contact for "
                                f"{self.config.contact_lost_s:.2f} s", retry=self.state is GraspState.LIFT)
                 return
+        self._on_sight = not est.contact  # a light grip's estimate dips to nothing while the object still hangs in the
+        # fingers (the meringue's, under 0.04 N at 0.1 to 0.19 N true): the image's word keeps it carried, not lost
         self._no_contact_since = None
         if est.contact and self.state in (GraspState.LIFT, GraspState.TRANSPORT):
             self._carried_n = est.value_n

@@ -101,10 +101,10 @@ class SlipConfig:
     # the fingers' own edges hold the shift near zero); 0: off
     squeeze_retake: Fraction = 0.0  # the grip force risen this share over the reference's: the squeeze reshaped the
     # object's face (a soft object dents deeper), and the reference is taken again, no slip; 0: off
-    in_view_response: Fraction = 0.5  # a frame whose phase correlation with the first reference is at least this strong
-    # still shows the held object between the fingers, in contact or not. Measured with OriGripNet: held 0.96 to 1.07
-    # (the wafer in the clean cell, the meringue in the real world's noisy camera), 0.02 to 0.24 within 0.2 s of the
-    # object leaving the fingers
+    in_view_response: Fraction = 0.5  # a frame whose phase correlation with the contact's first reference is at least
+    # this strong still shows the held object between the fingers, in contact or not (`SlipDetector.in_view`).
+    # Measured with OriGripNet: held 0.96 to 1.07 (the wafer in the clean cell, the meringue in the real world's noisy
+    # camera), 0.02 to 0.24 within 0.2 s of the object leaving the fingers
 
 
 @dataclass(frozen=True)
@@ -295,8 +295,12 @@ class SlipDetector:
         self._contact_since: float | None = None
         self._first_response: float | None = None  # the first match's strength against the reference
         self._reference_n = 0.0  # the grip force when the reference was taken (N)
-        self._held: np.ndarray | None = None  # the first reference, kept through a loss of contact: what `in_view` matches
-        self.in_view: bool | None = None  # the last frame still showed the held object; None: no reference yet
+        self._held: np.ndarray | None = None  # the first reference of the last contact, kept through its loss: what
+        # `in_view` matches
+        self._held_this_contact = False  # this contact has its first reference
+        self.in_view: bool | None = None  # the object is still in view; None: no reference yet. Once False, False until
+        # a later contact's first reference: an object that left the fingers does not come back by itself, and a noisy
+        # frame near the threshold must not stand in for it
         self.events = 0
 
     def update(self, rgb: np.ndarray | None, contact: bool, now_s: float, force_n: float | None = None) -> bool:
@@ -305,6 +309,7 @@ class SlipDetector:
         self._view(rgb)
         if not contact:
             self._reference, self._contact_since, self._first_response = None, None, None
+            self._held_this_contact = False
             return False
         self._contact_since = now_s if self._contact_since is None else self._contact_since
         if rgb is None or now_s - self._contact_since < self.config.settle_s:
@@ -326,11 +331,10 @@ class SlipDetector:
         return False
 
     def _view(self, rgb: np.ndarray | None) -> None:
-        """Whether this frame still shows the patch of the grasp's settled grip (`in_view`); no frame leaves it as it was.
-        The camera rides on the palm, so a held object stays where its reference saw it, in contact or not: a light
-        grip's estimate dips to nothing while the object hangs in the fingers, and one that is gone shows the world
-        below instead."""
-        if rgb is None or self._held is None:
+        """Whether this frame still shows the patch of the last contact's first reference (`in_view`); no frame leaves
+        it as it was. The camera rides on the palm, so a held object stays where its reference saw it, in contact or
+        not, and one that is gone shows the world below instead."""
+        if rgb is None or self._held is None or self.in_view is False:
             return
         _, response = cv2.phaseCorrelate(self._held, self._patch(rgb), self._window)
         self.in_view = response >= self.config.in_view_response
@@ -338,9 +342,10 @@ class SlipDetector:
     def _take_reference(self, patch: np.ndarray, force_n: float | None) -> None:
         """This patch and the grip force now as what later frames are matched and squeezes are measured against."""
         self._reference, self._first_response = patch, None
-        if self._held is None:  # the grasp's first settled grip: a reference taken again at a slip may already be of
-            # the empty fingers (a pulled object fell while the estimate still read it held, and its fall read as slips)
-            self._held, self.in_view = patch, True
+        if not self._held_this_contact:  # a contact's first: one taken again at a slip may already be of the empty
+            # fingers (a pulled object fell while the estimate still read it held, and its fall read as slips); a later
+            # contact's replaces it (one before the grip, a false contact as the fingers close, saw no object)
+            self._held, self.in_view, self._held_this_contact = patch, True, True
         self._reference_n = force_n if force_n is not None else 0.0
 
     def _squeezed_on(self, force_n: float | None) -> bool:
@@ -541,7 +546,7 @@ class ForcePipeline:
             variance = max(variance, self._floor(raw.contact_variance_n2, self.physics.variance_n2))
         slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and seen else None, contact, obs.stamp_s,
                                 value)
-        return replace(raw, value_n=value, variance_n2=variance, contact=contact, in_view=self.slip.in_view,
+        return replace(raw, value_n=value, variance_n2=variance, contact=contact, in_view=self.slip.in_view if seen else None,
                        raw_n=raw.value_n if self.fusion.network else float("nan"), slip=slip, fault=fault,
                        physics_n=self.physics.value_n, jitter_variance_n2=None)  # the frame's jitter is not the filter's
 

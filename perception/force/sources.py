@@ -39,8 +39,8 @@ class ForceEstimate:
     bump: bool = False  # a top-down head's wrist sensor feels it push on something while it holds nothing: a collision
     contact_variance_n2: float | None = None  # the variance to hold to whenever the fingers are in contact (N^2),
     # whatever the value reads: a learned estimate that reads low on a held object is not more certain for it
-    in_view: bool | None = None  # the wrist image still shows the held object between the fingers (its patch of the
-    # settled grip, `SlipDetector.in_view`); None: no frame or no grip to compare with
+    in_view: bool | None = None  # the wrist image still shows the held object between the fingers (the contact's first
+    # reference patch, `SlipDetector.in_view`); None: cannot tell (no reference yet, a doubtful or faulty frame)
     jitter_variance_n2: float | None = None  # the share of variance_n2 that changes from frame to frame (N^2): what
     # the Kalman filter weighs the frame by; the rest is a bias that lasts the grasp, which averaging frames cannot
     # remove and the reported variance keeps (the observer's floor). None: all of it

@@ -59,36 +59,38 @@ def test_the_margins_ceiling_only_comes_down_within_a_grasp(monkeypatch: pytest.
     from app.fragile.bench import _scenario
     from controllers.grasp import GraspState, GraspStateMachine
 
-    seen: list[tuple[GraspState, float, int]] = []
+    seen: list[tuple[GraspState, float, object]] = []
     tick = GraspStateMachine.tick
 
     def watched(self: GraspStateMachine, obs, estimate):  # noqa: ANN001, ANN202 - the state machine's own tick
         command = tick(self, obs, estimate)
-        seen.append((self.state, self.grip.ceiling_n, id(self.grip)))
+        seen.append((self.state, self.grip.ceiling_n, self.grip))
         return command
 
     monkeypatch.setattr(GraspStateMachine, "tick", watched)
     run_scenario(_scenario("wafer", "origripnet", 0, "real"), "", None, pipelined=False)
     held = [(ceiling, grip) for state, ceiling, grip in seen if state is GraspState.HOLD]
     assert any(np.isfinite(ceiling) for ceiling, _ in held), "the margin never capped the target: no case to test"
-    rises = [(a, b) for (a, grip_a), (b, grip_b) in zip(held, held[1:]) if grip_a == grip_b and b > a]
+    rises = [(a, b) for (a, grip_a), (b, grip_b) in zip(held, held[1:]) if grip_a is grip_b and b > a]
     assert not rises, rises[:5]
 
 
 @pytest.mark.parametrize("view", ["the camera's", None, False])
-def test_a_loss_of_contact_in_the_transport_is_no_loss_while_the_wrist_image_still_shows_the_object(
+def test_a_loss_of_contact_in_the_carry_is_no_loss_while_the_wrist_image_still_shows_the_object(
         monkeypatch: pytest.MonkeyPatch, view: object) -> None:
-    """The wafer (clean cell, OriGripNet, seed 0) carried with its estimate read as nothing for the whole transport,
-    as a light grip's estimate dips (the meringue's in the real world, 0.1 to 0.19 N true): the wrist image, still
-    showing the wafer between the fingers, keeps that from being called a loss, and the wafer is placed. An image
-    that cannot tell (None) or no longer shows it (False) leaves the loss to the estimate: lost, as before."""
+    """The wafer (clean cell, OriGripNet, seed 0) carried and placed with its estimate read as nothing from the transport
+    on, as a light grip's estimate dips (the meringue's in the real world, 0.1 to 0.19 N true): the wrist image, still
+    showing the wafer between the fingers, keeps that from being called a loss, and the set-down runs to its end before
+    the fingers let go (with no contact to end, "contact ended" at its top once let the meringue fall 4.4 cm). An
+    image that cannot tell (None) or no longer shows it (False) leaves the loss to the estimate: lost, as before."""
     from app.fragile.bench import _scenario
     from controllers.grasp import GraspState, GraspStateMachine
 
-    tick = GraspStateMachine.tick
+    tick, machines = GraspStateMachine.tick, []
 
     def blind(self: GraspStateMachine, obs, estimate):  # noqa: ANN001, ANN202 - the state machine's own tick
-        if self.state is GraspState.TRANSPORT:
+        machines.append(self)
+        if self.state in (GraspState.TRANSPORT, GraspState.PLACE):
             seen = estimate.in_view if view == "the camera's" else view
             estimate = dataclasses.replace(estimate, value_n=0.0, contact=False, in_view=seen)
         return tick(self, obs, estimate)
@@ -97,6 +99,22 @@ def test_a_loss_of_contact_in_the_transport_is_no_loss_while_the_wrist_image_sti
     result = run_scenario(_scenario("wafer", "origripnet", 0, "clean"), "", None, pipelined=False)
     if view == "the camera's":
         assert result.outcome == "success", result.reason
-        assert result.states["transport"] > 0.5, result.states
+        release = next(t for t in machines[-1].transitions if t.target is GraspState.RELEASE)
+        assert release.reason == "place done", release.reason
     else:
         assert result.outcome == "failure" and "object lost during transport" in result.reason, result.reason
+
+
+def test_an_object_pulled_out_of_the_fingers_is_lost_though_its_fall_read_as_slips() -> None:
+    """`gripcell bench slip`'s origami pull at seed 4: the object is torn out as it is lifted, the estimate still reads
+    it held for 0.1 s and its fall reads as slips, whose new references are of the empty fingers. Matched against the
+    contact's first reference the image shows it gone, and the loss is seen."""
+    from app.run.scenario import load_scenario, scenario_path
+    from app.run.slip_bench import CASES, PULL_S
+    from sim_cell.disturbance import PullConfig
+
+    gripper, scenario, pull = CASES[0]
+    base = load_scenario(scenario_path(scenario))
+    cell = dataclasses.replace(base.cell, gripper=gripper, seed=4, pull=PullConfig(force_n=pull, duration_s=PULL_S))
+    result = run_scenario(dataclasses.replace(base, cell=cell), "", None, pipelined=False)
+    assert result.dropped and result.reason.startswith("object lost during"), result.reason

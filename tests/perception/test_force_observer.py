@@ -166,6 +166,10 @@ def test_the_held_object_stays_in_view_through_a_loss_of_contact_until_it_leaves
     assert s.in_view is True
     s.update(_gone(), False, 0.3)
     assert s.in_view is False
+    s.update(_scene(), False, 0.35)  # a frame like the held one again: a lost object does not come back by itself
+    assert s.in_view is False
+    s.update(_scene(), True, 0.4)  # a new contact's first reference
+    assert s.in_view is True
 
 
 def test_the_held_object_is_matched_against_the_first_settled_grip_not_a_reference_taken_again_at_a_slip() -> None:
