@@ -508,13 +508,18 @@ class SimCell:
         frames["table"] = Pose(tuple(pos), tuple(orn))
         return frames
 
+    def object_clearance_m(self) -> float:
+        """Truth, for the judge: the height of the object's lowest point over the table (m), by its AABB (which
+        PyBullet pads by about a millimetre)."""
+        c = self._client
+        return min(pb.getAABB(self._object, link, physicsClientId=c)[0][2]
+                   for link in range(-1, pb.getNumJoints(self._object, physicsClientId=c)))
+
     def object_resting(self) -> bool:
         """Truth, for the judge: the object lies still with its lowest point on the table (within 5 mm)."""
-        c = self._client
-        lo = min(pb.getAABB(self._object, link, physicsClientId=c)[0][2]
-                 for link in range(-1, pb.getNumJoints(self._object, physicsClientId=c)))
-        v, w = pb.getBaseVelocity(self._object, physicsClientId=c)
-        return lo < 0.005 + 0.001 and float(np.linalg.norm(v)) < 0.02 and float(np.linalg.norm(w)) < 0.5  # AABB margin
+        v, w = pb.getBaseVelocity(self._object, physicsClientId=self._client)
+        return self.object_clearance_m() < 0.005 + 0.001 and float(np.linalg.norm(v)) < 0.02 and \
+            float(np.linalg.norm(w)) < 0.5  # AABB margin
 
     # ----- physics -------------------------------------------------------------------------
     @property

@@ -14,8 +14,10 @@ from perception.force.keypoints import quat_matrix
 from perception.force.sources import ForceEstimate
 from sim_cell.interface import Observation
 
-__all__ = ["PULL_WINDOW_S", "TOUCH_FORCE_N", "Tracker"]
+__all__ = ["LET_GO_ABOVE_M", "PULL_WINDOW_S", "TOUCH_FORCE_N", "Tracker"]
 
+LET_GO_ABOVE_M = 0.02  # an object the place let go of with its lowest point higher than this over the table was
+# dropped, not placed (m): the fingers let go 4 to 5 mm over it at the place height
 PULL_WINDOW_S = 1.0  # a pull's slip is the object's motion against the gripper within this long of its start (s)
 TOUCH_FORCE_N = 0.01  # the fingers touch the object when the true force exceeds this (N): contact detection's truth.
 # The force data set's 0.1 N (seed 000's objects, gripped at newtons) would call a 0.13 N grip on a wafer 'no contact'.
@@ -41,12 +43,13 @@ class Tracker:
     held_lifted: bool | None = None  # still in the grip as the lift (and its hold) ended (None: it never ended)
     closed_at_n: float | None = None  # the push as the grip command first came on (the bed: its press as it jammed,
     # measured at the wrist whatever the loop estimated it from), this grasp
+    let_go_clearance_m: float | None = None  # the object's lowest point over the table as the place let it go (m)
     last_state: GraspState | None = None
 
     def new_grasp(self) -> None:
         """A regrasp: the carry is judged afresh (the failed grasp's lift left the object on or near the table)."""
         self.carry_offset_m, self.carried_offset_m, self.dropped = None, None, False
-        self.held_lifted, self.closed_at_n = None, None
+        self.held_lifted, self.closed_at_n, self.let_go_clearance_m = None, None, None
 
     def track_pull(self, obs: Observation, pulled_at_s: float | None) -> None:
         """The object's motion in the tool frame from the pull on (truth: it judges whether a slip was induced)."""

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from app.run.judge import Tracker
+from app.run.judge import LET_GO_ABOVE_M, Tracker
 from app.run.recorder import Recorder
 from app.run.scenario import Scenario, declared
 from controllers.grasp import TERMINAL, GraspState, GraspStateMachine, Task
@@ -214,6 +214,8 @@ def _loop(cell: SimCell, stream: CameraStream, scenario: Scenario, choice: Choic
                 source = pipeline()  # a fresh estimate for a fresh grasp
                 tracker.new_grasp()
         tracker.track_pull(obs, cell.pulled_at_s)
+        if fsm.state is GraspState.RELEASE and tracker.last_state is GraspState.PLACE:
+            tracker.let_go_clearance_m = cell.object_clearance_m()  # truth: the judge's, how high the place let go
         tracker.update(obs, fsm.state, command, actuator_measured(obs, spec.actuator), estimate,
                        fsm.grip.effective_target_n)
         with timer.section("recording"):
@@ -327,6 +329,9 @@ def _failures(scenario: Scenario, cell: SimCell, fsm: GraspStateMachine, tracker
     if tracker.dropped:
         reasons.append("object dropped while carried")
     placing = scenario.grasp.task is Task.PICK_PLACE
+    let_go = tracker.let_go_clearance_m
+    if fsm.state is GraspState.DONE and placing and let_go is not None and let_go > LET_GO_ABOVE_M:
+        reasons.append(f"object let go {let_go * 100:.1f} cm over the table")
     if fsm.state is GraspState.DONE and placing and not (placed_error <= scenario.place_tolerance_m and resting):
         reasons.append(f"object ended {placed_error * 100:.1f} cm from the goal"
                        f"{'' if resting else ', not resting on the table'}")

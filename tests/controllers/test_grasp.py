@@ -118,3 +118,25 @@ def test_an_object_pulled_out_of_the_fingers_is_lost_though_its_fall_read_as_sli
     cell = dataclasses.replace(base.cell, gripper=gripper, seed=4, pull=PullConfig(force_n=pull, duration_s=PULL_S))
     result = run_scenario(dataclasses.replace(base, cell=cell), "", None, pipelined=False)
     assert result.dropped and result.reason.startswith("object lost during"), result.reason
+
+
+def test_an_object_let_go_above_the_table_is_not_placed(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The wafer (clean cell, OriGripNet, seed 0) let go as its set-down begins, 4 cm over the table, as the rule
+    "contact ended at the place height" once let a light grip's meringue go: it lands on its goal, and the judge once
+    called that placed. A fragile object dropped so is no place; one set down (the same run untouched) is."""
+    from app.fragile.bench import _scenario
+    from controllers.grasp import GraspState, GraspStateMachine
+
+    placed = run_scenario(_scenario("wafer", "origripnet", 0, "clean"), "", None, pipelined=False)
+    assert placed.outcome == "success", placed.reason
+    tick = GraspStateMachine.tick
+
+    def early(self: GraspStateMachine, obs, estimate):  # noqa: ANN001, ANN202 - the state machine's own tick
+        if self.state is GraspState.PLACE and self._setting_down:  # the set-down's first tick: let go
+            estimate = dataclasses.replace(estimate, value_n=0.0, contact=False)
+        return tick(self, obs, estimate)
+
+    monkeypatch.setattr(GraspStateMachine, "tick", early)
+    dropped = run_scenario(_scenario("wafer", "origripnet", 0, "clean"), "", None, pipelined=False)
+    assert dropped.outcome == "failure" and "let go" in dropped.reason and "over the table" in dropped.reason, \
+        dropped.reason
