@@ -511,8 +511,9 @@ class GraspStateMachine:
 
     def _guard_carry(self, est: ForceEstimate, now: float) -> None:
         if not est.contact:
-            if self.state is GraspState.PLACE and self._setting_down and not self._on_sight:  # it may already stand on
-                # the table; carried on sight, there was no contact to end: the set-down goes on to its end
+            if self.state is GraspState.PLACE and self._setting_down and not (self._on_sight and est.in_view):
+                # it may already stand on the table. Carried on sight and still in view, there was no contact to end:
+                # the set-down goes on to its end (a light grip let go at its top fell 4.4 cm)
                 self._enter(GraspState.RELEASE, now, "set down: contact ended at the place height")
                 return
             if not est.in_view:  # contact lost, and the wrist image no longer shows the object (or cannot tell)
@@ -521,8 +522,10 @@ class GraspStateMachine:
                     self.fail(now, f"object lost during {self.state.value}: no contact for "
                                f"{self.config.contact_lost_s:.2f} s", retry=self.state is GraspState.LIFT)
                 return
-        self._on_sight = not est.contact  # a light grip's estimate dips to nothing while the object still hangs in the
-        # fingers (the meringue's, under 0.04 N at 0.1 to 0.19 N true): the image's word keeps it carried, not lost
+        # A light grip's estimate dips to nothing while the object still hangs in the fingers (the meringue's, under
+        # 0.04 N at 0.1 to 0.19 N true): the image's word keeps it carried, on sight, for the rest of the set-down once
+        # it began so (a tick's contact there is no grip to end)
+        self._on_sight = not est.contact or (self._on_sight and self._setting_down)
         self._no_contact_since = None
         if est.contact and self.state in (GraspState.LIFT, GraspState.TRANSPORT):
             self._carried_n = est.value_n

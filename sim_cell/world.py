@@ -518,8 +518,8 @@ class SimCell:
     def object_resting(self) -> bool:
         """Truth, for the judge: the object lies still with its lowest point on the table (within 5 mm)."""
         v, w = pb.getBaseVelocity(self._object, physicsClientId=self._client)
-        return self.object_clearance_m() < 0.005 + 0.001 and float(np.linalg.norm(v)) < 0.02 and \
-            float(np.linalg.norm(w)) < 0.5  # AABB margin
+        on_table = self.object_clearance_m() < 0.005 + 0.001  # and the AABB's margin
+        return on_table and float(np.linalg.norm(v)) < 0.02 and float(np.linalg.norm(w)) < 0.5
 
     # ----- physics -------------------------------------------------------------------------
     @property

@@ -16,8 +16,8 @@ from sim_cell.interface import Observation
 
 __all__ = ["LET_GO_ABOVE_M", "PULL_WINDOW_S", "TOUCH_FORCE_N", "Tracker"]
 
-LET_GO_ABOVE_M = 0.02  # an object the place let go of with its lowest point higher than this over the table was
-# dropped, not placed (m): the fingers let go 4 to 5 mm over it at the place height
+LET_GO_ABOVE_M = 0.02  # (m) an object the place let go of with its lowest point higher than this over the table was
+# dropped, not placed: the fingers let go 4 to 5 mm over it at the place height
 PULL_WINDOW_S = 1.0  # a pull's slip is the object's motion against the gripper within this long of its start (s)
 TOUCH_FORCE_N = 0.01  # the fingers touch the object when the true force exceeds this (N): contact detection's truth.
 # The force data set's 0.1 N (seed 000's objects, gripped at newtons) would call a 0.13 N grip on a wafer 'no contact'.

@@ -298,9 +298,10 @@ class SlipDetector:
         self._held: np.ndarray | None = None  # the first reference of the last contact, kept through its loss: what
         # `in_view` matches
         self._held_this_contact = False  # this contact has its first reference
-        self.in_view: bool | None = None  # the object is still in view; None: no reference yet. Once False, False until
-        # a later contact's first reference: an object that left the fingers does not come back by itself, and a noisy
-        # frame near the threshold must not stand in for it
+        self.in_view: bool | None = None  # the object is still in view; None: no reference yet. Once False, False for
+        # the grasp (the pipeline's life): an object that left the fingers does not come back by itself, a noisy frame
+        # near the threshold must not stand in for it, and a false contact on the empty fingers after a fall must not
+        # take their view for the object's (the view check is then spent, and a loss of contact is a loss as before)
         self.events = 0
 
     def update(self, rgb: np.ndarray | None, contact: bool, now_s: float, force_n: float | None = None) -> bool:
@@ -344,8 +345,9 @@ class SlipDetector:
         self._reference, self._first_response = patch, None
         if not self._held_this_contact:  # a contact's first: one taken again at a slip may already be of the empty
             # fingers (a pulled object fell while the estimate still read it held, and its fall read as slips); a later
-            # contact's replaces it (one before the grip, a false contact as the fingers close, saw no object)
-            self._held, self.in_view, self._held_this_contact = patch, True, True
+            # contact's replaces it while the view has not failed (one before the grip saw no object)
+            self._held, self._held_this_contact = patch, True
+            self.in_view = True if self.in_view is None else self.in_view
         self._reference_n = force_n if force_n is not None else 0.0
 
     def _squeezed_on(self, force_n: float | None) -> bool:

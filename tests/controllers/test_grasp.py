@@ -81,18 +81,22 @@ def test_a_loss_of_contact_in_the_carry_is_no_loss_while_the_wrist_image_still_s
     """The wafer (clean cell, OriGripNet, seed 0) carried and placed with its estimate read as nothing from the transport
     on, as a light grip's estimate dips (the meringue's in the real world, 0.1 to 0.19 N true): the wrist image, still
     showing the wafer between the fingers, keeps that from being called a loss, and the set-down runs to its end before
-    the fingers let go (with no contact to end, "contact ended" at its top once let the meringue fall 4.4 cm). An
+    the fingers let go, a tick's contact in it notwithstanding (with no grip to end, "contact ended" at its top once
+    let the meringue fall 4.4 cm). An
     image that cannot tell (None) or no longer shows it (False) leaves the loss to the estimate: lost, as before."""
     from app.fragile.bench import _scenario
     from controllers.grasp import GraspState, GraspStateMachine
 
-    tick, machines = GraspStateMachine.tick, []
+    tick, machines, blips = GraspStateMachine.tick, [], []
 
     def blind(self: GraspStateMachine, obs, estimate):  # noqa: ANN001, ANN202 - the state machine's own tick
         machines.append(self)
         if self.state in (GraspState.TRANSPORT, GraspState.PLACE):
             seen = estimate.in_view if view == "the camera's" else view
-            estimate = dataclasses.replace(estimate, value_n=0.0, contact=False, in_view=seen)
+            blip = self._setting_down and not blips  # one tick of contact as the set-down begins: no grip to end
+            if blip:
+                blips.append(blip)
+            estimate = dataclasses.replace(estimate, value_n=0.0, contact=blip, in_view=seen)
         return tick(self, obs, estimate)
 
     monkeypatch.setattr(GraspStateMachine, "tick", blind)

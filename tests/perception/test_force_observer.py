@@ -168,8 +168,22 @@ def test_the_held_object_stays_in_view_through_a_loss_of_contact_until_it_leaves
     assert s.in_view is False
     s.update(_scene(), False, 0.35)  # a frame like the held one again: a lost object does not come back by itself
     assert s.in_view is False
-    s.update(_scene(), True, 0.4)  # a new contact's first reference
+    s.update(_gone(), True, 0.4)  # a false contact on the empty fingers: its reference is no object
+    s.update(_gone(), False, 0.5)
+    assert s.in_view is False  # the view check is spent for this grasp
+
+
+def test_a_false_contact_before_the_grip_spends_the_view_check_for_the_grasp() -> None:
+    """Its reference is the empty fingers'; once the object fills the view the check fails and stays failed, so the
+    grasp's losses of contact are losses as before the check: the empty view is never taken for the object."""
+    s = SlipDetector(SlipConfig(settle_s=0.0))
+    s.update(_gone(), True, 0.0)  # a false contact as the fingers close: the empty fingers' view
+    s.update(_gone(), False, 0.1)
     assert s.in_view is True
+    s.update(_scene(), True, 0.2)  # the object between the fingers, gripped
+    assert s.in_view is False
+    s.update(_gone(), False, 0.3)  # the object gone: against the empty view it would read as still there
+    assert s.in_view is False
 
 
 def test_the_held_object_is_matched_against_the_first_settled_grip_not_a_reference_taken_again_at_a_slip() -> None:
