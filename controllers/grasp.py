@@ -213,7 +213,6 @@ class GraspStateMachine:
         self._no_contact_since: float | None = None
         self._uncertain_since: float | None = None
         self._setting_down = False  # PLACE is in its slow, guarded last stretch
-        self._on_sight = False  # carried with the contact lost and the wrist image still showing the object
         self._pressing = False  # GRIP is in a guarded press (the bed)
         self._press_pose: Pose | None = None  # ... down to here
         self._press_slowed = False  # ... slowed to its touch motion once it met the object
@@ -511,9 +510,10 @@ class GraspStateMachine:
 
     def _guard_carry(self, est: ForceEstimate, now: float) -> None:
         if not est.contact:
-            if self.state is GraspState.PLACE and self._setting_down and not (self._on_sight and est.in_view):
-                # it may already stand on the table. Carried on sight and still in view, there was no contact to end:
-                # the set-down goes on to its end (a light grip let go at its top fell 4.4 cm)
+            if self.state is GraspState.PLACE and self._setting_down and not est.in_view:  # it may already stand on
+                # the table. With the object still in view the set-down goes on to its end, the place height: a light
+                # grip's estimate dips anywhere in it, and a grip let go so fell 2.1 cm (the meringue, held-out, seed 2;
+                # 4.4 cm from the set-down's top)
                 self._enter(GraspState.RELEASE, now, "set down: contact ended at the place height")
                 return
             if not est.in_view:  # contact lost, and the wrist image no longer shows the object (or cannot tell)
@@ -522,10 +522,8 @@ class GraspStateMachine:
                     self.fail(now, f"object lost during {self.state.value}: no contact for "
                                f"{self.config.contact_lost_s:.2f} s", retry=self.state is GraspState.LIFT)
                 return
-        # A light grip's estimate dips to nothing while the object still hangs in the fingers (the meringue's, under
-        # 0.04 N at 0.1 to 0.19 N true): the image's word keeps it carried, on sight, for the rest of the set-down once
-        # it began so (a tick's contact there is no grip to end)
-        self._on_sight = not est.contact or (self._on_sight and self._setting_down)
+        # (a light grip's estimate dips to nothing while the object still hangs in the fingers, the meringue's under
+        # 0.04 N at 0.1 to 0.19 N true: the image's word keeps it carried, not lost)
         self._no_contact_since = None
         if est.contact and self.state in (GraspState.LIFT, GraspState.TRANSPORT):
             self._carried_n = est.value_n

@@ -81,9 +81,9 @@ def test_a_loss_of_contact_in_the_carry_is_no_loss_while_the_wrist_image_still_s
     """The wafer (clean cell, OriGripNet, seed 0) carried and placed with its estimate read as nothing from the transport
     on, as a light grip's estimate dips (the meringue's in the real world, 0.1 to 0.19 N true): the wrist image, still
     showing the wafer between the fingers, keeps that from being called a loss, and the set-down runs to its end before
-    the fingers let go, a tick's contact in it notwithstanding (with no grip to end, "contact ended" at its top once
-    let the meringue fall 4.4 cm). An
-    image that cannot tell (None) or no longer shows it (False) leaves the loss to the estimate: lost, as before."""
+    the fingers let go, a tick's contact in it notwithstanding (a light grip's "contact ended" in the set-down once
+    let the meringue fall 2.1 to 4.4 cm). An image that cannot tell (None) or no longer shows it (False) leaves the
+    loss to the estimate: lost, as before."""
     from app.fragile.bench import _scenario
     from controllers.grasp import GraspState, GraspStateMachine
 
@@ -125,9 +125,10 @@ def test_an_object_pulled_out_of_the_fingers_is_lost_though_its_fall_read_as_sli
 
 
 def test_an_object_let_go_above_the_table_is_not_placed(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The wafer (clean cell, OriGripNet, seed 0) let go as its set-down begins, 4 cm over the table, as the rule
-    "contact ended at the place height" once let a light grip's meringue go: it lands on its goal, and the judge once
-    called that placed. A fragile object dropped so is no place; one set down (the same run untouched) is."""
+    """The wafer (clean cell, OriGripNet, seed 0) let go as its set-down begins, 4 cm over the table (its contact and
+    its view lost there, as a light grip's estimate once let the meringue go by "contact ended at the place height"):
+    it lands on its goal, and the judge once called that placed. A fragile object dropped so is no place; one set down
+    (the same run untouched) is."""
     from app.fragile.bench import _scenario
     from controllers.grasp import GraspState, GraspStateMachine
 
@@ -137,7 +138,7 @@ def test_an_object_let_go_above_the_table_is_not_placed(monkeypatch: pytest.Monk
 
     def early(self: GraspStateMachine, obs, estimate):  # noqa: ANN001, ANN202 - the state machine's own tick
         if self.state is GraspState.PLACE and self._setting_down:  # the set-down's first tick: let go
-            estimate = dataclasses.replace(estimate, value_n=0.0, contact=False)
+            estimate = dataclasses.replace(estimate, value_n=0.0, contact=False, in_view=False)
         return tick(self, obs, estimate)
 
     monkeypatch.setattr(GraspStateMachine, "tick", early)
