@@ -516,14 +516,14 @@ class GraspStateMachine:
                 # 4.4 cm from the set-down's top)
                 self._enter(GraspState.RELEASE, now, "set down: contact ended at the place height")
                 return
-            if not est.in_view:  # contact lost, and the wrist image no longer shows the object (or cannot tell)
+            if not est.in_view:  # contact lost, and the wrist image no longer shows the object (or cannot tell); while
+                # it does, the object is carried on: a light grip's estimate dips to nothing with the object still in
+                # the fingers (the meringue's under 0.04 N at 0.1 to 0.19 N true)
                 self._no_contact_since = self._no_contact_since if self._no_contact_since is not None else now
                 if now - self._no_contact_since >= self.config.contact_lost_s:
                     self.fail(now, f"object lost during {self.state.value}: no contact for "
                                f"{self.config.contact_lost_s:.2f} s", retry=self.state is GraspState.LIFT)
                 return
-        # (a light grip's estimate dips to nothing while the object still hangs in the fingers, the meringue's under
-        # 0.04 N at 0.1 to 0.19 N true: the image's word keeps it carried, not lost)
         self._no_contact_since = None
         if est.contact and self.state in (GraspState.LIFT, GraspState.TRANSPORT):
             self._carried_n = est.value_n

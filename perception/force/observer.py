@@ -297,7 +297,6 @@ class SlipDetector:
         self._reference_n = 0.0  # the grip force when the reference was taken (N)
         self._held: np.ndarray | None = None  # the first reference of the last contact, kept through its loss: what
         # `in_view` matches
-        self._held_this_contact = False  # this contact has its first reference
         self.in_view: bool | None = None  # the object is still in view; None: no reference yet. Once False, False for
         # the grasp (the pipeline's life): an object that left the fingers does not come back by itself, a noisy frame
         # near the threshold must not stand in for it, and a false contact on the empty fingers after a fall must not
@@ -307,19 +306,19 @@ class SlipDetector:
     def update(self, rgb: np.ndarray | None, contact: bool, now_s: float, force_n: float | None = None) -> bool:
         """True when this frame shows a slip; force_n: the grip force estimate (N), for `squeeze_retake`. Sets `in_view`
         from the frame too."""
-        self._view(rgb)
+        patch = self._patch(rgb) if rgb is not None and (contact or self._held is not None) else None
+        match = self._view(patch)
         if not contact:
             self._reference, self._contact_since, self._first_response = None, None, None
-            self._held_this_contact = False
             return False
         self._contact_since = now_s if self._contact_since is None else self._contact_since
-        if rgb is None or now_s - self._contact_since < self.config.settle_s:
+        if patch is None or now_s - self._contact_since < self.config.settle_s:
             return False
-        patch = self._patch(rgb)
         if self._reference is None or self._squeezed_on(force_n):
             self._take_reference(patch, force_n)
             return False
-        (dx, dy), response = cv2.phaseCorrelate(self._reference, patch, self._window)
+        held = match is not None and self._reference is self._held  # the view's match is this one: made once
+        (dx, dy), response = match if held else cv2.phaseCorrelate(self._reference, patch, self._window)
         first = self._first_response = response if self._first_response is None else self._first_response
         changed = self.config.changed_by > 0 and response < (1.0 - self.config.changed_by) * first
         if not changed and self.config.min_response > 0 and response < self.config.min_response:
@@ -331,23 +330,25 @@ class SlipDetector:
             return True
         return False
 
-    def _view(self, rgb: np.ndarray | None) -> None:
-        """Whether this frame still shows the patch of the last contact's first reference (`in_view`); no frame leaves
-        it as it was. The camera rides on the palm, so a held object stays where its reference saw it, in contact or
-        not, and one that is gone shows the world below instead."""
-        if rgb is None or self._held is None or self.in_view is False:
-            return
-        _, response = cv2.phaseCorrelate(self._held, self._patch(rgb), self._window)
-        self.in_view = response >= self.config.in_view_response
+    def _view(self, patch: np.ndarray | None) -> tuple[tuple[float, float], float] | None:
+        """Whether this frame's patch still shows the last contact's first reference (`in_view`), and the phase
+        correlation that says so (shift (px), response); no frame leaves it as it was (None). The camera rides on the
+        palm, so a held object stays where its reference saw it, in contact or not, and one that is gone shows the
+        world below instead."""
+        if patch is None or self._held is None or self.in_view is False:
+            return None
+        match = cv2.phaseCorrelate(self._held, patch, self._window)
+        self.in_view = match[1] >= self.config.in_view_response
+        return match
 
     def _take_reference(self, patch: np.ndarray, force_n: float | None) -> None:
         """This patch and the grip force now as what later frames are matched and squeezes are measured against."""
-        self._reference, self._first_response = patch, None
-        if not self._held_this_contact:  # a contact's first: one taken again at a slip may already be of the empty
+        if self._reference is None:  # this contact's first: one taken again at a slip may already be of the empty
             # fingers (a pulled object fell while the estimate still read it held, and its fall read as slips); a later
             # contact's replaces it while the view has not failed (one before the grip saw no object)
-            self._held, self._held_this_contact = patch, True
+            self._held = patch
             self.in_view = True if self.in_view is None else self.in_view
+        self._reference, self._first_response = patch, None
         self._reference_n = force_n if force_n is not None else 0.0
 
     def _squeezed_on(self, force_n: float | None) -> bool:
