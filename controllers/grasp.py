@@ -25,6 +25,7 @@ from sim_cell.bounds import (
     Fraction,
     Length,
     LengthOrZero,
+    Positive,
     PositiveFraction,
     Seconds,
     SecondsOrZero,
@@ -102,6 +103,13 @@ class GraspConfig:
     touchdown_rise_n: Force = 0.4  # while placing, grip force this far above the carried force is touchdown (N) ...
     touchdown_rise_of_limit: PositiveFraction = 0.2  # ... or this fraction of the force limit, if less: a wedge must not crush it
     slip_place_raise_m: LengthOrZero = 0.02  # after a slip the object sits lower in the fingers: set it down from this higher (m)
+    # where the gripper's wrist image cannot tell by how much (`ForceEstimate.sunk_m`)
+    sink_trusted_m: LengthOrZero = 0.004  # ... where it measured at most this, the set-down ends `sink_gain` times that
+    # above the place height (m): most slips the origami's image sees turn the object, not sink it, and its release
+    # 2 cm up dropped it (the tofu's, measured -0.2 mm of a -0.1 mm sink); a pull's 12 to 20 mm sink changes the patch
+    # past measuring in the first frame that shows it (`bench slip`), and the set-down is raised as before
+    sink_gain: Positive = 1.5  # the patch's shift blends the object's with the fingers' (which stay put): an object moving
+    # 1 to 2 px over a still background reads 0.77 to 0.88 of it
     set_down_m: LengthOrZero = 0.04  # the last this much of the place move is a slow, guarded one (m): an object that
     # slipped in the fingers meets the table early, and the touchdown must be seen before the fingers wedge it
     set_down_motion: MotionLimits = field(
@@ -220,6 +228,7 @@ class GraspStateMachine:
         self._braking = False  # ... and the arm is stopping before the bed jams
         self._homing = False  # REGRASP is on its way home, clear of the overhead camera
         self._carried_n = 0.0
+        self._sunk_m: float | None = None  # how far the held object sank in the fingers, by the gripper's image (m)
         self._lifted_since: float | None = None  # LIFT's move ended: the lifted hold runs from here
         self.grip_width_m = plan.width_m
         self._grasp_pose, self._place_pose = self._plan_poses(seed_q)
@@ -509,6 +518,7 @@ class GraspStateMachine:
             self._settled_since = None
 
     def _guard_carry(self, est: ForceEstimate, now: float) -> None:
+        self._sunk_m = est.sunk_m
         if not est.contact:
             if self.state is GraspState.PLACE and self._setting_down and not est.in_view:  # it may already stand on
                 # the table. With the object still in view the set-down goes on to its end, the place height: a light
@@ -549,6 +559,17 @@ class GraspStateMachine:
         self._lifted_since = now if self._lifted_since is None else self._lifted_since
         return now - self._lifted_since < self.config.hold_lifted_s
 
+    def _set_down_end_m(self) -> float:
+        """How far above the place height the set-down ends (m). After a slip the object sits lower in the fingers:
+        by what the gripper's image measured, where it could; else by an unknown amount, so from higher, and on below
+        the place height until the table is felt (where the gripper can feel it)."""
+        c = self.config
+        if not self.grip.slips:
+            return 0.0
+        if self._sunk_m is not None and self._sunk_m <= c.sink_trusted_m:
+            return min(c.sink_gain * max(self._sunk_m, 0.0), c.slip_place_raise_m)
+        return c.slip_place_raise_m - self.grip.set_down_below_m
+
     def _advance_carry(self, now: float, note: str = "") -> None:
         """A carrying move is done: on to the next state, except that PLACE first sets down, slowly (and a
         grasp-and-hold test ends once lifted and held)."""
@@ -557,9 +578,6 @@ class GraspStateMachine:
             return
         if self.state is GraspState.PLACE and not self._setting_down:
             self._setting_down = True  # the guarded last stretch
-            # after a slip the object sits lower in the fingers by an unknown amount: from higher, and on below the
-            # place height until the table is felt (where the gripper can feel it)
-            lower = self.config.slip_place_raise_m - self.grip.set_down_below_m if self.grip.slips else 0.0
-            self._start_move(self._above(self._place_pose, lower), now, self.config.set_down_motion)
+            self._start_move(self._above(self._place_pose, self._set_down_end_m()), now, self.config.set_down_motion)
         else:
             self._enter(CARRY_NEXT[self.state], now, f"{self.state.value} done{note}")

@@ -27,6 +27,15 @@ def project(points_m: np.ndarray, frame: CameraFrame) -> np.ndarray:
     return np.stack([k[0, 0] * uv[..., 0] + k[0, 2], k[1, 1] * uv[..., 1] + k[1, 2]], axis=-1)
 
 
+def sink_rate_px_m(frame: CameraFrame, point_m: np.ndarray) -> float:
+    """How fast a point at point_m (world, m) moves down the frame's image as it sinks straight down (px per m);
+    0 where it does not move down it (a camera looking straight down on it)."""
+    p = np.asarray(point_m, float)
+    step_m = 1e-3
+    v = project(np.stack([p, p - np.array([0.0, 0.0, step_m])]), frame)[:, 1]
+    return max(float(v[1] - v[0]) / step_m, 0.0)
+
+
 MARKER_WINDOW_PX = 3  # a marker is looked for this far (px) around its keypoint, either way
 MARKER_CHROMA = 0.12  # a pixel shows a marker when its chromaticity, r, g, b over their sum, is this close to the
 # marker's (exposure cancels in it) ...

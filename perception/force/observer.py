@@ -28,7 +28,7 @@ import numpy as np
 
 from perception.force.joint_angles import JointAngleEstimator, measured_palm
 from perception.force.kalman import KalmanFilter, white_noise_q
-from perception.force.keypoints import markers_seen
+from perception.force.keypoints import markers_seen, sink_rate_px_m
 from perception.force.physics import NO_PHYSICS, GripStatics, PhysicsNoise, RestAngles
 from perception.force.sources import HISTORY_TICKS, ForceEstimate, ForceSource, Recent
 from sim_cell.bounds import Count, Fraction, NonNegative, Positive, PositiveFraction, Seconds, SecondsOrZero
@@ -105,7 +105,10 @@ class SlipConfig:
     # this strong still shows the held object between the fingers, in contact or not (`SlipDetector.in_view`).
     # Measured with OriGripNet: held 0.96 to 1.07 (the wafer in the clean cell, the meringue in the real world's noisy
     # camera), 0.02 to 0.24 within 0.2 s of the object leaving the fingers
-
+    sink_response: Fraction = 0.8  # the view's match at least this share of its first one: the patch is the held one,
+    # shifted, and its shift down the image is how far the object sank in the fingers (`SlipDetector.sunk_px`); weaker,
+    # the patch changed (a large or fast slip) and its shift says little. Measured: quiet carries and a false slip read
+    # -0.5 to +0.1 mm of a -0.1 to 0.6 mm sink; `bench slip`'s pulls (12 to 20 mm) fell under it in the first frame
 
 @dataclass(frozen=True)
 class MonitorConfig:
@@ -302,6 +305,14 @@ class SlipDetector:
         # near the threshold must not stand in for it, and a false contact on the empty fingers after a fall must not
         # take their view for the object's (the view check is then spent, and a loss of contact is a loss as before)
         self.events = 0
+        self._held_first: float | None = None  # the view's first match strength against `_held`
+        self.sunk_px: float | None = None  # how far the held object hangs lower in the image than in the contact's
+        # first reference (px, down the image), by the view's match; None: cannot tell (no reference yet, or a match
+        # too weak to measure it by: `sink_response`). Once None after a reference, None for the grasp; a later
+        # contact's first reference carries on from what the one before measured
+        self._sunk_before_px = 0.0  # what the references before the newest measured (px)
+        self._zero_dy_px = 0.0  # what the phase correlation reads down the image for no shift at all (px): OpenCV 5.1's
+        # reads half a pixel either way for a patch against itself
 
     def update(self, rgb: np.ndarray | None, contact: bool, now_s: float, force_n: float | None = None) -> bool:
         """True when this frame shows a slip; force_n: the grip force estimate (N), for `squeeze_retake`. Sets `in_view`
@@ -339,6 +350,9 @@ class SlipDetector:
             return None
         match = cv2.phaseCorrelate(self._held, patch, self._window)
         self.in_view = match[1] >= self.config.in_view_response
+        first = self._held_first = match[1] if self._held_first is None else self._held_first
+        measured = self.in_view and self.sunk_px is not None and match[1] >= self.config.sink_response * first
+        self.sunk_px = self._sunk_before_px + float(match[0][1]) - self._zero_dy_px if measured else None
         return match
 
     def _take_reference(self, patch: np.ndarray, force_n: float | None) -> None:
@@ -346,7 +360,10 @@ class SlipDetector:
         if self._reference is None:  # this contact's first: one taken again at a slip may already be of the empty
             # fingers (a pulled object fell while the estimate still read it held, and its fall read as slips); a later
             # contact's replaces it while the view has not failed (one before the grip saw no object)
-            self._held = patch
+            self._held, self._held_first = patch, None
+            self._zero_dy_px = cv2.phaseCorrelate(patch, patch, self._window)[0][1]
+            self.sunk_px = 0.0 if self.in_view is None else self.sunk_px  # the grasp's first: nothing sunk yet
+            self._sunk_before_px = self.sunk_px or 0.0
             self.in_view = True if self.in_view is None else self.in_view
         self._reference, self._first_response = patch, None
         self._reference_n = force_n if force_n is not None else 0.0
@@ -489,6 +506,7 @@ class ForcePipeline:
         self.command_pa = 0.0  # the pressure command last sent, for the sensor checks (Pa)
         self._recent = Recent()  # the last ticks' readings, for the frame a camera period old
         self._dt_s = dt_s
+        self._sink_rate_px_m = 0.0  # how far down the wrist image the fingers' middle moves per metre it sinks (px/m)
 
     def _markers_seen(self, raw: ForceEstimate, obs: Observation) -> np.ndarray | None:
         """Which of the design's markers (K,) bool show their colour where this frame's keypoints are; None without
@@ -551,7 +569,19 @@ class ForcePipeline:
                                 value)
         return replace(raw, value_n=value, variance_n2=variance, contact=contact, in_view=self.slip.in_view if seen else None,
                        raw_n=raw.value_n if self.fusion.network else float("nan"), slip=slip, fault=fault,
-                       physics_n=self.physics.value_n, jitter_variance_n2=None)  # the frame's jitter is not the filter's
+                       physics_n=self.physics.value_n, sunk_m=self._sunk_m(obs),
+                       jitter_variance_n2=None)  # the frame's jitter is not the filter's
+
+    def _sunk_m(self, obs: Observation) -> float | None:
+        """The slip detector's sink (px) as metres at the fingers' middle, where the held object sits (m); None where
+        it cannot tell. The object's face is nearer the camera than the middle, so this reads a little more than it
+        sank."""
+        if obs.wrist is not None:  # the fingers' middle where the frame was taken
+            then = self._recent.at_frame(obs)
+            self._sink_rate_px_m = sink_rate_px_m(obs.wrist, np.array(then.tcp_pose.position))
+        if self.slip.sunk_px is None or self._sink_rate_px_m <= 0.0:
+            return None
+        return self.slip.sunk_px / self._sink_rate_px_m
 
     def _floor(self, network_n2: float, physics_n2: float) -> float:
         """The variance (N^2) the estimate never drops under: what the measurements fused give together, each known

@@ -41,6 +41,9 @@ class ForceEstimate:
     # whatever the value reads: a learned estimate that reads low on a held object is not more certain for it
     in_view: bool | None = None  # the wrist image still shows the held object between the fingers (the contact's first
     # reference patch, `SlipDetector.in_view`); None: cannot tell (no reference yet, a doubtful or faulty frame)
+    sunk_m: float | None = None  # how far the held object hangs lower in the fingers than when first gripped, by the
+    # wrist image (`SlipDetector.sunk_px` at the fingers' middle) (m); None: cannot tell (no image, no grip yet, or a
+    # slip the image could not follow)
     jitter_variance_n2: float | None = None  # the share of variance_n2 that changes from frame to frame (N^2): what
     # the Kalman filter weighs the frame by; the rest is a bias that lasts the grasp, which averaging frames cannot
     # remove and the reported variance keeps (the observer's floor). None: all of it

@@ -145,3 +145,28 @@ def test_an_object_let_go_above_the_table_is_not_placed(monkeypatch: pytest.Monk
     dropped = run_scenario(_scenario("wafer", "origripnet", 0, "clean"), "", None, pipelined=False)
     assert dropped.outcome == "failure" and "let go" in dropped.reason and "over the table" in dropped.reason, \
         dropped.reason
+
+
+@pytest.mark.slow  # two runs in the real world, about 50 s here
+@pytest.mark.parametrize("sink", ["the camera's", None])
+def test_after_a_slip_the_set_down_ends_as_far_up_as_the_wrist_image_measured_the_object_sank(
+        monkeypatch: pytest.MonkeyPatch, sink: object) -> None:
+    """The tofu in the real world (OriGripNet, seed 1): the object turns in the fingers as it is lifted, the image sees a
+    slip, and the raised set-down, for a sink it could not measure, let it go 2.4 cm over the table. The image's sink
+    (under a millimetre) ends the set-down at the place height, and the tofu is placed; with the sink unknown (None)
+    the set-down is raised as before, and the tofu dropped."""
+    from app.fragile.bench import _scenario
+    from controllers.grasp import GraspStateMachine
+
+    tick = GraspStateMachine.tick
+
+    def measured(self: GraspStateMachine, obs, estimate):  # noqa: ANN001, ANN202 - the state machine's own tick
+        return tick(self, obs, estimate if sink == "the camera's" else dataclasses.replace(estimate, sunk_m=sink))
+
+    monkeypatch.setattr(GraspStateMachine, "tick", measured)
+    result = run_scenario(_scenario("tofu", "origripnet", 1, "real"), "", None, pipelined=False)
+    assert result.slips >= 1, "no slip: no case to test"
+    if sink == "the camera's":
+        assert result.outcome == "success", result.reason
+    else:
+        assert result.outcome == "failure" and "let go" in result.reason, result.reason

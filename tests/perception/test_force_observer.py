@@ -198,6 +198,46 @@ def test_the_held_object_is_matched_against_the_first_settled_grip_not_a_referen
     assert s.in_view is False
 
 
+@pytest.mark.parametrize("shift_px", [1, 2])
+def test_the_sink_is_the_held_objects_shift_down_the_image_since_the_first_grip(shift_px: int) -> None:
+    """The object moves down over the still world behind it, which holds the match back: it reads a little less than
+    the shift, never more; no shift reads none (OpenCV's own half-pixel reading for a patch against itself is taken
+    off)."""
+    s = SlipDetector(SlipConfig(settle_s=0.0))
+    s.update(_scene(), True, 0.0)  # the reference
+    assert s.sunk_px is not None and s.sunk_px == pytest.approx(0.0, abs=1e-6)
+    s.update(_scene(), True, 0.1)
+    assert s.sunk_px == pytest.approx(0.0, abs=1e-6)
+    s.update(_scene(shift_px), True, 0.2)
+    assert 0.7 * shift_px <= s.sunk_px <= shift_px
+
+
+def test_a_patch_changed_past_measuring_leaves_the_sink_unknown_for_the_grasp() -> None:
+    s = SlipDetector(SlipConfig(settle_s=0.0))
+    assert s.sunk_px is None  # no grip yet
+    s.update(_dented(0), True, 0.0)
+    s.update(_dented(0), True, 0.1)
+    s.update(_dented(1), True, 0.2)  # the face changed: its shift says nothing of a sink
+    assert s.sunk_px is None
+    s.update(_dented(0), True, 0.3)  # the same view again does not make what happened between known
+    assert s.sunk_px is None
+
+
+def test_a_later_contacts_reference_carries_on_from_the_sink_measured_before() -> None:
+    """A light grip's contact dips out and back in the carry: the new contact's first reference is of the object
+    already lower, and its sink adds to what the one before measured, not starting again from none."""
+    s = SlipDetector(SlipConfig(settle_s=0.0))
+    s.update(_scene(), True, 0.0)
+    s.update(_scene(1), True, 0.1)
+    before = s.sunk_px
+    assert before is not None and before > 0.5
+    s.update(_scene(1), False, 0.2)  # contact dips out
+    s.update(_scene(1), True, 0.3)  # ... and back: the new reference
+    assert s.sunk_px == pytest.approx(before)
+    s.update(_scene(2), True, 0.4)
+    assert s.sunk_px > before + 0.5
+
+
 def _dented(depth: int) -> np.ndarray:
     img = _scene()
     rng = np.random.default_rng(7 + depth)  # a deeper dent: a fresh shading across the object's face

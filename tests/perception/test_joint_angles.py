@@ -103,3 +103,26 @@ def test_unknown_joint_angles_leave_contact_to_the_force() -> None:
     assert c.update(0.09, None)  # above force_on_n: no deflection needed
     assert c.update(0.05, None)  # hysteresis: on until below force_off_n
     assert not c.update(0.03, None)
+
+
+def test_a_sink_moves_down_the_image_by_the_focal_length_over_the_depth() -> None:
+    """A camera looking level along world +x at a point 0.2 m ahead: a sink of 1 m moves it f / 0.2 px down the image;
+    a camera looking straight down sees no move down its image (the point moves along the view)."""
+    from perception.force.keypoints import sink_rate_px_m
+    from sim_cell.interface import CameraFrame, Pose
+
+    f = 110.0
+    k = np.array([[f, 0.0, 64.0], [0.0, f, 64.0], [0.0, 0.0, 1.0]])
+    level = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])  # columns: x (world -y), y (world -z), z (+x)
+    down = (1.0, 0.0, 0.0, 0.0)  # half a turn about x: z along world -z
+    assert quat_matrix(down)[:, 2] == pytest.approx([0.0, 0.0, -1.0])
+    frames = [CameraFrame(np.zeros((128, 128, 3), np.uint8), None, 0.0, Pose((0.0, 0.0, 0.5), q), k)
+              for q in (_quat(level), down)]
+    assert sink_rate_px_m(frames[0], np.array([0.2, 0.0, 0.5])) == pytest.approx(f / 0.2, rel=1e-2)
+    assert sink_rate_px_m(frames[1], np.array([0.0, 0.0, 0.3])) == pytest.approx(0.0, abs=1e-6)
+
+
+def _quat(m: np.ndarray) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of a proper rotation matrix whose trace is above -1."""
+    w = np.sqrt(1.0 + np.trace(m)) / 2.0
+    return ((m[2, 1] - m[1, 2]) / (4 * w), (m[0, 2] - m[2, 0]) / (4 * w), (m[1, 0] - m[0, 1]) / (4 * w), w)
