@@ -102,14 +102,16 @@ class GraspConfig:
     contact_lost_s: Seconds = 0.2  # no contact for this long while carrying is a drop (s)
     touchdown_rise_n: Force = 0.4  # while placing, grip force this far above the carried force is touchdown (N) ...
     touchdown_rise_of_limit: PositiveFraction = 0.2  # ... or this fraction of the force limit, if less: a wedge must not crush it
-    slip_place_raise_m: LengthOrZero = 0.02  # after a slip the object sits lower in the fingers: set it down from this higher (m)
-    # where the gripper's wrist image cannot tell by how much (`ForceEstimate.sunk_m`)
-    sink_trusted_m: LengthOrZero = 0.004  # ... where it measured at most this, the set-down ends `sink_gain` times that
-    # above the place height (m): most slips the origami's image sees turn the object, not sink it, and its release
-    # 2 cm up dropped it (the tofu's, measured -0.2 mm of a -0.1 mm sink); a pull's 12 to 20 mm sink changes the patch
-    # past measuring in the first frame that shows it (`bench slip`), and the set-down is raised as before
-    sink_gain: Positive = 1.5  # the patch's shift blends the object's with the fingers' (which stay put): an object moving
-    # 1 to 2 px over a still background reads 0.77 to 0.88 of it
+    slip_place_raise_m: LengthOrZero = 0.02  # after a slip the object sits lower in the fingers: set it down from this
+    # higher (m), where the gripper's wrist image cannot tell by how much (`ForceEstimate.sunk_m`)
+    sink_trusted_m: LengthOrZero = 0.004  # ... where it measured a sink within this either way (m), the set-down ends by
+    # it (`sink_gain`): most slips the origami's image sees turn the object, not sink it, and its release 2 cm up
+    # dropped it (the tofu's, measured -0.2 mm of a -0.1 mm sink); a pull's 12 to 20 mm sink changes the patch past
+    # measuring in the first frame that shows it (`bench slip`), and the set-down is raised as before. A reading far
+    # up the image is no sink (the object turned, or the match is off): raised too
+    sink_gain: Positive = 1.5  # ... this many times the measured sink above the place height: the patch's shift blends
+    # the object's with the fingers' (which stay put), and an object moving 1 to 2 px over a still background reads
+    # 0.77 to 0.88 of it
     set_down_m: LengthOrZero = 0.04  # the last this much of the place move is a slow, guarded one (m): an object that
     # slipped in the fingers meets the table early, and the touchdown must be seen before the fingers wedge it
     set_down_motion: MotionLimits = field(
@@ -382,6 +384,7 @@ class GraspStateMachine:
 
     def _guard(self, obs: Observation, est: ForceEstimate, now: float) -> None:
         s = self.state
+        self._sunk_m = est.sunk_m  # before a fault's own answer, which may begin the set-down: none told through one
         if est.fault is not None and self._on_fault(est.fault, now):
             return
         # in the guarded set-down the table takes the object's weight: the load falling (or the object pushed in the
@@ -518,7 +521,6 @@ class GraspStateMachine:
             self._settled_since = None
 
     def _guard_carry(self, est: ForceEstimate, now: float) -> None:
-        self._sunk_m = est.sunk_m
         if not est.contact:
             if self.state is GraspState.PLACE and self._setting_down and not est.in_view:  # it may already stand on
                 # the table. With the object still in view the set-down goes on to its end, the place height: a light
@@ -566,7 +568,7 @@ class GraspStateMachine:
         c = self.config
         if not self.grip.slips:
             return 0.0
-        if self._sunk_m is not None and self._sunk_m <= c.sink_trusted_m:
+        if self._sunk_m is not None and abs(self._sunk_m) <= c.sink_trusted_m:
             return min(c.sink_gain * max(self._sunk_m, 0.0), c.slip_place_raise_m)
         return c.slip_place_raise_m - self.grip.set_down_below_m
 

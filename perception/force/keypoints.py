@@ -31,7 +31,7 @@ def sink_rate_px_m(frame: CameraFrame, point_m: np.ndarray) -> float:
     """How fast a point at point_m (world, m) moves down the frame's image as it sinks straight down (px per m);
     0 where it does not move down it (a camera looking straight down on it)."""
     p = np.asarray(point_m, float)
-    step_m = 1e-3
+    step_m = 1e-3  # a millimetre's sink: the projection is all but linear over it
     v = project(np.stack([p, p - np.array([0.0, 0.0, step_m])]), frame)[:, 1]
     return max(float(v[1] - v[0]) / step_m, 0.0)
 

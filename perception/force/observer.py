@@ -110,6 +110,7 @@ class SlipConfig:
     # the patch changed (a large or fast slip) and its shift says little. Measured: quiet carries and a false slip read
     # -0.5 to +0.1 mm of a -0.1 to 0.6 mm sink; `bench slip`'s pulls (12 to 20 mm) fell under it in the first frame
 
+
 @dataclass(frozen=True)
 class MonitorConfig:
     """Checks on the sensors behind the estimate: camera frames and the pressure sensor."""
@@ -567,9 +568,10 @@ class ForcePipeline:
             variance = max(variance, self._floor(raw.contact_variance_n2, self.physics.variance_n2))
         slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and seen else None, contact, obs.stamp_s,
                                 value)
+        sunk = self._sunk_m(obs)  # none told through a fault or a doubtful frame: the object may sink unseen there
         return replace(raw, value_n=value, variance_n2=variance, contact=contact, in_view=self.slip.in_view if seen else None,
                        raw_n=raw.value_n if self.fusion.network else float("nan"), slip=slip, fault=fault,
-                       physics_n=self.physics.value_n, sunk_m=self._sunk_m(obs),
+                       physics_n=self.physics.value_n, sunk_m=sunk if seen else None,
                        jitter_variance_n2=None)  # the frame's jitter is not the filter's
 
     def _sunk_m(self, obs: Observation) -> float | None:

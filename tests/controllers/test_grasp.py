@@ -147,26 +147,46 @@ def test_an_object_let_go_above_the_table_is_not_placed(monkeypatch: pytest.Monk
         dropped.reason
 
 
+@pytest.mark.parametrize(("slips", "sunk_m", "below_m", "end_m"), [
+    (0, None, 0.0, 0.0),  # no slip: the place height
+    (1, 0.001, 0.0, 0.0015),  # a small sink measured: that far up, with the gain
+    (1, -0.0003, 0.0, 0.0),  # a hair up the image: no sink
+    (1, None, 0.0, 0.02),  # the image cannot tell: raised
+    (1, 0.006, 0.0, 0.02),  # a sink too large to trust the reading of: raised
+    (1, -0.006, 0.0, 0.02),  # far up the image: no sink, a turn or a bad match: raised
+    (1, None, 0.03, -0.01),  # the jaws, whose wrist sensor feels the table: on below the place height
+])
+def test_after_a_slip_the_set_down_ends_by_the_sink_the_image_measured(slips: int, sunk_m: float | None, below_m: float,
+                                                                       end_m: float) -> None:
+    from types import SimpleNamespace
+
+    from controllers.grasp import GraspConfig, GraspStateMachine
+
+    machine = SimpleNamespace(config=GraspConfig(), grip=SimpleNamespace(slips=slips, set_down_below_m=below_m),
+                              _sunk_m=sunk_m)
+    assert GraspStateMachine._set_down_end_m(machine) == pytest.approx(end_m)  # type: ignore[arg-type]
+
+
 @pytest.mark.slow  # two runs in the real world, about 50 s here
-@pytest.mark.parametrize("sink", ["the camera's", None])
+@pytest.mark.parametrize("measured", [True, False])
 def test_after_a_slip_the_set_down_ends_as_far_up_as_the_wrist_image_measured_the_object_sank(
-        monkeypatch: pytest.MonkeyPatch, sink: object) -> None:
+        monkeypatch: pytest.MonkeyPatch, measured: bool) -> None:
     """The tofu in the real world (OriGripNet, seed 1): the object turns in the fingers as it is lifted, the image sees a
     slip, and the raised set-down, for a sink it could not measure, let it go 2.4 cm over the table. The image's sink
-    (under a millimetre) ends the set-down at the place height, and the tofu is placed; with the sink unknown (None)
-    the set-down is raised as before, and the tofu dropped."""
+    (under a millimetre) ends the set-down at the place height, and the tofu is placed; with the sink unknown the
+    set-down is raised as before, and the tofu dropped."""
     from app.fragile.bench import _scenario
     from controllers.grasp import GraspStateMachine
 
     tick = GraspStateMachine.tick
 
     def measured(self: GraspStateMachine, obs, estimate):  # noqa: ANN001, ANN202 - the state machine's own tick
-        return tick(self, obs, estimate if sink == "the camera's" else dataclasses.replace(estimate, sunk_m=sink))
+        return tick(self, obs, estimate if measured else dataclasses.replace(estimate, sunk_m=None))
 
     monkeypatch.setattr(GraspStateMachine, "tick", measured)
     result = run_scenario(_scenario("tofu", "origripnet", 1, "real"), "", None, pipelined=False)
     assert result.slips >= 1, "no slip: no case to test"
-    if sink == "the camera's":
+    if measured:
         assert result.outcome == "success", result.reason
     else:
         assert result.outcome == "failure" and "let go" in result.reason, result.reason

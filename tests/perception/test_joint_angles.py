@@ -105,6 +105,23 @@ def test_unknown_joint_angles_leave_contact_to_the_force() -> None:
     assert not c.update(0.03, None)
 
 
+def test_the_pipeline_tells_a_held_objects_sink_and_none_through_a_fault(
+        grip: tuple[SimCell, list[Observation], list[float]]) -> None:
+    """The default cell's object gripped and held still: no sink told before the grip, under a millimetre of one while
+    held, and none while the camera's frames are missing (the object may sink unseen there)."""
+    cell, run, commands = grip
+    pipe = ForcePipeline(OriGripNetSource(cell.gripper.name), cell.gripper, cell.control_dt_s)
+    told = [pipe.update(obs, command).sunk_m for obs, command in zip(run, commands)]
+    assert told[0] is None
+    held = [s for s in told[-60:] if s is not None]
+    assert len(held) == 60, "no sink told in the held grip's last second"
+    assert max(abs(s) for s in held) < 1e-3
+    last, dt = run[-1], cell.control_dt_s
+    blind = [pipe.update(replace(last, stamp_s=last.stamp_s + (k + 1) * dt, wrist=None), commands[-1])
+             for k in range(30)]  # half a second without a frame
+    assert blind[-1].fault is not None and blind[-1].sunk_m is None
+
+
 def test_a_sink_moves_down_the_image_by_the_focal_length_over_the_depth() -> None:
     """A camera looking level along world +x at a point 0.2 m ahead: a sink of 1 m moves it f / 0.2 px down the image;
     a camera looking straight down sees no move down its image (the point moves along the view)."""
