@@ -29,9 +29,12 @@ def project(points_m: np.ndarray, frame: CameraFrame) -> np.ndarray:
 
 def sink_rate_px_m(frame: CameraFrame, point_m: np.ndarray) -> float:
     """How fast a point at point_m (world, m) moves down the frame's image as it sinks straight down (px per m);
-    0 where it does not move down it (a camera looking straight down on it)."""
+    0 where it does not move down it (a camera looking straight down on it) or is not in front of the camera."""
     p = np.asarray(point_m, float)
     step_m = 1e-3  # a millimetre's sink: the projection is all but linear over it
+    depth_m = (p - np.array(frame.pose.position)) @ quat_matrix(frame.pose.orientation)[:, 2]
+    if not depth_m > step_m:
+        return 0.0
     v = project(np.stack([p, p - np.array([0.0, 0.0, step_m])]), frame)[:, 1]
     return max(float(v[1] - v[0]) / step_m, 0.0)
 

@@ -566,7 +566,10 @@ class ForcePipeline:
         contact = self.contact.update(value, 0.0 if not self.rest.tabulated else deflection)
         if contact and raw.contact_variance_n2 is not None:
             variance = max(variance, self._floor(raw.contact_variance_n2, self.physics.variance_n2))
-        slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and seen else None, contact, obs.stamp_s,
+        gripping = contact and self.command_pa > 0.0  # vented fingers hold nothing: a contact read while they come
+        # down open (the lstm's reading drifting off zero above the object) took the empty fingers' view for the
+        # held object's, and the view check and the sink were spent for the grasp (the bottle, real world, seed 0)
+        slip = self.slip.update(obs.wrist.rgb if obs.wrist is not None and seen else None, gripping, obs.stamp_s,
                                 value)
         sunk = self._sunk_m(obs)  # none told through a fault or a doubtful frame: the object may sink unseen there
         return replace(raw, value_n=value, variance_n2=variance, contact=contact, in_view=self.slip.in_view if seen else None,

@@ -238,6 +238,25 @@ def test_a_later_contacts_reference_carries_on_from_the_sink_measured_before() -
     assert s.sunk_px > before + 0.5
 
 
+@pytest.mark.parametrize(("command_pa", "gripping"), [(0.0, False), (1e3, True)])
+def test_a_contact_read_with_the_fingers_vented_takes_no_reference_of_the_held_object(command_pa: float,
+                                                                                     gripping: bool) -> None:
+    """A force read while the fingers come down vented (the lstm's reading drifting off zero above the object) is no
+    grip: the empty fingers' view is not taken for the held object's, which would spend the view check and the sink
+    for the grasp. Commanded, the same reading is a grip, and its view the reference."""
+    from dataclasses import replace
+
+    from perception.force.sources import OracleForceSource
+
+    pipe = ForcePipeline(OracleForceSource(noise_n=0.0), GRIPPER, DT)
+    for k in range(60):  # a second in contact, a frame every other tick
+        obs = _obs(k * DT, _scene() if k % 2 == 0 else None, pressure=command_pa)
+        est = pipe.update(replace(obs, load_cell_force_n=0.6), command_pa)  # truth: the oracle's load cell
+    assert est.contact and est.fault is None
+    assert pipe.slip.in_view is (True if gripping else None)
+    assert (pipe.slip.sunk_px is not None) is gripping
+
+
 def _dented(depth: int) -> np.ndarray:
     img = _scene()
     rng = np.random.default_rng(7 + depth)  # a deeper dent: a fresh shading across the object's face

@@ -137,6 +137,7 @@ def test_a_sink_moves_down_the_image_by_the_focal_length_over_the_depth() -> Non
               for q in (_quat(level), down)]
     assert sink_rate_px_m(frames[0], np.array([0.2, 0.0, 0.5])) == pytest.approx(f / 0.2, rel=1e-2)
     assert sink_rate_px_m(frames[1], np.array([0.0, 0.0, 0.3])) == pytest.approx(0.0, abs=1e-6)
+    assert sink_rate_px_m(frames[0], np.array([-0.2, 0.0, 0.5])) == 0.0  # behind the camera: not seen at all
 
 
 def _quat(m: np.ndarray) -> tuple[float, float, float, float]:
