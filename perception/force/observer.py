@@ -90,7 +90,9 @@ class SlipConfig:
 
     patch: tuple[Fraction, Fraction, Fraction, Fraction] = (0.39, 0.72, 0.33, 0.67)  # rows, cols as fractions: between the fingers
     settle_s: SecondsOrZero = 0.4  # the reference patch is taken once contact has lasted this long (s)
-    shift_px: Positive = 1.5  # the patch moved this far (px) since the reference: slip
+    shift_px: Positive = 1.5  # the patch moved this far (px) since the reference: slip. As read by OpenCV 5.1's phase
+    # correlation, which reads half a pixel each way for no shift at all (`sunk_px` takes it off; this does not): met by
+    # 0.9 px of true motion down or right, 1.9 px up or left; the thresholds were chosen on the slip bench so
     down_only: bool = False  # count only the patch's shift down the image (the object sliding out under its weight),
     # for a camera that sees the held object hang below the head: a two-plate grip lets it swing sideways about the
     # plates' axis, which is no slip
