@@ -568,9 +568,19 @@ class GraspStateMachine:
         c = self.config
         if not self.grip.slips:
             return 0.0
-        if self._sunk_m is not None and abs(self._sunk_m) <= c.sink_trusted_m:
+        if self._sink_known():
             return min(c.sink_gain * max(self._sunk_m, 0.0), c.slip_place_raise_m)
         return c.slip_place_raise_m - self.grip.set_down_below_m
+
+    def _sink_known(self) -> bool:
+        """The gripper's image measured how far the object sank in the fingers, within what its reading is trusted."""
+        return self._sunk_m is not None and abs(self._sunk_m) <= self.config.sink_trusted_m
+
+    def _set_down_note(self, end_m: float) -> str:
+        """Why a set-down after a slip ends where it does (the state log's line)."""
+        why = (f"the wrist image measured the object {1000 * self._sunk_m:.1f} mm lower in the fingers"
+               if self._sink_known() else "how far the object sank in the fingers is not known")
+        return f"set-down after a slip ends {100 * end_m:.1f} cm over the place height: {why}"
 
     def _advance_carry(self, now: float, note: str = "") -> None:
         """A carrying move is done: on to the next state, except that PLACE first sets down, slowly (and a
@@ -580,6 +590,9 @@ class GraspStateMachine:
             return
         if self.state is GraspState.PLACE and not self._setting_down:
             self._setting_down = True  # the guarded last stretch
-            self._start_move(self._above(self._place_pose, self._set_down_end_m()), now, self.config.set_down_motion)
+            end_m = self._set_down_end_m()
+            if self.grip.slips:
+                self.events.append((now, "set-down", self._set_down_note(end_m)))
+            self._start_move(self._above(self._place_pose, end_m), now, self.config.set_down_motion)
         else:
             self._enter(CARRY_NEXT[self.state], now, f"{self.state.value} done{note}")

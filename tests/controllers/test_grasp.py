@@ -158,12 +158,13 @@ def test_an_object_let_go_above_the_table_is_not_placed(monkeypatch: pytest.Monk
 ])
 def test_after_a_slip_the_set_down_ends_by_the_sink_the_image_measured(slips: int, sunk_m: float | None, below_m: float,
                                                                        end_m: float) -> None:
-    from types import SimpleNamespace
+    from types import MethodType, SimpleNamespace
 
     from controllers.grasp import GraspConfig, GraspStateMachine
 
     machine = SimpleNamespace(config=GraspConfig(), grip=SimpleNamespace(slips=slips, set_down_below_m=below_m),
                               _sunk_m=sunk_m)
+    machine._sink_known = MethodType(GraspStateMachine._sink_known, machine)
     assert GraspStateMachine._set_down_end_m(machine) == pytest.approx(end_m)  # type: ignore[arg-type]
 
 
@@ -186,7 +187,10 @@ def test_after_a_slip_the_set_down_ends_as_far_up_as_the_wrist_image_measured_th
     monkeypatch.setattr(GraspStateMachine, "tick", measured)
     result = run_scenario(_scenario("tofu", "origripnet", 1, "real"), "", None, pipelined=False)
     assert result.slips >= 1, "no slip: no case to test"
+    why = [text for _, kind, text in result.events if kind == "set-down"]  # what the recording's state log says
     if measured:
         assert result.outcome == "success", result.reason
+        assert len(why) == 1 and "the wrist image measured the object" in why[0], why
     else:
         assert result.outcome == "failure" and "let go" in result.reason, result.reason
+        assert len(why) == 1 and "2.0 cm over the place height" in why[0] and "not known" in why[0], why
