@@ -314,8 +314,8 @@ class SlipDetector:
         # too weak to measure it by: `sink_response`). Once None after a reference, None for the grasp; a later
         # contact's first reference carries on from what the one before measured
         self._sunk_before_px = 0.0  # what the references before the newest measured (px)
-        self._zero_dy_px = 0.0  # what the phase correlation reads down the image for no shift at all (px): OpenCV 5.1's
-        # reads half a pixel either way for a patch against itself
+        self._zero_dy_px = 0.0  # what the phase correlation reads down the image for no shift at all at the patch's size
+        # (px): OpenCV 5.1's reads half a pixel either way for a patch against itself, whatever it shows
 
     def update(self, rgb: np.ndarray | None, contact: bool, now_s: float, force_n: float | None = None) -> bool:
         """True when this frame shows a slip; force_n: the grip force estimate (N), for `squeeze_retake`. Sets `in_view`
@@ -364,7 +364,6 @@ class SlipDetector:
             # fingers (a pulled object fell while the estimate still read it held, and its fall read as slips); a later
             # contact's replaces it while the view has not failed (one before the grip saw no object)
             self._held, self._held_first = patch, None
-            self._zero_dy_px = cv2.phaseCorrelate(patch, patch, self._window)[0][1]
             self.sunk_px = 0.0 if self.in_view is None else self.sunk_px  # the grasp's first: nothing sunk yet
             self._sunk_before_px = self.sunk_px or 0.0
             self.in_view = True if self.in_view is None else self.in_view
@@ -381,6 +380,7 @@ class SlipDetector:
         gray = cv2.cvtColor(rgb[int(r0 * h):int(r1 * h), int(c0 * w):int(c1 * w)], cv2.COLOR_RGB2GRAY).astype(np.float64)
         if self._window is None or self._window.shape != gray.shape:
             self._window = cv2.createHanningWindow(gray.shape[::-1], cv2.CV_64F)
+            self._zero_dy_px = cv2.phaseCorrelate(self._window, self._window, self._window)[0][1]
         return gray
 
 
